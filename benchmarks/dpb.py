@@ -26,10 +26,11 @@ import peers  # noqa: E402 - benchmarks/peers.py
 
 from dxnn_db.analysis import paper  # noqa: E402
 from dxnn_db.analysis.report import run_records, spending, summarise  # noqa: E402
-from dxnn_db.cli.bench import count_cell, print_table, summary_cells  # noqa: E402
+from dxnn_db.analysis.tables import count_cell, print_table, summary_cells  # noqa: E402
 from dxnn_db.config import resolve  # noqa: E402
 from dxnn_db.evolution import experiments  # noqa: E402
 from dxnn_db.evolution.experiments import Batch  # noqa: E402
+from dxnn_db.sims.registry import scape_spec  # noqa: E402
 from dxnn_db.store import open_store  # noqa: E402
 
 # Configurations beside the paper's defaults, per task (see docs/benchmarks.md for how they
@@ -155,13 +156,13 @@ def main() -> None:
     for task in args.tasks.split(","):
         rows = [
             [method, "", count_cell(value), "", "", "", "", "", ""]
-            for method, value in paper.double_pole_rows(task)
+            for method, value in paper.double_pole_rows(scape_spec(task).paper)
         ]
-        rows[-1][5] = paper.DXNN_NEURONS[task]  # the paper's DXNN row
+        rows[-1][5] = paper.DXNN_NEURONS[scape_spec(task).paper]  # the paper's DXNN row
         rows += dxnn_rows(store, task, args.runs, args.workers)
         rows += peer_table_rows(task, args.runs, args.workers, args.neat_runs)
         print(
-            f"\n{task} ({paper.TABLE[task]}), {args.runs} runs per row, seeds 1..{args.runs}, "
+            f"\n{task} ({scape_spec(task).paper}), {args.runs} runs per row, seeds 1..{args.runs}, "
             f"{args.workers} workers; evaluations of solved runs (lockstep rule for DXNN)"
         )
         print_table(header, rows, left=(0, 8))

@@ -13,7 +13,7 @@ CMA-ES (the `cma` package) optimises the flat parameter array (edge weights, the
 FIXED network built as a dxnn_db Genotype and compiled once: K tanh neurons in layer 0, each fed by
 the whole sensor vector (one block link) and, when recurrent, by every neuron including itself
 (`neuron` links, read from the previous cycle); optional biases; neuron 0 drives the cart force.
-Each candidate is evaluated with DoublePole(task).evaluate; candidates are evaluated one by one
+Each candidate is evaluated with make_scape(task).evaluate; candidates are evaluated one by one
 (ask/tell) and the run stops at the solving evaluation, mid-population. Defaults:
 - dpb-v: K=1, not recurrent, no bias: 6 weights;
 - dpb-nv: K=2, fully recurrent, no bias: 2 x (3 + 2) = 10 weights;
@@ -48,6 +48,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from dxnn_db.analysis import paper
+from dxnn_db.sims.registry import scape_spec
+
 HERE = Path(__file__).resolve().parent
 NEAT_CONFIG = HERE / "neat-dpb.cfg"
 TASKS = ("dpb-v", "dpb-nv")
@@ -56,12 +59,12 @@ MAX_EVALUATIONS = 50_000
 FORCE = 10.0
 # Default fixed networks for CMA-ES: (neurons, recurrent, bias).
 CMA_NETWORKS = {"dpb-v": (1, False, False), "dpb-nv": (2, True, False)}
-# Published evaluations to solve (mean), CoSyNE paper (Gomez, Schmidhuber & Miikkulainen 2008),
-# the tables DXNN's paper compares with; quoted from memory, check against the paper.
+# Published evaluations to solve (mean): the DXNN paper's Tables 1 and 2 (which copy Gomez,
+# Schmidhuber & Miikkulainen 2008), as dxnn_db/analysis/paper.py transcribes them.
 PUBLISHED = {
-    ("cmaes", "dpb-v"): 895,
-    ("cmaes", "dpb-nv"): 3_521,
-    ("neat", "dpb-v"): 3_600,
+    (method, task): dict(paper.double_pole_rows(scape_spec(task).paper))[row]
+    for method, row in (("cmaes", "CMA-ES"), ("neat", "NEAT"))
+    for task in ("dpb-v", "dpb-nv")
 }
 
 
@@ -77,10 +80,11 @@ class Result(NamedTuple):
 
 def fixed_network(task: str, neurons: int, recurrent: bool, bias: bool):
     """The CoSyNE-style fixed single-layer network as a dxnn_db Genotype, weights and biases 0."""
-    from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
-    from dxnn_db.scapes import scape_info
+    from dxnn_db.sims.registry import scape_spec
 
-    info = scape_info(task)
+    from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
+
+    info = scape_spec(task)
     (sensor,), (actuator,) = info.sensors, info.actuators
     synapses = []
     for j in range(neurons):
@@ -116,10 +120,10 @@ def cmaes_run(
     import cma
 
     from dxnn_db.runtime.phenotype import compile_genotype
-    from dxnn_db.sims.dpb.scape import DoublePole
+    from dxnn_db.sims.registry import make_scape
 
     phenotype = compile_genotype(fixed_network(task, neurons, recurrent, bias))
-    scape = DoublePole(task, {"variant": "gomez"})
+    scape = make_scape(task, {"variant": "gomez"})
     np.random.seed(seed)  # anything cma draws outside `randn`
     rng = np.random.default_rng(seed)
     # With its own `randn`, cma ignores 'seed' (NaN: skip its time-based seeding entirely).
@@ -156,8 +160,7 @@ def cmaes_run(
 def neat_config(task: str):
     """benchmarks/neat-dpb.cfg with num_inputs set to the task's sensor length (6 or 3)."""
     import neat
-
-    from dxnn_db.scapes import scape_info
+    from dxnn_db.sims.registry import scape_spec
 
     config = neat.Config(
         neat.DefaultGenome,
@@ -167,7 +170,7 @@ def neat_config(task: str):
         str(NEAT_CONFIG),
     )
     genome = config.genome_config
-    genome.num_inputs = scape_info(task).sensors[0].vector_length
+    genome.num_inputs = scape_spec(task).sensors[0].vector_length
     genome.input_keys = [-i - 1 for i in range(genome.num_inputs)]
     return config
 

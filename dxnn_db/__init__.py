@@ -1,3 +1,29 @@
-"""DXNN: a memetic topology and weight evolving neural network, its genotypes in SQL tables."""
+"""DXNN: a memetic topology and weight evolving neural network, its genotypes in SQL tables.
+
+`dxnn_db.evolve(problem, …)` evolves a network and `dxnn_db.load(agent or file)` gives one back
+(docs/api.md); the `dxnn` command does the same from a shell. Importing the package is cheap: the
+API is imported on first use.
+"""
 
 __version__ = "0.1.0"
+__all__ = ["Champion", "Network", "Port", "Result", "Scape", "evolve", "load"]
+
+_LAZY = {
+    "evolve": "api",
+    "load": "api",
+    "Result": "api",
+    "Champion": "api",
+    "Network": "runtime.network",
+    "Scape": "sims.base",
+    "Port": "sims.registry",
+    "Evaluation": "sims.base",
+    "Option": "sims.registry",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

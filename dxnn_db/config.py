@@ -16,10 +16,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from . import catalog
 from .errors import ConfigError
-from .scapes import scape_info
-
-_KEY_DOCS: dict[str, str] = {}
+from .sims.registry import ScapeSpec, scape_spec
 
 
 def _field(default: Any, doc: str, **rules: Any) -> Any:
@@ -102,28 +101,7 @@ class Config:
 
 
 FIELDS = {f.name: f for f in dataclasses.fields(Config)}
-
-
-def key_docs() -> list[tuple[str, Any, str]]:
-    """(key, default, doc) of every general key, for `dxnn config` and the docs."""
-    return [(f.name, getattr(Config(), f.name), f.metadata["doc"]) for f in FIELDS.values()]
-
-
-def _known_tags(kind: str, scape: str) -> tuple[str, ...]:
-    if kind == "af":
-        from .runtime.activations import ACTIVATIONS
-
-        return ACTIVATIONS.tags
-    if kind == "lm":
-        from .runtime.learning import LEARNING
-
-        return LEARNING.tags
-    if kind == "strategy":
-        from .evolution.tuning import strategies
-
-        return strategies()
-    info = scape_info(scape)
-    return tuple(port.name for port in (info.sensors if kind == "sensor" else info.actuators))
+_TAGS = {"af": catalog.ACTIVATIONS, "lm": catalog.LEARNING}
 
 
 def _type_name(annotation: str) -> str:
@@ -137,8 +115,8 @@ def _type_name(annotation: str) -> str:
     }[annotation]
 
 
-def _check_value(key: str, value: Any, scape: str) -> tuple[Any, str | None]:
-    """(normalised value, problem or None) for one general key."""
+def _check_value(key: str, value: Any) -> tuple[Any, str | None]:
+    """(normalised value, problem or None) for one general key (ports are checked later)."""
     spec = FIELDS[key]
     annotation = spec.type
     rules = spec.metadata
@@ -166,22 +144,25 @@ def _check_value(key: str, value: Any, scape: str) -> tuple[Any, str | None]:
         return value, f"{key} must be {bound} {rules['min']}, got {value!r}"
     if "max" in rules and value > rules["max"]:
         return value, f"{key} must be <= {rules['max']}, got {value!r}"
-    choices = _known_tags("strategy", scape) if rules.get("strategy") else rules.get("choices")
+    choices = tuple(catalog.TUNING_STRATEGIES) if rules.get("strategy") else rules.get("choices")
     if choices is not None and value not in choices:
         return value, f"{key} must be one of {', '.join(map(repr, choices))}, got {value!r}"
-    if "tags" in rules:
-        known = _known_tags(rules["tags"], scape)
-        unknown = [v for v in value if v not in known]
-        if unknown:
-            return (
-                value,
-                f"{key}: unknown {', '.join(map(repr, unknown))} (known: {', '.join(known)})",
-            )
-        if rules["tags"] in ("af", "lm") and not value:
-            return value, f"{key} must name at least one"
-        if len(set(value)) != len(value):
-            return value, f"{key} lists a name twice: {list(value)}"
+    if rules.get("strategy") and (hint := catalog.missing_extra(value)):
+        return value, hint
+    if rules.get("tags") in _TAGS:
+        return value, _tag_problem(key, value, _TAGS[rules["tags"]])
     return value, None
+
+
+def _tag_problem(key: str, value: tuple[str, ...], known: tuple[str, ...]) -> str | None:
+    unknown = [v for v in value if v not in known]
+    if unknown:
+        return f"{key}: unknown {', '.join(map(repr, unknown))} (known: {', '.join(known)})"
+    if known in _TAGS.values() and not value:
+        return f"{key} must name at least one"
+    if len(set(value)) != len(value):
+        return f"{key} lists a name twice: {list(value)}"
+    return None
 
 
 def _suggest(key: str, known: Iterable[str]) -> str:
@@ -220,8 +201,7 @@ def resolve(
     overrides: Mapping[str, Any] | None = None,
 ) -> Config:
     """The configuration of a new run, validated in full (ConfigError lists every problem)."""
-    info = scape_info(scape)
-    layers: list[tuple[str, Mapping[str, Any]]] = [(f"scape {scape} defaults", info.defaults)]
+    layers: list[tuple[str, Mapping[str, Any]]] = []
     problems: list[str] = []
     if file is not None:
         layers.append((f"config file {file}", load_file(file)))
@@ -239,68 +219,80 @@ def resolve(
         layers.append((f"--set {assignment}", nested))
     if overrides:
         layers.append(("command-line option", overrides))
+    return validate(scape, layers, problems)
+
+
+def from_stored(scape: str, stored: Mapping[str, Any]) -> Config:
+    """The configuration stored with a population, validated again by the same rules (the rows
+    may have been edited, or written by another version)."""
+    return validate(scape, [("stored configuration", stored)])
+
+
+def validate(
+    scape: str, layers: Sequence[tuple[str, Mapping[str, Any]]], problems: Sequence[str] = ()
+) -> Config:
+    """Built-in defaults, then the scape's defaults, then each (origin, values) layer; every
+    problem is reported, prefixed by the layer it came from."""
+    spec = scape_spec(scape)
+    problems = list(problems)
     values: dict[str, Any] = {}
-    scape_options: dict[str, Any] = {key: option.default for key, option in info.options.items()}
-    for origin, layer in layers:
+    scape_options: dict[str, Any] = {key: option.default for key, option in spec.options.items()}
+    for origin, layer in [(f"scape {scape} defaults", spec.defaults), *layers]:
         for key, value in layer.items():
             if key == "scape" and isinstance(value, Mapping):
-                for option, option_value in value.items():
-                    if option not in info.options:
-                        known = ", ".join(info.options) or "none"
-                        problems.append(
-                            f"{origin}: scape {scape} has no option {option!r}"
-                            f"{_suggest(option, info.options)} (options: {known})"
-                        )
-                        continue
-                    choices = info.options[option].choices
-                    if choices is not None and option_value not in choices:
-                        problems.append(
-                            f"{origin}: scape.{option} must be one of "
-                            f"{', '.join(map(repr, choices))}, got {option_value!r}"
-                        )
-                        continue
-                    scape_options[option] = option_value
+                problems += _scape_options(spec, origin, value, scape_options)
                 continue
             if key not in FIELDS:
                 problems.append(f"{origin}: unknown key {key!r}{_suggest(key, FIELDS)}")
                 continue
-            normalised, problem = _check_value(key, value, scape)
+            normalised, problem = _check_value(key, value)
             if problem:
                 problems.append(f"{origin}: {problem}")
             else:
                 values[key] = normalised
-    problems += _cross_checks(values)
+    problems += _cross_checks(values, spec, scape_options)
     if problems:
         raise ConfigError(problems)
     return Config(**values, scape=scape_options)
 
 
-def _cross_checks(values: Mapping[str, Any]) -> list[str]:
+def _scape_options(
+    spec: ScapeSpec, origin: str, layer: Mapping[str, Any], options: dict[str, Any]
+) -> list[str]:
+    """Apply one layer's `[scape]` table to `options`; returns its problems."""
+    problems = []
+    for option, value in layer.items():
+        if option not in spec.options:
+            known = ", ".join(spec.options) or "none"
+            problems.append(
+                f"{origin}: scape {spec.name} has no option {option!r}"
+                f"{_suggest(option, spec.options)} (options: {known})"
+            )
+        elif problem := spec.options[option].problem(value):
+            problems.append(f"{origin}: scape.{option} {problem}")
+        else:
+            options[option] = value
+    return problems
+
+
+def _cross_checks(
+    values: Mapping[str, Any], spec: ScapeSpec, scape_options: Mapping[str, Any]
+) -> list[str]:
     """Rules between keys, over the valid values (defaults for the others)."""
     defaults = Config()
+    problems = []
     tags = sum(
         values.get(key, getattr(defaults, key))
         for key in ("sensor_tag_probability", "actuator_tag_probability")
     )
     if tags > 1:
-        return [f"sensor_tag_probability + actuator_tag_probability must be <= 1, got {tags}"]
-    return []
-
-
-def from_stored(scape: str, stored: Mapping[str, Any]) -> Config:
-    """The configuration stored with a population (validated again: the rows may be edited)."""
-    stored = dict(stored)
-    options = stored.pop("scape", {})
-    problems = []
-    values = {}
-    for key, value in stored.items():
-        if key not in FIELDS:
-            problems.append(f"stored configuration: unknown key {key!r}")
-            continue
-        normalised, problem = _check_value(key, value, scape)
-        if problem:
-            problems.append(f"stored configuration: {problem}")
-        values[key] = normalised
-    if problems:
-        raise ConfigError(problems)
-    return Config(**values, scape=dict(options))
+        problems.append(
+            f"sensor_tag_probability + actuator_tag_probability must be <= 1, got {tags}"
+        )
+    sensors, actuators = spec.morphology(scape_options)
+    for key, ports in (("seed_sensors", sensors), ("seed_actuators", actuators)):
+        if key in values and (
+            problem := _tag_problem(key, values[key], tuple(p.name for p in ports))
+        ):
+            problems.append(problem)
+    return problems

@@ -1,12 +1,17 @@
 """The genotype as immutable plain data: what the runtime compiles and what export writes.
 
 Elements are numbered within their core and refer to each other by those numbers, exactly as the
-rows do. Nothing here knows about the database; `dxnn_db.store_genotype` loads and saves these.
+rows do. Nothing here knows about the database (models/convert.py loads and saves these) or the
+file format (portable.py); both read the field tables below, so a gene's fields are written once.
+`check_genotype` is the one statement of what makes a genotype valid.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
+from . import catalog
+from .errors import GenotypeError
 
 LINK_TYPES = ("single", "block", "all", "neuron")
 SENSOR_LINK_TYPES = ("single", "block", "all")
@@ -93,3 +98,150 @@ class Genotype:
     def inputs_of(self, neuron: int) -> tuple[SynapseGene, ...]:
         """The neuron's InputList, in synapse-number order."""
         return tuple(s for s in self.synapses if s.to_neuron == neuron)
+
+
+# --- the fields of each gene, for the row and file converters ----------------------------------
+
+
+@dataclass(frozen=True)
+class GeneField:
+    """One field of a gene: its attribute (= its column), kind, and key in a genotype file.
+
+    kinds: int, number, str, bool, dict, ints (tuple of int), numbers (tuple of float).
+    `link_types`: a synapse field present only for these link types (else None)."""
+
+    attr: str
+    kind: str
+    key: str = ""
+    optional: bool = False  # may be null in a file (None in the gene)
+    link_types: tuple[str, ...] | None = None
+
+    @property
+    def file_key(self) -> str:
+        return self.key or self.attr
+
+
+SENSOR_FIELDS = (
+    GeneField("number", "int"),
+    GeneField("name", "str"),
+    GeneField("vector_length", "int"),
+    GeneField("parameters", "dict", optional=True),
+)
+# `inputs` is not a column: models/convert.py stores it as actuator_input rows.
+ACTUATOR_FIELDS = (
+    GeneField("number", "int"),
+    GeneField("name", "str"),
+    GeneField("vector_length", "int"),
+    GeneField("inputs", "ints"),
+    GeneField("parameters", "dict", optional=True),
+)
+NEURON_FIELDS = (
+    GeneField("number", "int"),
+    GeneField("layer", "number"),
+    GeneField("activation", "str"),
+    GeneField("learning", "str"),
+    GeneField("generation", "int"),
+    GeneField("bias", "number", optional=True),
+    GeneField("parameters", "numbers"),
+)
+SYNAPSE_FIELDS = (
+    GeneField("number", "int"),
+    GeneField("to_neuron", "int", key="to"),
+    GeneField("link_type", "str", key="type"),
+    GeneField("from_neuron", "int", link_types=("neuron",)),
+    GeneField("from_sensor", "int", link_types=("single", "block")),
+    GeneField("sensor_index", "int", key="index", link_types=("single",)),
+    GeneField("sensor_list", "ints", key="sensors", link_types=("all",)),
+    GeneField("weights", "numbers"),
+    GeneField("modulatory", "bool", optional=True),
+)
+
+
+# --- validity ---------------------------------------------------------------------------------
+
+
+def check_genotype(genotype: Genotype) -> None:
+    """Every rule the runtime relies on; a GenotypeError names the first broken one.
+
+    Unique neuron numbers, known activation and learning tags with enough learning parameters,
+    links to existing neurons from existing neurons or sensors, a single link's element inside its
+    sensor's vector, one weight per value a link's source delivers, actuators gathering existing
+    neurons and no more than their vector length."""
+
+    def fail(message: str) -> GenotypeError:
+        return GenotypeError(f"agent {genotype.label}: {message}")
+
+    sensor_length = {sensor.number: sensor.vector_length for sensor in genotype.sensors}
+    neurons = {neuron.number: neuron for neuron in genotype.neurons}
+    if len(neurons) != len(genotype.neurons):
+        raise fail("two neurons share a number")
+    for neuron in sorted(genotype.neurons, key=lambda n: (n.layer, n.number)):
+        if neuron.activation not in catalog.ACTIVATIONS:
+            raise fail(
+                f"neuron {neuron.number} has unknown activation function {neuron.activation!r} "
+                f"(known: {', '.join(catalog.ACTIVATIONS)})"
+            )
+        if neuron.learning not in catalog.LEARNING:
+            raise fail(
+                f"neuron {neuron.number} has unknown learning method {neuron.learning!r} "
+                f"(known: {', '.join(catalog.LEARNING)})"
+            )
+    for synapse in sorted(genotype.synapses, key=lambda s: s.number):
+        if synapse.to_neuron not in neurons:
+            raise fail(f"synapse {synapse.number}: neuron {synapse.to_neuron} does not exist")
+    for neuron in sorted(genotype.neurons, key=lambda n: (n.layer, n.number)):
+        for synapse in sorted(genotype.inputs_of(neuron.number), key=lambda s: s.number):
+            values = _values_read(synapse, neurons, sensor_length, fail)
+            if values != len(synapse.weights):
+                raise fail(
+                    f"synapse {synapse.number} has {len(synapse.weights)} weights for "
+                    f"{values} input values"
+                )
+    for neuron in sorted(genotype.neurons, key=lambda n: (n.layer, n.number)):
+        count = catalog.parameter_count(neuron.learning)
+        if len(neuron.parameters) < count:
+            raise fail(
+                f"neuron {neuron.number} has learning method {neuron.learning!r}, which needs "
+                f"{count} parameter(s), but its parameter list has {len(neuron.parameters)}"
+            )
+    for actuator in sorted(genotype.actuators, key=lambda a: a.number):
+        if len(actuator.inputs) > actuator.vector_length:
+            raise fail(
+                f"actuator {actuator.number} has {len(actuator.inputs)} inputs for a vector of "
+                f"{actuator.vector_length}"
+            )
+        for neuron_number in actuator.inputs:
+            if neuron_number not in neurons:
+                raise fail(
+                    f"actuator {actuator.number} gathers neuron {neuron_number}, "
+                    "which does not exist"
+                )
+
+
+def _values_read(synapse: SynapseGene, neurons, sensor_length, fail) -> int:
+    """How many values the synapse's source delivers (checking that the source exists)."""
+    if synapse.link_type == "neuron":
+        if synapse.from_neuron not in neurons:
+            raise fail(
+                f"synapse {synapse.number} comes from neuron {synapse.from_neuron}, "
+                "which does not exist"
+            )
+        return 1
+    if synapse.link_type == "all":
+        listed = synapse.sensor_list or ()
+    elif synapse.link_type in SENSOR_LINK_TYPES:
+        listed = (synapse.from_sensor,)
+    else:
+        raise fail(f"synapse {synapse.number} has unknown link type {synapse.link_type!r}")
+    for sensor in listed:
+        if sensor not in sensor_length:
+            raise fail(f"synapse {synapse.number} comes from sensor {sensor}, which does not exist")
+    if synapse.link_type == "single":
+        element = synapse.sensor_index
+        if element is None or not 0 <= element < sensor_length[synapse.from_sensor]:
+            raise fail(
+                f"synapse {synapse.number} reads element {element} of sensor "
+                f"{synapse.from_sensor}, outside its vector"
+            )
+        return 1
+    return sum(sensor_length[s] for s in listed)

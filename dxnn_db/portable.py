@@ -1,8 +1,9 @@
-"""The portable genotype file (docs/genotype-format.md): export one agent, import it anywhere.
+"""The portable genotype file (docs/genotype-format.md): a pure file format, dict <-> Genotype.
 
 The file holds everything needed to evaluate the network without this package: elements, layers,
 link types, weights, activation and learning tags, and the History that made it. Floats are written
-with Python's shortest round-tripping repr, so export -> import -> export is exact.
+with Python's shortest round-tripping repr, so export -> import -> export is exact. The fields are
+genotype.py's field tables; moving files in and out of a database is evolution/transfer.py.
 """
 
 from __future__ import annotations
@@ -12,28 +13,45 @@ import math
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import func, insert, select
-from sqlalchemy.orm import Session
-
 from . import __version__
-from .analysis.queries import history
 from .errors import GenotypeError, UserError
 from .genotype import (
+    ACTUATOR_FIELDS,
     CORE_KINDS,
     LINK_TYPES,
+    NEURON_FIELDS,
+    SENSOR_FIELDS,
+    SYNAPSE_FIELDS,
     ActuatorGene,
+    GeneField,
     Genotype,
     NeuronGene,
     SensorGene,
     SynapseGene,
+    check_genotype,
 )
-from .models import Agent, Mutation, Population
-from .models.convert import insert_genotype, load_genotype
-from .runtime.phenotype import compile_genotype
-from .scapes import scape_info
 
 FORMAT = "dxnn-genotype"
 VERSION = 1
+_SECTIONS = (
+    ("sensors", SensorGene, SENSOR_FIELDS),
+    ("actuators", ActuatorGene, ACTUATOR_FIELDS),
+    ("neurons", NeuronGene, NEURON_FIELDS),
+    ("synapses", SynapseGene, SYNAPSE_FIELDS),
+)
+
+
+def _present(field: GeneField, link_type: str | None) -> bool:
+    return field.link_types is None or link_type in field.link_types
+
+
+def _entry(gene, fields: tuple[GeneField, ...]) -> dict[str, Any]:
+    link_type = getattr(gene, "link_type", None)
+    return {
+        f.file_key: list(value) if isinstance(value := getattr(gene, f.attr), tuple) else value
+        for f in fields
+        if _present(f, link_type)
+    }
 
 
 def genotype_to_dict(genotype: Genotype) -> dict[str, Any]:
@@ -43,58 +61,31 @@ def genotype_to_dict(genotype: Genotype) -> dict[str, Any]:
             "generation": genotype.generation,
             "parameters": genotype.parameters,
         },
-        "sensors": [
-            {
-                "number": s.number,
-                "name": s.name,
-                "vector_length": s.vector_length,
-                "parameters": s.parameters,
-            }
-            for s in genotype.sensors
-        ],
-        "actuators": [
-            {
-                "number": a.number,
-                "name": a.name,
-                "vector_length": a.vector_length,
-                "inputs": list(a.inputs),
-                "parameters": a.parameters,
-            }
-            for a in genotype.actuators
-        ],
-        "neurons": [
-            {
-                "number": n.number,
-                "layer": n.layer,
-                "activation": n.activation,
-                "learning": n.learning,
-                "generation": n.generation,
-                "bias": n.bias,
-                "parameters": list(n.parameters),
-            }
-            for n in genotype.neurons
-        ],
-        "synapses": [_synapse_to_dict(s) for s in genotype.synapses],
+        **{
+            section: [_entry(gene, fields) for gene in getattr(genotype, section)]
+            for section, _, fields in _SECTIONS
+        },
     }
 
 
-def _synapse_to_dict(synapse: SynapseGene) -> dict[str, Any]:
-    entry: dict[str, Any] = {
-        "number": synapse.number,
-        "to": synapse.to_neuron,
-        "type": synapse.link_type,
+def document(
+    genotype: Genotype,
+    *,
+    scape: str,
+    weight_clamp: float,
+    source: dict[str, Any],
+    history: list[dict[str, Any]],
+) -> dict[str, Any]:
+    """The whole file: format, scape, clamp, where it came from, genes and History."""
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "scape": scape,
+        "weight_clamp": weight_clamp,
+        "source": {**source, "dxnn_db": __version__},
+        **genotype_to_dict(genotype),
+        "history": history,
     }
-    if synapse.link_type == "neuron":
-        entry["from_neuron"] = synapse.from_neuron
-    elif synapse.link_type == "all":
-        entry["sensors"] = list(synapse.sensor_list or ())
-    else:
-        entry["from_sensor"] = synapse.from_sensor
-        if synapse.link_type == "single":
-            entry["index"] = synapse.sensor_index
-    entry["weights"] = list(synapse.weights)
-    entry["modulatory"] = synapse.modulatory
-    return entry
 
 
 class _Reader:
@@ -151,6 +142,12 @@ class _Reader:
         values = self.get(mapping, key, path, "list")
         return tuple(self.check(v, f"{path}.{key}[{i}]", kind) for i, v in enumerate(values))
 
+    def field(self, entry: Any, field: GeneField, path: str) -> Any:
+        """One gene field of a file entry, checked against its kind."""
+        if field.kind in ("ints", "numbers"):
+            return self.numbers(entry, field.file_key, path, field.kind.removesuffix("s"))
+        return self.get(entry, field.file_key, path, field.kind, optional=field.optional)
+
 
 def genotype_from_dict(data: dict[str, Any], label: str, origin: str) -> Genotype:
     read = _Reader(origin)
@@ -158,131 +155,70 @@ def genotype_from_dict(data: dict[str, Any], label: str, origin: str) -> Genotyp
     kind = read.get(core, "kind", "$.core", "str")
     if kind not in CORE_KINDS:
         raise read.fail("$.core.kind", f"must be one of {', '.join(CORE_KINDS)}, got {kind!r}")
-    sensors = []
-    for i, entry in enumerate(read.get(data, "sensors", "$", "list")):
-        path = f"$.sensors[{i}]"
-        sensors.append(
-            SensorGene(
-                read.get(entry, "number", path, "int"),
-                read.get(entry, "name", path, "str"),
-                read.get(entry, "vector_length", path, "int"),
-                read.get(entry, "parameters", path, "dict", optional=True) or {},
-            )
-        )
-    actuators = []
-    for i, entry in enumerate(read.get(data, "actuators", "$", "list")):
-        path = f"$.actuators[{i}]"
-        actuators.append(
-            ActuatorGene(
-                read.get(entry, "number", path, "int"),
-                read.get(entry, "name", path, "str"),
-                read.get(entry, "vector_length", path, "int"),
-                read.numbers(entry, "inputs", path, "int"),
-                read.get(entry, "parameters", path, "dict", optional=True) or {},
-            )
-        )
-    neurons = []
-    for i, entry in enumerate(read.get(data, "neurons", "$", "list")):
-        path = f"$.neurons[{i}]"
-        layer = read.get(entry, "layer", path, "number")
-        if not 0 <= layer < 1:
-            raise read.fail(f"{path}.layer", f"must lie in [0, 1), got {layer!r}")
-        neurons.append(
-            NeuronGene(
-                number=read.get(entry, "number", path, "int"),
-                layer=layer,
-                activation=read.get(entry, "activation", path, "str"),
-                learning=read.get(entry, "learning", path, "str"),
-                generation=read.get(entry, "generation", path, "int"),
-                bias=read.get(entry, "bias", path, "number", optional=True),
-                parameters=read.numbers(entry, "parameters", path),
-            )
-        )
-    synapses = []
-    for i, entry in enumerate(read.get(data, "synapses", "$", "list")):
-        path = f"$.synapses[{i}]"
-        link_type = read.get(entry, "type", path, "str")
-        if link_type not in LINK_TYPES:
-            raise read.fail(
-                f"{path}.type", f"must be one of {', '.join(LINK_TYPES)}, got {link_type!r}"
-            )
-        weights = read.numbers(entry, "weights", path)
-        if not weights:
-            raise read.fail(f"{path}.weights", "must not be empty")
-        synapses.append(
-            SynapseGene(
-                number=read.get(entry, "number", path, "int"),
-                to_neuron=read.get(entry, "to", path, "int"),
-                link_type=link_type,
-                weights=weights,
-                from_neuron=read.get(entry, "from_neuron", path, "int")
-                if link_type == "neuron"
-                else None,
-                from_sensor=read.get(entry, "from_sensor", path, "int")
-                if link_type in ("single", "block")
-                else None,
-                sensor_list=read.numbers(entry, "sensors", path, "int")
-                if link_type == "all"
-                else None,
-                sensor_index=read.get(entry, "index", path, "int")
-                if link_type == "single"
-                else None,
-                modulatory=read.get(entry, "modulatory", path, "bool", optional=True) or False,
-            )
-        )
-    for name, genes in (
-        ("sensors", sensors),
-        ("actuators", actuators),
-        ("neurons", neurons),
-        ("synapses", synapses),
-    ):
-        numbers = [g.number for g in genes]
+    genes: dict[str, list] = {}
+    for section, gene_class, fields in _SECTIONS:
+        genes[section] = []
+        for i, entry in enumerate(read.get(data, section, "$", "list")):
+            path = f"$.{section}[{i}]"
+            link_type = None
+            if gene_class is SynapseGene:
+                link_type = read.get(entry, "type", path, "str")
+                if link_type not in LINK_TYPES:
+                    raise read.fail(
+                        f"{path}.type", f"must be one of {', '.join(LINK_TYPES)}, got {link_type!r}"
+                    )
+            values = {
+                f.attr: read.field(entry, f, path) if _present(f, link_type) else None
+                for f in fields
+            }
+            if gene_class is NeuronGene and not 0 <= values["layer"] < 1:
+                raise read.fail(f"{path}.layer", f"must lie in [0, 1), got {values['layer']!r}")
+            if gene_class is SynapseGene and not values["weights"]:
+                raise read.fail(f"{path}.weights", "must not be empty")
+            # An absent optional table or flag is its default, as in the gene.
+            for f in fields:
+                if values[f.attr] is None and f.kind in ("dict", "bool"):
+                    values[f.attr] = {} if f.kind == "dict" else False
+            genes[section].append(gene_class(**values))
+        numbers = [g.number for g in genes[section]]
         if len(set(numbers)) != len(numbers):
-            raise read.fail(f"$.{name}", "has two entries with the same number")
+            raise read.fail(f"$.{section}", "has two entries with the same number")
     genotype = Genotype(
         label=label,
         kind=kind,
         generation=read.get(core, "generation", "$.core", "int"),
         parameters=read.get(core, "parameters", "$.core", "dict", optional=True) or {},
-        sensors=tuple(sensors),
-        actuators=tuple(actuators),
-        neurons=tuple(neurons),
-        synapses=tuple(synapses),
+        **{section: tuple(values) for section, values in genes.items()},
     )
     try:  # every reference, length and tag, exactly as the runtime will read them
-        compile_genotype(genotype)
+        check_genotype(genotype)
     except GenotypeError as err:
         raise GenotypeError(f"{origin}: {str(err).removeprefix(f'agent {label}: ')}") from None
-    if any(len(s.weights) != 1 for s in synapses if s.link_type in ("neuron", "single")):
+    if any(len(s.weights) != 1 for s in genotype.synapses if s.link_type in ("neuron", "single")):
         raise read.fail("$.synapses", "has a neuron or single link with more than one weight")
     return genotype
 
 
-def export_agent(session: Session, population: Population, agent: Agent) -> dict[str, Any]:
-    genotype = load_genotype(session, agent.id, f"{population.name}/{agent.serial}")
-    return {
-        "format": FORMAT,
-        "version": VERSION,
-        "scape": population.scape,
-        "weight_clamp": population.config.get("weight_clamp", 10 * math.pi),
-        "source": {
-            "population": population.name,
-            "serial": agent.serial,
-            "fitness": agent.fitness,
-            "born_generation": agent.born_generation,
-            "dxnn_db": __version__,
-        },
-        **genotype_to_dict(genotype),
-        "history": [
-            {
-                "generation": m.generation,
-                "operator": m.operator,
-                "element": m.element,
-                "info": m.info,
-            }
-            for m in history(session, agent.id)
-        ],
-    }
+def scape_of(document: dict[str, Any], origin: str) -> str:
+    return _Reader(origin).get(document, "scape", "$", "str")
+
+
+def history_of(document: dict[str, Any], origin: str) -> list[dict[str, Any]]:
+    """The file's History entries, checked: generation, operator, element, info."""
+    read = _Reader(origin)
+    entries = read.get(document, "history", "$", "list", optional=True) or []
+    rows = []
+    for seq, entry in enumerate(entries):
+        path = f"$.history[{seq}]"
+        rows.append(
+            dict(
+                generation=read.get(entry, "generation", path, "int"),
+                operator=read.get(entry, "operator", path, "str"),
+                element=read.get(entry, "element", path, "str"),
+                info=read.get(entry, "info", path, "dict", optional=True) or {},
+            )
+        )
+    return rows
 
 
 def write_file(document: dict[str, Any], path: Path) -> None:
@@ -309,77 +245,3 @@ def read_file(path: Path) -> dict[str, Any]:
             f"(it reads version {VERSION}); upgrade dxnn_db"
         )
     return document
-
-
-def import_agent(
-    session: Session, document: dict[str, Any], origin: str, population_name: str | None = None
-) -> tuple[Population, Agent]:
-    """Add the file's genotype as a living agent of a population (made if it does not exist)."""
-    from .config import resolve
-    from .evolution.initialize import check_population_name
-
-    read = _Reader(origin)
-    scape = read.get(document, "scape", "$", "str")
-    info = scape_info(scape)
-    name = population_name or "imported"
-    check_population_name(name)
-    population = session.scalars(select(Population).where(Population.name == name)).one_or_none()
-    if population is None:
-        population = Population(name=name, scape=scape, config=resolve(scape).to_dict(), seed=0)
-        session.add(population)
-        session.flush()
-    elif population.scape != scape:
-        raise UserError(
-            f"{origin} is a genotype for scape {scape!r}; population {name!r} runs "
-            f"{population.scape!r}: import it into another --population"
-        )
-    elif population.stage in ("select", "mutate"):
-        raise UserError(
-            f"population {name!r} is between tuning and the next generation (stage "
-            f"{population.stage}): resume it to the next generation first, or import elsewhere"
-        )
-    serial = max(
-        population.next_serial,
-        (
-            session.scalar(
-                select(func.max(Agent.serial)).where(Agent.population_id == population.id)
-            )
-            or -1
-        )
-        + 1,
-    )
-    genotype = genotype_from_dict(document, f"{name}/{serial}", origin)
-    ports = (
-        [(s.name, s.vector_length) for s in genotype.sensors],
-        [(a.name, a.vector_length) for a in genotype.actuators],
-    )
-    expected = (
-        [(p.name, p.vector_length) for p in info.sensors],
-        [(p.name, p.vector_length) for p in info.actuators],
-    )
-    if ports != expected:
-        raise GenotypeError(
-            f"{origin}: its sensors and actuators {ports} do not match scape {scape!r} {expected}"
-        )
-    agent = Agent(population_id=population.id, serial=serial, born_generation=population.generation)
-    session.add(agent)
-    session.flush()
-    insert_genotype(session, agent.id, genotype)
-    entries = read.get(document, "history", "$", "list", optional=True) or []
-    rows = []
-    for seq, entry in enumerate(entries):
-        path = f"$.history[{seq}]"
-        rows.append(
-            dict(
-                agent_id=agent.id,
-                seq=seq,
-                generation=read.get(entry, "generation", path, "int"),
-                operator=read.get(entry, "operator", path, "str"),
-                element=read.get(entry, "element", path, "str"),
-                info=read.get(entry, "info", path, "dict", optional=True) or {},
-            )
-        )
-    if rows:
-        session.execute(insert(Mutation), rows)
-    population.next_serial = serial + 1
-    return population, agent

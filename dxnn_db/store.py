@@ -2,7 +2,8 @@
 
 Transactions are short and explicit (`Store.transaction()`), as in Optuna's RDB storage. A new
 database is created at the head revision; a database at any other revision is refused with a line
-that names the command to run, never migrated silently.
+that names the command to run, never migrated silently. Opening a database at head reads the
+version table with one query: Alembic is imported only to create or migrate a schema.
 """
 
 from __future__ import annotations
@@ -23,6 +24,9 @@ from .errors import SchemaError, UserError
 DEFAULT_URL = "sqlite:///dxnn.sqlite"
 ENV_VAR = "DXNN_DB"
 VERSION_TABLE = "dxnn_alembic_version"
+# The newest migration in migrations/versions (tests/store/test_migrations.py checks it), so that
+# opening a current database needs no Alembic.
+SCHEMA_HEAD = "0003"
 CONNECT_TIMEOUT_S = 5
 SQLITE_BUSY_TIMEOUT_MS = 60_000
 # Key of the PostgreSQL advisory lock that serialises schema creation between processes.
@@ -122,12 +126,6 @@ def alembic_config(connection: Connection | None = None):
     return config
 
 
-def head_revision() -> str:
-    from alembic.script import ScriptDirectory
-
-    return ScriptDirectory.from_config(alembic_config()).get_current_head()
-
-
 def known_revisions() -> set[str]:
     from alembic.script import ScriptDirectory
 
@@ -137,11 +135,9 @@ def known_revisions() -> set[str]:
 
 
 def current_revision(connection: Connection) -> str | None:
-    from alembic.runtime.migration import MigrationContext
-
-    context = MigrationContext.configure(connection, opts={"version_table": VERSION_TABLE})
-    heads = context.get_current_heads()
-    return heads[0] if heads else None
+    if not inspect(connection).has_table(VERSION_TABLE):
+        return None
+    return connection.execute(text(f"SELECT version_num FROM {VERSION_TABLE}")).scalar()
 
 
 def _our_tables_exist(connection: Connection) -> bool:
@@ -218,7 +214,7 @@ class Store:
                         )
                     self._upgrade(connection, "head")
                     return
-        head = head_revision()
+        head = SCHEMA_HEAD
         if revision == head:
             return
         if revision in known_revisions():

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from hypothesis import strategies as st
 
+from dxnn_db.catalog import ACTIVATIONS, LEARNING, parameter_count
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
-from dxnn_db.runtime.activations import ACTIVATIONS
-from dxnn_db.runtime.learning import LEARNING, parameter_count
 
 LAYERS = (0.0, 0.25, 0.5, 0.5, 0.75, 0.9)
 
@@ -22,8 +21,8 @@ def genotypes(
     sensors=None,
     actuators=None,
     max_neurons: int = 6,
-    activations=ACTIVATIONS.tags,
-    learning=LEARNING.tags,
+    activations=ACTIVATIONS,
+    learning=LEARNING,
     weight_limit: float = 3.0,
 ):
     """A valid genotype. `sensors`/`actuators` fix the ports as [(name, length)] when given."""

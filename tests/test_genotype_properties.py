@@ -7,6 +7,7 @@ import dataclasses
 import itertools
 import json
 
+from dxnn_db.sims.registry import Port, ScapeSpec, register
 from genotype_strategies import genotypes
 from hypothesis import given
 from hypothesis import strategies as st
@@ -17,13 +18,12 @@ from dxnn_db.config import resolve
 from dxnn_db.models import Agent, Population
 from dxnn_db.models.convert import insert_genotype, load_genotype
 from dxnn_db.mutators.clone import clone_agent, delete_genotype
-from dxnn_db.portable import export_agent, import_agent
-from dxnn_db.scapes import Port, ScapeInfo, register
+from dxnn_db.evolution.transfer import export_agent, import_agent
 
 SENSORS = [("near", 2), ("far", 3)]
 ACTUATORS = [("drive", 2), ("signal", 1)]
 register(
-    ScapeInfo(
+    ScapeSpec(
         "test-two-ports", tuple(Port(*p) for p in SENSORS), tuple(Port(*p) for p in ACTUATORS)
     )
 )

@@ -14,7 +14,8 @@ from dxnn_db.config import resolve
 from dxnn_db.errors import GenotypeError
 from dxnn_db.evolution.initialize import create_population
 from dxnn_db.models import Agent
-from dxnn_db.portable import export_agent, genotype_from_dict, genotype_to_dict
+from dxnn_db.evolution.transfer import export_agent
+from dxnn_db.portable import genotype_from_dict, genotype_to_dict
 
 
 @given(genotypes())

@@ -16,9 +16,8 @@ from types import SimpleNamespace
 from sqlalchemy import Text, and_, cast, func, select
 from sqlalchemy.orm import Session, aliased
 
+from ..catalog import ACTIVATIONS, LEARNING, parameter_count
 from ..models import Actuator, ActuatorInput, Agent, Core, Neuron, Population, Sensor, Synapse
-from ..runtime.activations import ACTIVATIONS
-from ..runtime.learning import LEARNING, parameter_count
 
 
 @dataclass(frozen=True)

@@ -6,25 +6,17 @@ benchmark resumes where it stopped when the same command is given again.
 
 from __future__ import annotations
 
-import json
-import math
 import time
 from pathlib import Path
 
 import click
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-from sqlalchemy import select
 
 from ..analysis import paper
-from ..analysis.report import BatchSummary, run_records, spending, summarise
-from ..config import Config, from_stored, resolve
-from ..evolution import experiments
-from ..evolution.experiments import Batch
-from ..models import GenerationStat, Population
-from .common import console, db_option, opened
-from .genotypes import set_option
+from ..sims.registry import scape_names, scape_spec
+from .common import console, db_option, echo_json, format_option, opened, set_option
 
-TASKS = click.Choice(["dpb-v", "dpb-nv", "dpb-nv-damped"])
+# The scapes that reproduce one of the paper's tables (their spec names it).
+TASKS = click.Choice([name for name in scape_names() if scape_spec(name).paper])
 runs_option = click.option("--runs", type=click.IntRange(1), default=100, show_default=True)
 workers_option = click.option(
     "--workers",
@@ -40,9 +32,7 @@ seed_option = click.option(
     show_default=True,
     help="Seed of the first run; run i uses seed + i.",
 )
-format_option = click.option(
-    "--format", "output", type=click.Choice(["table", "json"]), default="table", show_default=True
-)
+SUMMARY_HEADER = ["solved", "mean ev", "median", "std", "neurons (min-max)", "generalization"]
 
 
 @click.group()
@@ -50,15 +40,18 @@ def bench() -> None:
     """Benchmarks: the paper's tables and figures, run and printed beside its figures."""
 
 
-def _label(scape: str, config: Config) -> str:
-    """What a configuration changes from the scape's defaults, e.g. 'tuning=cmaes'."""
-    default = resolve(scape).to_dict()
-    changed = [f"{k}={json.dumps(v)}" for k, v in config.to_dict().items() if default.get(k) != v]
-    return " ".join(changed) or "defaults"
-
-
-def _run_batches(store, batches: list[Batch], workers: int, quiet: bool) -> float:
+def _run_batches(store, batches, workers: int, quiet: bool) -> float:
     """Run the batches with a progress bar; returns the wall time."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
+    from ..evolution import experiments
+
     total = sum(len(b.seeds) for b in batches)
     started = time.perf_counter()
     solved = 0
@@ -67,14 +60,12 @@ def _run_batches(store, batches: list[Batch], workers: int, quiet: bool) -> floa
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
-        console=console,
+        console=console(),
         disable=quiet,
         transient=True,
     ) as bar:
         task = bar.add_task("runs", total=total)
-        done_before = total
-        for batch in batches:
-            done_before -= len(experiments.prepare(store, batch))
+        done_before = total - sum(len(experiments.prepare(store, batch)) for batch in batches)
         bar.update(task, completed=done_before)
 
         def on_done(summary, seconds):
@@ -85,51 +76,6 @@ def _run_batches(store, batches: list[Batch], workers: int, quiet: bool) -> floa
         for batch in batches:
             experiments.run(store, batch, workers, on_done)
     return time.perf_counter() - started
-
-
-def count_cell(value) -> str:
-    """An evaluation count (or a mean of them) as a table cell: 1,234, or - when absent."""
-    return "-" if value is None else f"{value:,.0f}"
-
-
-def summary_cells(s: BatchSummary) -> list[str]:
-    """solved, mean, median, std, neurons (min-max), generalization (min): one batch's cells."""
-    neurons = (
-        "-"
-        if s.mean_neurons is None
-        else (f"{s.mean_neurons:.2f} ({s.min_neurons}-{s.max_neurons})")
-    )
-    generalization = (
-        "-"
-        if s.mean_generalization is None
-        else (f"{s.mean_generalization:.0f} (min {s.min_generalization})")
-    )
-    return [
-        f"{s.solved}/{s.runs}",
-        count_cell(s.mean_evaluations),
-        count_cell(s.median_evaluations),
-        count_cell(s.std_evaluations),
-        neurons,
-        generalization,
-    ]
-
-
-def _other_batches(session, task: str, key: str) -> list[tuple[str, BatchSummary]]:
-    """Every other complete batch of `task` recorded in this database, by configuration."""
-    groups: dict[str, list[Population]] = {}
-    for population in session.scalars(
-        select(Population).where(Population.name.like(f"bench-{task}-%"))
-    ):
-        batch_key = population.name.removeprefix(f"bench-{task}-").rsplit("-", 1)[0]
-        if batch_key != key:
-            groups.setdefault(batch_key, []).append(population)
-    rows = []
-    for members in groups.values():
-        if any(p.stage != "done" for p in members):
-            continue
-        label = _label(task, from_stored(task, members[0].config))
-        rows.append((label, summarise(run_records(session, [p.name for p in members]))))
-    return rows
 
 
 @bench.command()
@@ -143,42 +89,47 @@ def _other_batches(session, task: str, key: str) -> list[tuple[str, BatchSummary
 @db_option
 def dpb(task, runs, workers, seed, sets, output, explain, db_url) -> None:
     """Double pole balancing: RUNS seeded runs of TASK beside the paper's Table 1 or 2."""
+    from ..analysis.report import run_records, spending, summarise
+    from ..analysis.tables import count_cell, format_table, summary_cells
+    from ..config import resolve
+    from ..evolution import experiments
+
+    table = scape_spec(task).paper
     config = resolve(task, sets=sets)
-    batch = Batch(task, config, tuple(range(seed, seed + runs)))
+    batch = experiments.Batch(task, config, tuple(range(seed, seed + runs)))
     store = opened(db_url)
     seconds = _run_batches(store, [batch], workers, quiet=output == "json")
     with store.read() as session:
         records = run_records(session, batch.names)
         ours = summarise(records)
-        others = _other_batches(session, task, batch.key)
+        others = [
+            (label, summarise(run_records(session, names)))
+            for label, names in experiments.recorded_batches(session, task, batch.key)
+        ]
         spent = spending(session, batch.names)
-    label = f"DXNN (dxnn_db) {_label(task, config)}"
+    label = f"DXNN (dxnn_db) {experiments.label(task, config)}"
     if output == "json":
-        click.echo(
-            json.dumps(
-                {
-                    "task": task,
-                    "label": label,
-                    "wall_seconds": seconds,
-                    "summary": ours.as_dict(),
-                    "runs": [r.__dict__ for r in records],
-                    "paper": dict(paper.double_pole_rows(task)),
-                    "other_batches": [{"label": lab, "summary": s.as_dict()} for lab, s in others],
-                },
-                indent=1,
-            )
+        echo_json(
+            {
+                "task": task,
+                "label": label,
+                "wall_seconds": seconds,
+                "summary": ours.as_dict(),
+                "runs": [r.__dict__ for r in records],
+                "paper": dict(paper.double_pole_rows(table)),
+                "other_batches": [{"label": lab, "summary": s.as_dict()} for lab, s in others],
+            }
         )
         return
-    header = ["method", "solved", "mean ev", "median", "std", "neurons (min-max)", "generalization"]
     rows = [
         [method, "", count_cell(value), "", "", "", ""]
-        for method, value in paper.double_pole_rows(task)
+        for method, value in paper.double_pole_rows(table)
     ]
-    rows[-1][4] = paper.DXNN_NEURONS[task]
+    rows[-1][4] = paper.DXNN_NEURONS[table]
     rows.append([label, *summary_cells(ours)])
     rows += [[f"DXNN (dxnn_db) {lab}", *summary_cells(s)] for lab, s in others]
     click.echo(
-        f"{task}: paper {paper.TABLE[task]}, {runs} runs from seed {seed}, "
+        f"{task}: paper {table}, {runs} runs from seed {seed}, "
         f"{workers} workers, {seconds:.0f} s wall time"
         + (
             f"; the paper's peers generalised to {paper.PEER_GENERALIZATION} of 625"
@@ -186,7 +137,7 @@ def dpb(task, runs, workers, seed, sets, output, explain, db_url) -> None:
             else ""
         )
     )
-    print_table(header, rows)
+    click.echo(format_table(["method", *SUMMARY_HEADER], rows))
     if explain:
         _explain(spent)
 
@@ -207,32 +158,6 @@ def _explain(spent) -> None:
     )
 
 
-def print_table(header: list[str], rows: list[list[str]], left: tuple[int, ...] = (0,)) -> None:
-    """Columns padded to their widest cell; the `left` columns left-aligned, the rest right."""
-    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
-    for row in [header, *rows]:
-        click.echo(
-            "  ".join(
-                str(cell).ljust(w) if i in left else str(cell).rjust(w)
-                for i, (cell, w) in enumerate(zip(row, widths, strict=True))
-            )
-        )
-
-
-STUDIES = {
-    # paper Table 3: BaseMaxMistakes
-    "bmm": [{"base_max_mistakes": b} for b in (1, 5, 10, 20, 30, 50, 100)],
-    # paper Table 4: population size x BaseMaxMistakes 10 / 50
-    "popsize": [
-        {"population_size": p, "base_max_mistakes": b}
-        for b in (10, 50)
-        for p in (5, 10, 20, 50, 100)
-    ],
-    # paper Table 5: the weight RIM range label ±L (perturbations uniform in [-L/2, L/2])
-    "rim": [{"weight_limit": w} for w in (math.pi, math.pi / 2, 1.0, 0.5, 0.1)],
-}
-
-
 def _setting_label(setting: dict) -> str:
     return " ".join(
         f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in setting.items()
@@ -240,7 +165,7 @@ def _setting_label(setting: dict) -> str:
 
 
 @bench.command()
-@click.option("--study", type=click.Choice(sorted(STUDIES)), required=True)
+@click.option("--study", type=click.Choice(list(paper.ABLATION)), required=True)
 @click.option("--task", type=TASKS, default="dpb-nv-damped", show_default=True)
 @click.option("--runs", type=click.IntRange(1), default=10, show_default=True)
 @workers_option
@@ -250,44 +175,68 @@ def _setting_label(setting: dict) -> str:
 @db_option
 def ablation(study, task, runs, workers, seed, sets, output, db_url) -> None:
     """The paper's Tables 3 (bmm), 4 (popsize) and 5 (rim): one batch per setting."""
+    from ..analysis.report import run_records, summarise
+    from ..analysis.tables import count_cell, format_table, summary_cells
+    from ..config import resolve
+    from ..evolution import experiments
+
+    settings = paper.study_settings(study)
     batches = [
-        Batch(task, resolve(task, sets=sets, overrides=setting), tuple(range(seed, seed + runs)))
-        for setting in STUDIES[study]
+        experiments.Batch(
+            task, resolve(task, sets=sets, overrides=setting), tuple(range(seed, seed + runs))
+        )
+        for setting in settings
     ]
     store = opened(db_url)
     seconds = _run_batches(store, batches, workers, quiet=output == "json")
-    results = []
     with store.read() as session:
-        for setting, batch in zip(STUDIES[study], batches, strict=True):
-            results.append((setting, summarise(run_records(session, batch.names))))
+        results = [
+            (setting, summarise(run_records(session, batch.names)))
+            for setting, batch in zip(settings, batches, strict=True)
+        ]
+    # The paper's figures are for dpb-nv-damped with population 10 unless a setting says else.
+    published = {
+        i: paper.ABLATION[study][tuple(setting.items())]
+        if task == "dpb-nv-damped" and not sets
+        else None
+        for i, (setting, _) in enumerate(results)
+    }
     if output == "json":
-        click.echo(
-            json.dumps(
-                {
-                    "study": study,
-                    "task": task,
-                    "wall_seconds": seconds,
-                    "settings": [{"setting": s, "summary": r.as_dict()} for s, r in results],
-                },
-                indent=1,
-            )
+        echo_json(
+            {
+                "study": study,
+                "task": task,
+                "wall_seconds": seconds,
+                "settings": [
+                    {"setting": s, "summary": r.as_dict(), "paper": published[i]}
+                    for i, (s, r) in enumerate(results)
+                ],
+            }
         )
         return
     click.echo(
         f"{study} study on {task}: {runs} runs per setting; a run fails when unsolved "
         f"after 50,000 evaluations or 100 generations; {seconds:.0f} s wall time. "
-        "(The paper's values for this table are not in this workspace.)"
+        "paper: its Table "
+        + {"bmm": "3", "popsize": "4", "rim": "5"}[study]
+        + " (mean evaluations, mean neurons, failures)"
     )
-    header = [
-        "setting",
-        "solved",
-        "mean ev",
-        "median",
-        "std",
-        "neurons (min-max)",
-        "generalization",
-    ]
-    print_table(header, [[_setting_label(s), *summary_cells(r)] for s, r in results])
+    header = ["setting", *SUMMARY_HEADER, "paper ev", "paper neurons", "paper failed"]
+    rows = []
+    for i, (setting, summary) in enumerate(results):
+        figures = published[i]
+        rows.append(
+            [
+                _setting_label(setting),
+                *summary_cells(summary),
+                *(
+                    [count_cell(figures[0]), f"{figures[1]:.2f}", f"{figures[2]:.0%}"]
+                    if figures
+                    else ["-", "-", "-"]
+                ),
+            ]
+        )
+    click.echo(format_table(header, rows))
 
 
 @bench.command()
@@ -315,6 +264,13 @@ def ablation(study, task, runs, workers, seed, sets, output, db_url) -> None:
 @db_option
 def diversity(runs, sizes, workers, seed, png, sets, db_url) -> None:
     """Figs 8-9: Minimum Diversity per generation on dpb-nv-damped (a PNG plot and a table)."""
+    from ..analysis.plots import diversity_by_generation_plot, require_plotting
+    from ..analysis.status import diversity_by_generation
+    from ..analysis.tables import format_table
+    from ..config import resolve
+    from ..evolution import experiments
+
+    require_plotting()  # before any run: the plot is the point of the command
     try:
         population_sizes = [int(s) for s in sizes.split(",")]
     except ValueError:
@@ -324,7 +280,7 @@ def diversity(runs, sizes, workers, seed, png, sets, db_url) -> None:
     activation_lists = [("tanh",), ("tanh", "sin", "gaussian")]
     settings = [(size, functions) for functions in activation_lists for size in population_sizes]
     batches = [
-        Batch(
+        experiments.Batch(
             "dpb-nv-damped",
             resolve(
                 "dpb-nv-damped",
@@ -337,16 +293,12 @@ def diversity(runs, sizes, workers, seed, png, sets, db_url) -> None:
     ]
     store = opened(db_url)
     _run_batches(store, batches, workers, quiet=False)
-    curves = {}
     with store.read() as session:
-        for setting, batch in zip(settings, batches, strict=True):
-            per_generation: dict[int, list[int]] = {}
-            for stat in session.scalars(
-                select(GenerationStat).join(Population).where(Population.name.in_(batch.names))
-            ):
-                per_generation.setdefault(stat.generation, []).append(stat.diversity)
-            curves[setting] = {g: sum(v) / len(v) for g, v in sorted(per_generation.items())}
-    _plot_diversity(curves, activation_lists, png)
+        curves = {
+            setting: diversity_by_generation(session, batch.names)
+            for setting, batch in zip(settings, batches, strict=True)
+        }
+    diversity_by_generation_plot(curves, activation_lists, png)
     marks = [0, 1, 2, 5, 10, 20, 50, 99]
     header = ["population", "activations", *[f"gen {g}" for g in marks]]
     rows = [
@@ -364,32 +316,4 @@ def diversity(runs, sizes, workers, seed, png, sets, db_url) -> None:
         f"mean Minimum Diversity per generation, {runs} runs per setting (runs stop when "
         f"solved, so later generations average fewer runs); plot: {png}"
     )
-    print_table(header, rows)
-
-
-def _plot_diversity(curves, activation_lists, png: Path) -> None:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ModuleNotFoundError:
-        raise click.ClickException(
-            "the plot needs matplotlib: pip install 'dxnn_db[plot]'"
-        ) from None
-    figure, axes = plt.subplots(1, len(activation_lists), figsize=(11, 4), sharey=True)
-    for axis, functions in zip(axes, activation_lists, strict=True):
-        for (size, fs), curve in curves.items():
-            if fs == functions:
-                axis.plot(list(curve), list(curve.values()), label=f"population {size}")
-        axis.set_title("activation functions {" + ", ".join(functions) + "}")
-        axis.set_xlabel("generation")
-        axis.legend()
-    axes[0].set_ylabel("Minimum Diversity (mean over runs)")
-    figure.suptitle("dpb-nv-damped: Minimum Diversity per generation (paper Figs 8-9)")
-    figure.tight_layout()
-    figure.savefig(png, dpi=120)
-    plt.close(figure)
-
-
-COMMANDS = [bench]
+    click.echo(format_table(header, rows))

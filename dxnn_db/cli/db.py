@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import click
 
-from ..analysis.check import INVARIANTS, check
-from ..store import head_revision
 from .common import connected, db_option, opened
 
 
@@ -18,9 +16,11 @@ def db() -> None:
 @db_option
 def current(db_url: str | None) -> None:
     """Print the database's schema revision and whether it is current."""
+    from ..store import SCHEMA_HEAD
+
     store = connected(db_url)
     revision = store.revision()
-    head = head_revision()
+    head = SCHEMA_HEAD
     if revision is None:
         state = "empty (created at head when first used)"
     elif revision == head:
@@ -59,6 +59,8 @@ def downgrade(db_url: str | None, revision: str) -> None:
 @click.pass_context
 def check_command(ctx: click.Context, db_url: str | None, population: str | None) -> None:
     """Verify every genotype invariant; exit status 1 when any is violated."""
+    from ..analysis.check import INVARIANTS, check
+
     store = opened(db_url)
     with store.read() as session:
         if population is not None:

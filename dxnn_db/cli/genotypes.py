@@ -2,29 +2,11 @@
 
 from __future__ import annotations
 
-import secrets
 from pathlib import Path
 
 import click
 
-from ..analysis.queries import find_agent, history, lineage
-from ..analysis.tuples import render
-from ..config import resolve
-from ..evolution.initialize import create_population, next_free_name
-from ..models.convert import core_of, load_genotype
-from ..portable import export_agent, import_agent, read_file, write_file
-from .common import db_option, opened
-
-config_option = click.option(
-    "--config", "config_file", type=click.Path(path_type=Path), help="TOML configuration file."
-)
-set_option = click.option(
-    "--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override one configuration key."
-)
-
-
-def new_seed(seed: int | None) -> int:
-    return secrets.randbits(32) if seed is None else seed
+from .common import config_option, db_option, opened, set_option
 
 
 @click.command()
@@ -36,16 +18,15 @@ def new_seed(seed: int | None) -> int:
 @db_option
 def init(scape, name, seed, config_file, sets, db_url) -> None:
     """Create a population of seed agents for SCAPE (e.g. xor, dpb-v) without running it."""
+    from ..config import resolve
+    from ..evolution.initialize import new_population
+
     config = resolve(scape, config_file, sets)
     store = opened(db_url)
-    with store.transaction() as session:
-        name = name or next_free_name(session, scape)
-        population = create_population(
-            session, name=name, scape=scape, config=config, seed=new_seed(seed)
-        )
+    name, seed = new_population(store, scape, config, name=name, seed=seed)
     click.echo(
-        f"created population {population.name}: {config.population_size} seed agents of {scape}, "
-        f"seed {population.seed}\ninspect one with: dxnn show {population.name}/0 --tuples"
+        f"created population {name}: {config.population_size} seed agents of {scape}, "
+        f"seed {seed}\ninspect one with: dxnn show {name}/0 --tuples"
     )
 
 
@@ -55,6 +36,10 @@ def init(scape, name, seed, config_file, sets, db_url) -> None:
 @db_option
 def show(agent, tuples, db_url) -> None:
     """Show AGENT (POPULATION/SERIAL, or POPULATION for its champion)."""
+    from ..analysis.queries import find_agent, history, lineage
+    from ..analysis.tuples import render
+    from ..models.convert import core_of, load_genotype
+
     store = opened(db_url)
     with store.read() as session:
         population, row = find_agent(session, agent)
@@ -98,6 +83,10 @@ def show(agent, tuples, db_url) -> None:
 @db_option
 def export_command(agent, output, db_url) -> None:
     """Write AGENT's genotype to a portable JSON file (docs/genotype-format.md)."""
+    from ..analysis.queries import find_agent
+    from ..evolution.transfer import export_agent
+    from ..portable import write_file
+
     store = opened(db_url)
     with store.read() as session:
         population, row = find_agent(session, agent)
@@ -112,12 +101,12 @@ def export_command(agent, output, db_url) -> None:
 @db_option
 def import_command(file, population, db_url) -> None:
     """Add the genotype in FILE to a population as a new living agent."""
+    from ..evolution.transfer import import_agent
+    from ..portable import read_file
+
     document = read_file(file)
     store = opened(db_url)
     with store.transaction() as session:
         target, agent = import_agent(session, document, str(file), population)
         label = f"{target.name}/{agent.serial}"
     click.echo(f"imported {file} as {label}")
-
-
-COMMANDS = [init, show, export_command, import_command]

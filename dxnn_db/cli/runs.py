@@ -1,4 +1,4 @@
-"""`dxnn run`, `resume`, `status`, `list`: run populations and see where they are."""
+"""`dxnn run`, `resume`, `status`, `list`, `config`: run populations and see where they are."""
 
 from __future__ import annotations
 
@@ -6,18 +6,8 @@ import json
 import sys
 
 import click
-from rich.live import Live
-from rich.table import Table
-from sqlalchemy import func, select
 
-from ..analysis.queries import find_population
-from ..config import from_stored, resolve
-from ..evolution.driver import Driver, Summary
-from ..evolution.initialize import create_population, next_free_name
-from ..evolution.lease import holder_description, lease_is_free
-from ..models import Agent, GenerationStat, Population
-from .common import console, db_option, opened
-from .genotypes import config_option, new_seed, set_option
+from .common import config_option, console, db_option, echo_json, format_option, opened, set_option
 
 progress_option = click.option(
     "--progress",
@@ -47,11 +37,15 @@ class _Progress:
         self.rows: list[dict] = []
         self.tuned = 0
         self.agents = 0
-        self.live: Live | None = None
+        self.live = None
 
     def __enter__(self):
         if self.mode == "live":
-            self.live = Live(self._table(), console=console, refresh_per_second=4, transient=False)
+            from rich.live import Live
+
+            self.live = Live(
+                self._table(), console=console(), refresh_per_second=4, transient=False
+            )
             self.live.__enter__()
         return self
 
@@ -83,7 +77,9 @@ class _Progress:
             f"diversity {e['diversity']}" + ("  solved" if e["solved"] else "")
         )
 
-    def _table(self, current: dict | None = None) -> Table:
+    def _table(self, current: dict | None = None):
+        from rich.table import Table
+
         table = Table(
             title=f"max {self.max_evaluations:,} evaluations, {self.max_generations} generations",
             title_justify="left",
@@ -111,14 +107,17 @@ class _Progress:
         return table
 
 
-def _run(store, name: str, workers: int, progress: str) -> Summary:
+def _run(store, name: str, workers: int, progress: str) -> None:
+    from ..analysis.queries import find_population
+    from ..config import from_stored
+    from ..evolution.driver import Driver
+
     with store.read() as session:
         population = find_population(session, name)
         config = from_stored(population.scape, population.config)
     with _Progress(progress, config.max_evaluations, config.max_generations) as show:
-        driver = Driver(store, name, workers=workers, on_event=show)
         try:
-            summary = driver.run()
+            summary = Driver(store, name, workers=workers, on_event=show).run()
         except KeyboardInterrupt:
             click.echo(
                 f"\ninterrupted; nothing is lost: continue with `dxnn resume {name}`", err=True
@@ -126,10 +125,9 @@ def _run(store, name: str, workers: int, progress: str) -> Summary:
             raise SystemExit(130) from None
     if progress != "jsonl":
         _print_summary(summary)
-    return summary
 
 
-def _print_summary(summary: Summary) -> None:
+def _print_summary(summary) -> None:
     outcome = {
         "solved": "solved",
         "max_evaluations": "stopped at the evaluation limit",
@@ -169,6 +167,9 @@ def run(
     db_url,
 ) -> None:
     """Evolve a new population on SCAPE (xor, dpb-v, dpb-nv, dpb-nv-damped, …) until solved."""
+    from ..config import resolve
+    from ..evolution.initialize import new_population
+
     overrides = {
         key: value
         for key, value in (
@@ -179,9 +180,7 @@ def run(
     }
     config = resolve(scape, config_file, sets, overrides)
     store = opened(db_url)
-    with store.transaction() as session:
-        name = name or next_free_name(session, scape)
-        create_population(session, name=name, scape=scape, config=config, seed=new_seed(seed))
+    name, _ = new_population(store, scape, config, name=name, seed=seed)
     if progress != "jsonl":
         click.echo(f"population {name}: {scape}, seed stored; resume it with `dxnn resume {name}`")
     _run(store, name, workers, progress)
@@ -194,6 +193,8 @@ def run(
 @db_option
 def resume(name, workers, progress, db_url) -> None:
     """Continue population NAME from where it stopped (same result as an uninterrupted run)."""
+    from ..analysis.queries import find_population
+
     store = opened(db_url)
     with store.read() as session:
         population = find_population(session, name)
@@ -205,91 +206,36 @@ def resume(name, workers, progress, db_url) -> None:
     _run(store, name, workers, progress)
 
 
-def _status_row(session, population: Population) -> dict:
-    last = session.scalars(
-        select(GenerationStat)
-        .where(GenerationStat.population_id == population.id)
-        .order_by(GenerationStat.generation.desc())
-        .limit(1)
-    ).first()
-    alive = session.scalar(
-        select(func.count()).where(Agent.population_id == population.id, Agent.status == "alive")
-    )
-    running = not lease_is_free(population, _host())
-    return {
-        "name": population.name,
-        "scape": population.scape,
-        "seed": population.seed,
-        "generation": population.generation,
-        "stage": population.stage,
-        "outcome": population.outcome,
-        "evaluations": population.evaluations,
-        "alive": alive,
-        "champion": (
-            f"{population.name}/{population.champion_serial}"
-            if population.champion_serial is not None
-            else None
-        ),
-        "best_fitness": last.best_fitness if last else None,
-        "diversity": last.diversity if last else None,
-        "running": holder_description(population) if running else None,
-        "created_at": population.created_at.isoformat(timespec="seconds"),
-    }
-
-
-def _host() -> str:
-    import socket
-
-    return socket.gethostname()
-
-
 @click.command()
 @click.argument("name", required=False)
-@click.option(
-    "--format", "output", type=click.Choice(["table", "json"]), default="table", show_default=True
-)
+@format_option
 @db_option
 def status(name, output, db_url) -> None:
     """Where populations are (all, or NAME with its configuration and recent generations)."""
+    from ..analysis.queries import find_population
+    from ..analysis.status import population_detail, population_rows
+
     store = opened(db_url)
     with store.read() as session:
         if name is None:
-            rows = [
-                _status_row(session, p)
-                for p in session.scalars(select(Population).order_by(Population.id))
-            ]
-            if output == "json":
-                click.echo(json.dumps(rows, indent=1))
-            else:
-                _print_table(rows)
-            return
-        population = find_population(session, name)
-        row = _status_row(session, population)
-        row["config"] = population.config
-        stats = session.scalars(
-            select(GenerationStat)
-            .where(GenerationStat.population_id == population.id)
-            .order_by(GenerationStat.generation)
-        ).all()
-        row["generations"] = [
-            {
-                "generation": s.generation,
-                "evaluations": s.evaluations,
-                "best_fitness": s.best_fitness,
-                "mean_fitness": s.mean_fitness,
-                "min_fitness": s.min_fitness,
-                "mean_neurons": s.mean_neurons,
-                "diversity": s.diversity,
-                "population_size": s.population_size,
-                "champion": s.champion_serial,
-                "solved": s.solved,
-                "wall_time": s.wall_time,
-            }
-            for s in stats
-        ]
-    if output == "json":
-        click.echo(json.dumps(row, indent=1))
+            rows = population_rows(session)
+        else:
+            row = population_detail(session, find_population(session, name))
+    if name is None:
+        if output == "json":
+            echo_json(rows)
+        else:
+            _print_populations(rows)
         return
+    if output == "json":
+        echo_json(row)
+        return
+    _print_detail(row)
+
+
+def _print_detail(row: dict) -> None:
+    from ..analysis.tables import format_table
+
     state = row["outcome"] or f"stage {row['stage']}"
     click.echo(
         f"{row['name']}: {row['scape']}, seed {row['seed']}, generation {row['generation']}, "
@@ -302,64 +248,61 @@ def status(name, output, db_url) -> None:
         "configuration: "
         + ", ".join(f"{key}={json.dumps(value)}" for key, value in row["config"].items())
     )
-    table = Table(title="generations", title_justify="left")
-    for column in ("gen", "evaluations", "best", "mean", "min", "neurons", "diversity", "size"):
-        table.add_column(column, justify="right")
-    for g in row["generations"][-15:]:
-        table.add_row(
-            str(g["generation"]),
+    click.echo("generations")
+    header = ["gen", "evaluations", "best", "mean", "min", "neurons", "diversity", "size"]
+    rows = [
+        [
+            g["generation"],
             f"{g['evaluations']:,}",
             f"{g['best_fitness']:.5g}",
             f"{g['mean_fitness']:.5g}",
             f"{g['min_fitness']:.5g}",
             f"{g['mean_neurons']:.1f}",
-            str(g["diversity"]),
-            str(g["population_size"]),
-        )
-    console.print(table)
+            g["diversity"],
+            g["population_size"],
+        ]
+        for g in row["generations"][-15:]
+    ]
+    click.echo(format_table(header, rows, left=()))
 
 
-def _print_table(rows: list[dict]) -> None:
+def _print_populations(rows: list[dict]) -> None:
+    from ..analysis.tables import format_table
+
     if not rows:
         click.echo("no populations yet: start one with `dxnn run xor`")
         return
-    table = Table()
-    for column in (
-        "name",
-        "scape",
-        "generation",
-        "state",
-        "evaluations",
-        "best",
-        "champion",
-        "running",
-    ):
-        table.add_column(column)
-    for r in rows:
-        table.add_row(
+    header = ["name", "scape", "generation", "state", "evaluations", "best", "champion", "running"]
+    cells = [
+        [
             r["name"],
             r["scape"],
-            str(r["generation"]),
+            r["generation"],
             r["outcome"] or r["stage"],
             f"{r['evaluations']:,}",
             "-" if r["best_fitness"] is None else f"{r['best_fitness']:.5g}",
             r["champion"] or "-",
             r["running"] or "",
-        )
-    console.print(table)
+        ]
+        for r in rows
+    ]
+    click.echo(format_table(header, cells, left=(0, 1, 3, 6, 7)))
 
 
 @click.command(name="list")
+@format_option
 @db_option
-def list_command(db_url) -> None:
+def list_command(output, db_url) -> None:
     """The populations in the database."""
+    from ..analysis.status import population_rows
+
     store = opened(db_url)
     with store.read() as session:
-        rows = [
-            _status_row(session, p)
-            for p in session.scalars(select(Population).order_by(Population.id))
-        ]
-    _print_table(rows)
+        rows = population_rows(session)
+    if output == "json":
+        echo_json(rows)
+    else:
+        _print_populations(rows)
 
 
 @click.command(name="config")
@@ -368,6 +311,8 @@ def list_command(db_url) -> None:
 @set_option
 def config_command(scape, config_file, sets) -> None:
     """Print the configuration a run of SCAPE would use (validated), as TOML."""
+    from ..config import resolve
+
     config = resolve(scape, config_file, sets)
     options = config.to_dict()
     table = options.pop("scape")
@@ -377,6 +322,3 @@ def config_command(scape, config_file, sets) -> None:
         click.echo("\n[scape]")
         for key, value in table.items():
             click.echo(f"{key} = {json.dumps(value)}")
-
-
-COMMANDS = [run, resume, status, list_command, config_command]

@@ -17,8 +17,9 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 
 from sqlalchemy import select
+from sqlalchemy.orm import Session
 
-from ..config import Config
+from ..config import Config, from_stored, resolve
 from ..models import Population
 from ..store import Store, open_store
 from .driver import Driver, Summary
@@ -42,6 +43,28 @@ class Batch:
     @property
     def names(self) -> list[str]:
         return [self.name(seed) for seed in self.seeds]
+
+
+def label(scape: str, config: Config) -> str:
+    """What a configuration changes from the scape's defaults, e.g. 'tuning="cmaes"'."""
+    default = resolve(scape).to_dict()
+    changed = [f"{k}={json.dumps(v)}" for k, v in config.to_dict().items() if default.get(k) != v]
+    return " ".join(changed) or "defaults"
+
+
+def recorded_batches(session: Session, scape: str, exclude: str) -> list[tuple[str, list[str]]]:
+    """(label, run names) of every other finished batch of `scape` in this database."""
+    prefix = f"bench-{scape}-"
+    groups: dict[str, list[Population]] = {}
+    for population in session.scalars(select(Population).where(Population.name.like(f"{prefix}%"))):
+        key = population.name.removeprefix(prefix).rsplit("-", 1)[0]
+        if key != exclude:
+            groups.setdefault(key, []).append(population)
+    return [
+        (label(scape, from_stored(scape, members[0].config)), [p.name for p in members])
+        for members in groups.values()
+        if all(p.stage == "done" for p in members)
+    ]
 
 
 def prepare(store: Store, batch: Batch) -> list[str]:

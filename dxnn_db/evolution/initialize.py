@@ -9,6 +9,7 @@ layer 0 (neuron i fed by sensor i) and A1 + … + AK neurons at layer 0.5 feedin
 from __future__ import annotations
 
 import re
+import secrets
 
 import numpy as np
 from sqlalchemy import select
@@ -21,16 +22,18 @@ from ..models import Agent, Population
 from ..models.convert import insert_genotype
 from ..mutators.genes import choose, new_learning_parameters, new_modulatory_flag, new_weights
 from ..rng import Purpose, generator
-from ..scapes import ScapeInfo, scape_info
+from ..sims.registry import ScapeSpec, scape_spec
+from ..store import Store
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:+-]{0,99}$")
 
 
 def seed_genotype(
-    info: ScapeInfo, config: Config, rng: np.random.Generator, label: str
+    spec: ScapeSpec, config: Config, rng: np.random.Generator, label: str
 ) -> Genotype:
-    sensors = tuple(SensorGene(i, p.name, p.vector_length) for i, p in enumerate(info.sensors))
-    actuators = [(i, p) for i, p in enumerate(info.actuators)]
+    sensor_ports, actuator_ports = spec.morphology(config.scape)
+    sensors = tuple(SensorGene(i, p.name, p.vector_length) for i, p in enumerate(sensor_ports))
+    actuators = [(i, p) for i, p in enumerate(actuator_ports)]
     connected_sensors = [
         s for s in sensors if not config.seed_sensors or s.name in config.seed_sensors
     ]
@@ -126,7 +129,7 @@ def create_population(
         raise UserError(f"population {name!r} already exists: choose another --name, or resume it")
     if not 0 <= seed < 2**63:
         raise UserError(f"seed must be in 0 … 2**63 - 1, got {seed}")
-    info = scape_info(scape)
+    spec = scape_spec(scape)
     population = Population(
         name=name,
         scape=scape,
@@ -141,7 +144,7 @@ def create_population(
         session.add(agent)
         session.flush()
         rng = generator(seed, 0, serial, Purpose.SEED_AGENT)
-        insert_genotype(session, agent.id, seed_genotype(info, config, rng, f"{name}/{serial}"))
+        insert_genotype(session, agent.id, seed_genotype(spec, config, rng, f"{name}/{serial}"))
     return population
 
 
@@ -153,3 +156,21 @@ def next_free_name(session: Session, scape: str) -> str:
     while f"{prefix}-{n}" in taken:
         n += 1
     return f"{prefix}-{n}"
+
+
+def new_seed(seed: int | None) -> int:
+    """The given seed, else a random one (stored with the population, so the run is repeatable)."""
+    return secrets.randbits(32) if seed is None else seed
+
+
+def new_population(
+    store: Store, scape: str, config: Config, *, name: str | None = None, seed: int | None = None
+) -> tuple[str, int]:
+    """Create a population in its own transaction (the one path of `dxnn run`, `dxnn init` and
+    `dxnn_db.evolve`); returns its (name, seed)."""
+    with store.transaction() as session:
+        name = name or next_free_name(session, scape)
+        population = create_population(
+            session, name=name, scape=scape, config=config, seed=new_seed(seed)
+        )
+        return population.name, population.seed

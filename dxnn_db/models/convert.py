@@ -1,6 +1,7 @@
 """Genotype rows <-> plain data: `load_genotype` (the runtime's input) and `insert_genotype`.
 
-Loading is one SELECT per element table; inserting is one executemany per table.
+Loading is one SELECT per element table; inserting is one executemany per table. The columns are
+the genes' fields (genotype.py's field tables).
 """
 
 from __future__ import annotations
@@ -11,7 +12,17 @@ from sqlalchemy import bindparam, insert, select
 from sqlalchemy.orm import Session
 
 from ..errors import GenotypeError
-from ..genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
+from ..genotype import (
+    ACTUATOR_FIELDS,
+    NEURON_FIELDS,
+    SENSOR_FIELDS,
+    SYNAPSE_FIELDS,
+    ActuatorGene,
+    Genotype,
+    NeuronGene,
+    SensorGene,
+    SynapseGene,
+)
 from .genome import Actuator, ActuatorInput, Core, Neuron, Sensor, Synapse
 from .population import Agent, Population
 
@@ -25,11 +36,51 @@ def agent_label(session: Session, agent_id: int) -> str:
     return f"{row.name}/{row.serial}" if row else f"agent#{agent_id}"
 
 
-def _rows(table, *columns: str, order: tuple[str, ...] = ("number",)):
+_KIND_TO_PYTHON = {
+    "int": int,
+    "number": float,
+    "str": str,
+    "bool": bool,
+    "dict": lambda value: dict(value or {}),
+    "ints": lambda value: tuple(int(v) for v in value),
+    "numbers": lambda value: tuple(float(v) for v in value or ()),
+}
+# The gene classes, their element tables and field tables (genotype.py); actuator inputs are rows
+# of actuator_input, not a column.
+_ELEMENTS = (
+    (SensorGene, Sensor, SENSOR_FIELDS),
+    (ActuatorGene, Actuator, tuple(f for f in ACTUATOR_FIELDS if f.attr != "inputs")),
+    (NeuronGene, Neuron, NEURON_FIELDS),
+    (SynapseGene, Synapse, SYNAPSE_FIELDS),
+)
+
+
+def _reader(gene_class, fields):
+    """row -> gene: each column converted by its field's kind. A NULL number stays None (a bias,
+    a source of another link type); a NULL flag, table or list reads as False, {} or ()."""
+    convert = [
+        (f.attr, _KIND_TO_PYTHON[f.kind], f.kind in ("int", "number", "ints")) for f in fields
+    ]
+
+    def read(row, **extra):
+        values = {
+            attr: None if value is None and keeps_null else to_python(value)
+            for (attr, to_python, keeps_null), value in zip(convert, row, strict=True)
+        }
+        return gene_class(**values, **extra)
+
+    return read
+
+
+def _column(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _select(table, fields, order: tuple[str, ...] = ("number",)):
     """A prepared SELECT of one core's rows (built once: building statements is the slow part)."""
     t = table.__table__
     return (
-        select(*(t.c[name] for name in columns))
+        select(*(t.c[f.attr] for f in fields))
         .where(t.c.core_id == bindparam("core_id"))
         .order_by(*(t.c[name] for name in order))
     )
@@ -41,26 +92,15 @@ _CORE = select(
     Core.__table__.c.generation,
     Core.__table__.c.parameters,
 ).where(Core.__table__.c.agent_id == bindparam("agent"))
-_SENSORS = _rows(Sensor, "number", "name", "vector_length", "parameters")
-_ACTUATORS = _rows(Actuator, "number", "name", "vector_length", "parameters")
-_INPUTS = _rows(
-    ActuatorInput, "actuator_number", "neuron_number", order=("actuator_number", "position")
+_INPUTS = (
+    select(ActuatorInput.__table__.c.actuator_number, ActuatorInput.__table__.c.neuron_number)
+    .where(ActuatorInput.__table__.c.core_id == bindparam("core_id"))
+    .order_by(ActuatorInput.__table__.c.actuator_number, ActuatorInput.__table__.c.position)
 )
-_NEURONS = _rows(
-    Neuron, "number", "layer", "activation", "learning", "generation", "bias", "parameters"
-)
-_SYNAPSES = _rows(
-    Synapse,
-    "number",
-    "to_neuron",
-    "link_type",
-    "weights",
-    "from_neuron",
-    "from_sensor",
-    "sensor_list",
-    "sensor_index",
-    "modulatory",
-)
+_LOADERS = {
+    gene_class: (_select(table, fields), _reader(gene_class, fields))
+    for gene_class, table, fields in _ELEMENTS
+}
 
 
 def core_of(session: Session, agent_id: int):
@@ -81,45 +121,25 @@ def load_genotype(session: Session, agent_id: int, label: str | None = None) -> 
     inputs: dict[int, list[int]] = defaultdict(list)
     for actuator_number, neuron_number in connection.execute(_INPUTS, where):
         inputs[actuator_number].append(neuron_number)
+
+    def genes(gene_class):
+        statement, read = _LOADERS[gene_class]
+        return tuple(read(row) for row in connection.execute(statement, where))
+
+    actuators, read_actuator = _LOADERS[ActuatorGene]
+
     return Genotype(
         label=label or agent_label(session, agent_id),
         kind=core.kind,
         generation=core.generation,
         parameters=dict(core.parameters or {}),
-        sensors=tuple(
-            SensorGene(n, name, length, dict(p or {}))
-            for n, name, length, p in connection.execute(_SENSORS, where)
-        ),
+        sensors=genes(SensorGene),
         actuators=tuple(
-            ActuatorGene(n, name, length, tuple(inputs.get(n, ())), dict(p or {}))
-            for n, name, length, p in connection.execute(_ACTUATORS, where)
+            read_actuator(row, inputs=tuple(inputs.get(row.number, ())))
+            for row in connection.execute(actuators, where)
         ),
-        neurons=tuple(
-            NeuronGene(
-                row.number,
-                float(row.layer),
-                row.activation,
-                row.learning,
-                row.generation,
-                None if row.bias is None else float(row.bias),
-                tuple(float(v) for v in row.parameters or ()),
-            )
-            for row in connection.execute(_NEURONS, where)
-        ),
-        synapses=tuple(
-            SynapseGene(
-                number=row.number,
-                to_neuron=row.to_neuron,
-                link_type=row.link_type,
-                weights=tuple(float(w) for w in row.weights),
-                from_neuron=row.from_neuron,
-                from_sensor=row.from_sensor,
-                sensor_list=None if row.sensor_list is None else tuple(row.sensor_list),
-                sensor_index=row.sensor_index,
-                modulatory=bool(row.modulatory),
-            )
-            for row in connection.execute(_SYNAPSES, where)
-        ),
+        neurons=genes(NeuronGene),
+        synapses=genes(SynapseGene),
     )
 
 
@@ -135,65 +155,29 @@ def insert_genotype(session: Session, agent_id: int, genotype: Genotype) -> int:
         )
         .returning(Core.id)
     ).scalar_one()
-    rows = {
-        Sensor: [
-            dict(
-                core_id=core_id,
-                number=s.number,
-                name=s.name,
-                vector_length=s.vector_length,
-                parameters=s.parameters,
-            )
-            for s in genotype.sensors
-        ],
-        Actuator: [
-            dict(
-                core_id=core_id,
-                number=a.number,
-                name=a.name,
-                vector_length=a.vector_length,
-                parameters=a.parameters,
-            )
-            for a in genotype.actuators
-        ],
-        Neuron: [
-            dict(
-                core_id=core_id,
-                number=n.number,
-                layer=n.layer,
-                activation=n.activation,
-                learning=n.learning,
-                generation=n.generation,
-                bias=n.bias,
-                parameters=list(n.parameters),
-            )
-            for n in genotype.neurons
-        ],
-        Synapse: [
-            dict(
-                core_id=core_id,
-                number=s.number,
-                to_neuron=s.to_neuron,
-                link_type=s.link_type,
-                from_neuron=s.from_neuron,
-                from_sensor=s.from_sensor,
-                sensor_list=None if s.sensor_list is None else list(s.sensor_list),
-                sensor_index=s.sensor_index,
-                vector_length=len(s.weights),
-                weights=list(s.weights),
-                modulatory=s.modulatory,
-            )
-            for s in genotype.synapses
-        ],
-        ActuatorInput: [
-            dict(core_id=core_id, actuator_number=a.number, position=position, neuron_number=neuron)
-            for a in genotype.actuators
-            for position, neuron in enumerate(a.inputs)
-        ],
+    elements = {
+        SensorGene: genotype.sensors,
+        ActuatorGene: genotype.actuators,
+        NeuronGene: genotype.neurons,
+        SynapseGene: genotype.synapses,
     }
-    for table, values in rows.items():  # in foreign-key order
-        if values:
-            session.execute(insert(table), values)
+    for gene_class, table, fields in _ELEMENTS:  # in foreign-key order
+        rows = [
+            {"core_id": core_id, **{f.attr: _column(getattr(gene, f.attr)) for f in fields}}
+            for gene in elements[gene_class]
+        ]
+        if table is Synapse:
+            for row in rows:
+                row["vector_length"] = len(row["weights"])
+        if rows:
+            session.execute(insert(table), rows)
+    inputs = [
+        dict(core_id=core_id, actuator_number=a.number, position=position, neuron_number=neuron)
+        for a in genotype.actuators
+        for position, neuron in enumerate(a.inputs)
+    ]
+    if inputs:
+        session.execute(insert(ActuatorInput), inputs)
     session.execute(
         Agent.__table__.update()
         .where(Agent.id == agent_id)

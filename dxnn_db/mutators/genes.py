@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..catalog import modulated, parameter_count
 from ..config import Config
-from ..runtime.learning import modulated, parameter_count
 
 
 def choose(rng: np.random.Generator, options):

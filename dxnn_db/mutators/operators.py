@@ -17,10 +17,10 @@ import numpy as np
 from sqlalchemy import func, insert, select, update
 from sqlalchemy.orm import Session
 
+from ..catalog import modulated
 from ..config import Config
 from ..genotype import Genotype, SynapseGene
 from ..models import ActuatorInput, Neuron, Synapse
-from ..runtime.learning import modulated
 from .genes import choose, new_learning_parameters, new_modulatory_flag, new_weights
 
 SENSOR_LAYER, ACTUATOR_LAYER = -1.0, 1.0

@@ -5,9 +5,10 @@ The neuron's output is clamped to [-1, 1] by the network step, after the functio
 
 import math
 
+from .. import catalog
 from .registry import Registry
 
-ACTIVATIONS = Registry("activation function")
+ACTIVATIONS = Registry("activation function", catalog.ACTIVATIONS)
 
 
 @ACTIVATIONS.register("tanh")

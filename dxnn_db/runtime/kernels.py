@@ -88,26 +88,6 @@ def new_state(net: Net) -> State:
     return state
 
 
-class Runner:
-    """Convenience for Python callers (tests, tools): a net with its state. Hot loops call
-    `reset`/`step` directly from compiled code instead."""
-
-    def __init__(self, net: Net):
-        self.net = net
-        self.state = new_state(net)
-        self._out = np.zeros(net.n_outputs)
-
-    def reset(self) -> None:
-        reset(self.net, self.state.buf, self.state.w)
-
-    def step(self, inputs: Sequence[float] | np.ndarray) -> np.ndarray:
-        x = np.ascontiguousarray(inputs, dtype=np.float64)
-        if x.shape != (self.net.n_inputs,):
-            raise ValueError(f"expected {self.net.n_inputs} inputs, got shape {x.shape}")
-        step(self.net, self.state.buf, self.state.w, x, self._out)
-        return self._out.copy()
-
-
 class Batch(NamedTuple):
     """B networks joined into one: member b reads inputs[input_offsets[b]:input_offsets[b+1]]."""
 

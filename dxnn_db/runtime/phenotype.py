@@ -1,5 +1,7 @@
 """compile(genotype) -> Phenotype: the network as flat arrays for the compiled kernels.
 
+`compile_genotype` checks the genotype (dxnn_db.genotype.check_genotype) and flattens it.
+
 Layout (docs/network.md gives the meaning):
 - neurons are indexed in order of (layer, number);
 - every weight of every synapse is one *edge*; a neuron's edges are contiguous (`edge_ptr`, CSR);
@@ -16,10 +18,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import GenotypeError
-from ..genotype import Genotype
+from ..catalog import parameter_count
+from ..genotype import Genotype, check_genotype
 from .activations import ACTIVATIONS
-from .learning import LEARNING, parameter_count
+from .learning import LEARNING
 
 WEIGHT, BIAS, LEARNING_PARAMETER = 0, 1, 2
 DEFAULT_WEIGHT_CLAMP = 10 * np.pi
@@ -68,8 +70,6 @@ class Phenotype:
     param_synapse: np.ndarray  # int64[P]: synapse number of a weight, else -1
     param_slot: np.ndarray  # int64[P]: index in the synapse's weights / the learning parameters
     param_kind: np.ndarray  # int8[P]: WEIGHT, BIAS or LEARNING_PARAMETER
-    sensor_slices: tuple[tuple[int, int, int], ...]  # (sensor number, offset, length)
-    actuator_slices: tuple[tuple[int, int, int], ...]  # (actuator number, offset, length)
 
     @property
     def params(self) -> np.ndarray:
@@ -117,74 +117,37 @@ class GenotypeChanges:
 
 
 def compile_genotype(genotype: Genotype, weight_clamp: float = DEFAULT_WEIGHT_CLAMP) -> Phenotype:
-    """Flatten a genotype; every broken reference or unknown tag is a GenotypeError naming it."""
+    """Check a genotype (a GenotypeError names what is broken), then flatten it."""
+    check_genotype(genotype)
+    return flatten(genotype, weight_clamp)
 
-    def fail(message: str) -> GenotypeError:
-        return GenotypeError(f"agent {genotype.label}: {message}")
 
+def flatten(genotype: Genotype, weight_clamp: float = DEFAULT_WEIGHT_CLAMP) -> Phenotype:
+    """The arrays of a valid genotype (see `check_genotype`); nothing is checked here."""
     sensor_offset: dict[int, int] = {}
     sensor_length: dict[int, int] = {}
-    sensor_slices = []
     n_inputs = 0
     for sensor in sorted(genotype.sensors, key=lambda s: s.number):
         sensor_offset[sensor.number] = n_inputs
         sensor_length[sensor.number] = sensor.vector_length
-        sensor_slices.append((sensor.number, n_inputs, sensor.vector_length))
         n_inputs += sensor.vector_length
 
     neurons = sorted(genotype.neurons, key=lambda n: (n.layer, n.number))
     index = {neuron.number: i for i, neuron in enumerate(neurons)}
-    if len(index) != len(neurons):
-        raise fail("two neurons share a number")
     n = len(neurons)
     current, previous = n_inputs, n_inputs + n
-    for neuron in neurons:
-        if neuron.activation not in ACTIVATIONS:
-            raise fail(
-                f"neuron {neuron.number} has unknown activation function {neuron.activation!r} "
-                f"(known: {', '.join(ACTIVATIONS.tags)})"
-            )
-        if neuron.learning not in LEARNING:
-            raise fail(
-                f"neuron {neuron.number} has unknown learning method {neuron.learning!r} "
-                f"(known: {', '.join(LEARNING.tags)})"
-            )
-
     inputs_of: dict[int, list] = {neuron.number: [] for neuron in neurons}
     for synapse in sorted(genotype.synapses, key=lambda s: s.number):
-        if synapse.to_neuron not in inputs_of:
-            raise fail(f"synapse {synapse.number}: neuron {synapse.to_neuron} does not exist")
         inputs_of[synapse.to_neuron].append(synapse)
 
     def sources(synapse, target_layer: float) -> list[int]:
         """Buffer index of every value the synapse reads, in weight order."""
         if synapse.link_type == "neuron":
-            if synapse.from_neuron not in index:
-                raise fail(
-                    f"synapse {synapse.number} comes from neuron {synapse.from_neuron}, "
-                    "which does not exist"
-                )
             i = index[synapse.from_neuron]
             return [(previous if neurons[i].layer >= target_layer else current) + i]
-        if synapse.link_type == "all":
-            listed = synapse.sensor_list or ()
-        elif synapse.link_type in ("single", "block"):
-            listed = (synapse.from_sensor,)
-        else:
-            raise fail(f"synapse {synapse.number} has unknown link type {synapse.link_type!r}")
-        for sensor in listed:
-            if sensor not in sensor_offset:
-                raise fail(
-                    f"synapse {synapse.number} comes from sensor {sensor}, which does not exist"
-                )
         if synapse.link_type == "single":
-            element = synapse.sensor_index
-            if element is None or not 0 <= element < sensor_length[synapse.from_sensor]:
-                raise fail(
-                    f"synapse {synapse.number} reads element {element} of sensor "
-                    f"{synapse.from_sensor}, outside its vector"
-                )
-            return [sensor_offset[synapse.from_sensor] + element]
+            return [sensor_offset[synapse.from_sensor] + synapse.sensor_index]
+        listed = synapse.sensor_list if synapse.link_type == "all" else (synapse.from_sensor,)
         return [sensor_offset[s] + k for s in listed for k in range(sensor_length[s])]
 
     edge_ptr = [0]
@@ -195,11 +158,6 @@ def compile_genotype(genotype: Genotype, weight_clamp: float = DEFAULT_WEIGHT_CL
     for j, neuron in enumerate(neurons):
         for synapse in inputs_of[neuron.number]:
             read = sources(synapse, neuron.layer)
-            if len(read) != len(synapse.weights):
-                raise fail(
-                    f"synapse {synapse.number} has {len(synapse.weights)} weights for "
-                    f"{len(read)} input values"
-                )
             edge_src += read
             edge_mod += [synapse.modulatory] * len(read)
             weights += synapse.weights
@@ -216,32 +174,14 @@ def compile_genotype(genotype: Genotype, weight_clamp: float = DEFAULT_WEIGHT_CL
     lp = np.full(n, -1, dtype=np.int64)
     for j, neuron in enumerate(neurons):
         count = parameter_count(neuron.learning)
-        if len(neuron.parameters) < count:
-            raise fail(
-                f"neuron {neuron.number} has learning method {neuron.learning!r}, which needs "
-                f"{count} parameter(s), but its parameter list has {len(neuron.parameters)}"
-            )
         if count:
             lp[j] = len(weights) + len(extra)
             extra += neuron.parameters[:count]
             owner += [(j, -1, k, LEARNING_PARAMETER) for k in range(count)]
 
     out_src: list[int] = []
-    actuator_slices = []
     for actuator in sorted(genotype.actuators, key=lambda a: a.number):
-        if len(actuator.inputs) > actuator.vector_length:
-            raise fail(
-                f"actuator {actuator.number} has {len(actuator.inputs)} inputs for a vector of "
-                f"{actuator.vector_length}"
-            )
-        actuator_slices.append((actuator.number, len(out_src), actuator.vector_length))
-        for neuron_number in actuator.inputs:
-            if neuron_number not in index:
-                raise fail(
-                    f"actuator {actuator.number} gathers neuron {neuron_number}, "
-                    "which does not exist"
-                )
-            out_src.append(current + index[neuron_number])
+        out_src += [current + index[neuron_number] for neuron_number in actuator.inputs]
         out_src += [-1] * (actuator.vector_length - len(actuator.inputs))
 
     lm = np.array([LEARNING.code(neuron.learning) for neuron in neurons], dtype=np.int64)
@@ -271,6 +211,4 @@ def compile_genotype(genotype: Genotype, weight_clamp: float = DEFAULT_WEIGHT_CL
         param_synapse=owners[:, 1].copy(),
         param_slot=owners[:, 2].copy(),
         param_kind=owners[:, 3].astype(np.int8),
-        sensor_slices=tuple(sensor_slices),
-        actuator_slices=tuple(actuator_slices),
     )

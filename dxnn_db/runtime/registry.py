@@ -1,6 +1,7 @@
 """Registries of compiled scalar functions keyed by the tag stored in a neuron row.
 
-A function's integer code is its registration order; compiled code dispatches on that code (see
+A registry implements a catalogue of tags (dxnn_db/catalog.py): a tag must be listed there, and its
+integer code is its position in the catalogue. Compiled code dispatches on that code (see
 dispatch.py), because numba cannot cache calls through first-class function values.
 """
 
@@ -22,8 +23,9 @@ class Entry:
 
 
 class Registry:
-    def __init__(self, kind: str):
+    def __init__(self, kind: str, catalogue: tuple[str, ...]):
         self.kind = kind
+        self.catalogue = catalogue
         self._entries: dict[str, Entry] = {}
 
     def register(self, tag: str, **meta: Any) -> Callable[[Callable], Callable]:
@@ -32,8 +34,10 @@ class Registry:
         def decorate(function: Callable) -> Callable:
             if tag in self._entries:
                 raise ValueError(f"{self.kind} {tag!r} is registered twice")
+            if tag not in self.catalogue:
+                raise ValueError(f"{self.kind} {tag!r} is not in dxnn_db/catalog.py")
             compiled = njit(inline="always")(function)
-            self._entries[tag] = Entry(tag, len(self._entries), compiled, meta)
+            self._entries[tag] = Entry(tag, self.catalogue.index(tag), compiled, meta)
             return compiled
 
         return decorate
@@ -46,10 +50,11 @@ class Registry:
 
     @property
     def tags(self) -> tuple[str, ...]:
-        return tuple(self._entries)
+        return tuple(entry.tag for entry in self.entries())
 
     def entries(self) -> tuple[Entry, ...]:
-        return tuple(self._entries.values())
+        """In code order."""
+        return tuple(sorted(self._entries.values(), key=lambda entry: entry.code))
 
     def code(self, tag: str) -> int:
         return self._entries[tag].code

@@ -2,14 +2,19 @@
 
 A scape is built from plain options (so a worker process can build its own) and never sees the
 database. One `evaluate` call is one fitness computation — one evaluation in the paper's count.
+The built-in scapes are described in registry.py; a third-party scape (`dxnn run module:Class`, or
+the `dxnn_db.scapes` entry-point group) declares its spec here, as class attributes.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
-from ..runtime.phenotype import Net
+from .registry import Option, Port
+
+if TYPE_CHECKING:
+    from ..runtime.phenotype import Net
 
 
 @dataclass(frozen=True)
@@ -23,10 +28,19 @@ class Evaluation:
 
 
 class Scape:
-    """Base class of the private scapes (one network per episode)."""
+    """Base class of the private scapes (one network per episode).
+
+    Subclasses get their stored scape options as `options` (defaults filled in) and the spec's
+    keyword arguments; `name` is set by `make_scape`."""
+
+    # The spec of a third-party scape (built-in scapes are described in registry.py instead).
+    sensors: ClassVar[tuple[Port, ...]] = ()
+    actuators: ClassVar[tuple[Port, ...]] = ()
+    config_defaults: ClassVar[dict[str, Any]] = {}
+    option_specs: ClassVar[dict[str, Option]] = {}
+    doc: ClassVar[str] = ""
 
     name: str = ""
-    random: bool = False  # whether an episode depends on its seed
 
     def __init__(self, options: dict[str, Any] | None = None):
         self.options = dict(options or {})

@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import UserError
-from ..runtime.kernels import Runner
-from ..scapes import Option, Port, ScapeInfo
+from ..runtime.network import Network
 from .base import Evaluation, Scape
+from .registry import Option, Port, ScapeSpec
 
 OPTIONS = {
     "squash": Option("tanh", "unbounded observations: 'tanh' or 'none'", ("tanh", "none")),
@@ -41,8 +41,8 @@ def make_env(env_id: str, max_episode_steps: int | None = None):
     gymnasium = _gymnasium()
     try:
         return gymnasium.make(env_id, max_episode_steps=max_episode_steps)
-    except gymnasium.error.Error as err:
-        raise UserError(f"gymnasium cannot make {env_id!r}: {err}") from None
+    except Exception as err:  # noqa: BLE001 - an unknown id, an unimportable module: one line
+        raise UserError(f"gymnasium cannot make {env_id!r}: {type(err).__name__}: {err}") from None
 
 
 def _action_size(space) -> tuple[str, int]:
@@ -55,8 +55,8 @@ def _action_size(space) -> tuple[str, int]:
     raise UserError(f"gym scapes support Box and Discrete action spaces, not {space}")
 
 
-def describe(env_id: str) -> ScapeInfo:
-    """The scape catalogue entry of gym:ENV_ID (sizes read from the environment's spaces)."""
+def describe(env_id: str) -> ScapeSpec:
+    """The spec of gym:ENV_ID (port sizes read from the environment's spaces)."""
     from gymnasium import spaces
 
     env = make_env(env_id)
@@ -69,22 +69,21 @@ def describe(env_id: str) -> ScapeInfo:
         _, outputs = _action_size(env.action_space)
     finally:
         env.close()
-    return ScapeInfo(
+    return ScapeSpec(
         f"gym:{env_id}",
         (Port("observation", observations),),
         (Port("action", outputs),),
+        entry_point=f"{__name__}:GymScape",
         options=OPTIONS,
         doc=f"the Gymnasium environment {env_id}",
+        kwargs={"env_id": env_id},
     )
 
 
 class GymScape(Scape):
-    random = True
-
-    def __init__(self, name: str, options: dict[str, Any] | None = None):
+    def __init__(self, options: dict[str, Any] | None = None, *, env_id: str):
         super().__init__(options)
-        self.name = name
-        self.env_id = name.removeprefix("gym:")
+        self.env_id = env_id
         self.env = make_env(self.env_id, self.options.get("max_episode_steps"))
         from gymnasium import spaces
 
@@ -124,11 +123,11 @@ class GymScape(Scape):
         return action.reshape(space.shape).astype(space.dtype)
 
     def evaluate(self, net, episode_seed: int) -> Evaluation:
-        runner = Runner(net)
+        network = Network(net)
         observation, _ = self.env.reset(seed=episode_seed % 2**32)
         total = 0.0
         while True:
-            outputs = runner.step(self.observe(observation))
+            outputs = network.step(self.observe(observation))
             observation, reward, terminated, truncated, _ = self.env.step(self.act(outputs))
             total += float(reward)
             if terminated or truncated:

@@ -33,8 +33,6 @@ def xor_episode(net, buf, w, inputs, targets, out):
 
 
 class Xor(Scape):
-    name = "xor"
-
     def evaluate(self, net, episode_seed: int) -> Evaluation:
         state = new_state(net)
         sse, worst = xor_episode(net, state.buf, state.w, INPUTS, TARGETS, np.zeros(1))

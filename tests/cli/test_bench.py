@@ -87,8 +87,10 @@ def test_ablation_runs_one_batch_per_setting_of_the_study(dxnn_inprocess, sqlite
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     limits = [s["setting"]["weight_limit"] for s in report["settings"]]
-    assert limits == [math.pi, math.pi / 2, 1.0, 0.5, 0.1]  # Table 5: ±π … ±0.1
+    assert limits == [math.pi, math.pi / 2, 1.0, 0.5, 0.3, 0.2]  # Table 5: ±π … ±0.2
+    assert all(s["setting"]["base_max_mistakes"] == 50 for s in report["settings"])
     assert all(s["summary"]["runs"] == 1 for s in report["settings"])
+    assert all(s["paper"] is None for s in report["settings"])  # the paper ran dpb-nv-damped
     stored = sorted(p.config["weight_limit"] for p in populations(sqlite_url).values())
     assert stored == sorted(limits)
 

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from dxnn_db.sims.registry import Port, ScapeSpec, scape_spec
 from sqlalchemy import select
 
 from dxnn_db.config import resolve
@@ -14,13 +15,12 @@ from dxnn_db.evolution.initialize import create_population, next_free_name, seed
 from dxnn_db.models import Agent, Population
 from dxnn_db.models.convert import load_genotype
 from dxnn_db.rng import Purpose, generator
-from dxnn_db.scapes import Port, ScapeInfo, scape_info
 
 
 def _seed(scape: str, seed: int = 1, serial: int = 0, **config):
     cfg = resolve(scape, sets=[f"{k}={v!r}".replace("'", '"') for k, v in config.items()])
     return seed_genotype(
-        scape_info(scape), cfg, generator(seed, 0, serial, Purpose.SEED_AGENT), "t/0"
+        scape_spec(scape), cfg, generator(seed, 0, serial, Purpose.SEED_AGENT), "t/0"
     )
 
 
@@ -56,7 +56,7 @@ def test_initial_weight_range_is_configurable():
 
 
 def test_several_sensors_and_actuators_give_two_fully_connected_layers():
-    info = ScapeInfo(
+    info = ScapeSpec(
         "two-by-two",
         (Port("range", 5), Port("color", 5)),
         (Port("drive", 2), Port("signal", 1)),
@@ -84,7 +84,7 @@ def test_several_sensors_and_actuators_give_two_fully_connected_layers():
 
 
 def test_seed_sensors_choose_the_connected_sensors():
-    info = ScapeInfo("two", (Port("range", 5), Port("color", 5)), (Port("drive", 2),))
+    info = ScapeSpec("two", (Port("range", 5), Port("color", 5)), (Port("drive", 2),))
     config = resolve("xor").__class__(seed_sensors=("range",))
     genotype = seed_genotype(info, config, np.random.default_rng(0), "t/0")
     assert len(genotype.sensors) == 2  # both stay in the core's list for add_sensor_tag
@@ -111,7 +111,7 @@ def test_create_population_stores_the_seed_agents(store):
         for agent in agents:
             stored = load_genotype(session, agent.id, "t/0")
             expected = seed_genotype(
-                scape_info("xor"), config, generator(9, 0, agent.serial, Purpose.SEED_AGENT), "t/0"
+                scape_spec("xor"), config, generator(9, 0, agent.serial, Purpose.SEED_AGENT), "t/0"
             )
             assert stored == expected
 

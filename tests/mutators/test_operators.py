@@ -21,11 +21,13 @@ from collections import Counter
 
 import numpy as np
 import pytest
+from dxnn_db.sims.registry import Port, ScapeSpec, register
 from hypothesis import given
 from hypothesis import strategies as st
 from sqlalchemy import func, select
 
 from dxnn_db.analysis.check import check
+from dxnn_db.catalog import ACTIVATIONS, LEARNING, parameter_count
 from dxnn_db.config import resolve
 from dxnn_db.evolution.initialize import create_population
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
@@ -37,11 +39,8 @@ from dxnn_db.mutators.clone import clone_agent, delete_genotype
 from dxnn_db.mutators.operators import MutationContext, NothingToDo
 from dxnn_db.mutators.phase import MAX_DRAWS, mutate
 from dxnn_db.rng import Purpose, generator
-from dxnn_db.runtime.activations import ACTIVATIONS
-from dxnn_db.runtime.kernels import Runner
-from dxnn_db.runtime.learning import LEARNING, parameter_count
+from dxnn_db.runtime.network import Network
 from dxnn_db.runtime.phenotype import compile_genotype
-from dxnn_db.scapes import Port, ScapeInfo, register
 from dxnn_db.store import open_store
 
 HALF_PI = math.pi / 2  # new weights are uniform in [-pi/2, pi/2] (config default)
@@ -60,7 +59,7 @@ SCAPE = "test-mutation-ports"
 PORT_SENSORS = (("near", 2), ("far", 3))
 PORT_ACTUATORS = (("drive", 2), ("signal", 1))
 register(
-    ScapeInfo(
+    ScapeSpec(
         SCAPE,
         tuple(Port(*p) for p in PORT_SENSORS),
         tuple(Port(*p) for p in PORT_ACTUATORS),
@@ -324,7 +323,7 @@ NEURON_SOURCES = ("neuron", "single", "block", "all")
 
 def test_add_neuron_adds_one_neuron_in_an_existing_layer_with_one_input_and_one_output(store):
     config = _config(
-        f"activations={_tags(['tanh', 'sin', 'gaussian'])}", f"learning={_tags(LEARNING.tags)}"
+        f"activations={_tags(['tanh', 'sin', 'gaussian'])}", f"learning={_tags(LEARNING)}"
     )
     seen = Counter()
     with store.transaction() as session:
@@ -369,14 +368,14 @@ def test_add_neuron_adds_one_neuron_in_an_existing_layer_with_one_input_and_one_
             seen[f"lm {new.learning}"] += 1
     assert {f"from {k}" for k in NEURON_SOURCES} <= set(seen)
     assert {"to neuron", "to actuator", "layer 0.0", "layer 0.5"} <= set(seen)
-    assert {f"lm {lm}" for lm in LEARNING.tags} <= set(seen)
+    assert {f"lm {lm}" for lm in LEARNING} <= set(seen)
 
 
 # --- 1. add_link -----------------------------------------------------------------------------
 
 
 def test_add_link_adds_one_new_link_recurrent_or_not(store):
-    config = _config(f"learning={_tags(LEARNING.tags)}")
+    config = _config(f"learning={_tags(LEARNING)}")
     seen = Counter()
     layer = {n.number: n.layer for n in BASE.neurons}
     old_keys = {link_key(s) for s in BASE.synapses}
@@ -495,7 +494,7 @@ def check_splice(before: Genotype, after: Genotype, applied, config) -> tuple[st
 
 @pytest.mark.parametrize("mode", ["neutral", "fresh"])
 def test_splice_replaces_a_feed_forward_link(store, mode):
-    config = _config(f"splice_weights={mode}", f"learning={_tags(LEARNING.tags)}")
+    config = _config(f"splice_weights={mode}", f"learning={_tags(LEARNING)}")
     seen = Counter()
     with store.transaction() as session:
         for seed in range(50):
@@ -622,7 +621,7 @@ def test_change_activation_with_one_function_does_nothing(store):
 
 
 def test_change_learning_picks_another_method_with_fresh_parameters(store):
-    config = _config(f"learning={_tags(LEARNING.tags)}")
+    config = _config(f"learning={_tags(LEARNING)}")
     seen = Counter()
     with store.transaction() as session:
         for seed in range(60):
@@ -632,7 +631,7 @@ def test_change_learning_picks_another_method_with_fresh_parameters(store):
             assert not (d.new_neurons or d.new_synapses or d.removed_synapses)
             assert not d.changed_actuators
             ((number, (old, new)),) = d.changed_neurons.items()
-            assert new.learning != old.learning and new.learning in LEARNING.tags
+            assert new.learning != old.learning and new.learning in LEARNING
             assert len(new.parameters) == parameter_count(new.learning)
             assert all(-0.5 <= p <= 0.5 for p in new.parameters)
             if new.parameters:
@@ -917,7 +916,7 @@ def counted(monkeypatch):
 
 def test_phase_generation_rows_and_agent(store):
     config = _config(
-        f"activations={_tags(['tanh', 'sin', 'cos'])}", f"learning={_tags(LEARNING.tags)}"
+        f"activations={_tags(['tanh', 'sin', 'cos'])}", f"learning={_tags(LEARNING)}"
     )
     seen = Counter()
     with store.transaction() as session:
@@ -1086,8 +1085,8 @@ def _run_chain(session, config, seed, steps, name):
 
 
 RICH_CONFIG = (
-    f"activations={_tags(ACTIVATIONS.tags)}",
-    f"learning={_tags(LEARNING.tags)}",
+    f"activations={_tags(ACTIVATIONS)}",
+    f"learning={_tags(LEARNING)}",
     "sensor_tag_probability=0.2",
     "actuator_tag_probability=0.2",
     'seed_sensors=["near"]',
@@ -1146,8 +1145,8 @@ def evolve(session, seed: int, clones: int, living_limit: int = 6, recent: int =
     operators applied."""
     variant = seed % 4
     sets = [
-        f"activations={_tags(ACTIVATIONS.tags)}",
-        f"learning={_tags(LEARNING.tags)}",
+        f"activations={_tags(ACTIVATIONS)}",
+        f"learning={_tags(LEARNING)}",
         "sensor_tag_probability=0.2",
         "actuator_tag_probability=0.2",
         "population_size=3",
@@ -1175,7 +1174,7 @@ def evolve(session, seed: int, clones: int, living_limit: int = 6, recent: int =
         assert_phase(
             parent, after, applied, _rows(session, child), session.get(Agent, child), config
         )
-        runner = Runner(compile_genotype(after, config.weight_clamp).net)
+        runner = Network(compile_genotype(after, config.weight_clamp).net)
         for _ in range(CYCLES):
             out = runner.step(rng.uniform(-1, 1, inputs))
             assert out.shape == (outputs,)

@@ -16,7 +16,8 @@ from hypothesis import strategies as st
 
 from dxnn_db.errors import GenotypeError
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
-from dxnn_db.runtime.kernels import Runner, concat, new_state, reset, step
+from dxnn_db.runtime.kernels import concat, new_state, reset, step
+from dxnn_db.runtime.network import Network
 from dxnn_db.runtime.phenotype import BIAS, LEARNING_PARAMETER, WEIGHT, compile_genotype
 from dxnn_db.runtime.reference import ReferenceNetwork
 
@@ -33,7 +34,7 @@ def _inputs(genotype: Genotype, data) -> list[list[float]]:
 def test_fast_path_equals_reference_on_random_genotypes(genotype, data):
     """Recurrent, plastic and modulated networks included; 1e-12 over several cycles and a reset."""
     reference = ReferenceNetwork(genotype)
-    fast = Runner(compile_genotype(genotype).net)
+    fast = Network(compile_genotype(genotype).net)
     inputs = _inputs(genotype, data)
     for episode in range(2):
         for x in inputs:
@@ -47,8 +48,8 @@ def test_fast_path_equals_reference_on_random_genotypes(genotype, data):
 def test_a_batch_steps_every_member_as_if_alone(members, data):
     phenotypes = [compile_genotype(g) for g in members]
     batch = concat([p.net for p in phenotypes])
-    joined = Runner(batch.net)
-    alone = [Runner(p.net) for p in phenotypes]
+    joined = Network(batch.net)
+    alone = [Network(p.net) for p in phenotypes]
     streams = [_inputs(g, data) for g in members]
     for cycle in range(CYCLES):
         outputs = joined.step(np.concatenate([s[cycle] for s in streams]))
@@ -109,14 +110,14 @@ def test_a_net_reads_its_parameter_array_so_tuning_never_recompiles():
     phenotype = compile_genotype(_two_neurons())
     params = phenotype.params.copy()
     net = phenotype.with_params(params)
-    before = Runner(net).step([1.0, 1.0, 1.0])
+    before = Network(net).step([1.0, 1.0, 1.0])
     params[1] += 1.0
-    assert Runner(net).step([1.0, 1.0, 1.0]) != before
+    assert Network(net).step([1.0, 1.0, 1.0]) != before
 
 
 def test_learning_never_changes_the_genotype_weights():
     phenotype = compile_genotype(_two_neurons())
-    runner = Runner(phenotype.net)
+    runner = Network(phenotype.net)
     for _ in range(20):
         runner.step([1.0, -1.0, 0.5])
     assert not np.allclose(runner.state.w, phenotype.params[: phenotype.net.n_edges])
@@ -128,7 +129,9 @@ def test_learning_never_changes_the_genotype_weights():
 def test_a_phenotype_is_plain_picklable_data():
     phenotype = compile_genotype(_two_neurons())
     clone = pickle.loads(pickle.dumps(phenotype))
-    assert np.array_equal(Runner(clone.net).step([1, 2, 3]), Runner(phenotype.net).step([1, 2, 3]))
+    assert np.array_equal(
+        Network(clone.net).step([1, 2, 3]), Network(phenotype.net).step([1, 2, 3])
+    )
     assert len(pickle.dumps(phenotype)) < 4000
 
 
@@ -165,20 +168,21 @@ def test_kernels_are_callable_from_compiled_code():
 
     phenotype = compile_genotype(_two_neurons())
     state = new_state(phenotype.net)
-    runner = Runner(phenotype.net)
+    runner = Network(phenotype.net)
     expected = sum(runner.step([1.0, 1.0, 1.0])[0] for _ in range(50))
     assert episode(phenotype.net, state.buf, state.w, 50) == pytest.approx(expected, abs=1e-12)
 
 
 _CACHE_PROBE = """
 import json, sys
-from dxnn_db.runtime.kernels import Runner, step
+from dxnn_db.runtime.kernels import step
+from dxnn_db.runtime.network import Network
 from dxnn_db.runtime.phenotype import compile_genotype
 from dxnn_db.genotype import *
 g = Genotype("p/0", "neural", 0, (SensorGene(0, "s", 1),), (ActuatorGene(0, "a", 1, (0,)),),
              (NeuronGene(0, 0.0, "tanh", "none", 0),),
              (SynapseGene(0, 0, "block", (1.0,), from_sensor=0),))
-Runner(compile_genotype(g).net).step([0.5])
+Network(compile_genotype(g).net).step([0.5])
 print(json.dumps({"hits": sum(step.stats.cache_hits.values()),
                   "misses": sum(step.stats.cache_misses.values())}))
 """

@@ -15,7 +15,7 @@ import pytest
 
 from dxnn_db.errors import GenotypeError
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
-from dxnn_db.runtime.kernels import Runner
+from dxnn_db.runtime.network import Network as CompiledNetwork
 from dxnn_db.runtime.phenotype import DEFAULT_WEIGHT_CLAMP, compile_genotype
 from dxnn_db.runtime.reference import ACTIVATIONS, LEARNING, ReferenceNetwork
 
@@ -25,7 +25,7 @@ class FastNetwork:
 
     def __init__(self, genotype: Genotype, weight_clamp: float = DEFAULT_WEIGHT_CLAMP):
         self.phenotype = compile_genotype(genotype, weight_clamp)
-        self.runner = Runner(self.phenotype.net)
+        self.runner = CompiledNetwork(self.phenotype.net)
         self.genotype = genotype
 
     def reset(self) -> None:

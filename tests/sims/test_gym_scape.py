@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from dxnn_db.sims.registry import scape_spec
 
 from dxnn_db.config import resolve
 from dxnn_db.errors import UserError
@@ -11,7 +12,6 @@ from dxnn_db.evolution.driver import Driver
 from dxnn_db.evolution.initialize import create_population, seed_genotype
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from dxnn_db.runtime.phenotype import compile_genotype
-from dxnn_db.scapes import scape_info
 from dxnn_db.sims import make_scape
 from dxnn_db.sims.dpb.physics import START_STATE, params
 from dxnn_db.sims.dpb.scape import balance
@@ -20,10 +20,10 @@ CARTPOLE_BUDGET = 1_000  # evaluations (lockstep) allowed per CartPole run
 
 
 def test_ports_are_sized_from_the_spaces():
-    cartpole = scape_info("gym:CartPole-v1")
+    cartpole = scape_spec("gym:CartPole-v1")
     assert [(p.name, p.vector_length) for p in cartpole.sensors] == [("observation", 4)]
     assert [(p.name, p.vector_length) for p in cartpole.actuators] == [("action", 2)]
-    pendulum = scape_info("gym:Pendulum-v1")
+    pendulum = scape_spec("gym:Pendulum-v1")
     assert pendulum.sensors[0].vector_length == 3 and pendulum.actuators[0].vector_length == 1
 
 
@@ -45,7 +45,7 @@ def test_observations_are_scaled_and_actions_mapped():
 
 def test_unknown_environments_are_one_clear_error(dxnn, sqlite_url):
     with pytest.raises(UserError, match="gymnasium cannot make 'NoSuchEnv-v9'"):
-        scape_info("gym:NoSuchEnv-v9")
+        scape_spec("gym:NoSuchEnv-v9")
     result = dxnn("run", "gym:NoSuchEnv-v9", "--db", sqlite_url)
     assert result.returncode == 2 and result.stderr.count("\n") == 1
 
@@ -110,6 +110,6 @@ def test_double_pole_runs_through_the_gym_path(sqlite_store):
     assert summary.outcome in ("solved", "max_evaluations")
     assert 60 <= summary.evaluations <= 64
     seed = seed_genotype(
-        scape_info("gym:dxnn/DoublePole-v0"), config, np.random.default_rng(0), "x"
+        scape_spec("gym:dxnn/DoublePole-v0"), config, np.random.default_rng(0), "x"
     )
     assert len(seed.neurons) == 1 and seed.synapses[0].vector_length == 6

@@ -11,7 +11,7 @@ from sqlalchemy import inspect, text
 
 from dxnn_db.errors import SchemaError
 from dxnn_db.models import Base
-from dxnn_db.store import VERSION_TABLE, Store, head_revision, open_store
+from dxnn_db.store import SCHEMA_HEAD, VERSION_TABLE, Store, alembic_config, open_store
 
 
 def _set_revision(store: Store, revision: str) -> None:
@@ -19,8 +19,14 @@ def _set_revision(store: Store, revision: str) -> None:
         connection.execute(text(f"UPDATE {VERSION_TABLE} SET version_num = :r"), {"r": revision})
 
 
+def test_schema_head_constant_is_the_newest_migration():
+    from alembic.script import ScriptDirectory
+
+    assert ScriptDirectory.from_config(alembic_config()).get_current_head() == SCHEMA_HEAD
+
+
 def test_new_database_is_created_at_head(store):
-    assert store.revision() == head_revision()
+    assert store.revision() == SCHEMA_HEAD
     tables = set(inspect(store.engine).get_table_names())
     assert set(Base.metadata.tables) <= tables
     assert VERSION_TABLE in tables
@@ -40,7 +46,7 @@ def test_older_revision_is_refused_with_the_upgrade_command(db_url):
     with pytest.raises(SchemaError, match=r"older than this dxnn_db .*run `dxnn db upgrade --db"):
         open_store(db_url)
     before, after = store.upgrade()
-    assert (before, after) == ("0001", head_revision())
+    assert (before, after) == ("0001", SCHEMA_HEAD)
     open_store(db_url).dispose()
     store.dispose()
 
@@ -77,7 +83,7 @@ def test_upgrade_and_downgrade_round_trip(db_url):
     assert store.revision() is None
     assert not set(Base.metadata.tables) & set(inspect(store.engine).get_table_names())
     store.upgrade()
-    assert store.revision() == head_revision()
+    assert store.revision() == SCHEMA_HEAD
     with store.engine.connect() as connection:
         context = MigrationContext.configure(
             connection, opts={"version_table": VERSION_TABLE, "compare_type": True}
@@ -112,4 +118,4 @@ def test_many_processes_creating_one_new_database(db_url):
         barrier = manager.Barrier(4)
         with context.Pool(4) as pool:
             revisions = pool.starmap(_open, [(db_url, barrier)] * 4)
-    assert revisions == [head_revision()] * 4
+    assert revisions == [SCHEMA_HEAD] * 4

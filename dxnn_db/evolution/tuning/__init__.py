@@ -3,7 +3,8 @@
 A strategy is a function `(problem: TuningProblem) -> None` that calls `problem.evaluate` until it
 decides to stop (or `problem.done`); `problem` counts every evaluation, tracks the best parameters,
 the goal and the budget, so every strategy is counted and stopped the same way. Adding a strategy
-is one module with one `@strategy("name")` function (see rim.py).
+is one module with one `@strategy("name")` function (see rim.py) and its name in
+dxnn_db/catalog.py, which configuration validation reads without importing this package.
 """
 
 from __future__ import annotations
@@ -17,10 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from ... import catalog
 from ...config import Config
 from ...rng import Purpose, generator
 from ...runtime.phenotype import Phenotype
-from ...sims import make_scape
+from ...sims.registry import make_scape
 from .problem import TuningProblem, targeted_neurons
 
 Strategy = Callable[[TuningProblem], None]
@@ -29,6 +31,8 @@ _STRATEGIES: dict[str, Strategy] = {}
 
 def strategy(name: str) -> Callable[[Strategy], Strategy]:
     def register(function: Strategy) -> Strategy:
+        if name not in catalog.TUNING_STRATEGIES:
+            raise ValueError(f"tuning strategy {name!r} is not in dxnn_db/catalog.py")
         _STRATEGIES[name] = function
         return function
 

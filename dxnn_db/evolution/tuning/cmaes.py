@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ... import catalog
+from ...errors import UserError
 from . import strategy
 from .problem import TuningProblem
 
@@ -22,15 +24,12 @@ def cmaes(problem: TuningProblem) -> None:
     try:
         import cma
     except ModuleNotFoundError:
-        raise RuntimeError(
-            "tuning = 'cmaes' needs the cma package: pip install 'dxnn_db[cmaes]'"
-        ) from None
+        raise UserError(catalog.missing_extra("cmaes")) from None
     problem.evaluate(problem.best_params.copy())
     targeted = problem.targeted
     if not len(targeted):
         return
     config, rng = problem.config, problem.rng
-    np.random.seed(int(rng.integers(2**32)))  # anything cma draws outside `randn`
     options = {
         "randn": lambda *shape: rng.standard_normal(shape),
         "seed": float("nan"),  # no clock-based seeding: `randn` is the source

@@ -18,7 +18,7 @@ ENV_ID = "dxnn/DoublePole-v0"
 
 
 class DoublePoleEnv(gym.Env[np.ndarray, np.ndarray]):
-    """Double pole balancing per /work/shared/specs/dpb.md, one `step` per 0.02 s control step.
+    """Double pole balancing (docs/scapes.md), one `step` per 0.02 s control step.
 
     Options: `velocities` (6 scaled observations, else 3: x, θ1, θ2), `damped` (Gruau's fitness),
     `variant` ("gomez" or "neat", see `physics`), `max_steps` (default 100 000, 1000 when damped).

@@ -1,4 +1,4 @@
-"""Double pole balancing physics, compiled (spec: /work/shared/specs/dpb.md).
+"""Double pole balancing physics, compiled (docs/scapes.md gives every constant).
 
 Wieland's cart with two poles, integrated with classic RK4 (step 0.01 s, 2 steps per 0.02 s control
 step, force held). State s = (x, ẋ, θ1, θ̇1, θ2, θ̇2), float64 array of 6, SI units; θ from vertical,

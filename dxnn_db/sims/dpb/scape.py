@@ -65,11 +65,10 @@ def generalization(net, buf, w, p, starts, velocities, steps):
 class DoublePole(Scape):
     """Standard fitness: control steps balanced, at most 100,000; solved at 100,000."""
 
-    def __init__(self, name: str, options: dict[str, Any] | None = None):
+    def __init__(self, options: dict[str, Any] | None = None, *, velocities: bool, damped: bool):
         super().__init__(options)
-        self.name = name
-        self.velocities = name == "dpb-v"
-        self.damped = name == "dpb-nv-damped"
+        self.velocities = velocities
+        self.damped = damped
         self.p = params(self.options.get("variant", "gomez"))
         self._starts = generalization_starts()
         self.test_every = self.options.get("champion_test", "improving") == "every"

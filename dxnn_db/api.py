@@ -1,0 +1,199 @@
+"""The Python face of dxnn_db: `evolve` a network for a problem, `load` one back (docs/api.md).
+
+`evolve` goes through exactly what `dxnn run` and `dxnn resume` go through (the same population
+rows, the same driver), so a seeded run is the same from Python and from the command line, and a
+run interrupted in either can be continued in either.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import UserError
+from .runtime.network import Network
+
+
+@dataclass(frozen=True)
+class Champion:
+    reference: str  # "POPULATION/SERIAL", for `dxnn show` and `load`
+    serial: int
+    fitness: float | None
+    neurons: int | None
+    network: Network
+
+
+@dataclass(frozen=True)
+class Result:
+    population: str
+    db: str  # the database URL (password hidden)
+    scape: str
+    seed: int
+    outcome: str  # solved, max_evaluations or max_generations
+    evaluations: int  # counted by the lockstep rule
+    generation: int  # the last generation
+    champion: Champion | None
+
+    @property
+    def solved(self) -> bool:
+        return self.outcome == "solved"
+
+
+def evolve(
+    problem: str | type | Callable,
+    *,
+    db: str | None = None,
+    name: str | None = None,
+    seed: int | None = None,
+    config: str | Path | Mapping[str, Any] | None = None,
+    workers: int = 1,
+    on_event: Callable[[dict], None] | None = None,
+    **overrides: Any,
+) -> Result:
+    """Evolve a population on `problem` until solved or out of budget; resume it if `name` exists.
+
+    problem: a scape name ("xor", "dpb-v", "gym:CartPole-v1", "module:Class"), a Scape subclass,
+    or a fitness function `def fitness(net) -> float | (float, bool)` defined at module level,
+    with `sensors=` and `actuators=` vector lengths (an int or a list). `config` is a TOML file or
+    a mapping of configuration keys; keyword arguments override single keys (docs/configuration.md).
+    """
+    from sqlalchemy import select
+
+    from .analysis.queries import find_population
+    from .config import from_stored, validate
+    from .evolution.driver import Driver
+    from .evolution.initialize import new_population
+    from .models import Population
+    from .store import open_store
+
+    scape, scape_options = _scape_of(problem, overrides)
+    layers: list[tuple[str, Mapping[str, Any]]] = []
+    if isinstance(config, str | Path):
+        from .config import load_file
+
+        layers.append((f"config file {config}", load_file(Path(config))))
+    elif config is not None:
+        layers.append(("config", config))
+    if scape_options:
+        overrides = {**overrides, "scape": {**overrides.get("scape", {}), **scape_options}}
+    if overrides:
+        layers.append(("evolve() argument", overrides))
+    resolved = validate(scape, layers)
+    store = open_store(db)
+    try:
+        with store.read() as session:
+            existing = (
+                session.scalars(select(Population).where(Population.name == name)).one_or_none()
+                if name
+                else None
+            )
+            if existing is not None:
+                _check_resumable(existing, scape, seed, layers, from_stored, resolved)
+        if existing is None:
+            name, _ = new_population(store, scape, resolved, name=name, seed=seed)
+        summary = Driver(store, name, workers=workers, on_event=on_event).run()
+        with store.read() as session:
+            population = find_population(session, name)
+            seed = population.seed
+            weight_clamp = population.config.get("weight_clamp")
+        champion = None
+        if summary.champion_serial is not None:
+            reference = f"{name}/{summary.champion_serial}"
+            champion = Champion(
+                reference=reference,
+                serial=summary.champion_serial,
+                fitness=summary.champion_fitness,
+                neurons=summary.champion_neurons,
+                network=_load_from_store(store, reference, weight_clamp),
+            )
+        return Result(
+            population=name,
+            db=store.display_url,
+            scape=scape,
+            seed=seed,
+            outcome=summary.outcome,
+            evaluations=summary.evaluations,
+            generation=summary.generation,
+            champion=champion,
+        )
+    finally:
+        store.dispose()
+
+
+def load(agent: str | Path, *, db: str | None = None) -> Network:
+    """A stored agent ("POPULATION/SERIAL", or "POPULATION" for its champion) or an exported
+    genotype file (FILE.json, no database needed) as a Network you can `reset()` and `step()`."""
+    path = Path(agent)
+    if isinstance(agent, Path) or path.suffix == ".json":
+        from .portable import genotype_from_dict, read_file
+
+        file = read_file(path)
+        genotype = genotype_from_dict(file, path.stem, str(path))
+        return Network.from_genotype(genotype, file.get("weight_clamp", 10 * 3.141592653589793))
+    from .store import open_store
+
+    store = open_store(db)
+    try:
+        return _load_from_store(store, str(agent), None)
+    finally:
+        store.dispose()
+
+
+def _load_from_store(store, reference: str, weight_clamp: float | None) -> Network:
+    from .analysis.queries import find_agent
+    from .models.convert import load_genotype
+
+    with store.read() as session:
+        population, agent = find_agent(session, reference)
+        genotype = load_genotype(session, agent.id, f"{population.name}/{agent.serial}")
+        clamp = weight_clamp or population.config.get("weight_clamp")
+    return Network.from_genotype(genotype, clamp) if clamp else Network.from_genotype(genotype)
+
+
+def _scape_of(problem, overrides: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """(scape name, scape options the problem implies); takes sensors/actuators out of
+    `overrides` for a fitness function."""
+    from .sims.function import reference_of
+    from .sims.registry import spec_of_class
+
+    if isinstance(problem, str):
+        return problem, {}
+    if isinstance(problem, type):
+        name = f"{problem.__module__}:{problem.__qualname__}"
+        spec_of_class(name, problem)  # a clear line when it is not a usable Scape subclass
+        return name, {}
+    if callable(problem):
+        morphology = {}
+        for key in ("sensors", "actuators"):
+            if key not in overrides:
+                raise UserError(
+                    f"a fitness function needs its morphology: give {key}= (vector lengths, "
+                    "e.g. sensors=2, actuators=1)"
+                )
+            value = overrides.pop(key)
+            morphology[key] = [value] if isinstance(value, int) else list(value)
+        return reference_of(problem), morphology
+    raise UserError(
+        f"problem must be a scape name, a Scape subclass or a fitness function, got {problem!r}"
+    )
+
+
+def _check_resumable(population, scape, seed, layers, from_stored, resolved) -> None:
+    if population.scape != scape:
+        raise UserError(
+            f"population {population.name!r} runs {population.scape!r}, not {scape!r}: "
+            "choose another name"
+        )
+    if seed is not None and seed != population.seed:
+        raise UserError(
+            f"population {population.name!r} has seed {population.seed}, not {seed}: omit "
+            "seed= to resume it, or choose another name"
+        )
+    if layers and from_stored(scape, population.config) != resolved:
+        raise UserError(
+            f"population {population.name!r} exists with another configuration: omit config "
+            "and keyword settings to resume it (`dxnn status` shows its configuration), or "
+            "choose another name"
+        )

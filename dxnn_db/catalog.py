@@ -1,0 +1,57 @@
+"""The names a configuration or a genotype may use, known without importing what implements them.
+
+Validating a configuration, checking a genotype file or printing `dxnn --help` must not pull in
+numba or the tuning code, so the tags live here as plain data. runtime/activations.py,
+runtime/learning.py and evolution/tuning/ register their implementations against these lists (a
+tag missing here cannot be registered), and tests/test_catalog.py checks both sides agree.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+# Activation functions (spec §1, docs/network.md), in the order of their integer codes.
+ACTIVATIONS: tuple[str, ...] = (
+    "tanh",
+    "sigmoid",
+    "sin",
+    "cos",
+    "gaussian",
+    "linear",
+    "absolute",
+    "sqrt",
+    "log",
+    "sgn",
+    "bin",
+    "trinary",
+    "multiquadric",
+    "quadratic",
+    "mexican_hat",
+)
+
+# Learning methods and how many learning parameters a neuron using one carries (spec §1), in the
+# order of their codes: "none" must stay first (code 0 means "does not learn" to the kernels).
+LEARNING_PARAMETERS: dict[str, int] = {"none": 0, "hebbian": 1, "oja": 1, "neuromodulation": 5}
+LEARNING: tuple[str, ...] = tuple(LEARNING_PARAMETERS)
+
+# Tuning strategies (evolution/tuning/), with the module and the extra a strategy needs.
+TUNING_STRATEGIES: dict[str, tuple[str, str] | None] = {"rim": None, "cmaes": ("cma", "cmaes")}
+
+
+def parameter_count(learning: str) -> int:
+    """Learning parameters a neuron with this method carries (eta; eta A B C D …)."""
+    return LEARNING_PARAMETERS[learning]
+
+
+def modulated(learning: str) -> bool:
+    """Whether synapses into a neuron with this method may be modulatory."""
+    return learning == "neuromodulation"
+
+
+def missing_extra(strategy: str) -> str | None:
+    """The install hint when a strategy's package is absent, else None (nothing is imported)."""
+    needs = TUNING_STRATEGIES.get(strategy)
+    if needs is None or importlib.util.find_spec(needs[0]) is not None:
+        return None
+    module, extra = needs
+    return f"tuning = {strategy!r} needs the {module} package: pip install 'dxnn_db[{extra}]'"

@@ -1,0 +1,106 @@
+"""Genotype files in and out of the database: export an agent, import a file as a living agent.
+
+The file format itself is portable.py; this module is what a file means to a population.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from sqlalchemy import func, insert, select
+from sqlalchemy.orm import Session
+
+from ..analysis.queries import history
+from ..config import resolve
+from ..errors import GenotypeError, UserError
+from ..models import Agent, Mutation, Population
+from ..models.convert import insert_genotype, load_genotype
+from ..portable import document, genotype_from_dict, history_of, scape_of
+from ..sims.registry import scape_spec
+from .initialize import check_population_name
+
+
+def export_agent(session: Session, population: Population, agent: Agent) -> dict[str, Any]:
+    genotype = load_genotype(session, agent.id, f"{population.name}/{agent.serial}")
+    return document(
+        genotype,
+        scape=population.scape,
+        weight_clamp=population.config.get("weight_clamp", 10 * math.pi),
+        source={
+            "population": population.name,
+            "serial": agent.serial,
+            "fitness": agent.fitness,
+            "born_generation": agent.born_generation,
+        },
+        history=[
+            {
+                "generation": m.generation,
+                "operator": m.operator,
+                "element": m.element,
+                "info": m.info,
+            }
+            for m in history(session, agent.id)
+        ],
+    )
+
+
+def import_agent(
+    session: Session, file: dict[str, Any], origin: str, population_name: str | None = None
+) -> tuple[Population, Agent]:
+    """Add the file's genotype as a living agent of a population (made if it does not exist)."""
+    scape = scape_of(file, origin)
+    spec = scape_spec(scape)
+    name = population_name or "imported"
+    check_population_name(name)
+    population = session.scalars(select(Population).where(Population.name == name)).one_or_none()
+    if population is None:
+        population = Population(name=name, scape=scape, config=resolve(scape).to_dict(), seed=0)
+        session.add(population)
+        session.flush()
+    elif population.scape != scape:
+        raise UserError(
+            f"{origin} is a genotype for scape {scape!r}; population {name!r} runs "
+            f"{population.scape!r}: import it into another --population"
+        )
+    elif population.stage in ("select", "mutate"):
+        raise UserError(
+            f"population {name!r} is between tuning and the next generation (stage "
+            f"{population.stage}): resume it to the next generation first, or import elsewhere"
+        )
+    serial = max(
+        population.next_serial,
+        (
+            session.scalar(
+                select(func.max(Agent.serial)).where(Agent.population_id == population.id)
+            )
+            or -1
+        )
+        + 1,
+    )
+    genotype = genotype_from_dict(file, f"{name}/{serial}", origin)
+    sensors, actuators = spec.morphology(population.config.get("scape", {}))
+    ports = (
+        [(s.name, s.vector_length) for s in genotype.sensors],
+        [(a.name, a.vector_length) for a in genotype.actuators],
+    )
+    expected = (
+        [(p.name, p.vector_length) for p in sensors],
+        [(p.name, p.vector_length) for p in actuators],
+    )
+    if ports != expected:
+        raise GenotypeError(
+            f"{origin}: its sensors and actuators {ports} do not match scape {scape!r} {expected}"
+        )
+    agent = Agent(population_id=population.id, serial=serial, born_generation=population.generation)
+    session.add(agent)
+    session.flush()
+    insert_genotype(session, agent.id, genotype)
+    rows = [
+        dict(agent_id=agent.id, seq=seq, **entry)
+        for seq, entry in enumerate(history_of(file, origin))
+    ]
+    if rows:
+        session.execute(insert(Mutation), rows)
+    population.next_serial = serial + 1
+    return population, agent

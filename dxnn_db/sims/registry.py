@@ -1,0 +1,234 @@
+"""The scape registry: one spec per scape, known before any simulation is imported.
+
+A spec says what a scape looks like to the rest of the system — its morphology (sensor and
+actuator ports with their vector lengths), the configuration defaults and options it brings, the
+paper's table it reproduces — and where its simulation lives, as a lazy "module:Class" entry point
+(the way Gymnasium's `register(id, entry_point=…)` works). Seed populations are made and
+configurations validated from specs alone; `make_scape` imports the simulation only when a run
+evaluates something.
+
+A name is looked up, in order, among the scapes registered here, the families ("gym:ENV_ID",
+"function:MODULE:NAME"), the `dxnn_db.scapes` entry-point group of installed packages (name ->
+"module:Class"), and finally as "module:Class" itself. A third-party class declares its spec as
+class attributes of `dxnn_db.sims.base.Scape` (`sensors`, `actuators`, `config_defaults`,
+`option_specs`, `doc`).
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from ..errors import UserError
+
+if TYPE_CHECKING:
+    from .base import Scape
+
+ENTRY_POINT_GROUP = "dxnn_db.scapes"
+
+
+@dataclass(frozen=True)
+class Port:
+    """A sensor or actuator program: its tag and the length of the vector it reads or writes."""
+
+    name: str
+    vector_length: int
+
+
+@dataclass(frozen=True)
+class Option:
+    """A scape-specific configuration value (`[scape]` table in TOML, `--set scape.KEY=…`).
+
+    `check(value)` returns a problem (one line) or None; `choices` is the common case of it."""
+
+    default: Any
+    doc: str
+    choices: tuple[Any, ...] | None = None
+    check: Callable[[Any], str | None] | None = None
+
+    def problem(self, value: Any) -> str | None:
+        if self.choices is not None and value not in self.choices:
+            return f"must be one of {', '.join(map(repr, self.choices))}, got {value!r}"
+        return self.check(value) if self.check is not None else None
+
+
+@dataclass(frozen=True)
+class ScapeSpec:
+    name: str
+    sensors: tuple[Port, ...]
+    actuators: tuple[Port, ...]
+    entry_point: str | None = None  # "module:Class" of the simulation, imported by make_scape
+    defaults: Mapping[str, Any] = field(default_factory=dict)  # general configuration keys
+    options: Mapping[str, Option] = field(default_factory=dict)
+    doc: str = ""
+    kwargs: Mapping[str, Any] = field(default_factory=dict)  # passed to the class with the options
+    paper: str | None = None  # the paper's table this scape reproduces (analysis/paper.py)
+    # Families whose ports depend on the options (function scapes): options -> (sensors, actuators)
+    ports: Callable[[Mapping[str, Any]], tuple[tuple[Port, ...], tuple[Port, ...]]] | None = None
+
+    def morphology(self, options: Mapping[str, Any]) -> tuple[tuple[Port, ...], tuple[Port, ...]]:
+        """(sensors, actuators) of a run with these scape options."""
+        return self.ports(options) if self.ports is not None else (self.sensors, self.actuators)
+
+    def make(self, options: Mapping[str, Any] | None = None) -> Scape:
+        if self.entry_point is None:
+            raise UserError(f"scape {self.name!r} has no simulation (its spec names no entry point)")
+        cls = import_reference(self.entry_point, f"scape {self.name}")
+        scape = cls(dict(options or {}), **self.kwargs)
+        scape.name = self.name
+        return scape
+
+
+_SPECS: dict[str, ScapeSpec] = {}
+# "prefix" -> "module:function" describing "prefix:ARGUMENT" as a spec, imported on demand.
+_FAMILIES: dict[str, str] = {}
+
+
+def register(spec: ScapeSpec) -> None:
+    _SPECS[spec.name] = spec
+
+
+def register_family(prefix: str, describe: str) -> None:
+    _FAMILIES[prefix] = describe
+
+
+def scape_names() -> tuple[str, ...]:
+    """The registered scapes (not the families or plug-ins), in registration order."""
+    return tuple(_SPECS)
+
+
+def families() -> tuple[str, ...]:
+    return tuple(_FAMILIES)
+
+
+def scape_spec(name: str) -> ScapeSpec:
+    if name in _SPECS:
+        return _SPECS[name]
+    prefix, _, argument = name.partition(":")
+    if argument and prefix in _FAMILIES:
+        return import_reference(_FAMILIES[prefix], f"scape family {prefix}")(argument)
+    plugged = _plug_ins().get(name)
+    if plugged is not None:
+        return spec_of_class(name, import_reference(plugged, f"scape {name}"))
+    if _CLASS_REFERENCE.match(name):
+        return spec_of_class(name, import_reference(name, f"scape {name}"))
+    known = ", ".join([*_SPECS, *_plug_ins(), *(f"{p}:…" for p in _FAMILIES), "module:Class"])
+    raise UserError(f"unknown scape {name!r}: choose one of {known}")
+
+
+def make_scape(name: str, options: Mapping[str, Any] | None = None) -> Scape:
+    """The simulation of a scape, built from its stored options (cheap; no database)."""
+    return scape_spec(name).make(options)
+
+
+_CLASS_REFERENCE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
+
+
+def import_reference(reference: str, what: str) -> Any:
+    """The object a "module:attribute" reference names; a clear UserError when it cannot."""
+    module_name, _, attribute = reference.partition(":")
+    try:
+        target: Any = importlib.import_module(module_name)
+    except Exception as err:  # noqa: BLE001 - whatever the module raises, the user gets one line
+        raise UserError(
+            f"{what}: cannot import module {module_name!r} ({type(err).__name__}: {err})"
+        ) from None
+    for part in attribute.split("."):
+        if not hasattr(target, part):
+            raise UserError(f"{what}: module {module_name!r} has no {attribute!r}")
+        target = getattr(target, part)
+    return target
+
+
+def spec_of_class(name: str, cls: Any) -> ScapeSpec:
+    """The spec a Scape subclass declares in its class attributes (plug-ins, "module:Class")."""
+    if not (isinstance(cls, type) and callable(getattr(cls, "evaluate", None))):
+        raise UserError(f"scape {name!r} is not a subclass of dxnn_db.sims.base.Scape")
+    if not getattr(cls, "sensors", ()) or not getattr(cls, "actuators", ()):
+        raise UserError(
+            f"scape {name!r} declares no sensors or no actuators: give the class "
+            "`sensors = (Port(name, length), …)` and `actuators = (…)`"
+        )
+    return ScapeSpec(
+        name=name,
+        sensors=tuple(cls.sensors),
+        actuators=tuple(cls.actuators),
+        entry_point=f"{cls.__module__}:{cls.__qualname__}",
+        defaults=dict(cls.config_defaults),
+        options=dict(cls.option_specs),
+        doc=cls.doc or (cls.__doc__ or "").strip().split("\n")[0],
+    )
+
+
+_plug_in_cache: dict[str, str] | None = None
+
+
+def _plug_ins() -> dict[str, str]:
+    """Scapes installed packages declare in the `dxnn_db.scapes` entry-point group."""
+    global _plug_in_cache
+    if _plug_in_cache is None:
+        from importlib.metadata import entry_points
+
+        _plug_in_cache = {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    return _plug_in_cache
+
+
+# --- the built-in scapes ----------------------------------------------------------------------
+
+register(
+    ScapeSpec(
+        "xor",
+        (Port("xor_input", 2),),
+        (Port("xor_output", 1),),
+        entry_point="dxnn_db.sims.xor:Xor",
+        doc="XOR of two inputs in {-1, 1}; solved when every output is within 0.5 of its target",
+    )
+)
+
+_DPB_OPTIONS = {
+    "variant": Option("gomez", "simulator variant (docs/scapes.md)", ("gomez", "neat")),
+    "champion_test": Option(
+        "improving",
+        "damped task: test an evaluation that balances 1,000 steps when it improves the agent's "
+        "best ('improving', the spec) or always ('every', a diagnostic variant)",
+        ("improving", "every"),
+    ),
+}
+for _name, _velocities, _damped, _bmm, _paper, _doc in (
+    ("dpb-v", True, False, 10, "Table 1", "double pole balancing with velocities (paper Table 1)"),
+    (
+        "dpb-nv",
+        False,
+        False,
+        20,
+        "Table 2 (standard fitness)",
+        "double pole balancing without velocities (paper Table 2, standard fitness)",
+    ),
+    (
+        "dpb-nv-damped",
+        False,
+        True,
+        20,
+        "Table 2 (damped fitness)",
+        "double pole balancing without velocities, damped fitness (Table 2)",
+    ),
+):
+    register(
+        ScapeSpec(
+            _name,
+            (Port("pole_state", 6) if _velocities else Port("pole_angles", 3),),
+            (Port("cart_force", 1),),
+            entry_point="dxnn_db.sims.dpb.scape:DoublePole",
+            defaults={"base_max_mistakes": _bmm},
+            options=_DPB_OPTIONS,
+            doc=_doc,
+            kwargs={"velocities": _velocities, "damped": _damped},
+            paper=_paper,
+        )
+    )
+
+register_family("gym", "dxnn_db.sims.gym_scape:describe")
+register_family("function", "dxnn_db.sims.function:describe")
