@@ -6,7 +6,17 @@ API is imported on first use.
 """
 
 __version__ = "0.1.0"
-__all__ = ["Champion", "Network", "Port", "Result", "Scape", "evolve", "load"]
+__all__ = [
+    "Champion",
+    "Evaluation",
+    "Network",
+    "Option",
+    "Port",
+    "Result",
+    "Scape",
+    "evolve",
+    "load",
+]
 
 _LAZY = {
     "evolve": "api",

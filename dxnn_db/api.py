@@ -191,9 +191,17 @@ def _check_resumable(population, scape, seed, layers, from_stored, resolved) -> 
             f"population {population.name!r} has seed {population.seed}, not {seed}: omit "
             "seed= to resume it, or choose another name"
         )
-    if layers and from_stored(scape, population.config) != resolved:
+    stored, wanted = from_stored(scape, population.config).to_dict(), resolved.to_dict()
+    given = {key for _, layer in layers for key in layer if key != "scape"}
+    given |= {f"scape.{key}" for _, layer in layers for key in layer.get("scape", {})}
+    differ = sorted(
+        key
+        for key in given
+        if (stored["scape"].get(key[6:]) if key.startswith("scape.") else stored.get(key))
+        != (wanted["scape"].get(key[6:]) if key.startswith("scape.") else wanted.get(key))
+    )
+    if differ:
         raise UserError(
-            f"population {population.name!r} exists with another configuration: omit config "
-            "and keyword settings to resume it (`dxnn status` shows its configuration), or "
-            "choose another name"
+            f"population {population.name!r} exists with another {', '.join(differ)}: omit "
+            "them to resume it (`dxnn status` shows its configuration), or choose another name"
         )

@@ -13,12 +13,13 @@ import numpy as np
 
 
 class Purpose(IntEnum):
+    """The last key of a stream. Values are part of every stored run's randomness: never renumber
+    one; a new use takes a new number."""
+
     SEED_AGENT = 1  # construct a seed agent
     TUNING = 2  # the tuning phase's perturbations
     MUTATION = 3  # the topological mutation phase of an offspring
     EPISODE = 4  # seeds for random scapes (one per agent per tuning phase)
-    SELECTION = 5  # random choices of the selection step
-    IMPORT = 6  # anything an import must draw
 
 
 def generator(seed: int, generation: int, serial: int, purpose: Purpose) -> np.random.Generator:

@@ -23,8 +23,8 @@ LEASE_SECONDS = 90
 HEARTBEAT_SECONDS = 15
 
 
-class LeaseLost(RuntimeError):
-    """Another process took the population over (our lease had expired)."""
+class LeaseLost(UserError):
+    """Another process took the population over (our lease had expired): this one must stop."""
 
 
 def _process_alive(pid: int) -> bool:
@@ -94,11 +94,17 @@ class Lease:
             )
             if result.rowcount != 1:
                 self.lost = True
-                raise LeaseLost(f"population {self.name!r} was taken over by another process")
+                raise self._lost()
 
     def check(self) -> None:
         if self.lost:
-            raise LeaseLost(f"population {self.name!r} was taken over by another process")
+            raise self._lost()
+
+    def _lost(self) -> LeaseLost:
+        return LeaseLost(
+            f"population {self.name!r} was taken over by another process after this one's lease "
+            f"expired: this process stops; `dxnn status {self.name}` shows who runs it"
+        )
 
     def _beat(self) -> None:
         while not self._stop.wait(HEARTBEAT_SECONDS):

@@ -232,3 +232,20 @@ for _name, _velocities, _damped, _bmm, _paper, _doc in (
 
 register_family("gym", "dxnn_db.sims.gym_scape:describe")
 register_family("function", "dxnn_db.sims.function:describe")
+
+
+def markdown_table() -> str:
+    """The registered scapes as the table docs/scapes.md shows (a test keeps the page current)."""
+
+    def ports(items: tuple[Port, ...]) -> str:
+        return ", ".join(f"`{p.name}` ({p.vector_length})" for p in items)
+
+    lines = ["| scape | sensors | actuators | options | defaults | what |", "|---|---|---|---|---|---|"]
+    for name, spec in _SPECS.items():
+        options = ", ".join(f"`{key}`" for key in spec.options) or "-"
+        defaults = ", ".join(f"`{k}` = {v}" for k, v in spec.defaults.items()) or "-"
+        lines.append(
+            f"| `{name}` | {ports(spec.sensors)} | {ports(spec.actuators)} | {options} | "
+            f"{defaults} | {spec.doc} |"
+        )
+    return "\n".join(lines)

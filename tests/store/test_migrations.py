@@ -119,3 +119,66 @@ def test_many_processes_creating_one_new_database(db_url):
         with context.Pool(4) as pool:
             revisions = pool.starmap(_open, [(db_url, barrier)] * 4)
     assert revisions == [SCHEMA_HEAD] * 4
+
+
+def test_a_database_with_data_written_at_0001_upgrades_to_head_row_for_row(db_url, tmp_path):
+    """Rows of a real run, written into a database at revision 0001 with 0001's columns, come
+    through the upgrade unchanged; columns added later are NULL; the database is then in use."""
+    from sqlalchemy import MetaData, select
+
+    from dxnn_db.analysis.check import check
+    from dxnn_db.config import resolve
+    from dxnn_db.evolution.driver import Driver
+    from dxnn_db.evolution.initialize import new_population
+    from dxnn_db.models.convert import load_genotype
+
+    source = open_store(f"sqlite:///{tmp_path / 'source.sqlite'}")
+    name, _ = new_population(source, "xor", resolve("xor", sets=["max_generations=6"]), seed=4)
+    Driver(source, name).run()
+
+    target = open_store(db_url)
+    target.downgrade("0001")
+    old = MetaData()
+    old.reflect(target.engine, only=[t.name for t in Base.metadata.sorted_tables])
+    written: dict[str, list[tuple]] = {}
+    with source.engine.connect() as read, target.engine.begin() as write:
+        for table in Base.metadata.sorted_tables:  # foreign-key order
+            columns = [c.name for c in old.tables[table.name].columns]
+            rows = read.execute(
+                select(*(table.c[c] for c in columns)).order_by(table.c.id)
+            ).all()
+            if rows:  # the model's column types (JSON NULL stays SQL NULL), 0001's columns only
+                write.execute(table.insert(), [r._asdict() for r in rows])
+            written[table.name] = [tuple(r) for r in rows]
+        if target.backend == "postgresql":  # the copied ids: let new rows follow them
+            for table in Base.metadata.sorted_tables:
+                write.execute(
+                    text(
+                        f"SELECT setval(pg_get_serial_sequence('{table.name}', 'id'), "
+                        f"(SELECT coalesce(max(id), 0) + 1 FROM {table.name}), false)"
+                    )
+                )
+    assert sum(map(len, written.values())) > 100
+    assert target.upgrade() == ("0001", SCHEMA_HEAD)
+    with target.engine.connect() as connection:
+        for table in Base.metadata.sorted_tables:
+            columns = [c.name for c in old.tables[table.name].columns]
+            rows = connection.execute(
+                select(*(table.c[c] for c in columns)).order_by(table.c.id)
+            ).all()
+            assert [tuple(r) for r in rows] == written[table.name], table.name
+        assert connection.execute(
+            text("SELECT count(*) FROM tuning WHERE best_evaluation IS NOT NULL")
+        ).scalar() == 0
+        assert connection.execute(text("SELECT count(*) FROM agent_overview")).scalar() == len(
+            written["agent"]
+        )
+    store = open_store(db_url)
+    with store.read() as session:
+        assert check(session) == []
+        assert len(load_genotype(session, 1).neurons) >= 1
+    after, _ = new_population(store, "xor", resolve("xor", sets=["max_generations=2"]), seed=5)
+    assert Driver(store, after).run().outcome in ("solved", "max_generations")
+    store.dispose()
+    target.dispose()
+    source.dispose()

@@ -1,0 +1,537 @@
+"""Charts of runs as PNG files: fitness, size and diversity per generation, batches, operators,
+lineages and family trees.
+
+Every function takes plain data (lists of dicts or dataclasses, never a session) and writes one PNG
+at 120 dpi. matplotlib is the optional `plot` extra: it is imported inside the functions, with the
+Agg canvas and no pyplot (no global state, nothing to close), so importing this module stays cheap
+and `require_plotting()` lets a command fail before it does any work.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ..errors import UserError
+
+DPI = 120
+X_AXES = {"evaluations": "evaluations (cumulative)", "generation": "generation"}
+# Series this short get a marker per point (a single point is otherwise invisible).
+MARKERS_UP_TO = 40
+
+
+def require_plotting(what: str = "plotting") -> None:
+    """Raise a UserError naming the extra when matplotlib is not installed."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise UserError(f"{what} needs matplotlib: pip install 'dxnn_db[plot]'") from None
+
+
+def new_figure(width: float, height: float, layout: str | None = None):
+    """A matplotlib Figure on an Agg canvas (no pyplot: nothing global to switch or close)."""
+    require_plotting()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(width, height), layout=layout)
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _save(figure, path: str | Path) -> None:
+    figure.savefig(path, dpi=DPI)
+
+
+def _value(item: Any, key: str) -> Any:
+    """A field of a dict or of a dataclass/ORM row, None when absent."""
+    if isinstance(item, Mapping):
+        return item.get(key)
+    return getattr(item, key, None)
+
+
+def _number(value: Any) -> float:
+    return math.nan if value is None else float(value)
+
+
+def _x_axis(series: Sequence[Any], x: str) -> tuple[list[float], str]:
+    if x not in X_AXES:
+        raise UserError(f"the x axis must be one of {', '.join(X_AXES)}, not {x!r}")
+    return [_number(_value(s, x)) for s in series], X_AXES[x]
+
+
+def _sorted(series: Sequence[Any]) -> list[Any]:
+    return sorted(series, key=lambda s: _value(s, "generation") or 0)
+
+
+def _style(axis, xlabel: str, ylabel: str, title: str, *, integer_x: bool = False) -> None:
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
+
+    axis.set_xlabel(xlabel)
+    axis.set_ylabel(ylabel)
+    axis.set_title(title)
+    axis.grid(alpha=0.3)
+    if integer_x:
+        axis.xaxis.set_major_locator(MaxNLocator(integer=True))
+    elif xlabel.startswith("evaluations"):
+        # 1,250,000 reads better than 1.25e6 for an evaluation count
+        axis.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:,.0f}"))
+
+
+def _pad_single_x(axis, xs: Sequence[float]) -> None:
+    """A series of one x value gets a sensible window instead of matplotlib's ±0.05."""
+    finite = {x for x in xs if not math.isnan(x)}
+    if len(finite) == 1:
+        (x,) = finite
+        half = max(1.0, abs(x) * 0.1)
+        axis.set_xlim(x - half, x + half)
+
+
+def _no_data(path: str | Path, title: str) -> None:
+    figure = new_figure(8, 4.5)
+    figure.text(0.5, 0.55, title, ha="center", fontsize=13)
+    figure.text(0.5, 0.42, "no data recorded yet", ha="center", color="0.4")
+    _save(figure, path)
+
+
+def _per_generation_plot(
+    series: Sequence[Any],
+    path: str | Path,
+    x: str,
+    lines: list[tuple[str, str, dict]],
+    ylabel: str,
+    title: str,
+    band: tuple[str, str, str] | None = None,
+) -> None:
+    """One line per (key, label, style) over the generations; `band` shades between two keys."""
+    rows = _sorted(series)
+    xs, xlabel = _x_axis(rows, x)  # validates x even when there is nothing to draw
+    if not rows:
+        _no_data(path, title)
+        return
+    marker = "o" if len(rows) <= MARKERS_UP_TO else None
+    figure = new_figure(8, 4.5)
+    axis = figure.add_subplot()
+    if band:
+        low, high, label = band
+        axis.fill_between(
+            xs,
+            [_number(_value(r, low)) for r in rows],
+            [_number(_value(r, high)) for r in rows],
+            alpha=0.15,
+            color="C0",
+            linewidth=0,
+            label=label,
+        )
+    for key, label, style in lines:
+        values = [_number(_value(r, key)) for r in rows]
+        axis.plot(xs, values, label=label, marker=marker, markersize=3, **style)
+    _style(axis, xlabel, ylabel, title, integer_x=x == "generation")
+    _pad_single_x(axis, xs)
+    axis.legend(loc="best", fontsize=9)
+    figure.tight_layout()
+    _save(figure, path)
+
+
+def fitness_plot(
+    series: Sequence[Any], path: str | Path, x: str = "evaluations", *, title: str | None = None
+) -> None:
+    """Best and mean fitness per generation, the min-best range shaded."""
+    _per_generation_plot(
+        series,
+        path,
+        x,
+        [
+            ("best_fitness", "best", {"color": "C0", "linewidth": 2}),
+            ("mean_fitness", "mean", {"color": "C1", "linewidth": 1.5}),
+        ],
+        "fitness",
+        title or "Fitness per generation",
+        band=("min_fitness", "best_fitness", "range (worst to best)"),
+    )
+
+
+def neurons_plot(
+    series: Sequence[Any], path: str | Path, x: str = "evaluations", *, title: str | None = None
+) -> None:
+    """Mean neuron count of the population and the champion's neuron count per generation."""
+    _per_generation_plot(
+        series,
+        path,
+        x,
+        [
+            ("mean_neurons", "population mean", {"color": "C2", "linewidth": 2}),
+            ("champion_neurons", "champion", {"color": "C3", "linewidth": 1.5}),
+        ],
+        "neurons",
+        title or "Network size per generation",
+    )
+
+
+def diversity_plot(
+    series: Sequence[Any], path: str | Path, x: str = "evaluations", *, title: str | None = None
+) -> None:
+    """Minimum Diversity per generation, under the population size that bounds it."""
+    _per_generation_plot(
+        series,
+        path,
+        x,
+        [
+            ("diversity", "Minimum Diversity", {"color": "C4", "linewidth": 2}),
+            (
+                "population_size",
+                "population size (the most possible)",
+                {"color": "0.5", "linewidth": 1, "linestyle": "--"},
+            ),
+        ],
+        "distinct fingerprints",
+        title or "Diversity per generation",
+    )
+
+
+Curve = tuple[Sequence[float], Sequence[float], Sequence[float] | None, Sequence[float] | None]
+
+
+def batch_curves_plot(
+    curves: Mapping[str, Curve],
+    path: str | Path,
+    ylabel: str,
+    title: str,
+    *,
+    xlabel: str = "evaluations",
+) -> None:
+    """One line per named curve {name: (x, mean, low, high)}, shaded between low and high.
+
+    This is the paper's Figs 11-16: one line per version, the mean over its runs with a band
+    (low/high may be None for no band).
+    """
+    if not curves:
+        _no_data(path, title)
+        return
+    figure = new_figure(8, 4.8)
+    axis = figure.add_subplot()
+    for index, (name, (xs, mean, low, high)) in enumerate(curves.items()):
+        colour = f"C{index % 10}"
+        if low is not None and high is not None:
+            axis.fill_between(xs, low, high, color=colour, alpha=0.15, linewidth=0)
+        marker = "o" if len(xs) <= MARKERS_UP_TO else None
+        axis.plot(xs, mean, color=colour, linewidth=1.8, marker=marker, markersize=3, label=name)
+    _style(axis, xlabel, ylabel, title, integer_x=xlabel == "generation")
+    axis.legend(loc="best", fontsize=9)
+    figure.tight_layout()
+    _save(figure, path)
+
+
+def diversity_by_generation_plot(
+    curves: Mapping[tuple[int, tuple[str, ...]], Mapping[int, float]],
+    activation_lists: Sequence[tuple[str, ...]],
+    path: str | Path,
+    *,
+    title: str = "dpb-nv-damped: Minimum Diversity per generation (paper Figs 8-9)",
+) -> None:
+    """One panel per activation list, one line per population size (paper Figs 8-9).
+
+    curves maps (population size, activation tuple) to {generation: mean diversity over runs}.
+    """
+    panels = max(1, len(activation_lists))
+    figure = new_figure(max(5.5, 5.5 * panels), 4)
+    axes = figure.subplots(1, panels, sharey=True, squeeze=False)[0]
+    for axis, functions in zip(axes, activation_lists, strict=False):
+        for (size, fs), curve in sorted(curves.items(), key=lambda item: item[0][0]):
+            if tuple(fs) == tuple(functions):
+                generations = sorted(curve)
+                axis.plot(generations, [curve[g] for g in generations], label=f"population {size}")
+        _style(
+            axis,
+            "generation",
+            "",
+            "activation functions {" + ", ".join(functions) + "}",
+            integer_x=True,
+        )
+        if axis.get_legend_handles_labels()[0]:
+            axis.legend()
+    axes[0].set_ylabel("Minimum Diversity (mean over runs)")
+    figure.suptitle(title)
+    figure.tight_layout()
+    _save(figure, path)
+
+
+def operator_effects_plot(
+    rows: Sequence[tuple[str, float, int]], path: str | Path, *, title: str | None = None
+) -> None:
+    """Horizontal bars: mean fitness change parent -> child per mutation operator, counts noted.
+
+    rows are (operator, mean change, count); a row whose mean is None (no child was evaluated)
+    is left out.
+    """
+    title = title or "Mean fitness change from parent to child, per mutation operator"
+    measured = [row for row in rows if row[1] is not None and not math.isnan(row[1])]
+    if not measured:
+        _no_data(path, title)
+        return
+    ordered = sorted(measured, key=lambda row: row[1])
+    names = [row[0] for row in ordered]
+    changes = [float(row[1]) for row in ordered]
+    figure = new_figure(8, max(3.0, 0.42 * len(ordered) + 1.4))
+    axis = figure.add_subplot()
+    colours = ["#2e86c1" if change >= 0 else "#c0392b" for change in changes]
+    bars = axis.barh(names, changes, color=colours, height=0.6)
+    axis.axvline(0, color="0.3", linewidth=0.8)
+    span = max(abs(c) for c in changes) or 1.0
+    for bar, change, (_, _, count) in zip(bars, changes, ordered, strict=True):
+        # the count sits just outside the bar's end, on the side the bar grows
+        offset = 0.02 * span if change >= 0 else -0.02 * span
+        axis.text(
+            change + offset,
+            bar.get_y() + bar.get_height() / 2,
+            f"n={count:,}",
+            va="center",
+            ha="left" if change >= 0 else "right",
+            fontsize=8,
+            color="0.25",
+        )
+    axis.set_xlim(
+        -span * 1.3 if min(changes) < 0 else -span * 0.05,
+        span * 1.3 if max(changes) > 0 else span * 0.05,
+    )
+    axis.set_xlabel("mean fitness change (child − parent)")
+    axis.set_title(title)
+    axis.grid(axis="x", alpha=0.3)
+    figure.tight_layout()
+    _save(figure, path)
+
+
+MAX_ANNOTATED_STEPS = 45  # a longer lineage annotates only its largest fitness changes
+MAX_OPERATORS_SHOWN = 3
+
+
+def _operator_note(operators: Sequence[str]) -> str:
+    """'add_link×2, splice, +1 more': repeats counted, long lists cut."""
+    counts: dict[str, int] = {}
+    for name in operators:
+        counts[name] = counts.get(name, 0) + 1
+    shown = [f"{name}×{n}" if n > 1 else name for name, n in counts.items()]
+    if len(shown) > MAX_OPERATORS_SHOWN:
+        shown = [*shown[:MAX_OPERATORS_SHOWN], f"+{len(shown) - MAX_OPERATORS_SHOWN} more"]
+    return ", ".join(shown)
+
+
+def _spread_choice(xs: list[float], weights: list[float], most: int) -> list[int]:
+    """Up to `most` indices, heaviest first, no two closer than 1/70 of the x span (so their
+    rotated labels do not overprint)."""
+    finite = [x for x in xs if not math.isnan(x)]
+    gap = (max(finite) - min(finite)) / 70 if finite else 0.0
+    chosen: list[int] = []
+    for i in sorted(range(len(xs)), key=lambda i: -weights[i]):
+        if len(chosen) >= most:
+            break
+        if all(abs(xs[i] - xs[j]) >= gap for j in chosen):
+            chosen.append(i)
+    return sorted(chosen)
+
+
+def lineage_plot(steps: Sequence[Any], path: str | Path, *, title: str | None = None) -> None:
+    """An agent's ancestor line, oldest first: fitness and neurons by generation, operators noted.
+
+    steps: dicts with serial, born_generation, fitness, neurons and operators (the operators that
+    made that step's agent from the one before).
+    """
+    from matplotlib.ticker import MaxNLocator
+
+    title = title or "Lineage of the agent: its ancestors, oldest first"
+    if not steps:
+        _no_data(path, title)
+        return
+    xs = [_number(_value(s, "born_generation")) for s in steps]
+    fitness = [_number(_value(s, "fitness")) for s in steps]
+    neurons = [_number(_value(s, "neurons")) for s in steps]
+    notes = [_operator_note(list(_value(s, "operators") or ())) for s in steps]
+    note_title = "operators that made each step's agent"
+    if len(steps) <= 30:
+        annotated = list(range(len(steps)))
+    else:
+        jumps = [
+            abs(fitness[i] - fitness[i - 1]) if i and notes[i] else 0.0 for i in range(len(steps))
+        ]
+        jumps = [0.0 if math.isnan(j) else j for j in jumps]
+        annotated = _spread_choice(xs, jumps, MAX_ANNOTATED_STEPS)
+        note_title += f" (at the {len(annotated)} largest fitness changes)"
+    font = 7.0 if len(annotated) <= 30 else 6.0
+    longest = max((len(notes[i]) for i in annotated), default=0)
+    strip = min(3.6, 0.35 + 0.47 * font * longest / 72)  # inches of rotated text
+    heights = [2.6, 1.7, strip]
+    figure = new_figure(max(8.0, min(14.0, 0.1 * len(steps) + 6)), sum(heights) + 1.3)
+    fitness_axis, neurons_axis, note_axis = figure.subplots(
+        3, 1, sharex=True, gridspec_kw={"height_ratios": heights}
+    )
+    marker = "o" if len(steps) <= 150 else None
+    fitness_axis.plot(xs, fitness, color="C0", marker=marker, markersize=3.5, linewidth=1.5)
+    neurons_axis.step(xs, neurons, where="post", color="C2", linewidth=1.5)
+    if marker:
+        neurons_axis.plot(xs, neurons, "o", color="C2", markersize=2.5)
+    if len(steps) <= 30:
+        for x, y, step in zip(xs, fitness, steps, strict=True):
+            fitness_axis.annotate(
+                f"#{_value(step, 'serial')}",
+                (x, y),
+                textcoords="offset points",
+                xytext=(0, 6),
+                ha="center",
+                fontsize=7,
+                color="0.35",
+            )
+    fitness_axis.set_ylabel("fitness")
+    fitness_axis.set_title(title)
+    neurons_axis.set_ylabel("neurons")
+    neurons_axis.yaxis.set_major_locator(MaxNLocator(integer=True))
+    for i in annotated:
+        if notes[i]:
+            note_axis.text(xs[i], 1.0, notes[i], rotation=90, ha="center", va="top", fontsize=font)
+            for axis in (fitness_axis, neurons_axis):
+                axis.axvline(xs[i], color="0.88", linewidth=0.6, zorder=0)
+    note_axis.set_ylim(0, 1)
+    note_axis.set_yticks([])
+    for side in ("left", "right", "top"):
+        note_axis.spines[side].set_visible(False)
+    for axis in (fitness_axis, neurons_axis):
+        axis.grid(alpha=0.3)
+    _style(note_axis, "generation born", "", "", integer_x=True)
+    note_axis.set_title(note_title, fontsize=9, loc="left")
+    note_axis.grid(False)
+    _pad_single_x(note_axis, xs)
+    figure.tight_layout()
+    _save(figure, path)
+
+
+def _tree_rows(agents: Sequence[Any]) -> dict[int, int]:
+    """A row per agent, in depth-first order from the roots, so children sit under their parent."""
+    by_serial = {_value(a, "serial"): a for a in agents}
+    children: dict[Any, list[Any]] = {}
+    roots = []
+    for agent in agents:
+        parent = _value(agent, "parent_serial")
+        if parent in by_serial and parent != _value(agent, "serial"):
+            children.setdefault(parent, []).append(_value(agent, "serial"))
+        else:
+            roots.append(_value(agent, "serial"))
+    rows: dict[int, int] = {}
+
+    def order_key(serial: int) -> tuple[int, int]:
+        return (_value(by_serial[serial], "born_generation") or 0, serial)
+
+    stack = sorted(roots, key=order_key, reverse=True)
+    while stack:  # iterative: a lineage hundreds deep would exhaust Python's recursion limit
+        serial = stack.pop()
+        if serial in rows:
+            continue
+        rows[serial] = len(rows)
+        stack.extend(sorted(children.get(serial, ()), key=order_key, reverse=True))
+    for agent in agents:  # a parent cycle (corrupt data) leaves agents unreached: list them last
+        rows.setdefault(_value(agent, "serial"), len(rows))
+    return rows
+
+
+def family_tree_plot(agents: Sequence[Any], path: str | Path, *, title: str | None = None) -> None:
+    """The family tree of some generations: a life line per agent, parent -> child links.
+
+    agents: dicts with serial, parent_serial (None, or outside the set, for a root),
+    born_generation, died_generation (None while alive) and fitness (None if never evaluated).
+    Lines are coloured by fitness; survivors end in a star.
+    """
+    title = title or "Family tree"
+    if not agents:
+        _no_data(path, title)
+        return
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import Normalize
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
+
+    rows = _tree_rows(agents)
+    by_serial = {_value(a, "serial"): a for a in agents}
+    born = {s: float(_value(a, "born_generation") or 0) for s, a in by_serial.items()}
+    died = {s: _value(a, "died_generation") for s, a in by_serial.items()}
+    last = max([*born.values(), *(float(d) for d in died.values() if d is not None)])
+    end = {s: last if d is None else float(d) for s, d in died.items()}  # survivors reach the end
+    scores = [_value(a, "fitness") for a in agents if _value(a, "fitness") is not None]
+    norm = Normalize(min(scores, default=0.0), max(scores, default=1.0))
+    if norm.vmin == norm.vmax:
+        norm = Normalize(norm.vmin - 0.5, norm.vmax + 0.5)
+    cmap = colormaps["viridis"]
+
+    def colour(agent):
+        value = _value(agent, "fitness")
+        return (0.75, 0.75, 0.75, 1.0) if value is None else cmap(norm(value))
+
+    n = len(by_serial)
+    height = max(4.0, min(26.0, 0.055 * n + 2.0))
+    figure = new_figure(10, height, layout="constrained")  # places the title, legend, colour bar
+    axis = figure.add_subplot()
+    line_width = max(1.0, min(4.0, 300 / n))
+    # Links: from the parent's line one generation before the child's birth (when selection chose
+    # it), or the parent's own birth if later, to the child's birth.
+    links = []
+    for serial, agent in by_serial.items():
+        parent = _value(agent, "parent_serial")
+        if parent in by_serial and parent != serial:
+            x0 = min(max(born[serial] - 1, born[parent]), end[parent])
+            links.append([(x0, rows[parent]), (born[serial], rows[serial])])
+    axis.add_collection(LineCollection(links, colors="0.6", linewidths=0.6, zorder=1))
+    lives = [[(born[s], rows[s]), (max(end[s], born[s] + 0.15), rows[s])] for s in by_serial]
+    axis.add_collection(
+        LineCollection(
+            lives,
+            colors=[colour(a) for a in by_serial.values()],
+            linewidths=line_width,
+            capstyle="round",
+            zorder=2,
+        )
+    )
+    axis.scatter(
+        [born[s] for s in by_serial],
+        [rows[s] for s in by_serial],
+        c=[colour(a) for a in by_serial.values()],
+        s=line_width * 6,
+        zorder=3,
+        edgecolors="none",
+    )
+    survivors = [s for s, d in died.items() if d is None]
+    axis.scatter(
+        [end[s] + 0.25 for s in survivors],
+        [rows[s] for s in survivors],
+        marker="*",
+        s=max(20, line_width * 18),
+        color="#d35400",
+        zorder=4,
+    )
+    first = min(born.values())
+    axis.set_xlim(first - 0.6, last + 0.8)
+    axis.set_ylim(n, -1)  # the oldest roots at the top
+    axis.set_yticks([])
+    axis.xaxis.set_major_locator(MaxNLocator(integer=True))
+    axis.set_xlabel("generation")
+    figure.suptitle(title)
+    axis.grid(axis="x", alpha=0.3)
+    colourbar = figure.colorbar(
+        ScalarMappable(norm, cmap), ax=axis, pad=0.01, fraction=0.04, aspect=30, anchor=(0, 1)
+    )
+    colourbar.set_label("fitness")
+    survivor = Line2D(
+        [], [], marker="*", color="#d35400", linestyle="", markersize=9, label="alive at the end"
+    )
+    figure.legend(
+        handles=[
+            Line2D([], [], color=cmap(0.6), linewidth=3, label="life (birth to death)"),
+            Line2D([], [], color="0.6", linewidth=0.8, label="parent → child"),
+            survivor,
+        ],
+        loc="outside lower center",
+        ncol=3,
+        fontsize=8,
+        frameon=False,
+    )
+    _save(figure, path)

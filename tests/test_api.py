@@ -1,0 +1,138 @@
+"""The Python API (docs/api.md): every snippet of the page runs, and the API and the CLI agree."""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+from pathlib import Path
+
+import pytest
+from run_snapshot import snapshot
+
+import dxnn_db
+from dxnn_db.errors import UserError
+from dxnn_db.store import open_store
+
+DOCS = Path(__file__).resolve().parent.parent / "docs" / "api.md"
+
+
+def _blocks() -> list[str]:
+    return re.findall(r"```python\n(.*?)```", DOCS.read_text(), flags=re.S)
+
+
+def test_every_snippet_of_the_api_page_runs(tmp_path, monkeypatch, capsys):
+    """Blocks that start with `# NAME.py` are written as modules; the others run in order, in one
+    namespace, in a fresh directory (so the default database is new)."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delenv("DXNN_DB", raising=False)
+    # `dxnn` in a snippet is the command of this interpreter's environment
+    monkeypatch.setenv("PATH", f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
+    namespace: dict = {"__name__": "api_docs"}
+    ran = 0
+    for block in _blocks():
+        first = block.splitlines()[0]
+        if match := re.fullmatch(r"# (\w+)\.py", first):
+            (tmp_path / f"{match[1]}.py").write_text(block)
+            continue
+        exec(compile(block, f"docs/api.md block {ran}", "exec"), namespace)  # noqa: S102
+        ran += 1
+    assert ran >= 6
+    result = namespace["result"]
+    assert result.solved and result.population == "my-xor"
+    assert namespace["parity"].population.startswith("my_scapes:Parity")
+    out = capsys.readouterr().out
+    assert "solved" in out and "<Network my-xor/" in out
+    for module in ("my_problem", "my_scapes"):
+        sys.modules.pop(module, None)
+
+
+def test_api_and_cli_give_the_same_run(dxnn, sqlite_url):
+    cli = dxnn("run", "xor", "--name", "by-cli", "--seed", "11", "--db", sqlite_url)
+    assert cli.returncode == 0, cli.stderr
+    api = dxnn_db.evolve("xor", name="by-api", seed=11, db=sqlite_url)
+    store = open_store(sqlite_url)
+    try:
+        assert snapshot(store, "by-api") == snapshot(store, "by-cli")
+    finally:
+        store.dispose()
+    assert api.champion.reference == f"by-api/{cli.stdout.split('champion by-cli/')[1].split(':')[0]}"
+
+
+def test_a_fitness_function_runs_like_a_scape_and_resumes(sqlite_url):
+    from fitness_functions import xor_fitness
+
+    first = dxnn_db.evolve(
+        xor_fitness, sensors=2, actuators=1, name="f", seed=3, db=sqlite_url, max_generations=2
+    )
+    assert first.scape == "function:fitness_functions:xor_fitness"
+    assert first.outcome == "max_generations"
+    again = dxnn_db.evolve(xor_fitness, sensors=2, actuators=1, name="f", db=sqlite_url)
+    assert again.evaluations == first.evaluations  # finished: the same result, nothing re-run
+    with pytest.raises(UserError, match="another population_size"):
+        dxnn_db.evolve(
+            xor_fitness, sensors=2, actuators=1, name="f", db=sqlite_url, population_size=3
+        )
+    with pytest.raises(UserError, match="seed"):
+        dxnn_db.evolve(xor_fitness, sensors=2, actuators=1, name="f", seed=4, db=sqlite_url)
+
+
+def test_a_fitness_function_in_worker_processes_gives_the_same_run(sqlite_url):
+    from fitness_functions import xor_fitness
+
+    args = dict(sensors=2, actuators=1, seed=5, db=sqlite_url, max_generations=3)
+    one = dxnn_db.evolve(xor_fitness, name="w1", **args)
+    two = dxnn_db.evolve(xor_fitness, name="w2", workers=2, **args)
+    store = open_store(sqlite_url)
+    try:
+        assert snapshot(store, "w1") == snapshot(store, "w2")
+    finally:
+        store.dispose()
+    assert one.evaluations == two.evaluations
+
+
+@pytest.mark.parametrize(
+    ("problem", "kwargs", "message"),
+    [
+        (lambda net: 0.0, {"sensors": 1, "actuators": 1}, "lambda or a function defined inside"),
+        ("fitness_functions:xor_fitness", {}, "not a subclass of dxnn_db.sims.base.Scape"),
+        ("no_such_module:Thing", {}, "cannot import module 'no_such_module'"),
+        ("nope", {}, "unknown scape 'nope'"),
+        (42, {}, "problem must be a scape name"),
+        ("xor", {"population_sise": 3}, "unknown key 'population_sise'"),
+    ],
+)
+def test_bad_problems_are_one_clear_error(problem, kwargs, message, sqlite_url):
+    with pytest.raises(UserError, match=re.escape(message)):
+        dxnn_db.evolve(problem, db=sqlite_url, **kwargs)
+
+
+def test_a_fitness_function_needs_its_morphology(sqlite_url):
+    from fitness_functions import xor_fitness
+
+    with pytest.raises(UserError, match="sensors="):
+        dxnn_db.evolve(xor_fitness, actuators=1, db=sqlite_url)
+
+
+def test_a_bad_fitness_value_is_named(sqlite_url):
+    from fitness_functions import returns_text
+
+    with pytest.raises(UserError, match="returned 'high'"):
+        dxnn_db.evolve(returns_text, sensors=1, actuators=1, db=sqlite_url)
+
+
+def test_load_gives_the_stored_and_the_exported_network(dxnn, sqlite_url, tmp_path):
+    result = dxnn_db.evolve("xor", name="x", seed=2, db=sqlite_url)
+    file = tmp_path / "x.json"
+    exported = dxnn("export", "x", "-o", str(file), "--db", sqlite_url)
+    assert exported.returncode == 0, exported.stderr
+    stored = dxnn_db.load("x", db=sqlite_url)
+    from_file = dxnn_db.load(file)
+    for inputs in ([-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0], [1.0, 1.0]):
+        for net in (stored, from_file, result.champion.network):
+            net.reset()
+        expected = stored.step(inputs)
+        assert list(from_file.step(inputs)) == list(expected)
+        assert list(result.champion.network.step(inputs)) == list(expected)
+        assert abs(expected[0] - (1.0 if inputs[0] != inputs[1] else -1.0)) < 0.5

@@ -1,0 +1,181 @@
+"""The shape of the package: no import cycles, light command-line start-up, no global randomness.
+
+Imports are read from the source (module level and inside functions, `if TYPE_CHECKING:` blocks
+aside), so a lazy import cannot hide a cycle either.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "dxnn_db"
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _sources() -> dict[str, Path]:
+    return {_module_name(p): p for p in PACKAGE.rglob("*.py") if "migrations" not in p.parts}
+
+
+def _type_checking_lines(tree: ast.AST) -> set[int]:
+    lines: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            for child in node.body:
+                lines.update(range(child.lineno, (child.end_lineno or child.lineno) + 1))
+    return lines
+
+
+def _imports(name: str, path: Path, known: set[str]) -> set[str]:
+    tree = ast.parse(path.read_text())
+    skip = _type_checking_lines(tree)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if getattr(node, "lineno", None) in skip:
+            continue
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*anchor, *([base] if base else [])])
+            targets = [f"{base}.{alias.name}" for alias in node.names] + [base]
+        else:
+            continue
+        for target in targets:
+            while target and target not in known:
+                target = target.rpartition(".")[0]
+            if target and target != name:
+                found.add(target)
+    return found
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_the_package_has_no_import_cycles():
+    sources = _sources()
+    known = set(sources)
+    # A package's __init__ importing its own submodules is how packages work, not a cycle.
+    graph = {
+        name: {t for t in _imports(name, path, known) if not t.startswith(f"{name}.")}
+        for name, path in sources.items()
+    }
+    assert _cycles(graph) == []
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+HEAVY = ("numba", "matplotlib", "alembic", "dxnn_db.evolution.driver", "dxnn_db.runtime.kernels")
+_PROBE = """
+import json, sys
+from dxnn_db.cli.main import main
+code = main(sys.argv[1:])
+print(json.dumps({"code": code, "modules": sorted(sys.modules)}))
+"""
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["--version"], ["--help"], ["list"], ["status"], ["status", "p"], ["run", "--help"]],
+    ids=lambda args: " ".join(args),
+)
+def test_light_commands_import_nothing_heavy(args, tmp_path):
+    url = f"sqlite:///{tmp_path / 'light.sqlite'}"
+    made = subprocess.run(
+        [sys.executable, "-m", "dxnn_db", "init", "xor", "--name", "p", "--db", url],
+        capture_output=True,
+        text=True,
+    )
+    assert made.returncode == 0, made.stderr
+    database = ["--db", url] if args[0] in ("list", "status") else []
+    probe = subprocess.run(
+        [sys.executable, "-c", _PROBE, *args, *database], capture_output=True, text=True
+    )
+    assert probe.returncode == 0, probe.stderr
+    report = json.loads(probe.stdout.strip().splitlines()[-1])
+    assert report["code"] == 0
+    loaded = [m for m in report["modules"] if m in HEAVY or m.split(".")[0] in HEAVY]
+    assert loaded == []
+
+
+# numpy's global random functions: calling one makes a run depend on process-wide state.
+_GLOBAL_RANDOM = {
+    "seed", "rand", "randn", "randint", "random", "random_sample", "choice", "shuffle",
+    "permutation", "uniform", "normal", "set_state", "get_state",
+}  # fmt: skip
+
+
+def test_no_module_uses_numpys_global_random_state():
+    offenders = []
+    for name, path in _sources().items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (
+                isinstance(node, ast.Attribute)
+                and node.attr in _GLOBAL_RANDOM
+                and ast.unparse(node.value) in ("np.random", "numpy.random")
+            ):
+                offenders.append(f"{name}:{node.lineno} np.random.{node.attr}")
+    assert offenders == []
+
+
+def test_tuning_and_runs_leave_numpys_global_state_untouched(sqlite_store):
+    """What the package calls (cma included) must not draw from, or reseed, the global RNG."""
+    import numpy as np
+
+    from dxnn_db.config import resolve
+    from dxnn_db.evolution.driver import Driver
+    from dxnn_db.evolution.initialize import new_population
+
+    np.random.seed(2024)
+    before = np.random.get_state()
+    for scape, sets in (("xor", []), ("dpb-v", ["tuning=cmaes", "max_generations=3"])):
+        name, _ = new_population(sqlite_store, scape, resolve(scape, sets=sets), seed=1)
+        Driver(sqlite_store, name).run()
+    after = np.random.get_state()
+    assert before[0] == after[0] and (before[1] == after[1]).all() and before[2:] == after[2:]
