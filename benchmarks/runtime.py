@@ -7,8 +7,7 @@
    loop compiled, calling the compiled network step), on the reference evaluator, and on
    neat-python 2.0's RecurrentNetwork built with the same weights (its recurrence semantics differ:
    every link reads the previous step; this is a timing comparison).
-2. Cycles per second of a 1,000-neuron random recurrent network and of a batch of 20 mixed
-   5–20-neuron phenotypes stepped by one call.
+2. Cycles per second of a 1,000-neuron random recurrent network.
 3. Compile time from the database: load_genotype + compile_genotype.
 4. Double-pole episodes (dpb-v) of the 3-neuron network with 200 random weight sets (short ones):
    the compiled scape beside the same episodes through gymnasium (`gym:dxnn/DoublePole-v0`, one
@@ -27,7 +26,7 @@ import numpy as np
 
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from dxnn_db.jit import njit
-from dxnn_db.runtime.kernels import concat, new_state, reset, step
+from dxnn_db.runtime.kernels import new_state, reset, step
 from dxnn_db.runtime.phenotype import compile_genotype
 from dxnn_db.runtime.reference import ReferenceNetwork
 
@@ -239,20 +238,10 @@ def main() -> None:
 
     rng = np.random.default_rng(0)
     big = compile_genotype(random_genotype(rng, 1000, 10, "big/0")).net
-    members = [
-        compile_genotype(random_genotype(rng, int(rng.integers(5, 21)), 3, f"m/{i}")).net
-        for i in range(20)
-    ]
-    batch = concat(members).net
     print("2. cycles per second")
     print(
         f"   1,000-neuron recurrent network (10,000 links): "
         f"{cycles_per_second(big, 2_000, args.repeats):,.0f}"
-    )
-    rate = cycles_per_second(batch, 20_000, args.repeats)
-    print(
-        f"   batch of 20 phenotypes of 5-20 neurons, one call per cycle: {rate:,.0f} batch cycles"
-        f" ({20 * rate:,.0f} network cycles)"
     )
     small, large = compile_from_database(args.repeats)
     print("3. compile from the database (load_genotype + compile_genotype)")

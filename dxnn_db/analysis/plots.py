@@ -23,11 +23,13 @@ MARKERS_UP_TO = 40
 
 
 def require_plotting(what: str = "plotting") -> None:
-    """Raise a UserError naming the extra when matplotlib is not installed."""
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        raise UserError(f"{what} needs matplotlib: pip install 'dxnn_db[plot]'") from None
+    """Raise a UserError naming the extra when matplotlib or Pillow is not installed (looked up,
+    not imported: a command checks this before doing any work)."""
+    import importlib.util
+
+    for module, name in (("matplotlib", "matplotlib"), ("PIL", "Pillow")):
+        if importlib.util.find_spec(module) is None:
+            raise UserError(f"{what} needs {name}: pip install 'dxnn_db[plot]'")
 
 
 def new_figure(width: float, height: float, layout: str | None = None):

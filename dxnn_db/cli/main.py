@@ -27,6 +27,7 @@ COMMANDS = {
     "import": "genotypes:import_command",
     "db": "db:db",
     "bench": "bench:bench",
+    "replay": "replay:replay",
 }
 
 

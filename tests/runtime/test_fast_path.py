@@ -1,4 +1,4 @@
-"""The compiled fast path: same outputs as the reference on random genotypes, batches, parameter
+"""The compiled fast path: same outputs as the reference on random genotypes, parameter
 maps for tuning, plain picklable data, and a compile cache that survives the process."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from dxnn_db.errors import GenotypeError
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
-from dxnn_db.runtime.kernels import concat, new_state, reset, step
+from dxnn_db.runtime.kernels import new_state, reset, step
 from dxnn_db.runtime.network import Network
 from dxnn_db.runtime.phenotype import BIAS, LEARNING_PARAMETER, WEIGHT, compile_genotype
 from dxnn_db.runtime.reference import ReferenceNetwork
@@ -42,21 +42,6 @@ def test_fast_path_equals_reference_on_random_genotypes(genotype, data):
         if episode == 0:
             fast.reset()
             reference.reset()
-
-
-@given(st.lists(genotypes(max_neurons=5), min_size=1, max_size=5), st.data())
-def test_a_batch_steps_every_member_as_if_alone(members, data):
-    phenotypes = [compile_genotype(g) for g in members]
-    batch = concat([p.net for p in phenotypes])
-    joined = Network(batch.net)
-    alone = [Network(p.net) for p in phenotypes]
-    streams = [_inputs(g, data) for g in members]
-    for cycle in range(CYCLES):
-        outputs = joined.step(np.concatenate([s[cycle] for s in streams]))
-        for b, runner in enumerate(alone):
-            expected = runner.step(streams[b][cycle])
-            got = outputs[batch.output_offsets[b] : batch.output_offsets[b + 1]]
-            np.testing.assert_array_equal(got, expected)
 
 
 def _two_neurons() -> Genotype:

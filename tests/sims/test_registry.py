@@ -26,9 +26,10 @@ from dxnn_db.sims.registry import (
 )
 
 TESTS = Path(__file__).resolve().parent.parent
-# Every registered scape, one member of each family, and a plug-in class.
+# Every registered scape with a simulation (tests register some without), one member of each
+# family, and a plug-in class.
 CONFORMING = [
-    *scape_names(),
+    *(name for name in scape_names() if scape_spec(name).entry_point),
     "gym:CartPole-v1",
     "function:fitness_functions:xor_fitness",
     "plugin_scapes:Parity",

@@ -1,0 +1,79 @@
+"""The compiled sensing pass: every robot's 5 rays against every circle of the world in one call.
+
+pymunk holds the geometry; the world mirrors its circles (centres, radii, colour codes) into
+arrays for this pass, because five `segment_query_first` calls per robot cost about 24 µs through
+Python while this pass costs well under a microsecond per robot at Flatland's sizes (tens of
+circles, so a brute-force loop beats any index). The hit test is Chipmunk's own circle segment
+query (cpShape.c, CircleSegmentQuery with radius 0), so the two agree to rounding; the tests
+compare them on random scenes. One difference is deliberate (spec): a circle containing the
+ray's origin (the origin inside or on its boundary) is not seen, where Chipmunk reports it at
+distance 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dxnn_db.jit import njit
+
+
+@njit
+def cast(cx, cy, cr, code, first, headings, angles, limit, miss_code, obs, hits):
+    """Robot k is circle first + k; its ray i leaves its centre at headings[k] + angles[i].
+
+    With R rays: obs[k, i] = distance to the nearest circle boundary hit / limit (1.0 on a miss),
+    obs[k, R + i] = that circle's code (miss_code on a miss), hits[k, i] = its index or -1.
+    Ties go to the lower circle index. The caster and every circle containing the origin (on or
+    inside its boundary, by Chipmunk's point-query distance) are skipped.
+    """
+    n = cx.shape[0]
+    n_rays = angles.shape[0]
+    ex = np.empty(n_rays)
+    ey = np.empty(n_rays)
+    best_t = np.empty(n_rays)
+    best = np.empty(n_rays, np.int64)
+    for k in range(n - first):
+        own = first + k
+        ox = cx[own]
+        oy = cy[own]
+        for i in range(n_rays):
+            a = headings[k] + angles[i]
+            ex[i] = ox + limit * math.cos(a)
+            ey[i] = oy + limit * math.sin(a)
+            best_t[i] = 2.0
+            best[i] = -1
+        for j in range(n):  # ascending, with a strict "<" below: ties go to the lower index
+            if j == own:
+                continue
+            dax = ox - cx[j]
+            day = oy - cy[j]
+            r = cr[j]
+            da2 = dax * dax + day * day
+            if math.sqrt(da2) - r <= 0.0:  # contains the origin
+                continue
+            reach = limit + r
+            if da2 > reach * reach:  # out of reach of every ray
+                continue
+            for i in range(n_rays):
+                dbx = ex[i] - cx[j]
+                dby = ey[i] - cy[j]
+                dadb = dax * dbx + day * dby
+                # Chipmunk's CircleSegmentQuery, term for term.
+                qa = da2 - 2.0 * dadb + (dbx * dbx + dby * dby)
+                qb = dadb - da2
+                det = qb * qb - qa * (da2 - r * r)
+                if det >= 0.0:
+                    t = (-qb - math.sqrt(det)) / qa
+                    if 0.0 <= t <= 1.0 and t < best_t[i]:
+                        best_t[i] = t
+                        best[i] = j
+        for i in range(n_rays):
+            if best[i] >= 0:
+                obs[k, i] = best_t[i]
+                obs[k, n_rays + i] = code[best[i]]
+            else:
+                obs[k, i] = 1.0
+                obs[k, n_rays + i] = miss_code
+            hits[k, i] = best[i]

@@ -1,0 +1,259 @@
+"""Replays: record a stretch of a world as frames of plain numbers, then draw them into an animated
+GIF with Pillow (no display, no external program).
+
+    frames = record(world, 300, rays=True)
+    render_gif(frames, "replay.gif", config=world.config)
+
+Drawing: y points up as in the world. Prey are blue circles, predators red, plants green dots,
+poison black dots, each robot with a line from its centre along its heading and its serial beside
+it; recorded rays are thin lines to where they hit, tinted by what they hit. The spawn areas are
+shaded (prey and plants light green, predators light red). A legend under the map gives the step
+and every robot's energy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from PIL import Image, ImageDraw, ImageFont
+
+from .config import PLANT, POISON, PREDATOR, PREY, RAY_ANGLES, FlatlandConfig
+from .world import StepReport, World
+
+BACKGROUND = (250, 250, 246)
+COLORS = {
+    PREY: (40, 90, 220),
+    PREDATOR: (215, 40, 40),
+    PLANT: (30, 160, 60),
+    POISON: (15, 15, 15),
+}
+AREA_TINT = {PREY: (228, 244, 228), PREDATOR: (248, 228, 228)}
+TEXT = (40, 40, 40)
+LEGEND_ROW = 14
+LEGEND_COLUMN = 120
+
+
+@dataclass(frozen=True)
+class RobotFrame:
+    species: str
+    serial: int
+    x: float
+    y: float
+    heading: float
+    energy: float
+    radius: float
+
+
+@dataclass(frozen=True)
+class Frame:
+    """The world at the start of a step: what its robots are about to sense."""
+
+    step: int
+    robots: tuple[RobotFrame, ...]
+    plants: tuple[tuple[float, float], ...]
+    poison: tuple[tuple[float, float], ...]
+    plant_radius: float
+    poison_radius: float
+    # (x0, y0, x1, y1, colour code of the hit or of nothing), 5 per robot, when recorded
+    rays: tuple[tuple[float, float, float, float, float], ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Frame:
+        return cls(
+            step=d["step"],
+            robots=tuple(RobotFrame(**r) for r in d["robots"]),
+            plants=tuple(map(tuple, d["plants"])),
+            poison=tuple(map(tuple, d["poison"])),
+            plant_radius=d["plant_radius"],
+            poison_radius=d["poison_radius"],
+            rays=tuple(map(tuple, d["rays"])),
+        )
+
+
+def snapshot(world: World, rays: bool = False) -> Frame:
+    """The world now, with every robot's rays (from the observation it senses next) if asked."""
+    robots = world.robots()
+    segments = []
+    if rays:
+        obs, limit = world.observations(), world.config.range_limit
+        for k, r in enumerate(robots):
+            for i, angle in enumerate(RAY_ANGLES):
+                reach = obs[k, i] * limit
+                a = r.heading + angle
+                end = (r.x + reach * math.cos(a), r.y + reach * math.sin(a))
+                segments.append((r.x, r.y, *end, float(obs[k, len(RAY_ANGLES) + i])))
+    return Frame(
+        step=world.step_count,
+        robots=tuple(
+            RobotFrame(r.species, r.serial, r.x, r.y, r.heading, r.energy, r.radius) for r in robots
+        ),
+        plants=tuple(map(tuple, world.plants.tolist())),
+        poison=tuple(map(tuple, world.poison.tolist())),
+        plant_radius=world.config.plant_radius,
+        poison_radius=world.config.poison_radius,
+        rays=tuple(segments),
+    )
+
+
+def record(
+    world: World,
+    steps: int,
+    *,
+    every: int = 1,
+    rays: bool = False,
+    on_step: Callable[[StepReport], None] | None = None,
+) -> list[Frame]:
+    """Step the world `steps` times; a frame before the first step and after every `every`-th.
+    `on_step(report)` runs after each step (e.g. to add replacements for the dead)."""
+    frames = [snapshot(world, rays)]
+    for i in range(steps):
+        report = world.step()
+        if on_step is not None:
+            on_step(report)
+        if (i + 1) % every == 0:
+            frames.append(snapshot(world, rays))
+    return frames
+
+
+def _view(frames: Sequence[Frame], config: FlatlandConfig, margin: float) -> tuple[float, ...]:
+    """The spawn areas, widened to every robot of every frame, plus a margin."""
+    x0, x1, y0, y1 = (math.inf, -math.inf, math.inf, -math.inf)
+    for ax0, ax1, ay0, ay1 in (config.plant_area, config.prey_area, config.predator_area):
+        x0, x1, y0, y1 = min(x0, ax0), max(x1, ax1), min(y0, ay0), max(y1, ay1)
+    for frame in frames:
+        for r in frame.robots:
+            x0, x1 = min(x0, r.x - r.radius), max(x1, r.x + r.radius)
+            y0, y1 = min(y0, r.y - r.radius), max(y1, r.y + r.radius)
+    return x0 - margin, x1 + margin, y0 - margin, y1 + margin
+
+
+def _ray_color(code: float, config: FlatlandConfig) -> tuple[int, int, int]:
+    for kind in (PLANT, POISON, PREY, PREDATOR):
+        if code == config.color(kind):
+            return tuple((c + 2 * 235) // 3 for c in COLORS[kind])  # a pale tint of the target
+    return (225, 225, 225)
+
+
+def _palette(config: FlatlandConfig) -> Image.Image:
+    """Every colour drawn, plus a grey ramp for anti-aliased text and lines."""
+    colors = [BACKGROUND, TEXT, (0, 0, 0), (180, 180, 180), (225, 225, 225)]
+    colors += [*AREA_TINT.values(), *COLORS.values()]
+    colors += [_ray_color(config.color(kind), config) for kind in COLORS]
+    colors += [(v, v, v) for v in range(0, 256, 16)]
+    colors += [
+        tuple((a + b) // 2 for a, b in zip(c, BACKGROUND, strict=True)) for c in COLORS.values()
+    ]
+    flat = [v for c in colors for v in c]
+    palette = Image.new("P", (1, 1))
+    palette.putpalette(flat + flat[:3] * (256 - len(colors)))
+    return palette
+
+
+def render_frame(
+    frame: Frame,
+    config: FlatlandConfig,
+    view: tuple[float, float, float, float],
+    scale: float,
+    font: ImageFont.ImageFont | ImageFont.FreeTypeFont | None = None,
+) -> Image.Image:
+    """One frame as an RGB image: the map, then the legend."""
+    font = font or ImageFont.load_default()
+    vx0, vx1, vy0, vy1 = view
+    width, map_height = round((vx1 - vx0) * scale), round((vy1 - vy0) * scale)
+    per_row = max(1, width // LEGEND_COLUMN)
+    legend_rows = 1 + math.ceil(len(frame.robots) / per_row)
+    image = Image.new("RGB", (width, map_height + LEGEND_ROW * legend_rows + 6), BACKGROUND)
+    world_map = Image.new("RGB", (width, map_height), BACKGROUND)  # clips what leaves the view
+    draw = ImageDraw.Draw(world_map)
+
+    def px(x: float, y: float) -> tuple[float, float]:
+        return (x - vx0) * scale, (vy1 - y) * scale
+
+    def disc(x: float, y: float, r: float, fill, outline=None) -> None:
+        cx, cy = px(x, y)
+        rr = max(r * scale, 1.5)
+        draw.ellipse((cx - rr, cy - rr, cx + rr, cy + rr), fill=fill, outline=outline)
+
+    for species, area in ((PREY, config.prey_area), (PREDATOR, config.predator_area)):
+        (ax, ay), (bx, by) = px(area[0], area[3]), px(area[1], area[2])
+        draw.rectangle((ax, ay, bx, by), fill=AREA_TINT[species])
+    for x0, y0, x1, y1, code in frame.rays:
+        draw.line((*px(x0, y0), *px(x1, y1)), fill=_ray_color(code, config), width=1)
+    for kind, points, radius in (
+        (PLANT, frame.plants, frame.plant_radius),
+        (POISON, frame.poison, frame.poison_radius),
+    ):
+        for x, y in points:
+            disc(x, y, radius, COLORS[kind])
+    for r in frame.robots:
+        disc(r.x, r.y, r.radius, COLORS[r.species], outline=(0, 0, 0))
+        tip = (
+            r.x + 1.6 * r.radius * math.cos(r.heading),
+            r.y + 1.6 * r.radius * math.sin(r.heading),
+        )
+        draw.line((*px(r.x, r.y), *px(*tip)), fill=(0, 0, 0), width=2)
+        lx, ly = px(r.x + r.radius, r.y + r.radius)
+        draw.text((lx + 1, ly - 10), str(r.serial), fill=TEXT, font=font)
+
+    image.paste(world_map, (0, 0))
+    draw = ImageDraw.Draw(image)
+    top = map_height + 3
+    draw.line((0, map_height, width, map_height), fill=(180, 180, 180))
+    counts = {s: sum(1 for r in frame.robots if r.species == s) for s in (PREY, PREDATOR)}
+    draw.text(
+        (4, top),
+        f"step {frame.step}   prey {counts[PREY]}   predators {counts[PREDATOR]}   "
+        f"plants {len(frame.plants)}   poison {len(frame.poison)}   (energy per robot below)",
+        fill=TEXT,
+        font=font,
+    )
+    for j, r in enumerate(frame.robots):
+        row, column = divmod(j, per_row)
+        x, y = 4 + column * LEGEND_COLUMN, top + LEGEND_ROW * (row + 1)
+        draw.rectangle((x, y + 3, x + 7, y + 10), fill=COLORS[r.species])
+        draw.text((x + 11, y), f"{r.species} {r.serial}: {r.energy:.0f}", fill=TEXT, font=font)
+    return image
+
+
+def render_gif(
+    frames: Sequence[Frame],
+    path: str | Path,
+    *,
+    config: FlatlandConfig | None = None,
+    view: tuple[float, float, float, float] | None = None,
+    max_width: int = 1000,
+    fps: float = 25.0,
+) -> Path:
+    """Write `frames` as an animated GIF (looping) and return its path. The view defaults to the
+    spawn areas widened to every robot recorded; it is scaled to `max_width` pixels wide."""
+    if not frames:
+        raise ValueError("no frames to render")
+    config = config or FlatlandConfig()
+    view = view or _view(frames, config, margin=20.0)
+    scale = max_width / (view[1] - view[0])
+    font = ImageFont.load_default()
+    # One fixed palette for every frame: quantizing each frame adaptively costs 25x more.
+    palette = _palette(config)
+    images = [
+        render_frame(f, config, view, scale, font).quantize(
+            palette=palette, dither=Image.Dither.NONE
+        )
+        for f in frames
+    ]
+    path = Path(path)
+    images[0].save(
+        path,
+        save_all=True,
+        append_images=images[1:],
+        duration=max(20, round(1000 / fps)),
+        loop=0,
+        optimize=False,
+    )
+    return path
