@@ -44,6 +44,8 @@ class Population(Base):
     lease_pid: Mapped[int | None]
     lease_token: Mapped[str | None] = mapped_column(String(64))
     lease_expires_at: Mapped[datetime | None]
+    # Bumped each time a process takes the run: a write carrying an older epoch changes nothing.
+    lease_epoch: Mapped[int] = mapped_column(server_default="0")
 
 
 class Agent(Base):
