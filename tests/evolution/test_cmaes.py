@@ -11,8 +11,8 @@ from run_snapshot import snapshot
 from dxnn_db.config import resolve
 from dxnn_db.evolution.driver import Driver
 from dxnn_db.evolution.initialize import create_population
-from dxnn_db.evolution.tuning import TuningJob, TuningProblem, run
-from dxnn_db.evolution.tuning.cmaes import cmaes
+from dxnn_db.evolution.tuning import Episodes, TuningJob, TuningProblem, run, tune
+from dxnn_db.evolution.tuning.cmaes import CmaEs
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from dxnn_db.runtime.phenotype import compile_genotype
 from dxnn_db.sims.base import Evaluation, Scape
@@ -45,44 +45,38 @@ class Scripted(Scape):
         return Evaluation(value, goal=self.calls == self.goal_at)
 
 
-def _problem(scape: Scape, budget: int = 10_000, **config) -> TuningProblem:
+def _tune(scape: Scape, budget: int = 10_000, phenotype=None, **config) -> CmaEs:
+    """A whole CMA-ES phase on `scape`, as tuning.run runs one."""
+    phenotype = phenotype or compile_genotype(_one_neuron())
     sets = ["tuning=cmaes", *(f"{k}={v}" for k, v in config.items())]
-    return TuningProblem(
-        compile_genotype(_one_neuron()),
-        scape,
-        resolve("dpb-v", sets=sets),
-        np.random.default_rng(1),
-        budget,
-        0,
-    )
+    problem = TuningProblem.of(phenotype, resolve("dpb-v", sets=sets), budget)
+    tuner = CmaEs(problem, np.random.default_rng(1))
+    tune(tuner, Episodes(phenotype, scape, 0))
+    return tuner
 
 
 def test_stops_after_max_mistakes_without_a_new_best_like_rim():
     scape = Scripted()
-    problem = _problem(scape)
-    cmaes(problem)
+    tuner = _tune(scape)
     # MaxMistakes = 10 + round(sqrt(6)) = 12: the first evaluation and 11 without a new best.
-    assert problem.max_mistakes == 12
-    assert problem.evaluations == scape.calls == 12
+    assert tuner.problem.max_mistakes == 12
+    assert tuner.evaluations == scape.calls == 12
 
 
 def test_every_new_best_resets_the_count():
     scape = Scripted(fitness=[1, 2, 0, 3, 0, 0, 4])  # new bests at calls 1, 2, 4 and 7
-    problem = _problem(scape)
-    cmaes(problem)
-    assert problem.best_evaluation == 7 and problem.best_fitness == 4
-    assert problem.evaluations == scape.calls == 7 + 11
+    tuner = _tune(scape)
+    assert tuner.best_evaluation == 7 and tuner.best_fitness == 4
+    assert tuner.evaluations == scape.calls == 7 + 11
 
 
 def test_the_goal_and_the_budget_stop_it_at_once():
     scape = Scripted(fitness=range(1, 100), goal_at=5)
-    problem = _problem(scape)
-    cmaes(problem)
-    assert (problem.evaluations, problem.goal_evaluation, scape.calls) == (5, 5, 5)
+    tuner = _tune(scape)
+    assert (tuner.evaluations, tuner.goal_evaluation, scape.calls) == (5, 5, 5)
     scape = Scripted(fitness=range(1, 100))
-    problem = _problem(scape, budget=9)
-    cmaes(problem)
-    assert problem.evaluations == scape.calls == 9
+    tuner = _tune(scape, budget=9)
+    assert tuner.evaluations == scape.calls == 9
 
 
 def test_only_the_targeted_parameters_move_and_stay_clamped():
@@ -94,19 +88,24 @@ def test_only_the_targeted_parameters_move_and_stay_clamped():
         **{**genotype.__dict__, "generation": 4, "neurons": (*genotype.neurons, old, new, *rest)}
     )
     phenotype = compile_genotype(genotype)
-    problem = TuningProblem(
-        phenotype,
-        Scripted(fitness=range(100)),
-        resolve("dpb-v", sets=["tuning=cmaes", "weight_clamp=0.5"]),
-        np.random.default_rng(3),
-        60,
-        0,
-    )
-    untouched = np.setdiff1d(np.arange(len(phenotype.params)), problem.targeted)
+    tuner = _tune(Scripted(fitness=range(100)), 60, phenotype, weight_clamp=0.5)
+    untouched = np.setdiff1d(np.arange(len(phenotype.params)), tuner.problem.targeted)
     assert len(untouched)  # neuron 0 (generation 0) is outside the NGN tail of round(sqrt(2))=1
-    cmaes(problem)
-    np.testing.assert_array_equal(problem.best_params[untouched], phenotype.params[untouched])
-    assert np.all(np.abs(problem.best_params) <= 0.5)
+    assert tuner.evaluations == 60
+    np.testing.assert_array_equal(tuner.best_params[untouched], phenotype.params[untouched])
+    assert np.all(np.abs(tuner.best_params) <= 0.5)
+
+
+def test_stored_weights_beyond_the_clamp_do_not_stop_cmaes():
+    # cma refuses an x0 outside its bounds, so it starts from them clamped; the first
+    # evaluation still sees the stored weights as they are.
+    genotype = _one_neuron()
+    synapse = SynapseGene(0, 0, "block", (2.0, -3.0, 0.1, 0.0, 0.0, 0.0), from_sensor=0)
+    phenotype = compile_genotype(Genotype(**{**genotype.__dict__, "synapses": (synapse,)}))
+    scape = Scripted()
+    tuner = _tune(scape, phenotype=phenotype, weight_clamp=1.0)
+    assert tuner.evaluations == scape.calls == 12
+    np.testing.assert_array_equal(tuner.best_params, phenotype.params)  # the first, unclamped
 
 
 def test_one_neuron_solves_dpb_v_with_cmaes_alone():

@@ -1,5 +1,5 @@
 """The tuning phase (spec §3): NGN, MaxMistakes, the hill climber's counting and stopping, the
-perturbations, the champion test and determinism."""
+perturbations, the champion test and determinism. (Ask/tell and checkpoints: test_ask_tell.py.)"""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import pytest
 
 import dxnn_db.evolution.tuning as tuning
 from dxnn_db.config import Config
-from dxnn_db.evolution.tuning import TuningJob, TuningProblem, targeted_neurons
-from dxnn_db.evolution.tuning.rim import rim
+from dxnn_db.evolution.tuning import Episodes, TuningJob, TuningProblem, targeted_neurons
+from dxnn_db.evolution.tuning.rim import Rim
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from dxnn_db.runtime.phenotype import Phenotype, compile_genotype
 from dxnn_db.sims.base import Evaluation, Scape
@@ -155,17 +155,8 @@ def mixed_network() -> Phenotype:
 MIXED_NGN = (0, 1, 2, 3, 13, 12)
 
 
-def problem_for(
-    phenotype: Phenotype, scape: Scape, budget: int = 10_000, **config
-) -> TuningProblem:
-    return TuningProblem(
-        phenotype=phenotype,
-        scape=scape,
-        config=Config(**config),
-        rng=np.random.default_rng(12345),
-        budget=budget,
-        episode_seed=99,
-    )
+def problem_for(phenotype: Phenotype, budget: int = 10_000, **config) -> TuningProblem:
+    return TuningProblem.of(phenotype, Config(**config), budget)
 
 
 def test_max_mistakes_counts_weights_biases_and_learning_parameters_of_ngn():
@@ -173,15 +164,15 @@ def test_max_mistakes_counts_weights_biases_and_learning_parameters_of_ngn():
     assert ngn_numbers(phenotype) == [0, 1, 3, 2, 13, 12]  # n3 before n2: same generation
     # 10 + round(sqrt(25)) = 15. (Weights only: 13 -> 4; no learning parameters: 19 -> 4;
     # every neuron: 31 -> 6.)
-    assert problem_for(phenotype, Constant()).max_mistakes == 15
-    assert problem_for(phenotype, Constant(), base_max_mistakes=3).max_mistakes == 8
+    assert problem_for(phenotype).max_mistakes == 15
+    assert problem_for(phenotype, base_max_mistakes=3).max_mistakes == 8
 
 
 @pytest.mark.parametrize("sensor_length, max_mistakes", [(1, 11), (2, 11), (3, 12), (7, 13)])
 def test_max_mistakes_of_a_single_neuron(sensor_length, max_mistakes):
     # round(sqrt(1)) = 1, sqrt(2) = 1.41 -> 1, sqrt(3) = 1.73 -> 2, sqrt(7) = 2.65 -> 3.
     phenotype = compiled(neuron(0, 0), sensor_length=sensor_length)
-    assert problem_for(phenotype, Constant()).max_mistakes == max_mistakes
+    assert problem_for(phenotype).max_mistakes == max_mistakes
 
 
 # --- fake scapes --------------------------------------------------------------------------------
@@ -269,10 +260,17 @@ def four_parameters() -> Phenotype:
     return compiled(neuron(0, 0), sensor_length=4)
 
 
-def tune(scape: Scape, phenotype: Phenotype | None = None, **kwargs) -> TuningProblem:
-    problem = problem_for(phenotype or four_parameters(), scape, **kwargs)
-    rim(problem)
-    return problem
+def tune_phase(scape: Scape, phenotype: Phenotype | None = None, **kwargs) -> tuple[Rim, Episodes]:
+    """A whole RIM phase on `scape` (episode seed 99), as tuning.run runs one."""
+    phenotype = phenotype or four_parameters()
+    tuner = Rim(problem_for(phenotype, **kwargs), np.random.default_rng(12345))
+    episodes = Episodes(phenotype, scape, episode_seed=99)
+    tuning.tune(tuner, episodes)
+    return tuner, episodes
+
+
+def tune(scape: Scape, phenotype: Phenotype | None = None, **kwargs) -> Rim:
+    return tune_phase(scape, phenotype, **kwargs)[0]
 
 
 # --- counting and stopping ----------------------------------------------------------------------
@@ -282,11 +280,11 @@ def tune(scape: Scape, phenotype: Phenotype | None = None, **kwargs) -> TuningPr
 def test_no_improvement_uses_exactly_max_mistakes_evaluations(base, expected):
     # The first evaluation, then MaxMistakes - 1 failures (AttemptCounter 1 -> MaxMistakes).
     scape = Constant()
-    problem = tune(scape, base_max_mistakes=base)
-    assert problem.max_mistakes == expected
-    assert problem.evaluations == scape.calls == expected
-    assert problem.goal_evaluation is None
-    assert problem.best_fitness == 1.0
+    tuner = tune(scape, base_max_mistakes=base)
+    assert tuner.problem.max_mistakes == expected
+    assert tuner.evaluations == scape.calls == expected
+    assert tuner.goal_evaluation is None
+    assert tuner.best_fitness == 1.0
 
 
 def test_equal_fitness_is_not_an_improvement():
@@ -299,52 +297,52 @@ def test_an_improvement_resets_the_attempt_counter():
     # 5 improves (counter 1); 6, 7, 8, 9 fail (counter 5): 9 evaluations. Without the reset
     # the phase would end at evaluation 5.
     scape = Scripted([1.0, 0.5, 0.0, 0.9, 2.0])
-    problem = tune(scape, base_max_mistakes=3)
-    assert problem.evaluations == scape.calls == 9
-    assert problem.best_fitness == 2.0
-    np.testing.assert_array_equal(problem.best_params, scape.seen[4])
+    tuner = tune(scape, base_max_mistakes=3)
+    assert tuner.evaluations == scape.calls == 9
+    assert tuner.best_fitness == 2.0
+    np.testing.assert_array_equal(tuner.best_params, scape.seen[4])
 
 
 def test_the_best_parameters_are_those_of_the_best_evaluation():
     scape = Scripted([1.0, 3.0, 2.0])
-    problem = tune(scape, base_max_mistakes=3)
+    tuner = tune(scape, base_max_mistakes=3)
     # Evaluations: 1 (best), 2 improves (counter 1), then 3..6 fail: 6 in all.
-    assert problem.evaluations == 6
-    np.testing.assert_array_equal(problem.best_params, scape.seen[1])
-    assert problem.best_fitness == 3.0
+    assert tuner.evaluations == 6
+    np.testing.assert_array_equal(tuner.best_params, scape.seen[1])
+    assert tuner.best_fitness == 3.0
 
 
 @pytest.mark.parametrize("goal_at", [1, 2, 4])
 def test_the_goal_stops_tuning_at_once(goal_at):
     script = [1.0, 2.0, 0.5, 3.0][: goal_at - 1] + [Evaluation(5.0, goal=True)]
     scape = Scripted(script, after=10.0)  # would keep improving if tuning went on
-    problem = tune(scape, base_max_mistakes=10)
-    assert problem.goal_evaluation == goal_at  # 1-based index of the evaluation
-    assert problem.evaluations == scape.calls == goal_at
-    assert problem.done
+    tuner = tune(scape, base_max_mistakes=10)
+    assert tuner.goal_evaluation == goal_at  # 1-based index of the evaluation
+    assert tuner.evaluations == scape.calls == goal_at
+    assert tuner.done
 
 
 @pytest.mark.parametrize("budget", [1, 3, 4])
 def test_the_budget_caps_evaluations(budget):
     scape = Constant()  # MaxMistakes 5 would allow 5
-    problem = tune(scape, budget=budget, base_max_mistakes=3)
-    assert problem.evaluations == scape.calls == budget
-    assert problem.done
+    tuner = tune(scape, budget=budget, base_max_mistakes=3)
+    assert tuner.evaluations == scape.calls == budget
+    assert tuner.done
 
 
 def test_the_budget_caps_a_climber_that_keeps_improving():
     scape = Scripted([float(k) for k in range(1, 100)])
-    problem = tune(scape, budget=7, base_max_mistakes=3)
-    assert problem.evaluations == scape.calls == 7
-    assert problem.best_fitness == 7.0
+    tuner = tune(scape, budget=7, base_max_mistakes=3)
+    assert tuner.evaluations == scape.calls == 7
+    assert tuner.best_fitness == 7.0
 
 
-def test_evaluating_after_the_end_is_refused():
+def test_asking_after_the_end_is_refused():
     scape = Scripted([Evaluation(1.0, goal=True)])
-    problem = tune(scape)
+    tuner = tune(scape)
     with pytest.raises(RuntimeError):
-        problem.evaluate(problem.best_params.copy())
-    assert problem.evaluations == scape.calls == 1
+        tuner.ask()
+    assert tuner.evaluations == scape.calls == 1
 
 
 def test_a_network_without_parameters_is_evaluated_once():
@@ -360,9 +358,9 @@ def test_a_network_without_parameters_is_evaluated_once():
         )
     )
     scape = Constant()
-    problem = tune(scape, phenotype)
-    assert problem.max_mistakes == 10  # 10 + round(sqrt(0))
-    assert problem.evaluations == scape.calls == 1
+    tuner = tune(scape, phenotype)
+    assert tuner.problem.max_mistakes == 10  # 10 + round(sqrt(0))
+    assert tuner.evaluations == scape.calls == 1
 
 
 def test_one_episode_seed_per_tuning_phase():
@@ -382,8 +380,8 @@ def test_perturbations_touch_only_ngn_parameters_and_stay_within_half_the_limit(
     phenotype = mixed_network()
     scape = Rising()
     weight_limit = 1.0
-    problem = tune(scape, phenotype, base_max_mistakes=100, weight_limit=weight_limit)
-    assert problem.evaluations == 60 + problem.max_mistakes - 1  # last improvement: 60
+    tuner = tune(scape, phenotype, base_max_mistakes=100, weight_limit=weight_limit)
+    assert tuner.evaluations == 60 + tuner.problem.max_mistakes - 1  # last improvement: 60
     np.testing.assert_array_equal(scape.seen[0], phenotype.params)  # first: the genotype's
     touched: dict[int, int] = dict.fromkeys(MIXED_NGN, 0)
     for best, candidate in zip(scape.best[1:], scape.seen[1:], strict=True):
@@ -421,32 +419,32 @@ def test_perturbed_parameters_are_clamped():
 def test_champion_test_runs_only_after_improving_evaluations_and_is_not_counted():
     # Improvements at evaluations 1, 3 and 5 (5 > 2 after 2 = 2 does not improve).
     scape = WithChampionTest([1.0, 0.5, 2.0, 2.0, 3.0], verdicts=[False, False, False])
-    problem = tune(scape, base_max_mistakes=3)
+    tuner, episodes = tune_phase(scape, base_max_mistakes=3)
     assert scape.tested_at == [1, 3, 5]
     # 5 evaluations, then MaxMistakes - 1 = 4 failures after the last improvement.
-    assert problem.evaluations == scape.calls == 9
-    assert problem.goal_evaluation is None
-    assert problem.champion_test == {"test": 3}
+    assert tuner.evaluations == scape.calls == 9
+    assert tuner.goal_evaluation is None
+    assert episodes.champion_test == {"test": 3}
 
 
 def test_always_test_tests_every_evaluation_that_asks_and_a_pass_wins_unimproved():
     # scape option champion_test = "every": evaluation 2 (0.5, no improvement) is tested too, and
     # its passed test makes its parameters the agent's although 1.0 scored higher.
     scape = WithChampionTest([1.0, 0.5, 2.0], verdicts=[False, True], always=True)
-    problem = tune(scape, base_max_mistakes=3)
+    tuner, episodes = tune_phase(scape, base_max_mistakes=3)
     assert scape.tested_at == [1, 2]
-    assert problem.goal_evaluation == problem.evaluations == 2
-    assert problem.best_fitness == 0.5 and problem.champion_test == {"test": 2}
+    assert tuner.goal_evaluation == tuner.evaluations == 2
+    assert tuner.best_fitness == 0.5 and episodes.champion_test == {"test": 2}
 
 
 def test_a_passed_champion_test_is_the_goal():
     scape = WithChampionTest([1.0, 0.5, 2.0, 2.0, 3.0, 4.0], verdicts=[False, False, True])
-    problem = tune(scape, base_max_mistakes=3)
+    tuner, episodes = tune_phase(scape, base_max_mistakes=3)
     assert scape.tested_at == [1, 3, 5]
-    assert problem.goal_evaluation == 5
-    assert problem.evaluations == scape.calls == 5
-    assert problem.champion_test == {"test": 3}
-    assert problem.best_fitness == 3.0
+    assert tuner.goal_evaluation == 5
+    assert tuner.evaluations == scape.calls == 5
+    assert episodes.champion_test == {"test": 3}
+    assert tuner.best_fitness == 3.0
 
 
 # --- a whole tuning phase: tuning.run(TuningJob) ------------------------------------------------

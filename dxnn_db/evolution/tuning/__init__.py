@@ -1,10 +1,13 @@
 """The tuning phase (spec §3): targeted local search over an agent's newest neurons.
 
-A strategy is a function `(problem: TuningProblem) -> None` that calls `problem.evaluate` until it
-decides to stop (or `problem.done`); `problem` counts every evaluation, tracks the best parameters,
-the goal and the budget, so every strategy is counted and stopped the same way. Adding a strategy
-is one module with one `@strategy("name")` function (see rim.py) and its name in
-dxnn_db/catalog.py, which configuration validation reads without importing this package.
+A strategy is an ask/tell `Tuner` (tuner.py) over a `TuningProblem` (problem.py): it proposes
+one candidate at a time and hears back its fitness, while the base class counts evaluations,
+keeps the best parameters and stops at the goal or the budget, so every strategy is counted and
+stopped the same way, and checkpoints the same way (`state()` / `restore`). The generational
+driver runs a whole phase on a private scape with `run(job)`; the steady-state driver tells a
+tuner one life at a time. Adding a strategy is one module with one `@strategy("name")` Tuner
+subclass (see rim.py) and its name in dxnn_db/catalog.py, which configuration validation reads
+without importing this package.
 """
 
 from __future__ import annotations
@@ -22,29 +25,86 @@ from ... import catalog
 from ...config import Config
 from ...rng import Purpose, generator
 from ...runtime.phenotype import Phenotype
+from ...sims.base import Scape
 from ...sims.registry import make_scape
 from .problem import TuningProblem, targeted_neurons
+from .tuner import Tuner
 
-Strategy = Callable[[TuningProblem], None]
-_STRATEGIES: dict[str, Strategy] = {}
+_STRATEGIES: dict[str, type[Tuner]] = {}
+_NOT_STRATEGIES = ("problem", "tuner")  # the modules of this package that register nothing
+_loaded: list[bool] = []  # whether every strategy module has been imported
 
 
-def strategy(name: str) -> Callable[[Strategy], Strategy]:
-    def register(function: Strategy) -> Strategy:
+def strategy(name: str) -> Callable[[type[Tuner]], type[Tuner]]:
+    """Register a Tuner subclass under a name of catalog.TUNING_STRATEGIES."""
+
+    def register(cls: type[Tuner]) -> type[Tuner]:
         if name not in catalog.TUNING_STRATEGIES:
             raise ValueError(f"tuning strategy {name!r} is not in dxnn_db/catalog.py")
-        _STRATEGIES[name] = function
-        return function
+        cls.name = name
+        _STRATEGIES[name] = cls
+        return cls
 
     return register
 
 
 def strategies() -> tuple[str, ...]:
-    """The registered strategies: every module of this package registers its own."""
-    for module in pkgutil.iter_modules(__path__):
-        if module.name != "problem":
-            importlib.import_module(f"{__name__}.{module.name}")
+    """The registered strategies: every module of this package registers its own (imported on
+    the first call: listing the package costs more than a short tuning phase)."""
+    if not _loaded:
+        for module in pkgutil.iter_modules(__path__):
+            if module.name not in _NOT_STRATEGIES:
+                importlib.import_module(f"{__name__}.{module.name}")
+        _loaded.append(True)
     return tuple(_STRATEGIES)
+
+
+def start(problem: TuningProblem, rng: np.random.Generator) -> Tuner:
+    """A new tuner of the configured strategy (`config.tuning`), drawing from `rng` (the agent's
+    tuning stream) and nothing else."""
+    strategies()
+    return _STRATEGIES[problem.config.tuning](problem, rng)
+
+
+def restore(problem: TuningProblem, state: dict[str, Any]) -> Tuner:
+    """The tuner a `Tuner.state()` checkpoint describes, on the problem rebuilt from the same
+    genotype, configuration and budget: it makes the same asks as the original would have."""
+    strategies()
+    return _STRATEGIES[problem.config.tuning].from_state(problem, state)
+
+
+class Episodes:
+    """Evaluates candidates on a private scape with one episode seed (spec §3: random scapes
+    compare like with like). Runs the champion test the scape asks for — after an improving
+    evaluation, or after every one when `always_test` — which is not an evaluation; keeps the
+    latest test's (or the solution's) description for the tuning row."""
+
+    def __init__(self, phenotype: Phenotype, scape: Scape, episode_seed: int) -> None:
+        self.phenotype = phenotype
+        self.scape = scape
+        self.episode_seed = episode_seed
+        self.champion_test: dict[str, Any] | None = None
+
+    def evaluate(self, params: np.ndarray, best_fitness: float) -> tuple[float, bool]:
+        """One evaluation of `params`, the tuner's best so far being `best_fitness`: (fitness,
+        goal reached)."""
+        net = self.phenotype.with_params(params)
+        result = self.scape.evaluate(net, self.episode_seed)
+        goal = result.goal
+        improves = result.fitness > best_fitness
+        if result.needs_test and (improves or result.always_test) and not goal:
+            goal, self.champion_test = self.scape.champion_test(net)
+        elif goal:
+            self.champion_test = self.scape.describe_solution(net)
+        return result.fitness, goal
+
+
+def tune(tuner: Tuner, episodes: Episodes) -> None:
+    """A whole tuning phase: ask, evaluate, tell, until the tuner is done."""
+    while not tuner.done:
+        params = tuner.ask()
+        fitness, goal = episodes.evaluate(params, tuner.best_fitness)
+        tuner.tell(fitness, goal)
 
 
 @dataclass(frozen=True)
@@ -76,39 +136,38 @@ class TuningResult:
 
 def run(job: TuningJob) -> TuningResult:
     """One tuning phase, in memory: no database access (a top-level function, for process pools)."""
-    strategies()
     started = time.perf_counter()
     episode_seed = int(
         generator(job.seed, job.generation, job.serial, Purpose.EPISODE).integers(2**63 - 1)
     )
-    problem = TuningProblem(
-        phenotype=job.phenotype,
-        scape=make_scape(job.scape, job.scape_options),
-        config=job.config,
-        rng=generator(job.seed, job.generation, job.serial, Purpose.TUNING),
-        budget=job.budget,
-        episode_seed=episode_seed,
-    )
-    _STRATEGIES[job.config.tuning](problem)
+    episodes = Episodes(job.phenotype, make_scape(job.scape, job.scape_options), episode_seed)
+    problem = TuningProblem.of(job.phenotype, job.config, job.budget)
+    tuner = start(problem, generator(job.seed, job.generation, job.serial, Purpose.TUNING))
+    tune(tuner, episodes)
     return TuningResult(
         serial=job.serial,
-        params=problem.best_params,
-        fitness=problem.best_fitness,
-        evaluations=problem.evaluations,
-        goal_evaluation=problem.goal_evaluation,
-        best_evaluation=problem.best_evaluation,
+        params=tuner.best_params,
+        fitness=tuner.best_fitness,
+        evaluations=tuner.evaluations,
+        goal_evaluation=tuner.goal_evaluation,
+        best_evaluation=tuner.best_evaluation,
         max_mistakes=problem.max_mistakes,
-        champion_test=problem.champion_test,
+        champion_test=episodes.champion_test,
         wall_time=time.perf_counter() - started,
     )
 
 
 __all__ = [
+    "Episodes",
+    "Tuner",
     "TuningJob",
     "TuningProblem",
     "TuningResult",
+    "restore",
     "run",
+    "start",
     "strategies",
     "strategy",
     "targeted_neurons",
+    "tune",
 ]

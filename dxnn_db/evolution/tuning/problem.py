@@ -1,17 +1,17 @@
-"""What every tuning strategy works on: the targeted parameters, and an evaluation counter that
-keeps the best parameters, detects the goal and enforces the budget."""
+"""What a tuning phase works on (spec §3): the agent's stored parameters, which of them it may
+change (the NGN neurons'), MaxMistakes and the evaluation budget — plain data, no scape."""
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 from ...config import Config
 from ...rng import round_half_away
 from ...runtime.phenotype import Phenotype
-from ...sims.base import Scape
 
 
 def targeted_neurons(phenotype: Phenotype, generations: int = 3) -> list[int]:
@@ -27,68 +27,49 @@ def targeted_neurons(phenotype: Phenotype, generations: int = 3) -> list[int]:
     return current + rest[: round_half_away(math.sqrt(len(rest)))]
 
 
+@dataclass(frozen=True, eq=False)
 class TuningProblem:
-    def __init__(
-        self,
-        phenotype: Phenotype,
-        scape: Scape,
-        config: Config,
-        rng: np.random.Generator,
-        budget: int,
-        episode_seed: int,
-    ):
-        self.phenotype = phenotype
-        self.scape = scape
-        self.config = config
-        self.rng = rng
-        self.budget = budget
-        self.episode_seed = episode_seed
+    """One agent's tuning phase before it starts. Rebuilt from the genotype and the
+    configuration, it is the same every time, so a tuner's checkpoint need not store it."""
+
+    params: np.ndarray  # the stored parameters: evaluated first, perturbed from then on
+    # Per targeted neuron (NGN order, neurons without parameters left out), the indices into
+    # params it owns (weights in, bias, learning parameters) and its age: generations since it
+    # was created or last touched by a mutation.
+    groups: tuple[np.ndarray, ...]
+    ages: tuple[int, ...]
+    config: Config
+    budget: int  # evaluations this phase may use at most (what is left of the run's)
+
+    @classmethod
+    def of(cls, phenotype: Phenotype, config: Config, budget: int) -> TuningProblem:
         ngn = [
             i
             for i in targeted_neurons(phenotype, config.ngn_generations)
             if len(phenotype.parameters_of(i))
         ]
-        # The parameter indices each targeted neuron owns: weights in, bias, learning parameters.
-        self.groups = [phenotype.parameters_of(i) for i in ngn]
-        # Generations since each targeted neuron was created or last touched by a mutation.
-        self.ages = [phenotype.generation - int(phenotype.neuron_generations[i]) for i in ngn]
-        self.targeted = np.concatenate(self.groups) if self.groups else np.zeros(0, np.int64)
-        self.max_mistakes = config.base_max_mistakes + round_half_away(
-            math.sqrt(len(self.targeted))
+        return cls(
+            params=phenotype.params.copy(),
+            groups=tuple(phenotype.parameters_of(i) for i in ngn),
+            ages=tuple(phenotype.generation - int(phenotype.neuron_generations[i]) for i in ngn),
+            config=config,
+            budget=budget,
         )
-        self.best_params = phenotype.params.copy()
-        self.best_fitness = -math.inf
-        self.evaluations = 0
-        self.goal_evaluation: int | None = None
-        self.best_evaluation = 0  # which evaluation found the best (1-based)
-        self.champion_test: dict[str, Any] | None = None
+
+    def __post_init__(self) -> None:
+        if self.budget < 1:
+            raise ValueError(f"a tuning phase needs a budget of at least 1, not {self.budget}")
+
+    @cached_property
+    def targeted(self) -> np.ndarray:
+        """Every targeted parameter index, in NGN order."""
+        return np.concatenate(self.groups) if self.groups else np.zeros(0, np.int64)
 
     @property
-    def done(self) -> bool:
-        """The goal is reached or the run's evaluation budget is used up."""
-        return self.goal_evaluation is not None or self.evaluations >= self.budget
+    def max_mistakes(self) -> int:
+        """BaseMaxMistakes + round(sqrt(targeted parameters)), biases and learning included."""
+        return self.config.base_max_mistakes + round_half_away(math.sqrt(len(self.targeted)))
 
     def clamp(self, params: np.ndarray) -> np.ndarray:
+        """In place, to ±weight_clamp (spec §3: after every perturbation)."""
         return np.clip(params, -self.config.weight_clamp, self.config.weight_clamp, out=params)
-
-    def evaluate(self, params: np.ndarray) -> float:
-        """One evaluation. Keeps `params` as the best when it improves (strictly) or reaches the
-        goal; returns its fitness."""
-        if self.done:
-            raise RuntimeError("the tuning phase is over (goal reached or budget used)")
-        self.evaluations += 1
-        net = self.phenotype.with_params(params)
-        result = self.scape.evaluate(net, self.episode_seed)
-        improves = result.fitness > self.best_fitness
-        goal = result.goal
-        if result.needs_test and (improves or result.always_test) and not goal:
-            goal, self.champion_test = self.scape.champion_test(net)
-        elif goal:
-            self.champion_test = self.scape.describe_solution(net)
-        if improves or goal:
-            self.best_params = params.copy()
-            self.best_fitness = result.fitness
-            self.best_evaluation = self.evaluations
-        if goal:
-            self.goal_evaluation = self.evaluations
-        return result.fitness

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from ...rng import round_half_away
 from . import strategy
 from .problem import TuningProblem
+from .tuner import Tuner
 
 
-def perturb(problem: TuningProblem, params: np.ndarray) -> None:
+def perturb(problem: TuningProblem, rng: np.random.Generator, params: np.ndarray) -> None:
     """Each targeted neuron is chosen with probability 1/sqrt(|NGN|) (one at random if none is).
 
     paper (spec §3): a chosen neuron perturbs k of its parameters, k uniform in
@@ -20,7 +22,7 @@ def perturb(problem: TuningProblem, params: np.ndarray) -> None:
     probability 1/sqrt(its count), by a value uniform in [-S, S], S = WeightLimit·annealing^age,
     age = generations since the neuron was last created or touched — old neurons move less.
     """
-    rng, groups = problem.rng, problem.groups
+    groups = problem.groups
     chosen = [i for i in range(len(groups)) if rng.random() < 1 / math.sqrt(len(groups))]
     if not chosen:
         chosen = [int(rng.integers(len(groups)))]
@@ -40,14 +42,25 @@ def perturb(problem: TuningProblem, params: np.ndarray) -> None:
 
 
 @strategy("rim")
-def rim(problem: TuningProblem) -> None:
-    problem.evaluate(problem.best_params.copy())
-    if not problem.groups:
-        return
-    attempt = 1  # AttemptCounter
-    while attempt < problem.max_mistakes and not problem.done:
-        candidate = problem.best_params.copy()  # perturb from the backed-up best
-        perturb(problem, candidate)
-        before = problem.best_fitness
-        problem.evaluate(candidate)
-        attempt = 1 if problem.best_fitness > before else attempt + 1
+class Rim(Tuner):
+    """Perturb the best parameters; keep a candidate only if it improves. Gives up when the
+    AttemptCounter (1 after every improvement, +1 after every failure) reaches MaxMistakes."""
+
+    def __init__(self, problem: TuningProblem, rng: np.random.Generator) -> None:
+        super().__init__(problem, rng)
+        self.attempt = 1  # AttemptCounter
+
+    def propose(self) -> np.ndarray:
+        candidate = self.best_params.copy()  # perturb from the backed-up best
+        perturb(self.problem, self.rng, candidate)
+        return candidate
+
+    def observe(self, fitness: float, improved: bool) -> None:
+        self.attempt = 1 if improved else self.attempt + 1
+        self.gave_up = self.attempt >= self.problem.max_mistakes
+
+    def search_state(self) -> dict[str, Any]:
+        return {"attempt": self.attempt}  # the rest is the Generator, in the common state
+
+    def load_search_state(self, state: dict[str, Any]) -> None:
+        self.attempt = state["attempt"]
