@@ -33,18 +33,48 @@ def init(scape, name, seed, config_file, sets, db_url) -> None:
 @click.command()
 @click.argument("agent")
 @click.option("--tuples", is_flag=True, help="Print the paper's tuples (DXNN, Core, Neurons).")
+@click.option(
+    "--png",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Draw the network by layer to this PNG.",
+)
+@click.option(
+    "--svg",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Draw the network by layer to this SVG.",
+)
+@click.option("--dot", is_flag=True, help="Print the network as graphviz DOT text.")
 @db_option
-def show(agent, tuples, db_url) -> None:
-    """Show AGENT (POPULATION/SERIAL, or POPULATION for its champion)."""
+def show(agent, tuples, png, svg, dot, db_url) -> None:
+    """Show AGENT (POPULATION/SERIAL, or POPULATION for its champion); --png/--svg draw its
+    network (no graphviz needed), --dot prints it as DOT."""
     from ..analysis.queries import find_agent, history, lineage
     from ..analysis.tuples import render
+    from ..errors import UserError
     from ..models.convert import core_of, load_genotype
 
+    if tuples and dot:
+        raise UserError("--tuples and --dot both print the agent: choose one")
+    drawings = [(path, kind) for path, kind in ((png, "png"), (svg, "svg")) if path is not None]
+    if drawings:
+        from ..analysis.plots import require_plotting
+
+        require_plotting("dxnn show --png/--svg")  # before any work
     store = opened(db_url)
     with store.read() as session:
         population, row = find_agent(session, agent)
         label = f"{population.name}/{row.serial}"
         genotype = load_genotype(session, row.id, label)
+        if drawings or dot:
+            from ..analysis.drawing import draw_network, to_dot
+
+            for path, kind in drawings:
+                draw_network(genotype, path, format=kind)
+                click.echo(f"drew {label} to {path}", err=dot)
+            if dot:
+                click.echo(to_dot(genotype), nl=False)
+            if not tuples:
+                return
         if tuples:
             core = core_of(session, row.id)
             click.echo(render(genotype, core.id, history(session, row.id)))

@@ -28,6 +28,10 @@ COMMANDS = {
     "db": "db:db",
     "bench": "bench:bench",
     "replay": "replay:replay",
+    "sql": "analysis:sql",
+    "lineage": "analysis:lineage",
+    "report": "analysis:report",
+    "export-phylogeny": "analysis:export_phylogeny",
 }
 
 

@@ -1,0 +1,187 @@
+"""One run's report (`dxnn report NAME -o DIR`): its figures as PNGs and one self-contained page.
+
+`gather` reads everything the report shows in one read transaction (generation statistics, the
+operator_effect and run_summary views, the champion's genotype, lineage and family); `write_report`
+then draws each figure into DIR and embeds them in DIR/index.html (analysis/html_report.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import and_, select, text
+from sqlalchemy.orm import Session
+
+from ..errors import GenotypeError
+from ..genotype import Genotype
+from ..models import Agent, GenerationStat
+from ..models.convert import load_genotype
+from ..store import Store
+from .queries import champion, find_population
+from .ready import family, lineage_steps
+
+FAMILY_GENERATIONS = 10  # the family tree shows the last this many generations
+
+
+@dataclass(frozen=True)
+class RunData:
+    name: str
+    config: dict[str, Any]
+    summary: dict[str, Any]
+    series: list[dict[str, Any]]  # per generation: generation_stat and the champion's neurons
+    operators: list[tuple[str, float | None, int]]  # (operator, mean gain, measured offspring)
+    champion: Genotype | None  # None when its genotype was pruned
+    lineage: list[dict[str, Any]]
+    family: list[dict[str, Any]]
+
+
+def _series(session: Session, population_id: int) -> list[dict[str, Any]]:
+    champion_neurons = Agent.neuron_count.label("champion_neurons")
+    query = (
+        select(GenerationStat, champion_neurons)
+        .outerjoin(
+            Agent,
+            and_(
+                Agent.population_id == GenerationStat.population_id,
+                Agent.serial == GenerationStat.champion_serial,
+            ),
+        )
+        .where(GenerationStat.population_id == population_id)
+        .order_by(GenerationStat.generation)
+    )
+    return [
+        {
+            "generation": s.generation,
+            "evaluations": s.evaluations,
+            "population_size": s.population_size,
+            "best_fitness": s.best_fitness,
+            "mean_fitness": s.mean_fitness,
+            "min_fitness": s.min_fitness,
+            "mean_neurons": s.mean_neurons,
+            "champion_neurons": neurons,
+            "diversity": s.diversity,
+        }
+        for s, neurons in session.execute(query)
+    ]
+
+
+def gather(session: Session, name: str) -> RunData:
+    """Everything the report of population `name` shows."""
+    population = find_population(session, name)
+    overview = (
+        session.execute(text("SELECT * FROM run_summary WHERE population = :name"), {"name": name})
+        .mappings()
+        .one()
+    )
+    operators = [
+        (row.operator, row.mean_gain, row.measured)
+        for row in session.execute(
+            text(
+                "SELECT operator, mean_gain, measured FROM operator_effect "
+                "WHERE population = :name ORDER BY operator"
+            ),
+            {"name": name},
+        )
+    ]
+    best = champion(session, population)
+    genotype = None
+    steps: list[dict[str, Any]] = []
+    if best is not None:
+        try:
+            genotype = load_genotype(session, best.id, f"{name}/{best.serial}")
+        except GenotypeError:
+            genotype = None  # pruned (retain_dead_genotypes = false): no network to draw
+        steps = lineage_steps(session, name, best.serial)
+    series = _series(session, population.id)
+    summary = {
+        "population": name,
+        "scape": overview["scape"],
+        "seed": overview["seed"],
+        "state": overview["outcome"] or f"stage {overview['stage']}",
+        "generations": len(series),
+        "evaluations (counted)": overview["evaluations"],
+        "evaluations (performed)": overview["evaluations_performed"],
+        "tuning phases": overview["tuning_phases"],
+        "agents": overview["agents"],
+        "alive": overview["alive"],
+        "champion": f"{name}/{best.serial}" if best is not None else None,
+        "champion fitness": best.fitness if best is not None else None,
+        "champion neurons": best.neuron_count if best is not None else None,
+        "champion synapses": len(genotype.synapses) if genotype is not None else None,
+        "champion ancestors": max(len(steps) - 1, 0),
+        "diversity (last generation)": series[-1]["diversity"] if series else None,
+        "tuning time (s)": round(float(overview["tuning_seconds"]), 2),
+        "created": population.created_at.isoformat(timespec="seconds"),
+    }
+    return RunData(
+        name=name,
+        config=dict(population.config),
+        summary=summary,
+        series=series,
+        operators=operators,
+        champion=genotype,
+        lineage=steps,
+        family=family(session, name, FAMILY_GENERATIONS),
+    )
+
+
+def write_run_report(store: Store, name: str, directory: str | Path) -> tuple[Path, list[Path]]:
+    """Draw the report of population `name` into `directory`; returns index.html and the PNGs."""
+    from . import plots
+    from .drawing import draw_network
+    from .html_report import write_report
+
+    plots.require_plotting("dxnn report")
+    with store.read() as session:
+        data = gather(session, name)
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    images: list[tuple[str, Path]] = []
+
+    def png(file: str, caption: str) -> Path:
+        """The figure's path, listed (in order) for the page."""
+        images.append((caption, directory / file))
+        return directory / file
+
+    for x, label in (("evaluations", "evaluations"), ("generation", "generations")):
+        plots.fitness_plot(
+            data.series, png(f"fitness-{label}.png", f"Best and mean fitness vs {label}"), x=x
+        )
+        plots.neurons_plot(
+            data.series,
+            png(f"neurons-{label}.png", f"Neurons (population mean and champion) vs {label}"),
+            x=x,
+        )
+        plots.diversity_plot(
+            data.series,
+            png(f"diversity-{label}.png", f"Minimum Diversity (species) vs {label}"),
+            x=x,
+        )
+    plots.operator_effects_plot(
+        data.operators,
+        png("operators.png", "Mean fitness change parent → child per mutation operator"),
+    )
+    label = data.summary["champion"]
+    if data.champion is not None:
+        draw_network(data.champion, png("champion.png", f"The champion's network, {label}"))
+    if data.lineage:
+        plots.lineage_plot(
+            data.lineage,
+            png("lineage.png", f"Lineage of the champion {label}: its ancestors, oldest first"),
+            title=f"Lineage of {label}, oldest first",
+        )
+    plots.family_tree_plot(
+        data.family,
+        png("family.png", f"Family tree of the last {FAMILY_GENERATIONS} generations"),
+        title=f"{data.name}: the last {FAMILY_GENERATIONS} generations",
+    )
+    page = write_report(
+        directory,
+        title=f"dxnn report: {data.name}",
+        summary=data.summary,
+        config=data.config,
+        images=images,
+    )
+    return page, [path for _, path in images]

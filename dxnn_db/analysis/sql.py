@@ -1,0 +1,194 @@
+"""Read-only SQL on a dxnn database (`dxnn sql`): one statement, never a write, never a new file.
+
+Layers, so that no single mistake lets a statement write:
+
+- SQLite: the file is opened through a `file:…?mode=ro` URI (SQLite itself refuses every write),
+  with `PRAGMA query_only = ON`, and an authorizer that allows only reading: ATTACH (which would
+  create a file, as would VACUUM INTO), transaction control and pragmas that set something are
+  refused before they run. A missing file is an error, not a new empty database.
+- PostgreSQL: the session defaults to read-only transactions and the statement runs inside
+  `SET TRANSACTION READ ONLY`; it is sent as a prepared statement, which cannot hold a second
+  command, so `COMMIT; DELETE …` cannot step out of the read-only transaction.
+
+Both run exactly one statement. A refused write and an SQL error are UserErrors (one line).
+"""
+
+from __future__ import annotations
+
+import sqlite3
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import Connection, create_engine, text
+from sqlalchemy.exc import DBAPIError
+from sqlalchemy.pool import NullPool
+
+from ..errors import UserError
+from ..store import SCHEMA_HEAD, current_revision, parse_url, resolve_url
+
+SQLITE_BUSY_TIMEOUT_MS = 10_000
+# Pragmas that read something about a named table or index (their argument is a name).
+READING_PRAGMAS = {
+    "table_info",
+    "table_xinfo",
+    "table_list",
+    "index_list",
+    "index_info",
+    "index_xinfo",
+    "foreign_key_list",
+}
+_READING_ACTIONS = {
+    sqlite3.SQLITE_SELECT,
+    sqlite3.SQLITE_READ,
+    sqlite3.SQLITE_FUNCTION,
+    sqlite3.SQLITE_RECURSIVE,
+}
+# What the back ends say when they refuse: SQLite's messages (mode=ro, the authorizer), and
+# PostgreSQL's for SQLSTATE 25006 (read_only_sql_transaction) and for a prepared statement that
+# holds more than one command.
+_WRITE_REFUSALS = ("readonly database", "not authorized", "authorization denied", "read-only")
+_SECOND_STATEMENT = ("one statement at a time", "multiple commands")
+
+
+@dataclass(frozen=True)
+class Result:
+    columns: list[str]
+    rows: list[tuple[Any, ...]]
+
+
+def _authorize(action: int, first: str | None, second: str | None, *_: Any) -> int:
+    if action in _READING_ACTIONS:
+        return sqlite3.SQLITE_OK
+    if action == sqlite3.SQLITE_PRAGMA and (second is None or first in READING_PRAGMAS):
+        return sqlite3.SQLITE_OK  # `PRAGMA name` reads; `PRAGMA name = value` sets
+    return sqlite3.SQLITE_DENY
+
+
+def _sqlite_engine(database: str):
+    path = Path(database).expanduser()
+    if not path.is_file():
+        raise UserError(
+            f"no SQLite database at {path}: dxnn sql reads existing databases only "
+            "(check the path, or --db / $DXNN_DB)"
+        )
+    uri = f"{path.resolve().as_uri()}?mode=ro"
+
+    def connect() -> sqlite3.Connection:
+        connection = sqlite3.connect(uri, uri=True, isolation_level=None, check_same_thread=False)
+        connection.execute(f"PRAGMA busy_timeout = {SQLITE_BUSY_TIMEOUT_MS}")
+        connection.execute("PRAGMA query_only = ON")
+        return connection
+
+    return create_engine("sqlite://", creator=connect, poolclass=NullPool)
+
+
+@contextmanager
+def read_only(url: str | None) -> Iterator[Connection]:
+    """A connection to an existing dxnn database at the current schema that cannot write."""
+    parsed = parse_url(resolve_url(url))
+    shown = parsed.difference_update_query(["connect_timeout"]).render_as_string(hide_password=True)
+    sqlite = parsed.get_backend_name() == "sqlite"
+    if sqlite:
+        engine = _sqlite_engine(parsed.database)
+    else:
+        engine = create_engine(
+            parsed,
+            poolclass=NullPool,
+            connect_args={"options": "-c default_transaction_read_only=on"},
+        )
+    try:
+        try:
+            connection = engine.connect()
+        except DBAPIError as err:
+            raise UserError(f"cannot open {shown}: {_first_line(err.orig or err)}") from None
+        with connection:
+            try:
+                if not sqlite:
+                    connection.exec_driver_sql("SET TRANSACTION READ ONLY")
+                _check_schema(connection, shown)
+            except DBAPIError as err:  # e.g. a file that is not an SQLite database
+                raise UserError(f"cannot read {shown}: {_first_line(err.orig or err)}") from None
+            if sqlite:  # after the schema check, which reads pragmas with arguments
+                connection.connection.driver_connection.set_authorizer(_authorize)
+            yield connection
+    finally:
+        engine.dispose()
+
+
+def _check_schema(connection: Connection, shown: str) -> None:
+    revision = current_revision(connection)
+    if revision is None:
+        raise UserError(f"{shown} is not a dxnn database (it has no dxnn tables)")
+    if revision != SCHEMA_HEAD:
+        raise UserError(
+            f"database schema is at revision {revision}, this dxnn_db expects {SCHEMA_HEAD}: "
+            f"run `dxnn db upgrade --db {shown}` (back it up first)"
+        )
+
+
+def _first_line(error: BaseException) -> str:
+    return (str(error).strip().splitlines() or [type(error).__name__])[0]
+
+
+def _explain(error: BaseException) -> str:
+    """One line: a refused statement, or an SQL error."""
+    detail = _first_line(error)
+    if any(marker in detail for marker in _SECOND_STATEMENT):
+        return f"refused: dxnn sql runs one statement at a time ({detail})"
+    if any(marker in detail for marker in _WRITE_REFUSALS):
+        return f"refused: dxnn sql only reads; this statement would change something ({detail})"
+    return f"SQL error: {detail}"
+
+
+def _rows(cursor) -> Result:
+    if cursor.description is None:  # a statement without a result (e.g. an empty one)
+        return Result([], [])
+    return Result([column[0] for column in cursor.description], [tuple(r) for r in cursor])
+
+
+def run_sql(url: str | None, statement: str) -> Result:
+    """Run one read-only statement and return its columns and rows."""
+    if not statement.strip():
+        raise UserError('no SQL given: dxnn sql "SELECT …" (or `dxnn sql --list`)')
+    with read_only(url) as connection:
+        raw = connection.connection.driver_connection
+        cursor = raw.cursor()
+        try:
+            if connection.dialect.name == "sqlite":
+                cursor.execute(statement)
+            else:  # prepared: one command only, and '%' is not a placeholder
+                cursor.execute(statement, prepare=True)
+            return _rows(cursor)
+        except Exception as err:  # the driver's own error classes (sqlite3, psycopg)
+            if not _is_driver_error(err):
+                raise
+            raise UserError(_explain(err)) from None
+        finally:
+            cursor.close()
+
+
+def _is_driver_error(err: Exception) -> bool:
+    if isinstance(err, sqlite3.Error):
+        return True
+    try:
+        import psycopg
+    except ImportError:
+        return False
+    return isinstance(err, psycopg.Error)
+
+
+def run_ready_query(url: str | None, name: str, values: dict[str, Any]) -> Result:
+    """Run a ready query (analysis/ready.py) with its parameters, read-only."""
+    from .ready import bind, ready_query
+
+    query = ready_query(name)
+    parameters = bind(query, values)
+    with read_only(url) as connection:
+        try:
+            result = connection.execute(text(query.sql), parameters)
+        except DBAPIError as err:
+            raise UserError(_explain(err.orig or err)) from None
+        return Result(list(result.keys()), [tuple(row) for row in result])
