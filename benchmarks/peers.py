@@ -80,9 +80,8 @@ class Result(NamedTuple):
 
 def fixed_network(task: str, neurons: int, recurrent: bool, bias: bool):
     """The CoSyNE-style fixed single-layer network as a dxnn_db Genotype, weights and biases 0."""
-    from dxnn_db.sims.registry import scape_spec
-
     from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
+    from dxnn_db.sims.registry import scape_spec
 
     info = scape_spec(task)
     (sensor,), (actuator,) = info.sensors, info.actuators
@@ -160,6 +159,7 @@ def cmaes_run(
 def neat_config(task: str):
     """benchmarks/neat-dpb.cfg with num_inputs set to the task's sensor length (6 or 3)."""
     import neat
+
     from dxnn_db.sims.registry import scape_spec
 
     config = neat.Config(

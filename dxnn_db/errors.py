@@ -19,3 +19,8 @@ class ConfigError(UserError):
 
 class GenotypeError(UserError):
     """A genotype (a row, or a file being imported) breaks a rule of the encoding."""
+
+
+class LeaseLost(UserError):
+    """Another process took the run over (this one's lease had expired): this one must stop, and
+    nothing it tried to write after the take-over was kept."""

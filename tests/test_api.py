@@ -57,7 +57,8 @@ def test_api_and_cli_give_the_same_run(dxnn, sqlite_url):
         assert snapshot(store, "by-api") == snapshot(store, "by-cli")
     finally:
         store.dispose()
-    assert api.champion.reference == f"by-api/{cli.stdout.split('champion by-cli/')[1].split(':')[0]}"
+    serial = cli.stdout.split("champion by-cli/")[1].split(":")[0]
+    assert api.champion.reference == f"by-api/{serial}"
 
 
 def test_a_fitness_function_runs_like_a_scape_and_resumes(sqlite_url):

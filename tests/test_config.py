@@ -58,7 +58,11 @@ def test_scape_defaults(scape, base_max_mistakes):
 
 
 def test_dpb_scapes_default_to_the_gomez_variant_and_the_specs_champion_test():
-    assert resolve("dpb-v").scape == {"variant": "gomez", "champion_test": "improving"}
+    assert resolve("dpb-v").scape == {
+        "variant": "gomez",
+        "champion_test": "improving",
+        "generalization": "champion",
+    }
 
 
 # --- layering -----------------------------------------------------------------------------------

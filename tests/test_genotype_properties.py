@@ -7,7 +7,6 @@ import dataclasses
 import itertools
 import json
 
-from dxnn_db.sims.registry import Port, ScapeSpec, register
 from genotype_strategies import genotypes
 from hypothesis import given
 from hypothesis import strategies as st
@@ -15,10 +14,11 @@ from sqlalchemy import select
 
 from dxnn_db.analysis.check import check
 from dxnn_db.config import resolve
+from dxnn_db.evolution.transfer import export_agent, import_agent
 from dxnn_db.models import Agent, Population
 from dxnn_db.models.convert import insert_genotype, load_genotype
 from dxnn_db.mutators.clone import clone_agent, delete_genotype
-from dxnn_db.evolution.transfer import export_agent, import_agent
+from dxnn_db.sims.registry import Port, ScapeSpec, register
 
 SENSORS = [("near", 2), ("far", 3)]
 ACTUATORS = [("drive", 2), ("signal", 1)]

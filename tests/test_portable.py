@@ -13,8 +13,8 @@ from sqlalchemy import select
 from dxnn_db.config import resolve
 from dxnn_db.errors import GenotypeError
 from dxnn_db.evolution.initialize import create_population
-from dxnn_db.models import Agent
 from dxnn_db.evolution.transfer import export_agent
+from dxnn_db.models import Agent
 from dxnn_db.portable import genotype_from_dict, genotype_to_dict
 
 

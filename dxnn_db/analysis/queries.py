@@ -1,66 +1,15 @@
-"""Ready queries: find agents by name, walk lineage, read a population's history."""
+"""Ready queries: walk lineage, read a population's history (and the finders, which live with the
+loop's storage: population by name, agent by reference, champion)."""
 
 from __future__ import annotations
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from ..errors import UserError
-from ..models import Agent, Mutation, Population, Tuning
+from ..models import Agent, Mutation, Tuning
+from ..models.storage import champion, find_agent, find_population
 
-
-def find_population(session: Session, name: str) -> Population:
-    population = session.scalars(select(Population).where(Population.name == name)).one_or_none()
-    if population is None:
-        names = session.scalars(select(Population.name).order_by(Population.id)).all()
-        hint = f" (populations: {', '.join(names[-10:])})" if names else " (the database is empty)"
-        raise UserError(f"no population named {name!r}{hint}; `dxnn list` shows them")
-    return population
-
-
-def find_agent(session: Session, reference: str) -> tuple[Population, Agent]:
-    """'POPULATION/SERIAL', or 'POPULATION' for its champion (or else its best agent)."""
-    name, slash, serial_text = reference.rpartition("/")
-    if not slash:
-        population = find_population(session, reference)
-        agent = champion(session, population)
-        if agent is None:
-            raise UserError(f"population {reference!r} has no agents")
-        return population, agent
-    if not serial_text.isdigit():
-        raise UserError(
-            f"agent reference {reference!r} must look like POPULATION/SERIAL, e.g. xor-1/7"
-        )
-    population = find_population(session, name)
-    agent = session.scalars(
-        select(Agent).where(Agent.population_id == population.id, Agent.serial == int(serial_text))
-    ).one_or_none()
-    if agent is None:
-        raise UserError(f"population {name!r} has no agent with serial {serial_text}")
-    return population, agent
-
-
-def champion(session: Session, population: Population) -> Agent | None:
-    """The recorded champion, else the best agent by fitness (fewer neurons, then serial)."""
-    if population.champion_serial is not None:
-        agent = session.scalars(
-            select(Agent).where(
-                Agent.population_id == population.id, Agent.serial == population.champion_serial
-            )
-        ).one_or_none()
-        if agent is not None:
-            return agent
-    return session.scalars(
-        select(Agent)
-        .where(Agent.population_id == population.id)
-        .order_by(
-            (Agent.status == "alive").desc(),
-            Agent.fitness.desc().nulls_last(),
-            Agent.neuron_count,
-            Agent.serial,
-        )
-        .limit(1)
-    ).first()
+__all__ = ["champion", "find_agent", "find_population", "history", "lineage", "tunings"]
 
 
 def lineage(session: Session, agent_id: int) -> list[Agent]:

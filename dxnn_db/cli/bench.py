@@ -73,8 +73,7 @@ def _run_batches(store, batches, workers: int, quiet: bool) -> float:
             solved += summary.outcome == "solved"
             bar.update(task, advance=1, description=f"runs ({solved} solved)")
 
-        for batch in batches:
-            experiments.run(store, batch, workers, on_done)
+        experiments.run(store, batches, workers, on_done)
     return time.perf_counter() - started
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -88,34 +88,42 @@ def prepare(store: Store, batch: Batch) -> list[str]:
         ]
 
 
-def _run_one(url: str, name: str) -> tuple[Summary, float]:
-    store = open_store(url)
+_stores: dict[str, Store] = {}  # a worker process's open store, one per database
+
+
+def _run_one(store: Store, name: str) -> tuple[Summary, float]:
     started = time.perf_counter()
-    try:
-        summary = Driver(store, name).run()
-    finally:
-        store.dispose()
+    summary = Driver(store, name).run()
     return summary, time.perf_counter() - started
+
+
+def _run_in_worker(url: str, name: str) -> tuple[Summary, float]:
+    if url not in _stores:
+        _stores[url] = open_store(url)
+    return _run_one(_stores[url], name)
 
 
 def run(
     store: Store,
-    batch: Batch,
+    batches: Batch | Sequence[Batch],
     workers: int = 1,
     on_done: Callable[[Summary, float], None] | None = None,
 ) -> None:
-    """Run every unfinished run of the batch, `workers` at a time."""
-    for summary, seconds in _results(store.url, prepare(store, batch), workers):
+    """Run every unfinished run of the batches, `workers` at a time: a run is the unit of
+    parallel work, and one pool of processes serves all the batches."""
+    batches = [batches] if isinstance(batches, Batch) else list(batches)
+    names = [name for batch in batches for name in prepare(store, batch)]
+    for summary, seconds in _results(store, names, workers):
         if on_done is not None:
             on_done(summary, seconds)
 
 
-def _results(url: str, names: list[str], workers: int) -> Iterator[tuple[Summary, float]]:
-    if workers <= 1:
+def _results(store: Store, names: list[str], workers: int) -> Iterator[tuple[Summary, float]]:
+    if workers <= 1 or len(names) <= 1:
         for name in names:
-            yield _run_one(url, name)
+            yield _run_one(store, name)
         return
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(_run_one, url, name) for name in names]
+    with ProcessPoolExecutor(min(workers, len(names)), mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(_run_in_worker, store.url, name) for name in names]
         for future in as_completed(futures):
             yield future.result()

@@ -1,7 +1,10 @@
 """The run lease: at most one process runs a population at a time; the database is the arbiter.
 
-The holder (host, pid, random token) renews the lease from a heartbeat thread. Another process may
-take it when it has expired, or at once when the holder ran on this host and its process is gone.
+The holder (host, pid, random token) renews the lease from a heartbeat thread and with every write
+(models/storage.py). Another process may take it when it has expired, or at once when the holder
+ran on this host and its process is gone. Each take-over bumps the lease's epoch, and every write
+of a run carries the epoch its process acquired: a process that was suspended past its lease
+(laptop sleep, Ctrl-Z) finds the epoch moved at its next write, writes nothing, and stops.
 """
 
 from __future__ import annotations
@@ -10,21 +13,17 @@ import os
 import secrets
 import socket
 import threading
-from datetime import timedelta
 
-from sqlalchemy import update
+from sqlalchemy import select, update
 
-from ..errors import UserError
+from ..errors import LeaseLost, UserError
 from ..models import Population
 from ..models.base import utcnow
+from ..models.storage import Fence, RunStorage
 from ..store import Store
 
-LEASE_SECONDS = 90
 HEARTBEAT_SECONDS = 15
-
-
-class LeaseLost(UserError):
-    """Another process took the population over (our lease had expired): this one must stop."""
+_population = Population.__table__
 
 
 def _process_alive(pid: int) -> bool:
@@ -37,11 +36,11 @@ def _process_alive(pid: int) -> bool:
     return True
 
 
-def holder_description(population: Population) -> str:
+def holder_description(population) -> str:
     return f"pid {population.lease_pid} on {population.lease_host}"
 
 
-def lease_is_free(population: Population, host: str) -> bool:
+def lease_is_free(population, host: str) -> bool:
     if population.lease_token is None:
         return True
     if population.lease_host == host and not _process_alive(population.lease_pid or -1):
@@ -57,54 +56,62 @@ class Lease:
         self.host = socket.gethostname()
         self.pid = os.getpid()
         self.token = secrets.token_hex(16)
+        self.fence: Fence | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self.lost = False
+        self.lost: LeaseLost | None = None
 
-    def acquire(self) -> None:
-        with self.store.read() as session:  # refuse at once, without waiting for a write lock
-            self._refuse_if_held(session.get(Population, self.population_id))
+    def _row(self, connection):
+        return connection.execute(
+            select(_population).where(_population.c.id == self.population_id)
+        ).one()
+
+    def acquire(self) -> Fence:
+        """Take the run (a new epoch), or refuse at once if a live process holds it."""
+        with self.store.read() as session:  # refuse without waiting for a write lock
+            self._refuse_if_held(self._row(session.connection()))
         with self.store.transaction() as session:
-            population = session.get(Population, self.population_id, with_for_update=True)
-            self._refuse_if_held(population)
-            self._write(population)
+            connection = session.connection()
+            row = connection.execute(
+                select(_population).where(_population.c.id == self.population_id).with_for_update()
+            ).one()
+            self._refuse_if_held(row)
+            self.fence = Fence(self.population_id, self.name, self.token, row.lease_epoch + 1)
+            connection.execute(
+                update(_population)
+                .where(_population.c.id == self.population_id)
+                .values(
+                    lease_host=self.host,
+                    lease_pid=self.pid,
+                    lease_token=self.token,
+                    lease_epoch=self.fence.epoch,
+                )
+            )
+            RunStorage(self.store, self.population_id, self.fence).check_fence(connection)
         self._thread = threading.Thread(target=self._beat, name="dxnn-lease", daemon=True)
         self._thread.start()
+        return self.fence
 
-    def _refuse_if_held(self, population: Population) -> None:
-        if not lease_is_free(population, self.host):
-            until = population.lease_expires_at.isoformat(timespec="seconds")
+    def _refuse_if_held(self, row) -> None:
+        if not lease_is_free(row, self.host):
+            until = row.lease_expires_at.isoformat(timespec="seconds")
             raise UserError(
-                f"population {self.name!r} is already running ({holder_description(population)}, "
+                f"population {self.name!r} is already running ({holder_description(row)}, "
                 f"lease until {until} UTC): wait for it to finish or stop that process"
             )
 
-    def _write(self, population: Population) -> None:
-        population.lease_host = self.host
-        population.lease_pid = self.pid
-        population.lease_token = self.token
-        population.lease_expires_at = utcnow() + timedelta(seconds=LEASE_SECONDS)
-
     def renew(self) -> None:
-        with self.store.transaction() as session:
-            result = session.execute(
-                update(Population)
-                .where(Population.id == self.population_id, Population.lease_token == self.token)
-                .values(lease_expires_at=utcnow() + timedelta(seconds=LEASE_SECONDS))
-            )
-            if result.rowcount != 1:
-                self.lost = True
-                raise self._lost()
+        try:
+            with RunStorage(self.store, self.population_id, self.fence).write():
+                pass  # the fence renews the lease
+        except LeaseLost as lost:
+            self.lost = lost
+            raise
 
     def check(self) -> None:
-        if self.lost:
-            raise self._lost()
-
-    def _lost(self) -> LeaseLost:
-        return LeaseLost(
-            f"population {self.name!r} was taken over by another process after this one's lease "
-            f"expired: this process stops; `dxnn status {self.name}` shows who runs it"
-        )
+        """Raise LeaseLost if the heartbeat found the run taken over."""
+        if self.lost is not None:
+            raise self.lost
 
     def _beat(self) -> None:
         while not self._stop.wait(HEARTBEAT_SECONDS):
@@ -120,8 +127,11 @@ class Lease:
         if self._thread is not None:
             self._thread.join(timeout=5)
         with self.store.transaction() as session:
-            session.execute(
-                update(Population)
-                .where(Population.id == self.population_id, Population.lease_token == self.token)
+            session.connection().execute(
+                update(_population)
+                .where(
+                    _population.c.id == self.population_id,
+                    _population.c.lease_token == self.token,
+                )
                 .values(lease_host=None, lease_pid=None, lease_token=None, lease_expires_at=None)
             )

@@ -1,7 +1,7 @@
-"""Genotype rows <-> plain data: `load_genotype` (the runtime's input) and `insert_genotype`.
+"""Genotype rows <-> plain data: `load_genotypes` (the runtime's input) and `insert_genotype`.
 
-Loading is one SELECT per element table; inserting is one executemany per table. The columns are
-the genes' fields (genotype.py's field tables).
+Loading any number of agents is one SELECT per element table; inserting is one executemany per
+table. The columns are the genes' fields (genotype.py's field tables).
 """
 
 from __future__ import annotations
@@ -76,26 +76,25 @@ def _column(value):
     return list(value) if isinstance(value, tuple) else value
 
 
-def _select(table, fields, order: tuple[str, ...] = ("number",)):
-    """A prepared SELECT of one core's rows (built once: building statements is the slow part)."""
+def _select(table, fields):
+    """A prepared SELECT of the rows of a set of cores, by core then number (built once)."""
     t = table.__table__
     return (
-        select(*(t.c[f.attr] for f in fields))
-        .where(t.c.core_id == bindparam("core_id"))
-        .order_by(*(t.c[name] for name in order))
+        select(t.c.core_id, *(t.c[f.attr] for f in fields))
+        .where(t.c.core_id.in_(bindparam("cores", expanding=True)))
+        .order_by(t.c.core_id, t.c.number)
     )
 
 
-_CORE = select(
-    Core.__table__.c.id,
-    Core.__table__.c.kind,
-    Core.__table__.c.generation,
-    Core.__table__.c.parameters,
-).where(Core.__table__.c.agent_id == bindparam("agent"))
+_core = Core.__table__
+_CORES = select(
+    _core.c.agent_id, _core.c.id, _core.c.kind, _core.c.generation, _core.c.parameters
+).where(_core.c.agent_id.in_(bindparam("agents", expanding=True)))
+_input = ActuatorInput.__table__
 _INPUTS = (
-    select(ActuatorInput.__table__.c.actuator_number, ActuatorInput.__table__.c.neuron_number)
-    .where(ActuatorInput.__table__.c.core_id == bindparam("core_id"))
-    .order_by(ActuatorInput.__table__.c.actuator_number, ActuatorInput.__table__.c.position)
+    select(_input.c.core_id, _input.c.actuator_number, _input.c.neuron_number)
+    .where(_input.c.core_id.in_(bindparam("cores", expanding=True)))
+    .order_by(_input.c.core_id, _input.c.actuator_number, _input.c.position)
 )
 _LOADERS = {
     gene_class: (_select(table, fields), _reader(gene_class, fields))
@@ -104,8 +103,8 @@ _LOADERS = {
 
 
 def core_of(session: Session, agent_id: int):
-    """The agent's core row (id, kind, generation, parameters)."""
-    core = session.connection().execute(_CORE, {"agent": agent_id}).one_or_none()
+    """The agent's core row (agent_id, id, kind, generation, parameters)."""
+    core = session.connection().execute(_CORES, {"agents": [agent_id]}).one_or_none()
     if core is None:
         raise GenotypeError(
             f"agent {agent_label(session, agent_id)} has no genotype (it was deleted)"
@@ -115,32 +114,47 @@ def core_of(session: Session, agent_id: int):
 
 def load_genotype(session: Session, agent_id: int, label: str | None = None) -> Genotype:
     """The agent's genotype as immutable plain data."""
-    core = core_of(session, agent_id)
-    connection = session.connection()
-    where = {"core_id": core.id}
-    inputs: dict[int, list[int]] = defaultdict(list)
-    for actuator_number, neuron_number in connection.execute(_INPUTS, where):
-        inputs[actuator_number].append(neuron_number)
+    core_of(session, agent_id)  # a clear error when it has none
+    label = label or agent_label(session, agent_id)
+    return load_genotypes(session.connection(), {agent_id: label})[agent_id][1]
 
-    def genes(gene_class):
-        statement, read = _LOADERS[gene_class]
-        return tuple(read(row) for row in connection.execute(statement, where))
 
-    actuators, read_actuator = _LOADERS[ActuatorGene]
-
-    return Genotype(
-        label=label or agent_label(session, agent_id),
-        kind=core.kind,
-        generation=core.generation,
-        parameters=dict(core.parameters or {}),
-        sensors=genes(SensorGene),
-        actuators=tuple(
-            read_actuator(row, inputs=tuple(inputs.get(row.number, ())))
-            for row in connection.execute(actuators, where)
-        ),
-        neurons=genes(NeuronGene),
-        synapses=genes(SynapseGene),
-    )
+def load_genotypes(connection, labels: dict[int, str]) -> dict[int, tuple[int, Genotype]]:
+    """agent id -> (core id, genotype) for every agent of `labels` (agent id -> label) that has a
+    genotype: one query per element table, whatever the number of agents."""
+    cores = {row.id: row for row in connection.execute(_CORES, {"agents": list(labels)})}
+    where = {"cores": list(cores)}
+    inputs: dict[tuple[int, int], list[int]] = defaultdict(list)
+    for core_id, actuator_number, neuron_number in connection.execute(_INPUTS, where):
+        inputs[core_id, actuator_number].append(neuron_number)
+    genes: dict[type, dict[int, list]] = {}
+    for gene_class, (statement, read) in _LOADERS.items():
+        by_core: dict[int, list] = defaultdict(list)
+        for row in connection.execute(statement, where):
+            core_id, *fields = row
+            extra = (
+                {"inputs": tuple(inputs.get((core_id, fields[0]), ()))}
+                if gene_class is ActuatorGene
+                else {}
+            )
+            by_core[core_id].append(read(fields, **extra))
+        genes[gene_class] = by_core
+    return {
+        core.agent_id: (
+            core_id,
+            Genotype(
+                label=labels[core.agent_id],
+                kind=core.kind,
+                generation=core.generation,
+                parameters=dict(core.parameters or {}),
+                sensors=tuple(genes[SensorGene].get(core_id, ())),
+                actuators=tuple(genes[ActuatorGene].get(core_id, ())),
+                neurons=tuple(genes[NeuronGene].get(core_id, ())),
+                synapses=tuple(genes[SynapseGene].get(core_id, ())),
+            ),
+        )
+        for core_id, core in cores.items()
+    }
 
 
 def insert_genotype(session: Session, agent_id: int, genotype: Genotype) -> int:
@@ -178,12 +192,28 @@ def insert_genotype(session: Session, agent_id: int, genotype: Genotype) -> int:
     ]
     if inputs:
         session.execute(insert(ActuatorInput), inputs)
-    session.execute(
-        Agent.__table__.update()
-        .where(Agent.id == agent_id)
-        .values(neuron_count=len(genotype.neurons), fingerprint=fingerprint_of(genotype))
-    )
+    write_topology(session.connection(), agent_id, genotype)
     return core_id
+
+
+_SET_TOPOLOGY = (
+    Agent.__table__.update()
+    .where(Agent.__table__.c.id == bindparam("agent"))
+    .values(neuron_count=bindparam("neurons"), fingerprint=bindparam("fingerprint"))
+)
+
+
+def write_topology(connection, agent_id: int, genotype: Genotype) -> None:
+    """The one writer of the agent's columns derived from its genotype: neuron_count and
+    fingerprint (written when a genotype is inserted and after each mutation phase)."""
+    connection.execute(
+        _SET_TOPOLOGY,
+        {
+            "agent": agent_id,
+            "neurons": len(genotype.neurons),
+            "fingerprint": fingerprint_of(genotype),
+        },
+    )
 
 
 def fingerprint_of(genotype: Genotype) -> str:

@@ -36,6 +36,14 @@ _COPY_CORE = (
 )
 # Built once: the statements are the same for every clone, only the two core ids change.
 _COPY_ELEMENTS = [_copy_elements(table) for table in GENOME_TABLES]
+_agent = Agent.__table__
+_INSERT_AGENT = (
+    insert(_agent)
+    .values(
+        **{c: bindparam(c) for c in ("population_id", "serial", "parent_id", "born_generation")}
+    )
+    .returning(_agent.c.id)
+)
 
 
 def clone_agent(
@@ -48,29 +56,46 @@ def clone_agent(
 ) -> int:
     """A new agent whose genotype is an exact copy of `agent_id`'s; returns the new agent's id.
 
-    The copy gets parent_id = the original (lineage) and no fitness until it is tuned.
-    """
+    The copy gets parent_id = the original (lineage) and no fitness until it is tuned; its
+    derived columns (neuron_count, fingerprint) are written by the mutation phase that follows
+    (models/convert.write_topology)."""
     parent = session.get(Agent, agent_id)
     if parent is None:
         raise UserError(f"no agent with id {agent_id}")
-    old_core = core_of(session, agent_id).id
-    new_agent = session.execute(
-        insert(Agent)
-        .values(
-            population_id=population_id or parent.population_id,
-            serial=serial,
-            parent_id=agent_id,
-            born_generation=born_generation,
-            neuron_count=parent.neuron_count,
-            fingerprint=parent.fingerprint,
-        )
-        .returning(Agent.id)
-    ).scalar_one()
+    return clone(
+        session,
+        agent_id,
+        core_of(session, agent_id).id,
+        serial=serial,
+        born_generation=born_generation,
+        population_id=population_id or parent.population_id,
+    )[0]
+
+
+def clone(
+    session: Session,
+    parent_id: int,
+    parent_core: int,
+    *,
+    serial: int,
+    born_generation: int,
+    population_id: int,
+) -> tuple[int, int]:
+    """`clone_agent` for a caller that knows the parent's core: (new agent id, new core id)."""
     connection = session.connection()
-    new_core = connection.execute(_COPY_CORE, {"agent": new_agent, "old": old_core}).scalar_one()
+    new_agent = connection.execute(
+        _INSERT_AGENT,
+        {
+            "population_id": population_id,
+            "serial": serial,
+            "parent_id": parent_id,
+            "born_generation": born_generation,
+        },
+    ).scalar_one()
+    new_core = connection.execute(_COPY_CORE, {"agent": new_agent, "old": parent_core}).scalar_one()
     for statement in _COPY_ELEMENTS:  # in foreign-key order
-        connection.execute(statement, {"new": new_core, "old": old_core})
-    return new_agent
+        connection.execute(statement, {"new": new_core, "old": parent_core})
+    return new_agent, new_core
 
 
 def delete_genotype(session: Session, agent_id: int) -> None:

@@ -1,8 +1,10 @@
 """The topological mutation operators of spec §5, each an SQL edit of one core.
 
 An operator reads the core as plain data (so its random choices are made over a deterministic
-order), then changes rows with INSERT / UPDATE / DELETE statements. It raises `NothingToDo` when it
-cannot apply (no candidate, the link exists); the phase runs every operator under a savepoint, so a
+order), then changes rows through the context's edit methods, which issue the INSERT / UPDATE /
+DELETE and apply the same edit to the context's genome, so the phase never reads the core back
+(tests check the two agree). It raises `NothingToDo` when it cannot apply (no candidate, the link
+exists); the phase runs every operator under a savepoint, so a
 failed one leaves no trace and another is drawn. Every element an operator creates or touches gets
 the core's new generation.
 """
@@ -10,21 +12,84 @@ the core's new generation.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from sqlalchemy import func, insert, select, update
+from sqlalchemy import bindparam, insert, update
 from sqlalchemy.orm import Session
 
 from ..catalog import modulated
 from ..config import Config
-from ..genotype import Genotype, SynapseGene
+from ..genotype import Genotype, NeuronGene, SynapseGene
 from ..models import ActuatorInput, Neuron, Synapse
 from .genes import choose, new_learning_parameters, new_modulatory_flag, new_weights
 
 SENSOR_LAYER, ACTUATOR_LAYER = -1.0, 1.0
 _NEURON, _SYNAPSE, _INPUT = Neuron.__table__, Synapse.__table__, ActuatorInput.__table__
+# The edits, prepared once: building a statement costs several times executing it.
+_INSERT_NEURON = insert(_NEURON).values(
+    core_id=bindparam("core"),
+    **{c: bindparam(c) for c in ("number", "layer", "activation", "learning", "generation")},
+    bias=bindparam("bias"),
+    parameters=bindparam("parameters"),
+)
+_INSERT_SYNAPSE = insert(_SYNAPSE).values(
+    core_id=bindparam("core"),
+    **{
+        c: bindparam(c)
+        for c in (
+            "number",
+            "to_neuron",
+            "link_type",
+            "from_neuron",
+            "from_sensor",
+            "sensor_list",
+            "sensor_index",
+            "vector_length",
+            "weights",
+            "modulatory",
+        )
+    },
+)
+_DELETE_SYNAPSE = _SYNAPSE.delete().where(
+    _SYNAPSE.c.core_id == bindparam("core"), _SYNAPSE.c.number == bindparam("n")
+)
+_SET_NEURON = (
+    update(_NEURON)
+    .where(_NEURON.c.core_id == bindparam("core"), _NEURON.c.number == bindparam("n"))
+    .values(
+        **{c: bindparam(c) for c in ("activation", "learning", "parameters", "bias", "generation")}
+    )
+)
+_CLEAR_MODULATORY = (
+    update(_SYNAPSE)
+    .where(_SYNAPSE.c.core_id == bindparam("core"), _SYNAPSE.c.to_neuron == bindparam("n"))
+    .values(modulatory=False)
+)
+_INSERT_INPUT = insert(_INPUT).values(
+    core_id=bindparam("core"),
+    actuator_number=bindparam("a"),
+    position=bindparam("at"),
+    neuron_number=bindparam("neuron"),
+)
+_SET_INPUT = (
+    update(_INPUT)
+    .where(
+        _INPUT.c.core_id == bindparam("core"),
+        _INPUT.c.actuator_number == bindparam("a"),
+        _INPUT.c.position == bindparam("at"),
+    )
+    .values(neuron_number=bindparam("neuron"))
+)
+_TOUCH = (
+    update(_NEURON)
+    .where(
+        _NEURON.c.core_id == bindparam("core"),
+        _NEURON.c.number.in_(bindparam("numbers", expanding=True)),
+    )
+    .values(generation=bindparam("g"))
+)
 
 
 class NothingToDo(Exception):
@@ -46,6 +111,7 @@ class MutationContext:
     generation: int  # the core's new generation
     config: Config
     rng: np.random.Generator
+    genome: Genotype  # the core as it stands: every edit below changes the rows and this alike
 
     # --- reading -------------------------------------------------------------------------------
 
@@ -59,22 +125,30 @@ class MutationContext:
 
     # --- writing -------------------------------------------------------------------------------
 
-    def new_neuron(self, genome: Genotype, layer: float) -> tuple[int, str]:
+    def __post_init__(self) -> None:
+        # The session's one connection for this transaction, fetched once; savepoints are taken
+        # on it (connection.begin_nested()), not on the session, whose SAVEPOINT would wait for
+        # the session to be asked for a connection again.
+        self.connection = self.session.connection()
+
+    def _execute(self, statement, parameters: dict) -> None:
+        self.connection.execute(statement, {"core": self.core_id, **parameters})
+
+    def new_neuron(self, layer: float) -> tuple[int, str]:
         """Insert a neuron (random AF and LM, no bias) in `layer`; returns (number, LM)."""
-        number = max(n.number for n in genome.neurons) + 1
+        number = max(n.number for n in self.genome.neurons) + 1
         learning = choose(self.rng, self.config.learning)
-        self.session.connection().execute(
-            insert(_NEURON).values(
-                core_id=self.core_id,
-                number=number,
-                layer=layer,
-                activation=choose(self.rng, self.config.activations),
-                learning=learning,
-                generation=self.generation,
-                bias=None,
-                parameters=list(new_learning_parameters(self.rng, learning)),
-            )
+        gene = NeuronGene(
+            number=number,
+            layer=layer,
+            activation=choose(self.rng, self.config.activations),
+            learning=learning,
+            generation=self.generation,
+            bias=None,
+            parameters=new_learning_parameters(self.rng, learning),
         )
+        self._execute(_INSERT_NEURON, {**asdict(gene), "parameters": list(gene.parameters)})
+        self.genome = replace(self.genome, neurons=(*self.genome.neurons, gene))
         return number, learning
 
     def new_synapse(
@@ -88,53 +162,102 @@ class MutationContext:
     ) -> int:
         """Insert a synapse; random weights and modulatory flag unless given. Returns its number."""
         length = source.pop("length", 1)
-        number = (
-            self.session.scalar(
-                select(func.coalesce(func.max(_SYNAPSE.c.number), -1)).where(
-                    _SYNAPSE.c.core_id == self.core_id
-                )
-            )
-            + 1
-        )
+        number = max((s.number for s in self.genome.synapses), default=-1) + 1
         if weights is None:
             weights = new_weights(self.rng, length, self.config)
         if modulatory is None:
             modulatory = new_modulatory_flag(self.rng, target_learning)
-        self.session.connection().execute(
-            insert(_SYNAPSE).values(
-                core_id=self.core_id,
-                number=number,
-                to_neuron=to_neuron,
-                link_type=link_type,
-                vector_length=len(weights),
-                weights=list(weights),
-                modulatory=modulatory,
-                **source,
-            )
+        listed = source.get("sensor_list")
+        gene = SynapseGene(
+            number=number,
+            to_neuron=to_neuron,
+            link_type=link_type,
+            weights=tuple(weights),
+            from_neuron=source.get("from_neuron"),
+            from_sensor=source.get("from_sensor"),
+            sensor_list=None if listed is None else tuple(listed),
+            sensor_index=source.get("sensor_index"),
+            modulatory=modulatory,
         )
+        row = asdict(gene)
+        row.update(
+            weights=list(gene.weights),
+            sensor_list=None if listed is None else list(listed),
+            vector_length=len(gene.weights),
+        )
+        self._execute(_INSERT_SYNAPSE, row)
+        self.genome = replace(self.genome, synapses=(*self.genome.synapses, gene))
         return number
 
-    def new_actuator_input(self, genome: Genotype, actuator: int, neuron: int) -> int:
-        position = len(next(a for a in genome.actuators if a.number == actuator).inputs)
-        self.session.connection().execute(
-            insert(_INPUT).values(
-                core_id=self.core_id,
-                actuator_number=actuator,
-                position=position,
-                neuron_number=neuron,
-            )
+    def delete_synapse(self, number: int) -> None:
+        self._execute(_DELETE_SYNAPSE, {"n": number})
+        self.genome = replace(
+            self.genome, synapses=tuple(s for s in self.genome.synapses if s.number != number)
         )
+
+    def update_neuron(self, number: int, **values: Any) -> None:
+        """Change fields of one neuron (activation, learning, parameters, bias, generation)."""
+        self._replace_neurons({number}, **values)
+        gene = self.genome.neuron(number)
+        self._execute(
+            _SET_NEURON,
+            {
+                "n": number,
+                "activation": gene.activation,
+                "learning": gene.learning,
+                "parameters": list(gene.parameters),
+                "bias": gene.bias,
+                "generation": gene.generation,
+            },
+        )
+
+    def clear_modulatory(self, to_neuron: int) -> None:
+        """Every synapse into `to_neuron` becomes ordinary."""
+        self._execute(_CLEAR_MODULATORY, {"n": to_neuron})
+        self.genome = replace(
+            self.genome,
+            synapses=tuple(
+                replace(s, modulatory=False) if s.to_neuron == to_neuron else s
+                for s in self.genome.synapses
+            ),
+        )
+
+    def new_actuator_input(self, actuator: int, neuron: int) -> int:
+        """`neuron` joins the actuator's fan-in at its end; returns the position."""
+        position = len(next(a for a in self.genome.actuators if a.number == actuator).inputs)
+        self._execute(_INSERT_INPUT, {"a": actuator, "at": position, "neuron": neuron})
+        self._replace_inputs(actuator, lambda inputs: (*inputs, neuron))
         return position
+
+    def replace_actuator_input(self, actuator: int, position: int, neuron: int) -> None:
+        self._execute(_SET_INPUT, {"a": actuator, "at": position, "neuron": neuron})
+        self._replace_inputs(
+            actuator, lambda inputs: (*inputs[:position], neuron, *inputs[position + 1 :])
+        )
 
     def touch(self, *neurons: int | None) -> None:
         """The neurons an operator created or touched take the core's new generation."""
         numbers = sorted({n for n in neurons if n is not None})
         if numbers:
-            self.session.connection().execute(
-                update(_NEURON)
-                .where(_NEURON.c.core_id == self.core_id, _NEURON.c.number.in_(numbers))
-                .values(generation=self.generation)
-            )
+            self._execute(_TOUCH, {"numbers": numbers, "g": self.generation})
+            self._replace_neurons(set(numbers), generation=self.generation)
+
+    def _replace_neurons(self, numbers: set[int], **values: Any) -> None:
+        self.genome = replace(
+            self.genome,
+            neurons=tuple(
+                replace(n, **values) if n.number in numbers else n for n in self.genome.neurons
+            ),
+        )
+
+    def _replace_inputs(self, actuator: int, change) -> None:
+        self.genome = replace(
+            self.genome,
+            actuators=tuple(
+                replace(a, inputs=tuple(change(a.inputs))) if a.number == actuator else a
+                for a in self.genome.actuators
+            ),
+        )
 
     def sensor_link(self, genome: Genotype, sensor: int, used: list[int]) -> dict[str, Any]:
         """Fields of a new link from `sensor`: single, block or all, drawn uniformly (spec §1).
@@ -240,12 +363,12 @@ def add_neuron(ctx: MutationContext, genome: Genotype) -> Applied:
         [("neuron", n) for n in neuron_numbers(genome)]
         + [("actuator", a) for a in open_actuators(genome)],
     )
-    number, learning = ctx.new_neuron(genome, layer)
+    number, learning = ctx.new_neuron(layer)
     _, fields = _link_from(ctx, genome, source, number, learning, check_duplicate=False)
     if target[0] == "neuron":
         ctx.new_synapse(target[1], genome.neuron(target[1]).learning, "neuron", from_neuron=number)
     else:
-        ctx.new_actuator_input(genome, target[1], number)
+        ctx.new_actuator_input(target[1], number)
     ctx.touch(
         number,
         source[1] if source[0] == "neuron" else None,
@@ -274,7 +397,7 @@ def add_link(ctx: MutationContext, genome: Genotype) -> Applied:
         actuator = next(a for a in genome.actuators if a.number == target[1])
         if source[1] in actuator.inputs:
             raise NothingToDo(f"neuron {source[1]} already feeds actuator {target[1]}")
-        position = ctx.new_actuator_input(genome, target[1], source[1])
+        position = ctx.new_actuator_input(target[1], source[1])
         ctx.touch(source[1])
         return Applied(f"actuator {target[1]}", {"from": _describe(source), "position": position})
     synapse, fields = _link_from(
@@ -314,15 +437,11 @@ def splice(ctx: MutationContext, genome: Genotype) -> Applied:
     layer = between[0] if between else (lower + upper) / 2
     if not lower < layer < upper:
         raise NothingToDo(f"no float lies between layers {lower} and {upper}")
-    number, learning = ctx.new_neuron(genome, layer)
+    number, learning = ctx.new_neuron(layer)
     neutral = ctx.config.splice_weights == "neutral"
     ctx.new_synapse(number, learning, "neuron", weights=(1.0,) if neutral else None, from_neuron=a)
     if kind == "synapse":
-        ctx.session.connection().execute(
-            _SYNAPSE.delete().where(
-                _SYNAPSE.c.core_id == ctx.core_id, _SYNAPSE.c.number == link.number
-            )
-        )
+        ctx.delete_synapse(link.number)
         target_learning = genome.neuron(link.to_neuron).learning
         ctx.new_synapse(
             link.to_neuron,
@@ -343,15 +462,7 @@ def splice(ctx: MutationContext, genome: Genotype) -> Applied:
             },
         )
     actuator, position, _ = link
-    ctx.session.connection().execute(
-        update(_INPUT)
-        .where(
-            _INPUT.c.core_id == ctx.core_id,
-            _INPUT.c.actuator_number == actuator,
-            _INPUT.c.position == position,
-        )
-        .values(neuron_number=number)
-    )
+    ctx.replace_actuator_input(actuator, position, number)
     ctx.touch(a, number)
     return Applied(
         f"neuron {number}", {"layer": layer, "from": f"neuron {a}", "to": f"actuator {actuator}"}
@@ -371,11 +482,7 @@ def change_activation(ctx: MutationContext, genome: Genotype) -> Applied:
     if not options:
         raise NothingToDo("the activation list offers no other function")
     new = choose(ctx.rng, options)
-    ctx.session.connection().execute(
-        update(_NEURON)
-        .where(_NEURON.c.core_id == ctx.core_id, _NEURON.c.number == neuron.number)
-        .values(activation=new, generation=ctx.generation)
-    )
+    ctx.update_neuron(neuron.number, activation=new, generation=ctx.generation)
     return Applied(f"neuron {neuron.number}", {"from": neuron.activation, "to": new})
 
 
@@ -387,32 +494,21 @@ def change_learning(ctx: MutationContext, genome: Genotype) -> Applied:
     if not options:
         raise NothingToDo("the learning list offers no other method")
     new = choose(ctx.rng, options)
-    ctx.session.connection().execute(
-        update(_NEURON)
-        .where(_NEURON.c.core_id == ctx.core_id, _NEURON.c.number == neuron.number)
-        .values(
-            learning=new,
-            parameters=list(new_learning_parameters(ctx.rng, new)),
-            generation=ctx.generation,
-        )
+    ctx.update_neuron(
+        neuron.number,
+        learning=new,
+        parameters=new_learning_parameters(ctx.rng, new),
+        generation=ctx.generation,
     )
     if not modulated(new):
-        ctx.session.connection().execute(
-            update(_SYNAPSE)
-            .where(_SYNAPSE.c.core_id == ctx.core_id, _SYNAPSE.c.to_neuron == neuron.number)
-            .values(modulatory=False)
-        )
+        ctx.clear_modulatory(neuron.number)
     return Applied(f"neuron {neuron.number}", {"from": neuron.learning, "to": new})
 
 
 def add_bias(ctx: MutationContext, genome: Genotype) -> Applied:
     neuron = _choose_neuron(ctx, genome, lambda n: n.bias is None)
     bias = new_weights(ctx.rng, 1, ctx.config)[0]
-    ctx.session.connection().execute(
-        update(_NEURON)
-        .where(_NEURON.c.core_id == ctx.core_id, _NEURON.c.number == neuron.number)
-        .values(bias=bias, generation=ctx.generation)
-    )
+    ctx.update_neuron(neuron.number, bias=bias, generation=ctx.generation)
     return Applied(f"neuron {neuron.number}", {"bias": bias})
 
 
@@ -441,7 +537,7 @@ def add_actuator_tag(ctx: MutationContext, genome: Genotype) -> Applied:
         raise NothingToDo("every actuator is in use")
     actuator = choose(ctx.rng, unused)
     neuron = _choose_neuron(ctx, genome)
-    ctx.new_actuator_input(genome, actuator, neuron.number)
+    ctx.new_actuator_input(actuator, neuron.number)
     ctx.touch(neuron.number)
     return Applied(f"actuator {actuator}", {"from": f"neuron {neuron.number}"})
 

@@ -53,6 +53,12 @@ class Scape:
         raise NotImplementedError(f"scape {self.name} has no champion test")
 
     def describe_solution(self, net: Net) -> dict[str, Any] | None:
-        """Extra measurements of a network that reached the goal (not evaluations), stored with
-        its tuning row: e.g. the double pole generalization score."""
+        """Measurements of every network that reaches the goal during tuning (not evaluations),
+        stored with its tuning row. Most scapes measure only the run's final champion instead
+        (`solution_report`), which costs once per run."""
+        return None
+
+    def solution_report(self, net: Net) -> dict[str, Any] | None:
+        """Measurements of the run's final champion (not evaluations), merged into its tuning
+        row when the run ends: e.g. the double pole generalization score."""
         return None

@@ -75,7 +75,9 @@ class ScapeSpec:
 
     def make(self, options: Mapping[str, Any] | None = None) -> Scape:
         if self.entry_point is None:
-            raise UserError(f"scape {self.name!r} has no simulation (its spec names no entry point)")
+            raise UserError(
+                f"scape {self.name!r} has no simulation (its spec names no entry point)"
+            )
         cls = import_reference(self.entry_point, f"scape {self.name}")
         scape = cls(dict(options or {}), **self.kwargs)
         scape.name = self.name
@@ -196,6 +198,12 @@ _DPB_OPTIONS = {
         "best ('improving', the spec) or always ('every', a diagnostic variant)",
         ("improving", "every"),
     ),
+    "generalization": Option(
+        "champion",
+        "the 625-start generalization score: of the run's champion ('champion'), or also of "
+        "every evaluation that solves ('every', costs a test per solution)",
+        ("champion", "every"),
+    ),
 }
 for _name, _velocities, _damped, _bmm, _paper, _doc in (
     ("dpb-v", True, False, 10, "Table 1", "double pole balancing with velocities (paper Table 1)"),
@@ -240,8 +248,13 @@ def markdown_table() -> str:
     def ports(items: tuple[Port, ...]) -> str:
         return ", ".join(f"`{p.name}` ({p.vector_length})" for p in items)
 
-    lines = ["| scape | sensors | actuators | options | defaults | what |", "|---|---|---|---|---|---|"]
+    lines = [
+        "| scape | sensors | actuators | options | defaults | what |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, spec in _SPECS.items():
+        if spec.entry_point is None:  # described but not runnable (tests register such)
+            continue
         options = ", ".join(f"`{key}`" for key in spec.options) or "-"
         defaults = ", ".join(f"`{k}` = {v}" for k, v in spec.defaults.items()) or "-"
         lines.append(

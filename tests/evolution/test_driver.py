@@ -8,7 +8,7 @@ from sqlalchemy import func, select
 
 from dxnn_db.analysis.check import check
 from dxnn_db.config import resolve
-from dxnn_db.errors import UserError
+from dxnn_db.errors import LeaseLost, UserError
 from dxnn_db.evolution.driver import Driver
 from dxnn_db.evolution.initialize import create_population
 from dxnn_db.models import Agent, GenerationStat, OffspringPlan, Population, Tuning
@@ -171,3 +171,53 @@ def test_a_lease_left_by_a_dead_process_on_this_host_is_free_at_once(sqlite_stor
             select(Population).where(Population.name == "remote")
         ).one().lease_expires_at = utcnow() - timedelta(seconds=1)
     Driver(sqlite_store, "remote").run()
+
+
+def _take_over_during(store, name: str, kind: str, nth: int) -> list:
+    """Run `name` as a holder that, at its nth `kind` event (outside any transaction), is
+    'suspended' past its lease: its lease is expired and another driver takes the run over and
+    finishes it. Returns the stale holder's events."""
+    from datetime import timedelta
+
+    from dxnn_db.models.base import utcnow
+
+    seen: list = []
+
+    def on_event(event):
+        seen.append(event)
+        if [e["event"] for e in seen].count(kind) == nth and event["event"] == kind:
+            with store.transaction() as session:  # the clock moves past the stale lease
+                population = session.scalars(
+                    select(Population).where(Population.name == name)
+                ).one()
+                population.lease_expires_at = utcnow() - timedelta(seconds=1)
+            Driver(store, name).run()  # the new holder: a new epoch, the whole run
+
+    with pytest.raises(LeaseLost, match=rf"lost the lease on {name}.*nothing it did after"):
+        Driver(store, name, on_event=on_event).run()
+    return seen
+
+
+@pytest.mark.parametrize(("kind", "nth"), [("tuned", 3), ("generation", 2), ("tuning", 4)])
+def test_a_holder_suspended_past_its_lease_writes_nothing_after_a_take_over(store, kind, nth):
+    """The stale process resumes after the take-over: its next write is refused (fenced by the
+    lease epoch), it stops with one line, and the run is exactly an uninterrupted one. (Inside a
+    transaction a suspended holder cannot be overtaken: its write lock, or on PostgreSQL its lock
+    on the population row, makes the taker wait.)"""
+    _start(store, "reference", seed=3)
+    Driver(store, "reference").run()
+    _start(store, "contested", seed=3)
+    _take_over_during(store, "contested", kind, nth)
+    _same_run(snapshot(store, "reference"), snapshot(store, "contested"))
+    with store.read() as session:
+        assert check(session) == []
+        population = session.scalars(select(Population).where(Population.name == "contested")).one()
+        assert population.lease_epoch == 2 and population.lease_token is None
+
+
+def test_every_take_over_bumps_the_epoch(sqlite_store):
+    _start(sqlite_store, "epochs", seed=2, sets=["population_size=3", "max_generations=2"])
+    for expected in (1, 2, 3):
+        Driver(sqlite_store, "epochs").run()
+        with sqlite_store.read() as session:
+            assert session.scalars(select(Population.lease_epoch)).one() == expected

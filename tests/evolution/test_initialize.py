@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from dxnn_db.sims.registry import Port, ScapeSpec, scape_spec
 from sqlalchemy import select
 
 from dxnn_db.config import resolve
@@ -15,6 +14,7 @@ from dxnn_db.evolution.initialize import create_population, next_free_name, seed
 from dxnn_db.models import Agent, Population
 from dxnn_db.models.convert import load_genotype
 from dxnn_db.rng import Purpose, generator
+from dxnn_db.sims.registry import Port, ScapeSpec, scape_spec
 
 
 def _seed(scape: str, seed: int = 1, serial: int = 0, **config):

@@ -10,7 +10,7 @@ from dxnn_db.analysis.check import check
 from dxnn_db.config import resolve
 from dxnn_db.evolution.initialize import create_population
 from dxnn_db.models import Agent, Core, Mutation, Neuron, Synapse
-from dxnn_db.models.convert import load_genotype
+from dxnn_db.models.convert import load_genotype, write_topology
 from dxnn_db.mutators.clone import clone_agent, delete_genotype
 
 
@@ -30,7 +30,10 @@ def test_clone_is_exact_and_records_lineage(store):
         child = session.get(Agent, child_id)
         assert (child.parent_id, child.serial, child.born_generation) == (parent.id, 7, 1)
         assert child.population_id == population.id and child.fitness is None
-        assert child.neuron_count == parent.neuron_count
+        assert child.neuron_count == 0 and child.fingerprint is None  # the mutation phase's job
+        write_topology(session.connection(), child_id, copy)
+        session.refresh(child)
+        assert (child.neuron_count, child.fingerprint) == (parent.neuron_count, parent.fingerprint)
         assert check(session) == []
 
 

@@ -21,7 +21,6 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from dxnn_db.sims.registry import Port, ScapeSpec, register
 from hypothesis import given
 from hypothesis import strategies as st
 from sqlalchemy import func, select
@@ -32,15 +31,16 @@ from dxnn_db.config import resolve
 from dxnn_db.evolution.initialize import create_population
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from dxnn_db.models import Agent, Core, Mutation, Population
-from dxnn_db.models.convert import fingerprint_of, insert_genotype, load_genotype
+from dxnn_db.models.convert import core_of, fingerprint_of, insert_genotype, load_genotype
 from dxnn_db.mutators import operators as ops
 from dxnn_db.mutators import phase
 from dxnn_db.mutators.clone import clone_agent, delete_genotype
 from dxnn_db.mutators.operators import MutationContext, NothingToDo
-from dxnn_db.mutators.phase import MAX_DRAWS, mutate
+from dxnn_db.mutators.phase import MAX_DRAWS, mutate, mutate_genome
 from dxnn_db.rng import Purpose, generator
 from dxnn_db.runtime.network import Network
 from dxnn_db.runtime.phenotype import compile_genotype
+from dxnn_db.sims.registry import Port, ScapeSpec, register
 from dxnn_db.store import open_store
 
 HALF_PI = math.pi / 2  # new weights are uniform in [-pi/2, pi/2] (config default)
@@ -206,23 +206,26 @@ def apply(session, operator, genome, config, seed):
     before = load_genotype(session, agent_id, "hand/0")
     assert before == genome
     ctx = MutationContext(
-        session, core_id, genome.generation + 1, config, np.random.default_rng(seed)
+        session, core_id, genome.generation + 1, config, np.random.default_rng(seed), before
     )
-    with session.begin_nested():
+    with ctx.connection.begin_nested():
         applied = operator(ctx, before)
     assert isinstance(applied, ops.Applied) and applied.element
-    return before, applied, load_genotype(session, agent_id, "hand/0")
+    after = load_genotype(session, agent_id, "hand/0")
+    assert ctx.genome == after  # the context's genome follows every edit exactly
+    return before, applied, after
 
 
 def assert_refuses(session, operator, genome, config, seeds=range(25)):
     """The operator raises NothingToDo for every seed, and (savepoint rolled back) no row moved."""
     for seed in seeds:
         agent_id, core_id = insert(session, genome)
+        start = load_genotype(session, agent_id, "hand/0")
         ctx = MutationContext(
-            session, core_id, genome.generation + 1, config, np.random.default_rng(seed)
+            session, core_id, genome.generation + 1, config, np.random.default_rng(seed), start
         )
-        with pytest.raises(NothingToDo), session.begin_nested():
-            operator(ctx, load_genotype(session, agent_id, "hand/0"))
+        with pytest.raises(NothingToDo), ctx.connection.begin_nested():
+            operator(ctx, start)
         assert load_genotype(session, agent_id, "hand/0") == genome
 
 
@@ -915,9 +918,7 @@ def counted(monkeypatch):
 
 
 def test_phase_generation_rows_and_agent(store):
-    config = _config(
-        f"activations={_tags(['tanh', 'sin', 'cos'])}", f"learning={_tags(LEARNING)}"
-    )
+    config = _config(f"activations={_tags(['tanh', 'sin', 'cos'])}", f"learning={_tags(LEARNING)}")
     seen = Counter()
     with store.transaction() as session:
         parent_id, _ = insert(session, BASE)
@@ -1167,9 +1168,18 @@ def evolve(session, seed: int, clones: int, living_limit: int = 6, recent: int =
         parent_id = living[-1 - int(rng.integers(min(len(living), recent)))]
         parent = load_genotype(session, parent_id)
         child = clone_agent(session, parent_id, serial=serial, born_generation=step + 1)
-        applied = mutate(session, child, config, generator(seed, step, serial, Purpose.MUTATION))
+        applied, kept = mutate_genome(
+            session,
+            child,
+            core_of(session, child).id,
+            parent,
+            config,
+            generator(seed, step, serial, Purpose.MUTATION),
+        )
         operators += len(applied)
         after = load_genotype(session, child)
+        # The phase never reads the core back: the genome it kept must be the rows exactly.
+        assert dataclasses.replace(kept, label=after.label) == after
         assert check(session, name) == []
         assert_phase(
             parent, after, applied, _rows(session, child), session.get(Agent, child), config

@@ -94,7 +94,8 @@ def test_the_champion_test_option_is_passed_to_every_damped_evaluation():
 @pytest.mark.slow
 def test_a_damped_solution_passes_the_champion_test_it_stored(sqlite_store):
     """A real solution (CMA-ES tuning, seed 77 solves in generation 1): its stored champion test
-    is the scape's, 100,000 plain steps, and its generalization counts the plain loop's passes."""
+    is the scape's, 100,000 plain steps, and its generalization (measured when the run ended)
+    counts the plain loop's passes."""
     config = resolve("dpb-nv-damped", sets=["tuning=cmaes", "max_evaluations=5000"])
     with sqlite_store.transaction() as session:
         create_population(session, name="damped", scape="dpb-nv-damped", config=config, seed=77)
@@ -115,7 +116,8 @@ def test_a_damped_solution_passes_the_champion_test_it_stored(sqlite_store):
         genotype = load_genotype(session, champion.id)
     scape = make_scape("dpb-nv-damped")
     net = compile_genotype(genotype).net
-    assert scape.champion_test(net) == (True, stored)
+    passed, test = scape.champion_test(net)  # the test, then the champion's full score at the end
+    assert passed and stored == {**test, "generalization": stored["generalization"]}
     steps, wiggles = plain_episode(genotype, False, 1_000)  # the damped fitness past 100 steps
     assert steps == 1_000
     assert scape.evaluate(net, 0).fitness == pytest.approx(
@@ -130,5 +132,32 @@ def test_a_damped_solution_passes_the_champion_test_it_stored(sqlite_store):
     assert (
         stored["generalization"]
         == sum(scape.episode(net, 1_000, start) == 1_000 for start in starts)
+        == _early_exit_agrees(scape, net)
         >= 200
     )
+
+
+def _early_exit_agrees(scape, net) -> int:
+    full = scape.generalization(net)
+    for need in (1, 50, 200, 400, 625):
+        early = scape.generalization(net, need=need)
+        assert (early >= need) == (full >= need) and early <= full
+    return full
+
+
+def test_the_generalization_test_stops_once_it_knows_and_agrees_with_the_full_count():
+    """With a threshold the kernel stops as soon as "at least N?" is decided; its answer is the
+    full count's (random recurrent networks here; the real solution above passes)."""
+    scape = make_scape("dpb-nv-damped")
+    rng = np.random.default_rng(5)
+    for _ in range(12):
+        _early_exit_agrees(scape, compile_genotype(two_recurrent_neurons(3, rng)).net)
+
+
+def test_solutions_are_scored_for_the_champion_unless_asked_for_every_one():
+    net = compile_genotype(two_recurrent_neurons(6, np.random.default_rng(1))).net
+    champion_only = make_scape("dpb-v")
+    every = make_scape("dpb-v", {"generalization": "every"})
+    assert champion_only.describe_solution(net) is None  # nothing during tuning
+    score = champion_only.solution_report(net)["generalization"]
+    assert every.describe_solution(net) == {"generalization": score} == every.solution_report(net)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from dxnn_db.sims.registry import scape_spec
 
 from dxnn_db.config import resolve
 from dxnn_db.errors import UserError
@@ -15,6 +14,7 @@ from dxnn_db.runtime.phenotype import compile_genotype
 from dxnn_db.sims import make_scape
 from dxnn_db.sims.dpb.physics import START_STATE, params
 from dxnn_db.sims.dpb.scape import balance
+from dxnn_db.sims.registry import scape_spec
 
 CARTPOLE_BUDGET = 1_000  # evaluations (lockstep) allowed per CartPole run
 

@@ -144,9 +144,7 @@ def test_a_database_with_data_written_at_0001_upgrades_to_head_row_for_row(db_ur
     with source.engine.connect() as read, target.engine.begin() as write:
         for table in Base.metadata.sorted_tables:  # foreign-key order
             columns = [c.name for c in old.tables[table.name].columns]
-            rows = read.execute(
-                select(*(table.c[c] for c in columns)).order_by(table.c.id)
-            ).all()
+            rows = read.execute(select(*(table.c[c] for c in columns)).order_by(table.c.id)).all()
             if rows:  # the model's column types (JSON NULL stays SQL NULL), 0001's columns only
                 write.execute(table.insert(), [r._asdict() for r in rows])
             written[table.name] = [tuple(r) for r in rows]
@@ -167,9 +165,12 @@ def test_a_database_with_data_written_at_0001_upgrades_to_head_row_for_row(db_ur
                 select(*(table.c[c] for c in columns)).order_by(table.c.id)
             ).all()
             assert [tuple(r) for r in rows] == written[table.name], table.name
-        assert connection.execute(
-            text("SELECT count(*) FROM tuning WHERE best_evaluation IS NOT NULL")
-        ).scalar() == 0
+        assert (
+            connection.execute(
+                text("SELECT count(*) FROM tuning WHERE best_evaluation IS NOT NULL")
+            ).scalar()
+            == 0
+        )
         assert connection.execute(text("SELECT count(*) FROM agent_overview")).scalar() == len(
             written["agent"]
         )

@@ -51,14 +51,19 @@ def balance(net, buf, w, p, state, velocities, max_steps, wiggles):
 
 
 @njit
-def generalization(net, buf, w, p, starts, velocities, steps):
-    """How many of the starts the network balances for `steps` steps (reset before each)."""
+def generalization(net, buf, w, p, starts, velocities, steps, need):
+    """How many of the starts the network balances for `steps` steps (reset before each). With
+    `need` > 0 it stops as soon as the answer to "at least `need`?" is known: the count returned
+    is then exact only up to that question."""
     passed = 0
     no_wiggles = np.zeros(0)
-    for i in range(starts.shape[0]):
+    n = starts.shape[0]
+    for i in range(n):
         state = starts[i].copy()
         if balance(net, buf, w, p, state, velocities, steps, no_wiggles) >= steps:
             passed += 1
+        if need > 0 and (passed >= need or passed + (n - 1 - i) < need):
+            break
     return passed
 
 
@@ -72,6 +77,7 @@ class DoublePole(Scape):
         self.p = params(self.options.get("variant", "gomez"))
         self._starts = generalization_starts()
         self.test_every = self.options.get("champion_test", "improving") == "every"
+        self.score_every = self.options.get("generalization", "champion") == "every"
 
     def episode(
         self,
@@ -106,21 +112,34 @@ class DoublePole(Scape):
         steps = self.episode(net, LONG_RUN)
         return Evaluation(float(steps), goal=steps == LONG_RUN)
 
-    def generalization(self, net) -> int:
+    def generalization(self, net, need: int = 0) -> int:
+        """Starts of the 625 balanced for 1,000 steps (see the kernel for `need`)."""
         state = new_state(net)
         return int(
             generalization(
-                net, state.buf, state.w, self.p, self._starts, self.velocities, GENERALIZATION_STEPS
+                net,
+                state.buf,
+                state.w,
+                self.p,
+                self._starts,
+                self.velocities,
+                GENERALIZATION_STEPS,
+                need,
             )
         )
 
     def champion_test(self, net) -> tuple[bool, dict[str, Any]]:
-        """Damped task: 100,000 steps from the start state, then the 625-start test."""
+        """Damped task: 100,000 steps from the start state, then at least 200 of the 625 starts
+        (stopping as soon as that is decided; the champion's full score is its solution report)."""
         long_run = self.episode(net, LONG_RUN)
         if long_run < LONG_RUN:
             return False, {"long_run": long_run}
-        score = self.generalization(net)
-        return score >= GENERALIZATION_PASS, {"long_run": long_run, "generalization": score}
+        passed = self.generalization(net, need=GENERALIZATION_PASS) >= GENERALIZATION_PASS
+        return passed, {"long_run": long_run, "generalization_test": passed}
 
-    def describe_solution(self, net) -> dict[str, Any]:
+    def describe_solution(self, net) -> dict[str, Any] | None:
+        """Option generalization = "every": the score of every evaluation that solves."""
+        return {"generalization": self.generalization(net)} if self.score_every else None
+
+    def solution_report(self, net) -> dict[str, Any]:
         return {"generalization": self.generalization(net)}

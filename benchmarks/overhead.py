@@ -1,0 +1,275 @@
+"""What the evolution loop costs beside its evaluations, measured side by side in one run.
+
+    python benchmarks/overhead.py [--runs 30] [--postgres URL] [--skip SECTION ...]
+
+Sections (each prints its rows as it finishes; all timings are whole wall times on this machine,
+runs interleaved so that the machine's noise falls on both sides alike; medians and ratios):
+
+1. xor: 30 seeded runs of DXNN (one process, SQLite) beside 30 of neat-python 2.0 with its own
+   example XOR configuration (benchmarks/neat-xor.cfg, as shipped): wall time per evaluation.
+   Target: DXNN <= 1.5x neat-python's.
+2. dpb-v: DXNN with CMA-ES tuning (the docs/benchmarks.md setting: population 2, BMM 100, sigma 2,
+   popsize 6) beside the fixed-topology CMA-ES baseline of benchmarks/peers.py: run wall. Target
+   <= 2x. And DXNN's paper settings (rim): the loop's own cost per evaluation (wall minus the
+   time inside the scape's `evaluate`) against the mean episode. Target <= 0.5x.
+3. workers: a dpb-nv batch with --workers 2 against --workers 1, beside the machine's ceiling
+   (two copies of a CPU-bound loop at once against one after the other). Target >= 1.6x.
+4. postgresql (with --postgres): the same dpb-nv batch on PostgreSQL against SQLite, one worker.
+   Target <= 1.3x.
+5. list: `dxnn list` on a database of 500 populations, in process. Target <= 0.5 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import statistics
+import sys
+import tempfile
+import time
+import uuid
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import redirect_stdout
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import peers  # noqa: E402 - benchmarks/peers.py
+import xor as xor_bench  # noqa: E402 - benchmarks/xor.py
+
+from dxnn_db.config import resolve  # noqa: E402
+from dxnn_db.evolution import experiments  # noqa: E402
+from dxnn_db.evolution.driver import Driver  # noqa: E402
+from dxnn_db.evolution.initialize import new_population  # noqa: E402
+from dxnn_db.store import open_store  # noqa: E402
+
+CMAES_SETTING = [
+    "tuning=cmaes",
+    "population_size=2",
+    "base_max_mistakes=100",
+    "cmaes_sigma=2.0",
+    "cmaes_popsize=6",
+]
+
+
+def _scratch() -> str:
+    return f"sqlite:///{Path(tempfile.mkdtemp()) / 'overhead.sqlite'}"
+
+
+def _row(label: str, ours: float, theirs: float, unit: str, target: str, ok: bool) -> None:
+    ratio = ours / theirs if theirs else float("nan")
+    print(
+        f"  {label:<44}{ours:>12.4g}{theirs:>12.4g} {unit:<8}{ratio:>8.2f}x  target {target:<8}"
+        f"{'ok' if ok else 'MISSED'}"
+    )
+
+
+def _header(title: str, ours: str, theirs: str) -> None:
+    print(f"\n{title}")
+    print(f"  {'':<44}{ours:>12}{theirs:>12} {'unit':<8}{'ratio':>9}")
+
+
+def xor_section(runs: int) -> None:
+    store = open_store(_scratch())
+    ours, theirs = [], []  # (seconds, evaluations) per run
+    for seed in range(1, runs + 1):  # interleaved: one DXNN run, one neat-python run
+        name, _ = new_population(store, "xor", resolve("xor"), name=f"xor-{seed}", seed=seed)
+        started = time.perf_counter()
+        summary = Driver(store, name).run()
+        ours.append((time.perf_counter() - started, summary.evaluations))
+        started = time.perf_counter()
+        _, evaluations, _ = xor_bench.neat_run(seed)
+        theirs.append((time.perf_counter() - started, evaluations))
+    store.dispose()
+    per_eval = [1e6 * s / e for s, e in ours]
+    per_eval_neat = [1e6 * s / e for s, e in theirs]
+    _header(f"1. xor, {runs} runs each (one process)", "DXNN", "neat-python")
+    us, them = statistics.median(per_eval), statistics.median(per_eval_neat)
+    _row("wall per evaluation (median over runs)", us, them, "us", "<= 1.5x", us <= 1.5 * them)
+    _row(
+        "evaluations per run (median)",
+        statistics.median(e for _, e in ours),
+        statistics.median(e for _, e in theirs),
+        "",
+        "-",
+        True,
+    )
+    _row(
+        "run wall (median)",
+        statistics.median(s for s, _ in ours),
+        statistics.median(s for s, _ in theirs),
+        "s",
+        "-",
+        True,
+    )
+
+
+def _dpb_run(url: str, name: str, sets: list[str], seed: int, timed: bool):
+    """One DXNN run in this process: (wall, evaluations performed, seconds inside evaluate)."""
+    from dxnn_db.sims.dpb.scape import DoublePole
+
+    store = open_store(url)
+    name, _ = new_population(store, "dpb-v", resolve("dpb-v", sets=sets), name=name, seed=seed)
+    inside = [0.0]
+    original = DoublePole.evaluate
+
+    def evaluate(self, net, episode_seed):
+        started = time.perf_counter()
+        try:
+            return original(self, net, episode_seed)
+        finally:
+            inside[0] += time.perf_counter() - started
+
+    if timed:
+        DoublePole.evaluate = evaluate
+    try:
+        started = time.perf_counter()
+        summary = Driver(store, name).run()
+        wall = time.perf_counter() - started
+    finally:
+        DoublePole.evaluate = original
+    with store.read() as session:
+        from sqlalchemy import text
+
+        performed = session.execute(
+            text(
+                "SELECT sum(t.evaluations) FROM tuning t JOIN agent a ON a.id = t.agent_id "
+                "JOIN population p ON p.id = a.population_id WHERE p.name = :n"
+            ),
+            {"n": name},
+        ).scalar()
+    store.dispose()
+    return wall, performed, inside[0], summary.evaluations
+
+
+def dpb_section(runs: int) -> None:
+    url = _scratch()
+    walls, baseline = [], []
+    rim_overhead, rim_episode = [], []
+    for seed in range(1, runs + 1):
+        wall, *_ = _dpb_run(url, f"cmaes-{seed}", CMAES_SETTING, seed, timed=False)
+        walls.append(wall)
+        started = time.perf_counter()
+        peers.cmaes_run("dpb-v", seed, 1, False, False, 1.0, None, peers.MAX_EVALUATIONS)
+        baseline.append(time.perf_counter() - started)
+        wall, performed, inside, _ = _dpb_run(url, f"rim-{seed}", [], seed, timed=True)
+        rim_overhead.append((wall - inside) / performed)
+        rim_episode.append(inside / performed)
+    _header(f"2. dpb-v, {runs} runs each (one process)", "DXNN", "baseline")
+    us, them = statistics.median(walls), statistics.median(baseline)
+    _row("cmaes tuning vs fixed-topology CMA-ES, run wall", us, them, "s", "<= 2x", us <= 2 * them)
+    over, episode = statistics.median(rim_overhead), statistics.median(rim_episode)
+    _row(
+        "rim: loop cost vs mean episode, per evaluation",
+        1e6 * over,
+        1e6 * episode,
+        "us",
+        "<= 0.5x",
+        over <= 0.5 * episode,
+    )
+
+
+def _spin(n: int) -> float:
+    total = 0.0
+    for i in range(n):
+        total += (i % 7) * 0.5
+    return total
+
+
+def _ceiling() -> float:
+    """Two copies of a CPU-bound loop at once, against one after the other."""
+    n = 6_000_000
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(_spin, [1000, 1000]))  # start both workers first
+        started = time.perf_counter()
+        list(pool.map(_spin, [n]))
+        list(pool.map(_spin, [n]))
+        one_by_one = time.perf_counter() - started
+        started = time.perf_counter()
+        list(pool.map(_spin, [n, n]))
+        together = time.perf_counter() - started
+    return one_by_one / together
+
+
+def _batch_wall(url: str, runs: int, workers: int) -> float:
+    store = open_store(url)
+    batch = experiments.Batch("dpb-nv", resolve("dpb-nv"), tuple(range(1, runs + 1)))
+    started = time.perf_counter()
+    experiments.run(store, batch, workers)
+    wall = time.perf_counter() - started
+    store.dispose()
+    return wall
+
+
+def workers_section(runs: int) -> float:
+    ceiling = _ceiling()
+    one = _batch_wall(_scratch(), runs, 1)
+    two = _batch_wall(_scratch(), runs, 2)
+    _header(f"3. dpb-nv batch of {runs} runs", "workers 1", "workers 2")
+    _row("batch wall (speed-up = ratio)", one, two, "s", ">= 1.6x", one / two >= 1.6)
+    print(f"  machine ceiling (2 CPU-bound loops at once vs one after the other): {ceiling:.2f}x")
+    return one
+
+
+def postgres_section(runs: int, admin_url: str, sqlite_wall: float | None) -> None:
+    from sqlalchemy import create_engine, text
+    from sqlalchemy.engine import make_url
+
+    url = make_url(admin_url).set(drivername="postgresql+psycopg")
+    admin = create_engine(url, isolation_level="AUTOCOMMIT")
+    name = f"dxnn_overhead_{uuid.uuid4().hex[:8]}"
+    with admin.connect() as connection:
+        connection.execute(text(f'CREATE DATABASE "{name}"'))
+    try:
+        pg = _batch_wall(url.set(database=name).render_as_string(hide_password=False), runs, 1)
+        lite = sqlite_wall if sqlite_wall is not None else _batch_wall(_scratch(), runs, 1)
+        _header(f"4. dpb-nv batch of {runs} runs, one worker", "PostgreSQL", "SQLite")
+        _row("batch wall", pg, lite, "s", "<= 1.3x", pg <= 1.3 * lite)
+    finally:
+        with admin.connect() as connection:
+            connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        admin.dispose()
+
+
+def list_section(populations: int = 500) -> None:
+    from dxnn_db.cli.main import main
+
+    url = _scratch()
+    store = open_store(url)
+    for i in range(populations):
+        new_population(store, "xor", resolve("xor"), name=f"p{i}", seed=i)
+    store.dispose()
+    times = []
+    for _ in range(5):
+        started = time.perf_counter()
+        with redirect_stdout(io.StringIO()):
+            main(["list", "--db", url])
+        times.append(time.perf_counter() - started)
+    median = statistics.median(times)
+    _header(f"5. dxnn list, {populations} populations, in process (median of 5)", "ours", "target")
+    _row("wall", median, 0.5, "s", "<= 0.5 s", median <= 0.5)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=30)
+    parser.add_argument("--postgres", help="an account that may CREATE DATABASE")
+    parser.add_argument(
+        "--skip", nargs="*", default=[], choices=["xor", "dpb", "workers", "postgres", "list"]
+    )
+    args = parser.parse_args()
+    print(f"loop overhead, {args.runs} runs per row; ratios are ours / theirs")
+    if "xor" not in args.skip:
+        xor_section(args.runs)
+    if "dpb" not in args.skip:
+        dpb_section(args.runs)
+    sqlite_wall = workers_section(args.runs) if "workers" not in args.skip else None
+    if args.postgres and "postgres" not in args.skip:
+        postgres_section(args.runs, args.postgres, sqlite_wall)
+    if "list" not in args.skip:
+        list_section()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,520 @@
+"""The one door to a run's rows for the evolution loop (as Optuna's RDBStorage is to a study's).
+
+Reads are in bulk (a generation's genotypes are one query per element table) and return plain
+data; writes are short transactions of Core statements, each *fenced*: it first checks that the
+run's lease still carries this process's token and epoch (renewing it), and does nothing at all if
+another process took the run over — the stale process gets `LeaseLost`, the new holder never sees
+its rows. The finders (population by name, agent by reference, champion) live here too.
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from datetime import timedelta
+from typing import Any
+
+from sqlalchemy import bindparam, delete, insert, select, update
+from sqlalchemy.engine import Connection
+from sqlalchemy.orm import Session
+
+from ..errors import LeaseLost, UserError
+from ..genotype import Genotype
+from .base import utcnow
+from .convert import load_genotypes
+from .genome import GENOME_TABLES, Core, Neuron, Synapse
+from .history import GenerationStat, OffspringPlan, Tuning
+from .population import Agent, Population
+
+LEASE_SECONDS = 90
+_population, _agent, _tuning = Population.__table__, Agent.__table__, Tuning.__table__
+_plan, _stat, _core = OffspringPlan.__table__, GenerationStat.__table__, Core.__table__
+
+
+@dataclass(frozen=True)
+class Fence:
+    """What a process holds while it runs a population: the lease's token and epoch."""
+
+    population_id: int
+    name: str
+    token: str
+    epoch: int
+
+
+@dataclass(frozen=True)
+class TunedAgent:
+    agent_id: int
+    serial: int
+    fitness: float
+    evaluations: int
+    goal_evaluation: int | None
+    neurons: int
+    fingerprint: str | None
+    wall_time: float
+
+
+@dataclass(frozen=True)
+class TuningWrite:
+    """One tuning phase's result, as the database stores it."""
+
+    agent_id: int
+    core_id: int
+    fitness: float
+    evaluations: int
+    goal_evaluation: int | None
+    best_evaluation: int
+    max_mistakes: int
+    champion_test: dict[str, Any] | None
+    wall_time: float
+    synapse_weights: dict[int, list[float]]  # changed synapses: number -> all its weights
+    neuron_bias: dict[int, float]
+    neuron_parameters: dict[int, list[float]]
+
+
+# --- finders ------------------------------------------------------------------------------------
+
+
+def find_population(session: Session, name: str) -> Population:
+    population = session.scalars(select(Population).where(Population.name == name)).one_or_none()
+    if population is None:
+        names = session.scalars(select(Population.name).order_by(Population.id)).all()
+        hint = f" (populations: {', '.join(names[-10:])})" if names else " (the database is empty)"
+        raise UserError(f"no population named {name!r}{hint}; `dxnn list` shows them")
+    return population
+
+
+def find_agent(session: Session, reference: str) -> tuple[Population, Agent]:
+    """'POPULATION/SERIAL', or 'POPULATION' for its champion (or else its best agent)."""
+    name, slash, serial_text = reference.rpartition("/")
+    if not slash:
+        population = find_population(session, reference)
+        agent = champion(session, population)
+        if agent is None:
+            raise UserError(f"population {reference!r} has no agents")
+        return population, agent
+    if not serial_text.isdigit():
+        raise UserError(
+            f"agent reference {reference!r} must look like POPULATION/SERIAL, e.g. xor-1/7"
+        )
+    population = find_population(session, name)
+    agent = session.scalars(
+        select(Agent).where(Agent.population_id == population.id, Agent.serial == int(serial_text))
+    ).one_or_none()
+    if agent is None:
+        raise UserError(f"population {name!r} has no agent with serial {serial_text}")
+    return population, agent
+
+
+def champion(session: Session, population: Population) -> Agent | None:
+    """The recorded champion, else the best agent by fitness (fewer neurons, then serial)."""
+    if population.champion_serial is not None:
+        agent = session.scalars(
+            select(Agent).where(
+                Agent.population_id == population.id, Agent.serial == population.champion_serial
+            )
+        ).one_or_none()
+        if agent is not None:
+            return agent
+    return session.scalars(
+        select(Agent)
+        .where(Agent.population_id == population.id)
+        .order_by(
+            (Agent.status == "alive").desc(),
+            Agent.fitness.desc().nulls_last(),
+            Agent.neuron_count,
+            Agent.serial,
+        )
+        .limit(1)
+    ).first()
+
+
+# --- the loop's statements, built once ------------------------------------------------------------
+
+_FENCE = (
+    update(_population)
+    .where(
+        _population.c.id == bindparam("p"),
+        _population.c.lease_token == bindparam("token"),
+        _population.c.lease_epoch == bindparam("epoch"),
+    )
+    .values(lease_expires_at=bindparam("until"))
+)
+_PENDING = (
+    select(_agent.c.id, _agent.c.serial)
+    .where(
+        _agent.c.population_id == bindparam("p"),
+        _agent.c.status == "alive",
+        _agent.c.id.not_in(
+            select(_tuning.c.agent_id).where(_tuning.c.generation == bindparam("g"))
+        ),
+    )
+    .order_by(_agent.c.serial)
+)
+_TUNED = (
+    select(
+        _agent.c.id,
+        _agent.c.serial,
+        _tuning.c.fitness,
+        _tuning.c.evaluations,
+        _tuning.c.goal_evaluation,
+        _agent.c.neuron_count,
+        _agent.c.fingerprint,
+        _tuning.c.wall_time,
+    )
+    .join(_tuning, _tuning.c.agent_id == _agent.c.id)
+    .where(
+        _agent.c.population_id == bindparam("p"),
+        _agent.c.status == "alive",
+        _tuning.c.generation == bindparam("g"),
+    )
+    .order_by(_agent.c.serial)
+)
+_ALREADY_TUNED = select(_tuning.c.agent_id).where(
+    _tuning.c.generation == bindparam("g"),
+    _tuning.c.agent_id.in_(bindparam("agents", expanding=True)),
+)
+_synapse, _neuron = Synapse.__table__, Neuron.__table__
+_SET_WEIGHTS = (
+    update(_synapse)
+    .where(_synapse.c.core_id == bindparam("core"), _synapse.c.number == bindparam("n"))
+    .values(weights=bindparam("w"))
+)
+_SET_BIAS = (
+    update(_neuron)
+    .where(_neuron.c.core_id == bindparam("core"), _neuron.c.number == bindparam("n"))
+    .values(bias=bindparam("b"))
+)
+_SET_PARAMETERS = (
+    update(_neuron)
+    .where(_neuron.c.core_id == bindparam("core"), _neuron.c.number == bindparam("n"))
+    .values(parameters=bindparam("lp"))
+)
+_SET_AGENT = (
+    update(_agent)
+    .where(_agent.c.id == bindparam("agent"))
+    .values(fitness=bindparam("f"), evaluations=_agent.c.evaluations + bindparam("e"))
+)
+_SET_TEST = (
+    update(_tuning)
+    .where(_tuning.c.agent_id == bindparam("agent"), _tuning.c.generation == bindparam("g"))
+    .values(champion_test=bindparam("test"))
+)
+_KILL = (
+    update(_agent)
+    .where(_agent.c.id == bindparam("agent"))
+    .values(status="dead", died_generation=bindparam("g"))
+)
+_PLANNED = (
+    select(_plan.c.serial, _plan.c.parent_id)
+    .where(
+        _plan.c.population_id == bindparam("p"),
+        _plan.c.generation == bindparam("g"),
+        _plan.c.serial.not_in(
+            select(_agent.c.serial).where(_agent.c.population_id == bindparam("p"))
+        ),
+    )
+    .order_by(_plan.c.serial)
+)
+_CORE_OF = select(_core.c.agent_id, _core.c.id).where(
+    _core.c.agent_id.in_(bindparam("agents", expanding=True))
+)
+
+
+class RunStorage:
+    """A run's rows, for the process that holds its lease (`fence`; None only to read)."""
+
+    def __init__(self, store, population_id: int, fence: Fence | None = None):
+        self.store = store
+        self.population_id = population_id
+        self.fence = fence
+
+    # --- transactions ---------------------------------------------------------------------------
+
+    @contextmanager
+    def write(self) -> Iterator[Session]:
+        """A fenced write transaction: it changes nothing unless this process still holds the
+        lease it acquired (token and epoch), and renews it."""
+        with self.store.transaction() as session:
+            self.check_fence(session.connection())
+            yield session
+
+    def check_fence(self, connection: Connection) -> None:
+        if self.fence is None:
+            raise RuntimeError("writing a run needs its lease")
+        renewed = connection.execute(
+            _FENCE,
+            {
+                "p": self.population_id,
+                "token": self.fence.token,
+                "epoch": self.fence.epoch,
+                "until": utcnow() + timedelta(seconds=LEASE_SECONDS),
+            },
+        )
+        if renewed.rowcount != 1:
+            raise self._lost(
+                connection.execute(
+                    select(_population).where(_population.c.id == self.population_id)
+                ).one()
+            )
+
+    def check_holder(self, population: Any) -> None:
+        """Raise LeaseLost if the population row (just read) shows another holder or epoch."""
+        if self.fence is not None and (
+            population.lease_token != self.fence.token or population.lease_epoch != self.fence.epoch
+        ):
+            raise self._lost(population)
+
+    def _lost(self, population: Any) -> LeaseLost:
+        holder = (
+            f"pid {population.lease_pid} on {population.lease_host}"
+            if population.lease_token is not None
+            else f"another process (epoch {population.lease_epoch}, since released)"
+        )
+        return LeaseLost(
+            f"lost the lease on {self.fence.name} to {holder}; nothing it did after that was kept"
+        )
+
+    # --- reading --------------------------------------------------------------------------------
+
+    @contextmanager
+    def read(self) -> Iterator[Connection]:
+        """One read transaction for several of the reads below (each also opens its own)."""
+        with self.store.read() as session:
+            yield session.connection()
+
+    def _reading(self, connection: Connection | None, query, parameters: dict):
+        if connection is not None:
+            return connection.execute(query, parameters)
+        with self.read() as own:
+            return own.execute(query, parameters).all()
+
+    def population(self, connection: Connection | None = None) -> Any:
+        """The run's row: stage, generation, evaluations, next_serial, champion_serial …"""
+        query = select(_population).where(_population.c.id == bindparam("p"))
+        return next(iter(self._reading(connection, query, {"p": self.population_id})))
+
+    def pending(
+        self, generation: int, connection: Connection | None = None
+    ) -> list[tuple[int, int]]:
+        """(agent id, serial) of every living agent without a tuning row for `generation`."""
+        rows = self._reading(connection, _PENDING, {"p": self.population_id, "g": generation})
+        return [(row.id, row.serial) for row in rows]
+
+    def genotypes(
+        self, labels: dict[int, str], connection: Connection | None = None
+    ) -> dict[int, tuple[int, Genotype]]:
+        """agent id -> (core id, genotype), in bulk."""
+        if connection is not None:
+            return load_genotypes(connection, labels)
+        with self.read() as own:
+            return load_genotypes(own, labels)
+
+    def tuned(self, generation: int, connection: Connection | None = None) -> list[TunedAgent]:
+        """The living agents' tuning results of `generation`, by serial."""
+        rows = self._reading(connection, _TUNED, {"p": self.population_id, "g": generation})
+        return [TunedAgent(*row) for row in rows]
+
+    def planned(
+        self, generation: int, connection: Connection | None = None
+    ) -> list[tuple[int, int]]:
+        """(serial, parent agent id) of the planned offspring that do not exist yet."""
+        rows = self._reading(connection, _PLANNED, {"p": self.population_id, "g": generation})
+        return [(row.serial, row.parent_id) for row in rows]
+
+    # --- writing --------------------------------------------------------------------------------
+
+    def write_tunings(self, generation: int, results: Sequence[TuningWrite]) -> list[TuningWrite]:
+        """Write a batch of tuning phases in one transaction: weights, tuning rows, agents. A
+        phase whose row exists already is skipped (its work was kept before); returns those
+        written."""
+        with self.write() as session:
+            connection = session.connection()
+            done = set(
+                connection.execute(
+                    _ALREADY_TUNED, {"g": generation, "agents": [r.agent_id for r in results]}
+                ).scalars()
+            )
+            fresh = [r for r in results if r.agent_id not in done]
+            if not fresh:
+                return []
+            for statement, key, field in (
+                (_SET_WEIGHTS, "w", "synapse_weights"),
+                (_SET_BIAS, "b", "neuron_bias"),
+                (_SET_PARAMETERS, "lp", "neuron_parameters"),
+            ):
+                rows = [
+                    {"core": r.core_id, "n": number, key: value}
+                    for r in fresh
+                    for number, value in getattr(r, field).items()
+                ]
+                if rows:
+                    connection.execute(statement, rows)
+            now = utcnow()
+            connection.execute(
+                insert(_tuning),
+                [
+                    {
+                        "agent_id": r.agent_id,
+                        "generation": generation,
+                        "fitness": r.fitness,
+                        "evaluations": r.evaluations,
+                        "goal_evaluation": r.goal_evaluation,
+                        "best_evaluation": r.best_evaluation,
+                        "max_mistakes": r.max_mistakes,
+                        "champion_test": r.champion_test,
+                        "wall_time": r.wall_time,
+                        "created_at": now,
+                    }
+                    for r in fresh
+                ],
+            )
+            connection.execute(
+                _SET_AGENT,
+                [{"agent": r.agent_id, "f": r.fitness, "e": r.evaluations} for r in fresh],
+            )
+            return fresh
+
+    def finish_generation(
+        self,
+        generation: int,
+        tuned: Sequence[TunedAgent],
+        *,
+        evaluations: int,
+        champion_serial: int,
+        solved: bool,
+        outcome: str | None,
+        champion_report: tuple[int, dict[str, Any]] | None = None,
+    ) -> dict[str, Any] | None:
+        """Record the generation (its statistics row over `tuned`, the run's count and champion,
+        the next stage or the outcome) in one transaction; None if it was recorded already."""
+        with self.write() as session:
+            connection = session.connection()
+            population = connection.execute(
+                select(_population.c.stage, _population.c.generation).where(
+                    _population.c.id == self.population_id
+                )
+            ).one()
+            if population.stage != "tune" or population.generation != generation:
+                return None
+            fitness = [t.fitness for t in tuned]
+            stat = {
+                "population_id": self.population_id,
+                "generation": generation,
+                "evaluations": evaluations,
+                "population_size": len(tuned),
+                "best_fitness": max(fitness),
+                "mean_fitness": statistics.fmean(fitness),
+                "min_fitness": min(fitness),
+                "mean_neurons": statistics.fmean(t.neurons for t in tuned),
+                "diversity": len({t.fingerprint for t in tuned}),
+                "champion_serial": champion_serial,
+                "solved": solved,
+                "wall_time": sum(t.wall_time for t in tuned),
+                "created_at": utcnow(),
+            }
+            connection.execute(insert(_stat), stat)
+            if champion_report is not None:
+                agent_id, test = champion_report
+                connection.execute(_SET_TEST, {"agent": agent_id, "g": generation, "test": test})
+            connection.execute(
+                update(_population)
+                .where(_population.c.id == self.population_id)
+                .values(
+                    evaluations=evaluations,
+                    champion_serial=champion_serial,
+                    outcome=outcome,
+                    stage="done" if outcome else "select",
+                    updated_at=utcnow(),
+                )
+            )
+            return stat
+
+    def store_plan(
+        self,
+        generation: int,
+        *,
+        removed: Sequence[int],
+        offspring: Sequence[tuple[int, int]],
+        next_serial: int,
+        retain_genotypes: bool,
+        on_stored: Callable[[], None] = lambda: None,
+    ) -> None:
+        """The Competition's plan, before any offspring is made: the removed agents die (their
+        genotypes pruned unless retained), the offspring (serial, parent id) are planned.
+        `on_stored` runs inside the transaction, just before it commits."""
+        with self.write() as session:
+            connection = session.connection()
+            if removed:
+                connection.execute(_KILL, [{"agent": a, "g": generation} for a in removed])
+                if not retain_genotypes:
+                    self.delete_genotypes(connection, removed)
+            if offspring:
+                connection.execute(
+                    insert(_plan),
+                    [
+                        {
+                            "population_id": self.population_id,
+                            "generation": generation,
+                            "serial": serial,
+                            "parent_id": parent,
+                        }
+                        for serial, parent in offspring
+                    ],
+                )
+            self._advance(connection, next_serial=next_serial, stage="mutate")
+            on_stored()
+
+    @staticmethod
+    def delete_genotypes(connection: Connection, agents: Sequence[int]) -> None:
+        """Remove the agents' cores and elements; their agent, mutation and tuning rows stay."""
+        cores = [row.id for row in connection.execute(_CORE_OF, {"agents": list(agents)})]
+        for table in reversed(GENOME_TABLES):
+            connection.execute(delete(table.__table__).where(table.__table__.c.core_id.in_(cores)))
+        connection.execute(delete(_core).where(_core.c.id.in_(cores)))
+
+    def cores_of(self, connection: Connection, agents: Sequence[int]) -> dict[int, int]:
+        return {
+            row.agent_id: row.id for row in connection.execute(_CORE_OF, {"agents": list(agents)})
+        }
+
+    def next_generation(self, generation: int) -> None:
+        with self.write() as session:
+            self._advance(session.connection(), generation=generation + 1, stage="tune")
+
+    def _advance(self, connection: Connection, **values: Any) -> None:
+        connection.execute(
+            update(_population)
+            .where(_population.c.id == self.population_id)
+            .values(**values, updated_at=utcnow())
+        )
+
+    def champion_test(self, agent_id: int, generation: int) -> dict[str, Any] | None:
+        """The tests and measurements stored with one tuning phase."""
+        with self.store.read() as session:
+            return (
+                session.connection()
+                .execute(
+                    select(_tuning.c.champion_test).where(
+                        _tuning.c.agent_id == agent_id, _tuning.c.generation == generation
+                    )
+                )
+                .scalar_one_or_none()
+            )
+
+    def champion_row(self) -> Any:
+        """(serial, fitness, neuron_count) of the recorded champion, or None."""
+        with self.store.read() as session:
+            return (
+                session.connection()
+                .execute(
+                    select(_agent.c.id, _agent.c.serial, _agent.c.fitness, _agent.c.neuron_count)
+                    .join(_population, _population.c.id == _agent.c.population_id)
+                    .where(
+                        _population.c.id == self.population_id,
+                        _agent.c.serial == _population.c.champion_serial,
+                    )
+                )
+                .one_or_none()
+            )
