@@ -11,7 +11,9 @@ runs interleaved so that the machine's noise falls on both sides alike; medians 
 2. dpb-v: DXNN with CMA-ES tuning (the docs/benchmarks.md setting: population 2, BMM 100, sigma 2,
    popsize 6) beside the fixed-topology CMA-ES baseline of benchmarks/peers.py: run wall. Target
    <= 2x. And DXNN's paper settings (rim): the loop's own cost per evaluation (wall minus the
-   time inside the scape's `evaluate`) against the mean episode. Target <= 0.5x.
+   time inside the scape's `evaluate`) against the mean episode. Target <= 0.5x. Both without
+   the 625-start generalization score of the champion (option generalization = "none"), which
+   the baseline does not compute; the run wall with it is shown too.
 3. workers: a dpb-nv batch with --workers 2 against --workers 1, beside the machine's ceiling
    (two copies of a CPU-bound loop at once against one after the other). Target >= 1.6x.
 4. postgresql (with --postgres): the same dpb-nv batch on PostgreSQL against SQLite, one worker.
@@ -44,7 +46,11 @@ from dxnn_db.evolution.driver import Driver  # noqa: E402
 from dxnn_db.evolution.initialize import new_population  # noqa: E402
 from dxnn_db.store import open_store  # noqa: E402
 
+# The loop is compared without the champion's generalization score at the end of a run (a report
+# the peers do not make; it is timed separately below).
+NO_SCORE = "scape.generalization=none"
 CMAES_SETTING = [
+    NO_SCORE,
     "tuning=cmaes",
     "population_size=2",
     "base_max_mistakes=100",
@@ -145,20 +151,30 @@ def _dpb_run(url: str, name: str, sets: list[str], seed: int, timed: bool):
 
 def dpb_section(runs: int) -> None:
     url = _scratch()
-    walls, baseline = [], []
+    walls, baseline, scored = [], [], []
     rim_overhead, rim_episode = [], []
     for seed in range(1, runs + 1):
         wall, *_ = _dpb_run(url, f"cmaes-{seed}", CMAES_SETTING, seed, timed=False)
         walls.append(wall)
+        wall, *_ = _dpb_run(url, f"cmaes-scored-{seed}", CMAES_SETTING[1:], seed, timed=False)
+        scored.append(wall)
         started = time.perf_counter()
         peers.cmaes_run("dpb-v", seed, 1, False, False, 1.0, None, peers.MAX_EVALUATIONS)
         baseline.append(time.perf_counter() - started)
-        wall, performed, inside, _ = _dpb_run(url, f"rim-{seed}", [], seed, timed=True)
+        wall, performed, inside, _ = _dpb_run(url, f"rim-{seed}", [NO_SCORE], seed, timed=True)
         rim_overhead.append((wall - inside) / performed)
         rim_episode.append(inside / performed)
     _header(f"2. dpb-v, {runs} runs each (one process)", "DXNN", "baseline")
     us, them = statistics.median(walls), statistics.median(baseline)
     _row("cmaes tuning vs fixed-topology CMA-ES, run wall", us, them, "s", "<= 2x", us <= 2 * them)
+    _row(
+        "  the same, with the champion's generalization",
+        statistics.median(scored),
+        them,
+        "s",
+        "-",
+        True,
+    )
     over, episode = statistics.median(rim_overhead), statistics.median(rim_episode)
     _row(
         "rim: loop cost vs mean episode, per evaluation",

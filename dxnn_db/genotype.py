@@ -8,7 +8,7 @@ file format (portable.py); both read the field tables below, so a gene's fields 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from . import catalog
 from .errors import GenotypeError
@@ -98,6 +98,34 @@ class Genotype:
     def inputs_of(self, neuron: int) -> tuple[SynapseGene, ...]:
         """The neuron's InputList, in synapse-number order."""
         return tuple(s for s in self.synapses if s.to_neuron == neuron)
+
+    def with_values(
+        self,
+        synapse_weights: dict[int, list[float]],
+        neuron_bias: dict[int, float],
+        neuron_parameters: dict[int, list[float]],
+    ) -> Genotype:
+        """The same genotype with new weights (synapse number -> all its weights), biases and
+        learning parameters (neuron number -> …): what tuning writes back."""
+        return replace(
+            self,
+            synapses=tuple(
+                replace(s, weights=tuple(synapse_weights[s.number]))
+                if s.number in synapse_weights
+                else s
+                for s in self.synapses
+            ),
+            neurons=tuple(
+                replace(
+                    n,
+                    bias=neuron_bias.get(n.number, n.bias),
+                    parameters=tuple(neuron_parameters.get(n.number, n.parameters)),
+                )
+                if n.number in neuron_bias or n.number in neuron_parameters
+                else n
+                for n in self.neurons
+            ),
+        )
 
 
 # --- the fields of each gene, for the row and file converters ----------------------------------

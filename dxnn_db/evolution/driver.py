@@ -14,8 +14,9 @@ process.
   transaction records the generation and decides termination.
 - select: one transaction stores the Competition plan: removed agents die, offspring are planned
   with their serials.
-- mutate: one transaction clones every planned offspring from its parent and applies its
-  topological mutation phase; then the generation advances.
+- mutate: the offspring's topological mutation phases are planned in memory from their parents'
+  genotypes, and one transaction clones every planned offspring and writes the phases' edits in
+  a few batched statements; then the generation advances.
 """
 
 from __future__ import annotations
@@ -23,16 +24,18 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from typing import Any
 
 from ..config import Config, from_stored
-from ..models.storage import RunStorage, TunedAgent, TuningWrite
-from ..mutators.clone import clone
-from ..mutators.phase import mutate_genome
+from ..genotype import Genotype
+from ..models.storage import Decision, RunStorage, TunedAgent, TuningWrite
+from ..mutators.clone import clone_offspring
+from ..mutators.phase import plan_mutation, write_mutations
 from ..rng import Purpose, generator
 from ..runtime.phenotype import compile_genotype
 from ..sims.registry import make_scape
@@ -85,6 +88,9 @@ class Driver:
             self.config: Config = from_stored(population.scape, population.config)
         self.lease = Lease(store, self.population_id, name)
         self.storage = RunStorage(store, self.population_id)
+        # The genotypes of the living agents as this process last wrote them (agent id -> (core
+        # id, genotype)): a stage reads from the database only what it does not hold already.
+        self._genomes: dict[int, tuple[int, Genotype]] = {}
         self._pause = float(os.environ.get(PAUSE_VARIABLE) or 0)
 
     def _emit(self, event: Event, *, in_transaction: bool = False) -> None:
@@ -97,14 +103,12 @@ class Driver:
         try:
             pool = _ProcessPool(self.workers, self.scape, self.config) if self.workers > 1 else None
             with pool or _InlinePool() as self._pool:
-                while True:
+                population = self.storage.population()
+                stage, generation = population.stage, population.generation
+                stages = {"tune": self.tune, "select": self.select, "mutate": self.mutate}
+                while stage != "done":  # each stage says where the run goes next
                     self.lease.check()
-                    population = self.storage.population()
-                    self.storage.check_holder(population)  # a take-over stops us here too
-                    if population.stage == "done":
-                        break
-                    stage = {"tune": self.tune, "select": self.select, "mutate": self.mutate}
-                    stage[population.stage](population.generation)
+                    stage, generation = stages[stage](generation)
         finally:
             self.lease.release()
         summary = self.summary()
@@ -113,13 +117,13 @@ class Driver:
 
     # --- tune ----------------------------------------------------------------------------------
 
-    def tune(self, generation: int) -> None:
+    def tune(self, generation: int) -> tuple[str, int]:
         with self.storage.read() as connection:
-            budget = self.config.max_evaluations - self.storage.population(connection).evaluations
+            population = self.storage.population(connection)
+            self.storage.check_holder(population)  # after a take-over: stop before any work
+            budget = self.config.max_evaluations - population.evaluations
             pending = self.storage.pending(generation, connection)
-            genomes = self.storage.genotypes(
-                {a: f"{self.name}/{s}" for a, s in pending}, connection
-            )
+            genomes = self._genotypes([a for a, _ in pending], connection)
         jobs: dict[int, tuple[int, int, TuningJob]] = {}  # serial -> (agent, core, job)
         for agent_id, serial in pending:
             core_id, genome = genomes[agent_id]
@@ -136,22 +140,45 @@ class Driver:
             )
             jobs[serial] = (agent_id, core_id, job)
         self._emit({"event": "tuning", "generation": generation, "agents": len(jobs)})
-        batch: list[tuple[TuningJob, TuningResult, TuningWrite]] = []
+        batch: list[tuple[TuningResult, TuningWrite]] = []
         flushed = time.monotonic()
         for result in self._pool.tune([job for _, _, job in jobs.values()]):
             agent_id, core_id, job = jobs[result.serial]
-            batch.append((job, result, _tuning_write(agent_id, core_id, job, result)))
+            batch.append((result, _tuning_write(agent_id, core_id, job, result)))
             if len(batch) >= BATCH_RESULTS or time.monotonic() - flushed >= BATCH_SECONDS:
                 self._write_back(generation, batch)
                 batch, flushed = [], time.monotonic()
         self._write_back(generation, batch)
-        self._finish_generation(generation)
+        return self._finish_generation(generation)
+
+    def _genotypes(
+        self, agents: dict[int, int | None], connection
+    ) -> dict[int, tuple[int, Genotype]]:
+        """(core id, genotype) of the agents (id -> serial, if known), from what this process
+        holds, else read in bulk (labelled POPULATION/SERIAL)."""
+        missing = [a for a in agents if a not in self._genomes]
+        if missing:
+            serials = self.storage.serials(missing, connection)
+            self._genomes.update(
+                self.storage.genotypes(
+                    {a: f"{self.name}/{serials[a]}" for a in missing}, connection
+                )
+            )
+        return {a: self._genomes[a] for a in agents}
 
     def _write_back(self, generation: int, batch: list) -> None:
         if not batch:
             return
-        self.storage.write_tunings(generation, [write for _, _, write in batch])
-        for _, result, _ in batch:
+        written = self.storage.write_tunings(generation, [write for _, write in batch])
+        for write in written:  # the rows now hold the tuned values
+            core_id, genome = self._genomes[write.agent_id]
+            self._genomes[write.agent_id] = (
+                core_id,
+                genome.with_values(
+                    write.synapse_weights, write.neuron_bias, write.neuron_parameters
+                ),
+            )
+        for result, _ in batch:
             self._emit(
                 {
                     "event": "tuned",
@@ -163,19 +190,15 @@ class Driver:
                 }
             )
 
-    def _finish_generation(self, generation: int) -> None:
-        with self.storage.read() as connection:
-            population = self.storage.population(connection)
-            tuned = self.storage.tuned(generation, connection)
-        if population.stage != "tune" or population.generation != generation:
-            return
+    def _decide(self, population, tuned: list[TunedAgent]) -> Decision:
+        """Count the generation (lockstep rule), choose its champion, decide whether the run
+        ends; the champion of a run that ends here gets its solution report."""
+        generation = population.generation
         counts = [AgentCount(t.serial, t.evaluations, t.goal_evaluation) for t in tuned]
         counted = count_generation(counts, self.config.max_evaluations - population.evaluations)
-        total = population.evaluations + counted.evaluations
         best = rank([Candidate(t.serial, t.fitness, t.neurons) for t in tuned])[0].serial
-        champion = next(
-            t for t in tuned if t.serial == (counted.solver if counted.solver is not None else best)
-        )
+        serial = counted.solver if counted.solver is not None else best
+        champion = next(t for t in tuned if t.serial == serial)
         if counted.solver is not None:
             outcome = "solved"
         elif counted.exhausted:
@@ -184,69 +207,70 @@ class Driver:
             outcome = "max_generations"
         else:
             outcome = None
-        stat = self.storage.finish_generation(
-            generation,
-            tuned,
-            evaluations=total,
-            champion_serial=champion.serial,
+        return Decision(
+            evaluations=population.evaluations + counted.evaluations,
+            champion=champion,
             solved=counted.solver is not None,
             outcome=outcome,
-            champion_report=self._solution_report(champion, generation) if outcome else None,
+            report=self._solution_report(champion) if outcome else None,
         )
-        if stat is None:
-            return
+
+    def _finish_generation(self, generation: int) -> tuple[str, int]:
+        finished = self.storage.finish_generation(generation, self._decide)
+        if finished is None:  # recorded already (by this run before a restart)
+            population = self.storage.population()
+            return population.stage, population.generation
+        stat, decision = finished
         self._emit(
             {
                 "event": "generation",
                 "generation": generation,
-                "evaluations": total,
+                "evaluations": decision.evaluations,
                 "best_fitness": stat["best_fitness"],
                 "mean_fitness": stat["mean_fitness"],
-                "champion": champion.serial,
-                "champion_neurons": champion.neurons,
+                "champion": decision.champion.serial,
+                "champion_neurons": decision.champion.neurons,
                 "mean_neurons": stat["mean_neurons"],
                 "diversity": stat["diversity"],
                 "solved": stat["solved"],
-                "outcome": outcome,
+                "outcome": decision.outcome,
             }
         )
+        return ("done" if decision.outcome else "select"), generation
 
-    def _solution_report(self, champion: TunedAgent, generation: int):
+    def _solution_report(self, champion: TunedAgent) -> dict[str, Any] | None:
         """What the scape measures of the run's final champion and not of every evaluation (e.g.
-        the 625-start generalization), merged into its tuning row; None if nothing."""
-        core_genome = self.storage.genotypes({champion.agent_id: f"{self.name}/{champion.serial}"})
-        _, genome = core_genome[champion.agent_id]
+        the 625-start generalization); None if nothing."""
+        labels = {champion.agent_id: f"{self.name}/{champion.serial}"}
+        _, genome = self.storage.genotypes(labels)[champion.agent_id]
         net = compile_genotype(genome, self.config.weight_clamp).net
-        report = make_scape(self.scape, self.config.scape).solution_report(net)
-        if not report:
-            return None
-        stored = self.storage.champion_test(champion.agent_id, generation) or {}
-        return champion.agent_id, {**stored, **report}
+        return make_scape(self.scape, self.config.scape).solution_report(net) or None
 
     # --- select --------------------------------------------------------------------------------
 
-    def select(self, generation: int) -> None:
-        with self.storage.read() as connection:
-            tuned = self.storage.tuned(generation, connection)
-            serial = self.storage.population(connection).next_serial
-        plan = competition(
-            [Candidate(t.serial, t.fitness, t.neurons) for t in tuned],
-            self.config.population_size,
-            self.config.survival_fraction,
-        )
-        agents = {t.serial: t.agent_id for t in tuned}
-        offspring = []
-        for parent, count in plan.offspring:
-            for _ in range(count):
-                offspring.append((serial, agents[parent]))
-                serial += 1
-        self.storage.store_plan(
-            generation,
-            removed=[agents[s] for s in plan.removed],
-            offspring=offspring,
-            next_serial=serial,
-            retain_genotypes=self.config.retain_dead_genotypes,
-            on_stored=lambda: self._emit(
+    def select(self, generation: int) -> tuple[str, int]:
+        chosen = {}
+
+        def plan(tuned: list[TunedAgent], serial: int):
+            chosen["plan"] = competition(
+                [Candidate(t.serial, t.fitness, t.neurons) for t in tuned],
+                self.config.population_size,
+                self.config.survival_fraction,
+            )
+            agents = {t.serial: t.agent_id for t in tuned}
+            offspring = []
+            for parent, count in chosen["plan"].offspring:
+                for _ in range(count):
+                    offspring.append((serial, agents[parent]))
+                    serial += 1
+            removed = [agents[s] for s in chosen["plan"].removed]
+            for agent_id in removed:
+                self._genomes.pop(agent_id, None)
+            return removed, offspring, serial
+
+        def stored():
+            plan = chosen["plan"]
+            self._emit(
                 {
                     "event": "selected",
                     "generation": generation,
@@ -255,38 +279,46 @@ class Driver:
                     "offspring": plan.offspring_total,
                 },
                 in_transaction=True,
-            ),
+            )
+
+        self.storage.select(
+            generation,
+            plan,
+            retain_genotypes=self.config.retain_dead_genotypes,
+            on_stored=stored,
         )
+        return "mutate", generation
 
     # --- mutate --------------------------------------------------------------------------------
 
-    def mutate(self, generation: int) -> None:
+    def mutate(self, generation: int) -> tuple[str, int]:
         with self.storage.read() as connection:
             planned = self.storage.planned(generation, connection)
-            parents = self.storage.genotypes({p: self.name for _, p in planned}, connection)
+            parents = self._genotypes({p for _, p in planned}, connection)
         with self.storage.write() as session:
+            connection = session.connection()
+            made = clone_offspring(connection, self.population_id, planned, generation + 1)
+            plans = []
             for serial, parent_id in planned:
-                parent_core, parent = parents[parent_id]
-                child, core = clone(
-                    session,
-                    parent_id,
-                    parent_core,
-                    serial=serial,
-                    born_generation=generation + 1,
-                    population_id=self.population_id,
-                )
+                child, core = made[serial]
                 rng = generator(self.seed, generation, serial, Purpose.MUTATION)
-                operators, _ = mutate_genome(session, child, core, parent, self.config, rng)
+                plans.append(plan_mutation(child, core, parents[parent_id][1], self.config, rng))
+            write_mutations(connection, plans)
+            for (serial, _), plan in zip(planned, plans, strict=True):
+                label = f"{self.name}/{serial}"
+                self._genomes[plan.agent_id] = plan.core_id, replace(plan.genome, label=label)
+            for (serial, _), plan in zip(planned, plans, strict=True):
                 self._emit(
                     {
                         "event": "offspring",
                         "generation": generation,
                         "serial": serial,
-                        "operators": operators,
+                        "operators": plan.operators,
                     },
                     in_transaction=True,
                 )
-        self.storage.next_generation(generation)
+            self.storage.next_generation(connection, generation)
+        return "tune", generation + 1
 
     # --- results -------------------------------------------------------------------------------
 
@@ -353,13 +385,14 @@ def _tune_chunk(jobs: list[TuningJob]) -> list[TuningResult]:
 
 class _ProcessPool:
     """Tuning in worker processes, started once per run (spawned: no inherited engine or numba
-    state) and warmed up while the parent loads the first generation. Jobs go in chunks, a few
-    per worker; results are written back as they arrive — their order does not change the run."""
+    state) and warmed up while the parent loads the first generation; this process is one of the
+    workers too. Jobs go in chunks, a few per worker; results are written back as they arrive —
+    their order does not change the run."""
 
     def __init__(self, workers: int, scape: str, config: Config):
         self.workers = workers
         self.executor = ProcessPoolExecutor(
-            workers,
+            workers - 1,
             mp_context=get_context("spawn"),
             initializer=_warm_up,
             initargs=(scape, config),
@@ -373,8 +406,18 @@ class _ProcessPool:
 
     def tune(self, jobs: list[TuningJob]) -> Iterator[TuningResult]:
         size = max(1, math.ceil(len(jobs) / (2 * self.workers)))
-        futures = [
-            self.executor.submit(_tune_chunk, jobs[i : i + size]) for i in range(0, len(jobs), size)
-        ]
-        for future in as_completed(futures):
-            yield from future.result()
+        chunks = deque(jobs[i : i + size] for i in range(0, len(jobs), size))
+        running: set = set()
+        while chunks or running:
+            while chunks and len(running) < 2 * (self.workers - 1):
+                running.add(self.executor.submit(_tune_chunk, chunks.pop()))
+            finished = {future for future in running if future.done()}
+            running -= finished
+            for future in finished:
+                yield from future.result()
+            if chunks:  # this process takes the next chunk itself
+                yield from _tune_chunk(chunks.popleft())
+            elif running:
+                finished, running = wait(running, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    yield from future.result()

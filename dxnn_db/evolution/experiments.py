@@ -11,8 +11,9 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
 
@@ -119,11 +120,27 @@ def run(
 
 
 def _results(store: Store, names: list[str], workers: int) -> Iterator[tuple[Summary, float]]:
+    """Each run's (summary, wall seconds), as they finish. With several workers this process is
+    one of them: it runs from the same queue while `workers - 1` helper processes start up and
+    work, each kept two runs ahead so it never waits for this one."""
+    queue = deque(names)
     if workers <= 1 or len(names) <= 1:
-        for name in names:
-            yield _run_one(store, name)
+        while queue:
+            yield _run_one(store, queue.popleft())
         return
-    with ProcessPoolExecutor(min(workers, len(names)), mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(_run_in_worker, store.url, name) for name in names]
-        for future in as_completed(futures):
-            yield future.result()
+    helpers = min(workers, len(names)) - 1
+    with ProcessPoolExecutor(helpers, mp_context=get_context("spawn")) as pool:
+        running: set = set()
+        while queue or running:
+            while queue and len(running) < 2 * helpers:
+                running.add(pool.submit(_run_in_worker, store.url, queue.popleft()))
+            finished = {future for future in running if future.done()}
+            running -= finished
+            for future in finished:
+                yield future.result()
+            if queue:
+                yield _run_one(store, queue.popleft())
+            elif running:
+                finished, running = wait(running, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    yield future.result()

@@ -7,6 +7,7 @@ table. The columns are the genes' fields (genotype.py's field tables).
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Sequence
 
 from sqlalchemy import bindparam, insert, select
 from sqlalchemy.orm import Session
@@ -192,7 +193,7 @@ def insert_genotype(session: Session, agent_id: int, genotype: Genotype) -> int:
     ]
     if inputs:
         session.execute(insert(ActuatorInput), inputs)
-    write_topology(session.connection(), agent_id, genotype)
+    write_topology(session.connection(), [(agent_id, genotype)])
     return core_id
 
 
@@ -203,17 +204,17 @@ _SET_TOPOLOGY = (
 )
 
 
-def write_topology(connection, agent_id: int, genotype: Genotype) -> None:
-    """The one writer of the agent's columns derived from its genotype: neuron_count and
-    fingerprint (written when a genotype is inserted and after each mutation phase)."""
-    connection.execute(
-        _SET_TOPOLOGY,
-        {
-            "agent": agent_id,
-            "neurons": len(genotype.neurons),
-            "fingerprint": fingerprint_of(genotype),
-        },
-    )
+def write_topology(connection, genotypes: Sequence[tuple[int, Genotype]]) -> None:
+    """The one writer of the agents' columns derived from their genotypes (agent id, genotype):
+    neuron_count and fingerprint, written when a genotype is inserted or mutated."""
+    if genotypes:
+        connection.execute(
+            _SET_TOPOLOGY,
+            [
+                {"agent": agent, "neurons": len(g.neurons), "fingerprint": fingerprint_of(g)}
+                for agent, g in genotypes
+            ],
+        )
 
 
 def fingerprint_of(genotype: Genotype) -> str:

@@ -56,6 +56,17 @@ class TunedAgent:
 
 
 @dataclass(frozen=True)
+class Decision:
+    """What a finished tuning stage counted (evolution/driver.py decides it)."""
+
+    evaluations: int  # the run's count through this generation
+    champion: TunedAgent
+    solved: bool
+    outcome: str | None  # set when the run ends here
+    report: dict[str, Any] | None = None  # the champion's solution report, when it ends
+
+
+@dataclass(frozen=True)
 class TuningWrite:
     """One tuning phase's result, as the database stores it."""
 
@@ -311,6 +322,16 @@ class RunStorage:
         with self.read() as own:
             return load_genotypes(own, labels)
 
+    def serials(self, agents: Sequence[int], connection: Connection) -> dict[int, int]:
+        """agent id -> serial."""
+        rows = connection.execute(
+            select(_agent.c.id, _agent.c.serial).where(
+                _agent.c.id.in_(bindparam("agents", expanding=True))
+            ),
+            {"agents": list(agents)},
+        )
+        return dict(rows.all())
+
     def tuned(self, generation: int, connection: Connection | None = None) -> list[TunedAgent]:
         """The living agents' tuning results of `generation`, by serial."""
         rows = self._reading(connection, _TUNED, {"p": self.population_id, "g": generation})
@@ -377,75 +398,78 @@ class RunStorage:
             return fresh
 
     def finish_generation(
-        self,
-        generation: int,
-        tuned: Sequence[TunedAgent],
-        *,
-        evaluations: int,
-        champion_serial: int,
-        solved: bool,
-        outcome: str | None,
-        champion_report: tuple[int, dict[str, Any]] | None = None,
-    ) -> dict[str, Any] | None:
-        """Record the generation (its statistics row over `tuned`, the run's count and champion,
-        the next stage or the outcome) in one transaction; None if it was recorded already."""
+        self, generation: int, decide: Callable[[Any, list[TunedAgent]], Decision]
+    ) -> tuple[dict[str, Any], Decision] | None:
+        """Record the generation in one transaction: `decide(population row, tuned agents)` says
+        what it counted (run inside the transaction: it reads what the transaction reads); then
+        its statistics row, the champion's report, the run's count and champion, the next stage
+        or the outcome. None if the generation was recorded already."""
         with self.write() as session:
             connection = session.connection()
-            population = connection.execute(
-                select(_population.c.stage, _population.c.generation).where(
-                    _population.c.id == self.population_id
-                )
-            ).one()
+            population = self.population(connection)
             if population.stage != "tune" or population.generation != generation:
                 return None
+            tuned = self.tuned(generation, connection)
+            decision = decide(population, tuned)
             fitness = [t.fitness for t in tuned]
             stat = {
                 "population_id": self.population_id,
                 "generation": generation,
-                "evaluations": evaluations,
+                "evaluations": decision.evaluations,
                 "population_size": len(tuned),
                 "best_fitness": max(fitness),
                 "mean_fitness": statistics.fmean(fitness),
                 "min_fitness": min(fitness),
                 "mean_neurons": statistics.fmean(t.neurons for t in tuned),
                 "diversity": len({t.fingerprint for t in tuned}),
-                "champion_serial": champion_serial,
-                "solved": solved,
+                "champion_serial": decision.champion.serial,
+                "solved": decision.solved,
                 "wall_time": sum(t.wall_time for t in tuned),
                 "created_at": utcnow(),
             }
             connection.execute(insert(_stat), stat)
-            if champion_report is not None:
-                agent_id, test = champion_report
-                connection.execute(_SET_TEST, {"agent": agent_id, "g": generation, "test": test})
-            connection.execute(
-                update(_population)
-                .where(_population.c.id == self.population_id)
-                .values(
-                    evaluations=evaluations,
-                    champion_serial=champion_serial,
-                    outcome=outcome,
-                    stage="done" if outcome else "select",
-                    updated_at=utcnow(),
+            if decision.report is not None:
+                stored = connection.execute(
+                    select(_tuning.c.champion_test).where(
+                        _tuning.c.agent_id == decision.champion.agent_id,
+                        _tuning.c.generation == generation,
+                    )
+                ).scalar_one()
+                connection.execute(
+                    _SET_TEST,
+                    {
+                        "agent": decision.champion.agent_id,
+                        "g": generation,
+                        "test": {**(stored or {}), **decision.report},
+                    },
                 )
+            self._advance(
+                connection,
+                evaluations=decision.evaluations,
+                champion_serial=decision.champion.serial,
+                outcome=decision.outcome,
+                stage="done" if decision.outcome else "select",
             )
-            return stat
+            return stat, decision
 
-    def store_plan(
+    def select(
         self,
         generation: int,
+        plan: Callable[[list[TunedAgent], int], tuple[list[int], list[tuple[int, int]], int]],
         *,
-        removed: Sequence[int],
-        offspring: Sequence[tuple[int, int]],
-        next_serial: int,
         retain_genotypes: bool,
         on_stored: Callable[[], None] = lambda: None,
     ) -> None:
-        """The Competition's plan, before any offspring is made: the removed agents die (their
-        genotypes pruned unless retained), the offspring (serial, parent id) are planned.
-        `on_stored` runs inside the transaction, just before it commits."""
+        """The Competition's plan, in one transaction, before any offspring is made:
+        `plan(tuned agents, next serial)` gives (removed agent ids, offspring (serial, parent
+        id), the next free serial); the removed agents die (their genotypes pruned unless
+        retained), the offspring are planned. `on_stored` runs just before the commit."""
         with self.write() as session:
             connection = session.connection()
+            population = self.population(connection)
+            removed, offspring, next_serial = plan(
+                self.tuned(generation, connection), population.next_serial
+            )
             if removed:
                 connection.execute(_KILL, [{"agent": a, "g": generation} for a in removed])
                 if not retain_genotypes:
@@ -479,9 +503,9 @@ class RunStorage:
             row.agent_id: row.id for row in connection.execute(_CORE_OF, {"agents": list(agents)})
         }
 
-    def next_generation(self, generation: int) -> None:
-        with self.write() as session:
-            self._advance(session.connection(), generation=generation + 1, stage="tune")
+    def next_generation(self, connection: Connection, generation: int) -> None:
+        """Inside the transaction that made the generation's offspring: the next one begins."""
+        self._advance(connection, generation=generation + 1, stage="tune")
 
     def _advance(self, connection: Connection, **values: Any) -> None:
         connection.execute(
@@ -489,19 +513,6 @@ class RunStorage:
             .where(_population.c.id == self.population_id)
             .values(**values, updated_at=utcnow())
         )
-
-    def champion_test(self, agent_id: int, generation: int) -> dict[str, Any] | None:
-        """The tests and measurements stored with one tuning phase."""
-        with self.store.read() as session:
-            return (
-                session.connection()
-                .execute(
-                    select(_tuning.c.champion_test).where(
-                        _tuning.c.agent_id == agent_id, _tuning.c.generation == generation
-                    )
-                )
-                .scalar_one_or_none()
-            )
 
     def champion_row(self) -> Any:
         """(serial, fitness, neuron_count) of the recorded champion, or None."""

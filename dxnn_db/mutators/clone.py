@@ -2,48 +2,93 @@
 
 Elements are numbered within their core and refer to each other by number, so a clone is one
 INSERT … SELECT per element table that substitutes only the core id: nothing is read into Python.
+Any number of offspring are cloned with the same handful of statements: each copies the rows of
+every new agent's parent (agent.parent_id leads from the new core to the one it copies).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from sqlalchemy import bindparam, delete, insert, select
+from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session
 
 from ..errors import UserError
 from ..models import GENOME_TABLES, Agent, Core
 from ..models.convert import core_of
 
+_agent, _core = Agent.__table__, Core.__table__
+_new = bindparam("agents", expanding=True)
+_INSERT_AGENT = insert(_agent).values(
+    **{c: bindparam(c) for c in ("population_id", "serial", "parent_id", "born_generation")}
+)
+_AGENTS = select(_agent.c.serial, _agent.c.id).where(
+    _agent.c.population_id == bindparam("p"),
+    _agent.c.serial.in_(bindparam("serials", expanding=True)),
+)
+_parent_core = _core.alias("parent_core")
+_COPY_CORES = insert(_core).from_select(
+    ["agent_id", "kind", "generation", "parameters"],
+    select(_agent.c.id, _parent_core.c.kind, _parent_core.c.generation, _parent_core.c.parameters)
+    .join(_parent_core, _parent_core.c.agent_id == _agent.c.parent_id)
+    .where(_agent.c.id.in_(_new)),
+)
+_CORES = select(_core.c.agent_id, _core.c.id).where(_core.c.agent_id.in_(_new))
+
 
 def _copy_elements(table):
+    """Copy the rows of each new agent's parent's core into the new agent's core."""
     t = table.__table__
     columns = [c for c in t.columns if c.name not in ("id", "core_id")]
+    parent, child = _core.alias("parent"), _core.alias("child")
     return insert(t).from_select(
         ["core_id", *(c.name for c in columns)],
-        select(bindparam("new"), *columns).where(t.c.core_id == bindparam("old")),
+        select(child.c.id, *columns)
+        .join(parent, parent.c.id == t.c.core_id)
+        .join(_agent, _agent.c.parent_id == parent.c.agent_id)
+        .join(child, child.c.agent_id == _agent.c.id)
+        .where(_agent.c.id.in_(_new)),
     )
 
 
-_core = Core.__table__
-_COPY_CORE = (
-    insert(_core)
-    .from_select(
-        ["agent_id", "kind", "generation", "parameters"],
-        select(bindparam("agent"), _core.c.kind, _core.c.generation, _core.c.parameters).where(
-            _core.c.id == bindparam("old")
-        ),
+_COPY_ELEMENTS = [_copy_elements(table) for table in GENOME_TABLES]  # in foreign-key order
+
+
+def clone_offspring(
+    connection: Connection,
+    population_id: int,
+    offspring: Sequence[tuple[int, int]],
+    born_generation: int,
+) -> dict[int, tuple[int, int]]:
+    """New agents (serial, parent agent id), each an exact copy of its parent's genotype, with
+    parent_id set (lineage) and no fitness until tuned; returns serial -> (agent id, core id).
+    Their derived columns (neuron_count, fingerprint) are the mutation phase's to write."""
+    if not offspring:
+        return {}
+    connection.execute(
+        _INSERT_AGENT,
+        [
+            {
+                "population_id": population_id,
+                "serial": serial,
+                "parent_id": parent,
+                "born_generation": born_generation,
+            }
+            for serial, parent in offspring
+        ],
     )
-    .returning(_core.c.id)
-)
-# Built once: the statements are the same for every clone, only the two core ids change.
-_COPY_ELEMENTS = [_copy_elements(table) for table in GENOME_TABLES]
-_agent = Agent.__table__
-_INSERT_AGENT = (
-    insert(_agent)
-    .values(
-        **{c: bindparam(c) for c in ("population_id", "serial", "parent_id", "born_generation")}
+    agents = dict(
+        connection.execute(
+            _AGENTS, {"p": population_id, "serials": [serial for serial, _ in offspring]}
+        ).all()
     )
-    .returning(_agent.c.id)
-)
+    ids = {"agents": list(agents.values())}
+    connection.execute(_COPY_CORES, ids)
+    cores = dict(connection.execute(_CORES, ids).all())
+    for statement in _COPY_ELEMENTS:
+        connection.execute(statement, ids)
+    return {serial: (agent, cores[agent]) for serial, agent in agents.items()}
 
 
 def clone_agent(
@@ -54,48 +99,18 @@ def clone_agent(
     born_generation: int,
     population_id: int | None = None,
 ) -> int:
-    """A new agent whose genotype is an exact copy of `agent_id`'s; returns the new agent's id.
-
-    The copy gets parent_id = the original (lineage) and no fitness until it is tuned; its
-    derived columns (neuron_count, fingerprint) are written by the mutation phase that follows
-    (models/convert.write_topology)."""
+    """A new agent whose genotype is an exact copy of `agent_id`'s; returns the new agent's id."""
     parent = session.get(Agent, agent_id)
     if parent is None:
         raise UserError(f"no agent with id {agent_id}")
-    return clone(
-        session,
-        agent_id,
-        core_of(session, agent_id).id,
-        serial=serial,
-        born_generation=born_generation,
-        population_id=population_id or parent.population_id,
-    )[0]
-
-
-def clone(
-    session: Session,
-    parent_id: int,
-    parent_core: int,
-    *,
-    serial: int,
-    born_generation: int,
-    population_id: int,
-) -> tuple[int, int]:
-    """`clone_agent` for a caller that knows the parent's core: (new agent id, new core id)."""
-    connection = session.connection()
-    new_agent = connection.execute(
-        _INSERT_AGENT,
-        {
-            "population_id": population_id,
-            "serial": serial,
-            "parent_id": parent_id,
-            "born_generation": born_generation,
-        },
-    ).scalar_one()
-    new_core = connection.execute(_COPY_CORE, {"agent": new_agent, "old": parent_core}).scalar_one()
-    for statement in _COPY_ELEMENTS:  # in foreign-key order
-        connection.execute(statement, {"new": new_core, "old": parent_core})
-    return new_agent, new_core
+    core_of(session, agent_id)  # a clear error when the parent has no genotype
+    made = clone_offspring(
+        session.connection(),
+        population_id or parent.population_id,
+        [(serial, agent_id)],
+        born_generation,
+    )
+    return made[serial][0]
 
 
 def delete_genotype(session: Session, agent_id: int) -> None:

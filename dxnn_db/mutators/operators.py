@@ -1,12 +1,13 @@
 """The topological mutation operators of spec §5, each an SQL edit of one core.
 
 An operator reads the core as plain data (so its random choices are made over a deterministic
-order), then changes rows through the context's edit methods, which issue the INSERT / UPDATE /
-DELETE and apply the same edit to the context's genome, so the phase never reads the core back
-(tests check the two agree). It raises `NothingToDo` when it cannot apply (no candidate, the link
-exists); the phase runs every operator under a savepoint, so a
-failed one leaves no trace and another is drawn. Every element an operator creates or touches gets
-the core's new generation.
+order) and changes it through the context's edit methods: each records its INSERT / UPDATE /
+DELETE (a prepared statement and its parameters) and applies the same edit to the context's
+genome, so nothing is read back (tests check the rows and the genome agree). The phase executes
+the recorded edits in the caller's transaction. An operator raises `NothingToDo` when it cannot
+apply (no candidate, the link exists); its recorded edits are then dropped — the savepoint of the
+spec — and another is drawn. Every element an operator creates or touches gets the core's new
+generation.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from typing import Any
 
 import numpy as np
 from sqlalchemy import bindparam, insert, update
-from sqlalchemy.orm import Session
 
 from ..catalog import modulated
 from ..config import Config
@@ -84,16 +84,13 @@ _SET_INPUT = (
 )
 _TOUCH = (
     update(_NEURON)
-    .where(
-        _NEURON.c.core_id == bindparam("core"),
-        _NEURON.c.number.in_(bindparam("numbers", expanding=True)),
-    )
+    .where(_NEURON.c.core_id == bindparam("core"), _NEURON.c.number == bindparam("n"))
     .values(generation=bindparam("g"))
 )
 
 
 class NothingToDo(Exception):
-    """The operator found nothing to apply to; the phase rolls back its savepoint."""
+    """The operator found nothing to apply to; the phase drops the edits it recorded."""
 
 
 @dataclass(frozen=True)
@@ -104,14 +101,17 @@ class Applied:
     info: dict[str, Any] = field(default_factory=dict)
 
 
+Edit = tuple[Any, dict[str, Any]]  # a prepared statement and its parameters
+
+
 @dataclass
 class MutationContext:
-    session: Session
     core_id: int
     generation: int  # the core's new generation
     config: Config
     rng: np.random.Generator
     genome: Genotype  # the core as it stands: every edit below changes the rows and this alike
+    edits: list[Edit] = field(default_factory=list)  # the SQL of those edits, in order
 
     # --- reading -------------------------------------------------------------------------------
 
@@ -125,14 +125,8 @@ class MutationContext:
 
     # --- writing -------------------------------------------------------------------------------
 
-    def __post_init__(self) -> None:
-        # The session's one connection for this transaction, fetched once; savepoints are taken
-        # on it (connection.begin_nested()), not on the session, whose SAVEPOINT would wait for
-        # the session to be asked for a connection again.
-        self.connection = self.session.connection()
-
     def _execute(self, statement, parameters: dict) -> None:
-        self.connection.execute(statement, {"core": self.core_id, **parameters})
+        self.edits.append((statement, {"core": self.core_id, **parameters}))
 
     def new_neuron(self, layer: float) -> tuple[int, str]:
         """Insert a neuron (random AF and LM, no bias) in `layer`; returns (number, LM)."""
@@ -238,9 +232,9 @@ class MutationContext:
     def touch(self, *neurons: int | None) -> None:
         """The neurons an operator created or touched take the core's new generation."""
         numbers = sorted({n for n in neurons if n is not None})
-        if numbers:
-            self._execute(_TOUCH, {"numbers": numbers, "g": self.generation})
-            self._replace_neurons(set(numbers), generation=self.generation)
+        for number in numbers:
+            self._execute(_TOUCH, {"n": number, "g": self.generation})
+        self._replace_neurons(set(numbers), generation=self.generation)
 
     def _replace_neurons(self, numbers: set[int], **values: Any) -> None:
         self.genome = replace(

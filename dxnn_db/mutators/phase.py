@@ -1,19 +1,25 @@
-"""The topological mutation phase of one offspring (spec §5), inside the caller's transaction.
+"""The topological mutation phase of offspring (spec §5): planned in memory, written in batches.
 
 Topological RIM: n_mut uniform in 1..max(1, round(sqrt(neurons of the parent))) successful
 operators. Each draw is add_sensor_tag with probability X, add_actuator_tag with probability Y, and
-otherwise one of the six structural operators uniformly. Each operator runs under a savepoint;
-one that finds nothing to do is rolled back and another is drawn. The genome is read once (or
-given): the operators keep it in step with their edits, so nothing is read back.
+otherwise one of the six structural operators uniformly. An operator that finds nothing to do is
+undone (its recorded edits dropped, the genome restored: the spec's savepoint) and another drawn.
+
+`plan_mutation` runs the operators on a genome in memory and returns the SQL edits that make the
+rows match; `write_mutations` executes the plans of any number of offspring in a few batched
+statements: edit k of every offspring together (order within one core is kept; cores are
+independent), then the history and the derived columns.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 from sqlalchemy import bindparam, insert, update
+from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session
 
 from ..config import Config
@@ -22,7 +28,7 @@ from ..models import Core, Mutation
 from ..models.convert import core_of, load_genotype, write_topology
 from ..rng import round_half_away
 from .genes import choose
-from .operators import OPERATORS, TAG_OPERATORS, MutationContext, NothingToDo
+from .operators import OPERATORS, TAG_OPERATORS, Edit, MutationContext, NothingToDo
 
 MAX_DRAWS = 1000  # add_neuron always applies, so this is reached only by a broken genotype
 _CORE = Core.__table__
@@ -30,6 +36,16 @@ _SET_GENERATION = (
     update(_CORE).where(_CORE.c.id == bindparam("core")).values(generation=bindparam("g"))
 )
 _INSERT_HISTORY = insert(Mutation.__table__)
+
+
+@dataclass(frozen=True)
+class MutationPlan:
+    agent_id: int
+    core_id: int
+    operators: list[str]  # applied, in order
+    genome: Genotype  # the mutated genome: what the rows hold once the edits are written
+    edits: list[Edit]
+    history: list[dict]  # the `mutation` rows
 
 
 def operator_count(neurons: int, rng: np.random.Generator) -> int:
@@ -45,28 +61,15 @@ def draw_operator(config: Config, rng: np.random.Generator) -> str:
     return choose(rng, list(OPERATORS))
 
 
-def mutate(session: Session, agent_id: int, config: Config, rng: np.random.Generator) -> list[str]:
-    """Apply the phase to the agent's genotype (a fresh clone); returns the operators applied."""
-    core = core_of(session, agent_id)
-    genome = load_genotype(session, agent_id)
-    return mutate_genome(session, agent_id, core.id, genome, config, rng)[0]
-
-
-def mutate_genome(
-    session: Session,
-    agent_id: int,
-    core_id: int,
-    genome: Genotype,
-    config: Config,
-    rng: np.random.Generator,
-) -> tuple[list[str], Genotype]:
-    """The phase on a clone whose rows are `genome` (its parent's, as cloned); returns the
-    operators applied and the mutated genome (equal to what load_genotype would now read)."""
+def plan_mutation(
+    agent_id: int, core_id: int, genome: Genotype, config: Config, rng: np.random.Generator
+) -> MutationPlan:
+    """The phase on a clone whose rows are `genome` (its parent's, as cloned), in memory."""
     generation = genome.generation + 1
-    session.connection().execute(_SET_GENERATION, {"core": core_id, "g": generation})
     context = MutationContext(
-        session, core_id, generation, config, rng, replace(genome, generation=generation)
+        core_id, generation, config, rng, replace(genome, generation=generation)
     )
+    context.edits.append((_SET_GENERATION, {"core": core_id, "g": generation}))
     wanted = operator_count(len(genome.neurons), rng)
     applied: list[str] = []
     history: list[dict] = []
@@ -80,12 +83,12 @@ def mutate_genome(
         draws += 1
         name = draw_operator(config, rng)
         operator = OPERATORS.get(name) or TAG_OPERATORS[name]
-        before = context.genome
+        before, recorded = context.genome, len(context.edits)
         try:
-            with context.connection.begin_nested():
-                result = operator(context, before)
+            result = operator(context, before)
         except NothingToDo:
             context.genome = before
+            del context.edits[recorded:]
             continue
         applied.append(name)
         history.append(
@@ -98,7 +101,42 @@ def mutate_genome(
                 info=result.info,
             )
         )
-    connection = session.connection()
-    connection.execute(_INSERT_HISTORY, history)
-    write_topology(connection, agent_id, context.genome)
-    return applied, context.genome
+    return MutationPlan(agent_id, core_id, applied, context.genome, context.edits, history)
+
+
+def write_mutations(connection: Connection, plans: Sequence[MutationPlan]) -> None:
+    """Execute the plans' edits, history rows and derived columns."""
+    depth = max((len(plan.edits) for plan in plans), default=0)
+    for k in range(depth):  # edit k of every plan, one executemany per statement
+        batches: dict[object, list[dict]] = {}
+        for plan in plans:
+            if k < len(plan.edits):
+                statement, parameters = plan.edits[k]
+                batches.setdefault(statement, []).append(parameters)
+        for statement, rows in batches.items():
+            connection.execute(statement, rows)
+    history = [row for plan in plans for row in plan.history]
+    if history:
+        connection.execute(_INSERT_HISTORY, history)
+    write_topology(connection, [(plan.agent_id, plan.genome) for plan in plans])
+
+
+def mutate_genome(
+    session: Session,
+    agent_id: int,
+    core_id: int,
+    genome: Genotype,
+    config: Config,
+    rng: np.random.Generator,
+) -> tuple[list[str], Genotype]:
+    """Plan and write one offspring's phase; (operators applied, the mutated genome)."""
+    plan = plan_mutation(agent_id, core_id, genome, config, rng)
+    write_mutations(session.connection(), [plan])
+    return plan.operators, plan.genome
+
+
+def mutate(session: Session, agent_id: int, config: Config, rng: np.random.Generator) -> list[str]:
+    """Apply the phase to the agent's genotype (a fresh clone); returns the operators applied."""
+    core = core_of(session, agent_id)
+    genome = load_genotype(session, agent_id)
+    return mutate_genome(session, agent_id, core.id, genome, config, rng)[0]

@@ -200,9 +200,9 @@ _DPB_OPTIONS = {
     ),
     "generalization": Option(
         "champion",
-        "the 625-start generalization score: of the run's champion ('champion'), or also of "
-        "every evaluation that solves ('every', costs a test per solution)",
-        ("champion", "every"),
+        "the 625-start generalization score: of the run's champion ('champion'), also of every "
+        "evaluation that solves ('every', costs a test per solution), or of none ('none')",
+        ("champion", "every", "none"),
     ),
 }
 for _name, _velocities, _damped, _bmm, _paper, _doc in (

@@ -179,7 +179,7 @@ def scape_of(name: str, the_job: TuningJob) -> Scape:
 @pytest.mark.parametrize("name", list(JOBS))
 def test_the_generational_results_are_pinned(monkeypatch, name):
     the_job = job(name)
-    monkeypatch.setattr(tuning, "make_scape", lambda scape, options: scape_of(name, the_job))
+    monkeypatch.setattr(tuning, "_scape", lambda scape, options: scape_of(name, the_job))
     result = tuning.run(the_job)
     got = (
         result.params.tolist(),

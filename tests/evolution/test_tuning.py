@@ -504,7 +504,7 @@ def test_run_counts_every_call_of_a_scape(monkeypatch, seed):
             return Evaluation(float(rng.random()))
 
     scape = Noisy()
-    monkeypatch.setattr(tuning, "make_scape", lambda name, options: scape)
+    monkeypatch.setattr(tuning, "_scape", lambda name, options: scape)
     result = tuning.run(job(seed=seed))
     assert result.evaluations == scape.calls
     assert result.goal_evaluation is None
@@ -512,7 +512,7 @@ def test_run_counts_every_call_of_a_scape(monkeypatch, seed):
 
 def test_run_is_capped_by_the_job_budget(monkeypatch):
     scape = Scripted([float(k) for k in range(1, 1000)])
-    monkeypatch.setattr(tuning, "make_scape", lambda name, options: scape)
+    monkeypatch.setattr(tuning, "_scape", lambda name, options: scape)
     result = tuning.run(replace(job(), budget=11))
     assert result.evaluations == scape.calls == 11
 

@@ -31,7 +31,7 @@ def test_clone_is_exact_and_records_lineage(store):
         assert (child.parent_id, child.serial, child.born_generation) == (parent.id, 7, 1)
         assert child.population_id == population.id and child.fitness is None
         assert child.neuron_count == 0 and child.fingerprint is None  # the mutation phase's job
-        write_topology(session.connection(), child_id, copy)
+        write_topology(session.connection(), [(child_id, copy)])
         session.refresh(child)
         assert (child.neuron_count, child.fingerprint) == (parent.neuron_count, parent.fingerprint)
         assert check(session) == []

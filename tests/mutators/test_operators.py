@@ -206,11 +206,12 @@ def apply(session, operator, genome, config, seed):
     before = load_genotype(session, agent_id, "hand/0")
     assert before == genome
     ctx = MutationContext(
-        session, core_id, genome.generation + 1, config, np.random.default_rng(seed), before
+        core_id, genome.generation + 1, config, np.random.default_rng(seed), before
     )
-    with ctx.connection.begin_nested():
-        applied = operator(ctx, before)
+    applied = operator(ctx, before)
     assert isinstance(applied, ops.Applied) and applied.element
+    for statement, parameters in ctx.edits:  # the operator's SQL, as the phase executes it
+        session.connection().execute(statement, parameters)
     after = load_genotype(session, agent_id, "hand/0")
     assert ctx.genome == after  # the context's genome follows every edit exactly
     return before, applied, after
@@ -222,10 +223,11 @@ def assert_refuses(session, operator, genome, config, seeds=range(25)):
         agent_id, core_id = insert(session, genome)
         start = load_genotype(session, agent_id, "hand/0")
         ctx = MutationContext(
-            session, core_id, genome.generation + 1, config, np.random.default_rng(seed), start
+            core_id, genome.generation + 1, config, np.random.default_rng(seed), start
         )
-        with pytest.raises(NothingToDo), ctx.connection.begin_nested():
+        with pytest.raises(NothingToDo):
             operator(ctx, start)
+        assert ctx.edits == []  # refused before recording any edit
         assert load_genotype(session, agent_id, "hand/0") == genome
 
 

@@ -13,6 +13,7 @@ without importing this package.
 from __future__ import annotations
 
 import importlib
+import json
 import pkgutil
 import time
 from collections.abc import Callable
@@ -134,13 +135,24 @@ class TuningResult:
     wall_time: float
 
 
+_scapes: dict[tuple[str, str], Scape] = {}
+
+
+def _scape(name: str, options: dict[str, Any]) -> Scape:
+    """The process's simulation of a scape, made once (an evaluation leaves no state in it)."""
+    key = (name, json.dumps(options, sort_keys=True, default=str))
+    if key not in _scapes:
+        _scapes[key] = make_scape(name, options)
+    return _scapes[key]
+
+
 def run(job: TuningJob) -> TuningResult:
     """One tuning phase, in memory: no database access (a top-level function, for process pools)."""
     started = time.perf_counter()
     episode_seed = int(
         generator(job.seed, job.generation, job.serial, Purpose.EPISODE).integers(2**63 - 1)
     )
-    episodes = Episodes(job.phenotype, make_scape(job.scape, job.scape_options), episode_seed)
+    episodes = Episodes(job.phenotype, _scape(job.scape, job.scape_options), episode_seed)
     problem = TuningProblem.of(job.phenotype, job.config, job.budget)
     tuner = start(problem, generator(job.seed, job.generation, job.serial, Purpose.TUNING))
     tune(tuner, episodes)

@@ -65,11 +65,11 @@ class TuningProblem:
         """Every targeted parameter index, in NGN order."""
         return np.concatenate(self.groups) if self.groups else np.zeros(0, np.int64)
 
-    @property
+    @cached_property
     def max_mistakes(self) -> int:
         """BaseMaxMistakes + round(sqrt(targeted parameters)), biases and learning included."""
         return self.config.base_max_mistakes + round_half_away(math.sqrt(len(self.targeted)))
 
     def clamp(self, params: np.ndarray) -> np.ndarray:
         """In place, to ±weight_clamp (spec §3: after every perturbation)."""
-        return np.clip(params, -self.config.weight_clamp, self.config.weight_clamp, out=params)
+        return params.clip(-self.config.weight_clamp, self.config.weight_clamp, out=params)

@@ -23,7 +23,8 @@ def perturb(problem: TuningProblem, rng: np.random.Generator, params: np.ndarray
     age = generations since the neuron was last created or touched — old neurons move less.
     """
     groups = problem.groups
-    chosen = [i for i in range(len(groups)) if rng.random() < 1 / math.sqrt(len(groups))]
+    # One uniform draw per neuron (the same numbers as drawing them one at a time).
+    chosen = np.flatnonzero(rng.random(len(groups)) < 1 / math.sqrt(len(groups))).tolist()
     if not chosen:
         chosen = [int(rng.integers(len(groups)))]
     config = problem.config

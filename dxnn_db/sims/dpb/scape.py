@@ -27,6 +27,7 @@ from .physics import (
     wiggle_record,
 )
 
+_STARTS = generalization_starts()  # the 625 standard starts, made once per process
 LONG_RUN = 100_000
 GENERALIZATION_STEPS = 1_000
 GENERALIZATION_PASS = 200  # of 625 starts (the damped task's goal)
@@ -75,9 +76,9 @@ class DoublePole(Scape):
         self.velocities = velocities
         self.damped = damped
         self.p = params(self.options.get("variant", "gomez"))
-        self._starts = generalization_starts()
+        self._starts = _STARTS
         self.test_every = self.options.get("champion_test", "improving") == "every"
-        self.score_every = self.options.get("generalization", "champion") == "every"
+        self.scoring = self.options.get("generalization", "champion")
 
     def episode(
         self,
@@ -139,7 +140,8 @@ class DoublePole(Scape):
 
     def describe_solution(self, net) -> dict[str, Any] | None:
         """Option generalization = "every": the score of every evaluation that solves."""
-        return {"generalization": self.generalization(net)} if self.score_every else None
+        return {"generalization": self.generalization(net)} if self.scoring == "every" else None
 
-    def solution_report(self, net) -> dict[str, Any]:
-        return {"generalization": self.generalization(net)}
+    def solution_report(self, net) -> dict[str, Any] | None:
+        """The champion's generalization score (unless option generalization = "none")."""
+        return None if self.scoring == "none" else {"generalization": self.generalization(net)}
