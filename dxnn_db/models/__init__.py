@@ -4,6 +4,7 @@ from .base import Base
 from .genome import GENOME_TABLES, Actuator, ActuatorInput, Core, Neuron, Sensor, Synapse
 from .history import GenerationStat, Mutation, OffspringPlan, Tuning
 from .population import Agent, Population
+from .world import Life, PoolEntry, WorldCheckpoint, WorldStat
 
 __all__ = [
     "GENOME_TABLES",
@@ -13,6 +14,8 @@ __all__ = [
     "Base",
     "Core",
     "GenerationStat",
+    "Life",
+    "PoolEntry",
     "Mutation",
     "Neuron",
     "OffspringPlan",
@@ -20,4 +23,6 @@ __all__ = [
     "Sensor",
     "Synapse",
     "Tuning",
+    "WorldCheckpoint",
+    "WorldStat",
 ]

@@ -72,6 +72,7 @@ class Agent(Base):
     born_generation: Mapped[int] = mapped_column(default=0)
     died_generation: Mapped[int | None]
     status: Mapped[str] = mapped_column(String(16), default="alive")
+    species: Mapped[str | None] = mapped_column(String(16))  # steady-state runs: prey, predator
     fitness: Mapped[float | None]  # of its latest tuning phase
     evaluations: Mapped[int] = mapped_column(default=0)  # over all its tuning phases
     neuron_count: Mapped[int] = mapped_column(default=0)

@@ -139,17 +139,18 @@ def test_a_database_with_data_written_at_0001_upgrades_to_head_row_for_row(db_ur
     target = open_store(db_url)
     target.downgrade("0001")
     old = MetaData()
-    old.reflect(target.engine, only=[t.name for t in Base.metadata.sorted_tables])
+    old.reflect(target.engine)  # the tables 0001 had
+    tables = [t for t in Base.metadata.sorted_tables if t.name in old.tables]
     written: dict[str, list[tuple]] = {}
     with source.engine.connect() as read, target.engine.begin() as write:
-        for table in Base.metadata.sorted_tables:  # foreign-key order
+        for table in tables:  # foreign-key order
             columns = [c.name for c in old.tables[table.name].columns]
             rows = read.execute(select(*(table.c[c] for c in columns)).order_by(table.c.id)).all()
             if rows:  # the model's column types (JSON NULL stays SQL NULL), 0001's columns only
                 write.execute(table.insert(), [r._asdict() for r in rows])
             written[table.name] = [tuple(r) for r in rows]
         if target.backend == "postgresql":  # the copied ids: let new rows follow them
-            for table in Base.metadata.sorted_tables:
+            for table in tables:
                 write.execute(
                     text(
                         f"SELECT setval(pg_get_serial_sequence('{table.name}', 'id'), "
@@ -159,7 +160,7 @@ def test_a_database_with_data_written_at_0001_upgrades_to_head_row_for_row(db_ur
     assert sum(map(len, written.values())) > 100
     assert target.upgrade() == ("0001", SCHEMA_HEAD)
     with target.engine.connect() as connection:
-        for table in Base.metadata.sorted_tables:
+        for table in tables:
             columns = [c.name for c in old.tables[table.name].columns]
             rows = connection.execute(
                 select(*(table.c[c] for c in columns)).order_by(table.c.id)
