@@ -63,8 +63,8 @@ def evolve(
 
     from .analysis.queries import find_population
     from .config import from_stored, validate
-    from .evolution.driver import Driver
     from .evolution.initialize import new_population
+    from .evolution.runs import make_driver
     from .models import Population
     from .store import open_store
 
@@ -93,7 +93,7 @@ def evolve(
                 _check_resumable(existing, scape, seed, layers, from_stored, resolved)
         if existing is None:
             name, _ = new_population(store, scape, resolved, name=name, seed=seed)
-        summary = Driver(store, name, workers=workers, on_event=on_event).run()
+        summary = make_driver(store, name, workers=workers, on_event=on_event).run()
         with store.read() as session:
             population = find_population(session, name)
             seed = population.seed

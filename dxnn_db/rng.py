@@ -20,6 +20,8 @@ class Purpose(IntEnum):
     TUNING = 2  # the tuning phase's perturbations
     MUTATION = 3  # the topological mutation phase of an offspring
     EPISODE = 4  # seeds for random scapes (one per agent per tuning phase)
+    WORLD = 5  # a steady-state run's shared world (spawns, headings, respawns)
+    REPLACEMENT = 6  # a steady-state replacement: its parent, and whether it re-enters
 
 
 def generator(seed: int, generation: int, serial: int, purpose: Purpose) -> np.random.Generator:

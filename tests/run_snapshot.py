@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 from sqlalchemy import select
 from sqlalchemy.orm import aliased
 
@@ -101,3 +103,46 @@ def snapshot(store, name: str) -> dict:
             "mutations": [tuple(m) for m in mutations],
             "champion": champion,
         }
+
+
+def world_snapshot(store, name: str) -> dict:
+    """A steady-state run's rows beside `snapshot`'s: lives, the dead pool over time, statistics
+    (wall times aside) and checkpoints — by serial and evaluation, never by database id."""
+    from sqlalchemy import text
+
+    base = snapshot(store, name)
+    with store.read() as session:
+        population = session.scalars(select(Population).where(Population.name == name)).one()
+
+        def rows(query: str) -> list[tuple]:
+            return [tuple(r) for r in session.execute(text(query), {"p": population.id})]
+
+        base["species"] = rows(
+            "SELECT serial, species FROM agent WHERE population_id = :p ORDER BY serial"
+        )
+        base["lives"] = rows(
+            "SELECT l.evaluation, a.serial, l.species, l.phase, l.start_step, l.end_step, "
+            "l.fitness, l.plants, l.poison, l.prey, l.cause FROM life l JOIN agent a "
+            "ON a.id = l.agent_id WHERE l.population_id = :p ORDER BY l.evaluation"
+        )
+        base["pool"] = rows(
+            "SELECT a.serial, d.species, d.fitness, d.entered_at, d.left_at, d.left_reason "
+            "FROM dead_pool d JOIN agent a ON a.id = d.agent_id WHERE d.population_id = :p "
+            "ORDER BY d.entered_at, a.serial"
+        )
+        base["stats"] = rows(
+            "SELECT species, evaluations, step, living, pool_size, mean_fitness, max_fitness, "
+            "pool_best, mean_neurons, diversity, mean_life_fitness FROM world_stat "
+            "WHERE population_id = :p ORDER BY evaluations, species"
+        )
+        base["checkpoints"] = [
+            (evaluations, step, json.dumps(json.loads(state) if isinstance(state, str) else state))
+            for evaluations, step, state in session.execute(
+                text(
+                    "SELECT evaluations, step, state FROM world_checkpoint "
+                    "WHERE population_id = :p ORDER BY evaluations"
+                ),
+                {"p": population.id},
+            )
+        ]
+    return base

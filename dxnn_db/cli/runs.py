@@ -67,6 +67,15 @@ class _Progress:
             self.rows.append(event)
             if self.mode == "lines":
                 click.echo(self._line(event))
+        elif kind == "period":  # a steady-state run's statistics, every 500 evaluations
+            echo = self.live.console.print if self.live is not None else click.echo
+            echo(
+                f"evaluations {event['evaluations']:>7,}  {event['species']:<8}  "
+                f"mean {event['mean_fitness']:.4g}  max {event['max_fitness']:.4g}  "
+                f"neurons {event['mean_neurons']:.2f}  diversity {event['diversity']}  "
+                f"living {event['living']}  dead-pool best "
+                + ("-" if event["pool_best"] is None else f"{event['pool_best']:.4g}")
+            )
         if self.live is not None:
             self.live.update(self._table(event if kind != "generation" else None))
 
@@ -110,14 +119,14 @@ class _Progress:
 def _run(store, name: str, workers: int, progress: str) -> None:
     from ..analysis.queries import find_population
     from ..config import from_stored
-    from ..evolution.driver import Driver
+    from ..evolution.runs import make_driver
 
     with store.read() as session:
         population = find_population(session, name)
         config = from_stored(population.scape, population.config)
     with _Progress(progress, config.max_evaluations, config.max_generations) as show:
         try:
-            summary = Driver(store, name, workers=workers, on_event=show).run()
+            summary = make_driver(store, name, workers=workers, on_event=show).run()
         except KeyboardInterrupt:
             click.echo(
                 f"\ninterrupted; nothing is lost: continue with `dxnn resume {name}`", err=True

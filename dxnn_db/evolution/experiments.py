@@ -23,8 +23,9 @@ from sqlalchemy.orm import Session
 from ..config import Config, from_stored, resolve
 from ..models import Population
 from ..store import Store, open_store
-from .driver import Driver, Summary
+from .driver import Summary
 from .initialize import create_population
+from .runs import make_driver
 
 
 @dataclass(frozen=True)
@@ -94,7 +95,7 @@ _stores: dict[str, Store] = {}  # a worker process's open store, one per databas
 
 def _run_one(store: Store, name: str) -> tuple[Summary, float]:
     started = time.perf_counter()
-    summary = Driver(store, name).run()
+    summary = make_driver(store, name).run()
     return summary, time.perf_counter() - started
 
 

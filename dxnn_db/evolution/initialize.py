@@ -1,9 +1,10 @@
 """Initialization (spec §2, §2b): a new population of seed agents, every element at generation 0.
 
-With one connected sensor and one connected actuator a seed is one layer of A neurons (A = the
-actuator's vector length), each fed by the whole sensor vector (block link): XOR and double pole
-start from a single neuron without bias. With more, it is two fully connected layers: S neurons at
-layer 0 (neuron i fed by sensor i) and A1 + … + AK neurons at layer 0.5 feeding the actuators.
+With one connected actuator a seed is one layer of A neurons (A = the actuator's vector length),
+each fed by the whole vector of every connected sensor (a block link each): XOR and double pole
+start from a single neuron without bias, a Flatland robot from two neurons (specs/flatland.md).
+With several actuators it is two fully connected layers: S neurons at layer 0 (neuron i fed by
+sensor i) and A1 + … + AK neurons at layer 0.5 feeding the actuators.
 """
 
 from __future__ import annotations
@@ -34,9 +35,8 @@ def seed_genotype(
     sensor_ports, actuator_ports = spec.morphology(config.scape)
     sensors = tuple(SensorGene(i, p.name, p.vector_length) for i, p in enumerate(sensor_ports))
     actuators = [(i, p) for i, p in enumerate(actuator_ports)]
-    connected_sensors = [
-        s for s in sensors if not config.seed_sensors or s.name in config.seed_sensors
-    ]
+    wanted = config.seed_sensors or (spec.seed_sensors(config.scape) if spec.seed_sensors else ())
+    connected_sensors = [s for s in sensors if not wanted or s.name in wanted]
     connected_actuators = [
         (i, p) for i, p in actuators if not config.seed_actuators or p.name in config.seed_actuators
     ]
@@ -57,9 +57,8 @@ def seed_genotype(
     output_count = sum(p.vector_length for _, p in connected_actuators)
     neurons: list[NeuronGene] = []
     links: list[dict] = []  # synapse fields without weights, drawn after all neurons
-    if len(connected_sensors) == 1 and len(connected_actuators) == 1:
+    if len(connected_actuators) == 1:
         neurons = [neuron(i, 0.0) for i in range(output_count)]
-        sensor = connected_sensors[0]
         links = [
             dict(
                 to_neuron=n.number,
@@ -68,6 +67,7 @@ def seed_genotype(
                 length=sensor.vector_length,
             )
             for n in neurons
+            for sensor in connected_sensors
         ]
         outputs = [n.number for n in neurons]
     else:
@@ -123,24 +123,28 @@ def check_population_name(name: str) -> None:
 def create_population(
     session: Session, *, name: str, scape: str, config: Config, seed: int
 ) -> Population:
-    """A new population at generation 0, stage "tune", with `population_size` seed agents."""
+    """A new population at generation 0, stage "tune", with `population_size` seed agents (of
+    each species, serials in species order, for a world scape's co-evolving species)."""
     check_population_name(name)
     if session.scalar(select(Population.id).where(Population.name == name)) is not None:
         raise UserError(f"population {name!r} already exists: choose another --name, or resume it")
     if not 0 <= seed < 2**63:
         raise UserError(f"seed must be in 0 … 2**63 - 1, got {seed}")
     spec = scape_spec(scape)
+    species = spec.species or (None,)
+    size = config.population_size
     population = Population(
-        name=name,
-        scape=scape,
-        config=config.to_dict(),
-        seed=seed,
-        next_serial=config.population_size,
+        name=name, scape=scape, config=config.to_dict(), seed=seed, next_serial=size * len(species)
     )
     session.add(population)
     session.flush()
-    for serial in range(config.population_size):
-        agent = Agent(population_id=population.id, serial=serial, born_generation=0)
+    for serial in range(size * len(species)):
+        agent = Agent(
+            population_id=population.id,
+            serial=serial,
+            born_generation=0,
+            species=species[serial // size],
+        )
         session.add(agent)
         session.flush()
         rng = generator(seed, 0, serial, Purpose.SEED_AGENT)

@@ -88,3 +88,48 @@ def _degenerate(ranked: list[Candidate], kept: list[Candidate], population_limit
         removed=tuple(c.serial for c in ranked[len(kept) :]),
         offspring=tuple((c.serial, n) for c, n in zip(kept, counts, strict=True) if n),
     )
+
+
+# --- Augmented Competition (spec §8, steady-state mode) ---------------------------------------
+
+
+def pool_keep(pool: Sequence[Candidate], size: int) -> tuple[list[Candidate], list[Candidate]]:
+    """(kept, dropped): the dead pool keeps its `size` best (fitness descending; ties by fewer
+    neurons, then lower serial), the rest is dropped."""
+    ranked = rank(pool)
+    return ranked[:size], ranked[size:]
+
+
+def allotment_weights(pool: Sequence[Candidate]) -> list[float]:
+    """The draw weights of the dead pool's members: spec §4 step 4's AllotedOffspring over the
+    whole pool, AverageEnergyCost = sum f / sum n, fitness shifted to be >= 0 first. When every
+    allotment rounds to 0 (or all fitness is 0), every member weighs the same."""
+    lowest = min(c.fitness for c in pool)
+    shift = -lowest if lowest < 0 else 0.0
+    fitness = [c.fitness + shift for c in pool]
+    neurons = [max(1, c.neurons) for c in pool]
+    total = math.fsum(fitness)
+    if total <= 0:
+        return [1.0] * len(pool)
+    energy_cost = total / sum(neurons)
+    allotted = [
+        round_half_away((f / energy_cost) / n) for f, n in zip(fitness, neurons, strict=True)
+    ]
+    if sum(allotted) == 0:
+        return [1.0] * len(pool)
+    return [float(a) for a in allotted]
+
+
+def draw_parent(pool: Sequence[Candidate], rng) -> Candidate:
+    """A parent from the dead pool, with probability proportional to its allotment (members in
+    serial order, so the draw depends on nothing but the pool)."""
+    members = sorted(pool, key=lambda c: c.serial)
+    weights = allotment_weights(members)
+    total = math.fsum(weights)
+    point = rng.random() * total
+    running = 0.0
+    for member, weight in zip(members, weights, strict=True):
+        running += weight
+        if point < running:
+            return member
+    return members[-1]

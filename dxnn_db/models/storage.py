@@ -351,51 +351,56 @@ class RunStorage:
         phase whose row exists already is skipped (its work was kept before); returns those
         written."""
         with self.write() as session:
-            connection = session.connection()
-            done = set(
-                connection.execute(
-                    _ALREADY_TUNED, {"g": generation, "agents": [r.agent_id for r in results]}
-                ).scalars()
-            )
-            fresh = [r for r in results if r.agent_id not in done]
-            if not fresh:
-                return []
-            for statement, key, field in (
-                (_SET_WEIGHTS, "w", "synapse_weights"),
-                (_SET_BIAS, "b", "neuron_bias"),
-                (_SET_PARAMETERS, "lp", "neuron_parameters"),
-            ):
-                rows = [
-                    {"core": r.core_id, "n": number, key: value}
-                    for r in fresh
-                    for number, value in getattr(r, field).items()
-                ]
-                if rows:
-                    connection.execute(statement, rows)
-            now = utcnow()
+            return self.tunings_in(session.connection(), generation, results)
+
+    def tunings_in(
+        self, connection: Connection, generation: int, results: Sequence[TuningWrite]
+    ) -> list[TuningWrite]:
+        """`write_tunings` inside the caller's (fenced) transaction."""
+        done = set(
             connection.execute(
-                insert(_tuning),
-                [
-                    {
-                        "agent_id": r.agent_id,
-                        "generation": generation,
-                        "fitness": r.fitness,
-                        "evaluations": r.evaluations,
-                        "goal_evaluation": r.goal_evaluation,
-                        "best_evaluation": r.best_evaluation,
-                        "max_mistakes": r.max_mistakes,
-                        "champion_test": r.champion_test,
-                        "wall_time": r.wall_time,
-                        "created_at": now,
-                    }
-                    for r in fresh
-                ],
-            )
-            connection.execute(
-                _SET_AGENT,
-                [{"agent": r.agent_id, "f": r.fitness, "e": r.evaluations} for r in fresh],
-            )
-            return fresh
+                _ALREADY_TUNED, {"g": generation, "agents": [r.agent_id for r in results]}
+            ).scalars()
+        )
+        fresh = [r for r in results if r.agent_id not in done]
+        if not fresh:
+            return []
+        for statement, key, field in (
+            (_SET_WEIGHTS, "w", "synapse_weights"),
+            (_SET_BIAS, "b", "neuron_bias"),
+            (_SET_PARAMETERS, "lp", "neuron_parameters"),
+        ):
+            rows = [
+                {"core": r.core_id, "n": number, key: value}
+                for r in fresh
+                for number, value in getattr(r, field).items()
+            ]
+            if rows:
+                connection.execute(statement, rows)
+        now = utcnow()
+        connection.execute(
+            insert(_tuning),
+            [
+                {
+                    "agent_id": r.agent_id,
+                    "generation": generation,
+                    "fitness": r.fitness,
+                    "evaluations": r.evaluations,
+                    "goal_evaluation": r.goal_evaluation,
+                    "best_evaluation": r.best_evaluation,
+                    "max_mistakes": r.max_mistakes,
+                    "champion_test": r.champion_test,
+                    "wall_time": r.wall_time,
+                    "created_at": now,
+                }
+                for r in fresh
+            ],
+        )
+        connection.execute(
+            _SET_AGENT,
+            [{"agent": r.agent_id, "f": r.fitness, "e": r.evaluations} for r in fresh],
+        )
+        return fresh
 
     def finish_generation(
         self, generation: int, decide: Callable[[Any, list[TunedAgent]], Decision]

@@ -21,7 +21,10 @@ from ..models.convert import core_of
 _agent, _core = Agent.__table__, Core.__table__
 _new = bindparam("agents", expanding=True)
 _INSERT_AGENT = insert(_agent).values(
-    **{c: bindparam(c) for c in ("population_id", "serial", "parent_id", "born_generation")}
+    **{
+        c: bindparam(c)
+        for c in ("population_id", "serial", "parent_id", "born_generation", "species")
+    }
 )
 _AGENTS = select(_agent.c.serial, _agent.c.id).where(
     _agent.c.population_id == bindparam("p"),
@@ -60,6 +63,7 @@ def clone_offspring(
     population_id: int,
     offspring: Sequence[tuple[int, int]],
     born_generation: int,
+    species: str | None = None,
 ) -> dict[int, tuple[int, int]]:
     """New agents (serial, parent agent id), each an exact copy of its parent's genotype, with
     parent_id set (lineage) and no fitness until tuned; returns serial -> (agent id, core id).
@@ -74,6 +78,7 @@ def clone_offspring(
                 "serial": serial,
                 "parent_id": parent,
                 "born_generation": born_generation,
+                "species": species,
             }
             for serial, parent in offspring
         ],

@@ -68,6 +68,12 @@ class ScapeSpec:
     paper: str | None = None  # the paper's table this scape reproduces (analysis/paper.py)
     # Families whose ports depend on the options (function scapes): options -> (sensors, actuators)
     ports: Callable[[Mapping[str, Any]], tuple[tuple[Port, ...], tuple[Port, ...]]] | None = None
+    # How a run of this scape evolves: "generational" (private scapes, evolution/driver.py) or
+    # "steady" (a public world many agents share, evolution/steady.py).
+    driver: str = "generational"
+    species: tuple[str, ...] = ()  # steady-state scapes: the species that co-evolve in the world
+    # The sensors seed agents start connected to, from the options, when seed_sensors is empty.
+    seed_sensors: Callable[[Mapping[str, Any]], tuple[str, ...]] | None = None
 
     def morphology(self, options: Mapping[str, Any]) -> tuple[tuple[Port, ...], tuple[Port, ...]]:
         """(sensors, actuators) of a run with these scape options."""
@@ -235,6 +241,68 @@ for _name, _velocities, _damped, _bmm, _paper, _doc in (
             doc=_doc,
             kwargs={"velocities": _velocities, "damped": _damped},
             paper=_paper,
+        )
+    )
+
+_FLATLAND_DEFAULTS = {  # the paper's §8.1 set-up
+    "population_size": 10,
+    "base_max_mistakes": 20,
+    "activations": ["tanh", "sin", "linear", "gaussian", "sqrt", "absolute", "log"],
+    "sensor_tag_probability": 0.1,
+    "actuator_tag_probability": 0.1,
+    "max_generations": 1,  # no generations in a steady-state run
+}
+
+
+def _world_problem(value: Any) -> str | None:
+    from .flatland.config import FlatlandConfig  # a leaf module: dataclasses only
+
+    if not isinstance(value, Mapping):
+        return f"must be a table of world constants, got {value!r}"
+    try:
+        FlatlandConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
+    except (TypeError, ValueError) as err:
+        return f"is not a valid world: {err} (docs/flatland-world.md lists the constants)"
+    return None
+
+
+_FLATLAND_OPTIONS = {
+    "world": Option(
+        {},
+        "world constants to change, e.g. {max_age = 5000, plants = 20} (docs/flatland-world.md)",
+        check=_world_problem,
+    ),
+    "sensors": Option(
+        "range+color",
+        "what seed agents start connected to: 'range+color', or 'range' (they must evolve a "
+        "link to the color sensor, add_sensor_tag)",
+        ("range+color", "range"),
+    ),
+}
+for _name, _species, _poison, _budget, _doc in (
+    ("flatland-food", ("prey",), 0, 25_000, "Flatland food gathering (paper §8.2)"),
+    ("flatland-poison", ("prey",), 10, 50_000, "Flatland dangerous food gathering (paper §8.3)"),
+    (
+        "flatland-predprey",
+        ("prey", "predator"),
+        0,
+        100_000,
+        "Flatland predators vs prey, two co-evolving species (paper §8.4)",
+    ),
+):
+    register(
+        ScapeSpec(
+            _name,
+            (Port("range", 5), Port("color", 5)),
+            (Port("two_wheels", 2),),
+            entry_point="dxnn_db.sims.flatland.scape:FlatlandScape",
+            defaults={**_FLATLAND_DEFAULTS, "max_evaluations": _budget},
+            options=_FLATLAND_OPTIONS,
+            doc=_doc,
+            kwargs={"species": _species, "poison": _poison},
+            driver="steady",
+            species=_species,
+            seed_sensors=lambda options: tuple(options.get("sensors", "range+color").split("+")),
         )
     )
 

@@ -36,6 +36,7 @@ from dxnn_db.models import (
     Sensor,
     Synapse,
 )
+from dxnn_db.models.world import Life, PoolEntry, WorldStat
 from dxnn_db.store import VERSION_TABLE
 
 
@@ -113,6 +114,39 @@ def _core(**values):
 
 def _synapse(**fields):
     return lambda core_id: synapse(core_id, **fields)
+
+
+def _owner(core_id: int) -> dict:
+    """The agent and population of the core, as subqueries (for the steady-state rows)."""
+    agent = select(Core.agent_id).where(Core.id == core_id).scalar_subquery()
+    population = (
+        select(Agent.population_id).join(Core, Core.agent_id == Agent.id).where(Core.id == core_id)
+    ).scalar_subquery()
+    return {"agent_id": agent, "population_id": population}
+
+
+def _life(**fields):
+    row = dict(
+        species="prey", evaluation=1, phase=0, start_step=0, end_step=9, fitness=1.0,
+        plants=1, poison=0, prey=0, cause="energy",
+    )  # fmt: skip
+    return lambda core_id: insert(Life).values(**_owner(core_id), **{**row, **fields})
+
+
+def _pool(**fields):
+    row = dict(species="prey", fitness=1.0, entered_at=5, left_at=None, left_reason=None)
+    return lambda core_id: insert(PoolEntry).values(**_owner(core_id), **{**row, **fields})
+
+
+def _world_stat(**fields):
+    row = dict(
+        species="prey", evaluations=500, step=99, living=10, pool_size=3, mean_fitness=1.0,
+        max_fitness=2.0, pool_best=None, mean_neurons=2.0, diversity=4, mean_life_fitness=None,
+        wall_time=0.1,
+    )  # fmt: skip
+    return lambda core_id: insert(WorldStat).values(
+        population_id=_owner(core_id)["population_id"], **{**row, **fields}
+    )
 
 
 CHECKS = {
@@ -214,6 +248,22 @@ CHECKS = {
     ),
     "weight-count": Check(
         "ck_synapse_weight_count", _synapse(**BLOCK), _synapse(**{**BLOCK, "weights": [1]})
+    ),
+    "life-species": Check("ck_life_species", _life(species="predator"), _life(species="plant")),
+    "life-cause": Check("ck_life_cause", _life(cause="eaten"), _life(cause="boredom")),
+    "pool-species": Check("ck_dead_pool_species", _pool(), _pool(species="plant")),
+    "pool-exit": Check(
+        "ck_dead_pool_exit",
+        _pool(left_at=9, left_reason="dropped"),
+        _pool(left_at=9, left_reason="escaped"),
+    ),
+    "pool-left-without-reason": Check(
+        "ck_dead_pool_left_has_reason",
+        _pool(left_at=9, left_reason="reentered"),
+        _pool(left_at=9, left_reason=None),
+    ),
+    "stat-species": Check(
+        "ck_world_stat_species", _world_stat(species="predator"), _world_stat(species="x")
     ),
 }
 

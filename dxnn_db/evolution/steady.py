@@ -1,0 +1,500 @@
+"""The steady-state driver (spec §8, paper §8.1): agents of one or two species live together in one
+Flatland world, each life one evaluation, and dead agents compete in a dead pool (Augmented
+Competition) for the right to send a mutant — or, one time in ten, themselves — back in.
+
+- A living agent is tuned across its lives: each life runs its tuner's next candidate (the same
+  ask/tell strategies as the generational mode); after MaxMistakes consecutive non-improving lives
+  it dies for good with its best parameters, which are written to its rows.
+- Its species' dead pool keeps the PopulationSize best (the lowest dropped). A replacement's
+  parent is drawn from the whole pool by allotment; with probability 0.1 the parent re-enters
+  (leaving the pool, tuned anew from its stored weights), else a mutant clone is made by the SQL
+  mutation operators and enters. PopulationSize agents of each species are always alive.
+- Every life is a `life` row; statistics over the Total Population Set (dead pool + living) are a
+  `world_stat` row per species every 500 evaluations; every 100 evaluations a checkpoint stores
+  the world's state, every tuner's state and the driver's own (JSON).
+
+Exact resume: randomness comes only from keyed Generators (the world's, each agent's tuning and
+mutation streams, one stream per replacement); a retirement and its replacement are one fenced
+transaction keyed by the agent's tuning phase, the lives and statistics are written with the
+checkpoints. A run restarts from its latest checkpoint and replays: what it finds written already
+(a retirement, a newborn's rows) it keeps, so the database ends as an uninterrupted run's.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+from ..config import Config, from_stored
+from ..genotype import Genotype
+from ..models.convert import fingerprint_of, load_genotypes
+from ..models.storage import TuningWrite, find_population
+from ..models.world_storage import WorldStorage
+from ..mutators.clone import clone_offspring
+from ..mutators.phase import plan_mutation, write_mutations
+from ..rng import Purpose, generator
+from ..runtime.phenotype import Phenotype, compile_genotype
+from ..sims.flatland.world import World
+from ..sims.registry import scape_spec
+from ..store import Store
+from .lease import Lease
+from .selection import Candidate, draw_parent, pool_keep, rank
+from .tuning import Tuner, TuningProblem, restore, start
+
+Event = dict[str, Any]
+STAT_EVERY = 500  # evaluations between statistics rows (paper §8)
+# Evaluations between checkpoints (a crash loses at most this much work). The checkpoints at
+# multiples of STAT_EVERY are kept (a replay can start from any of them), others only until the
+# next one.
+CHECKPOINT_EVERY = 100
+REENTRY = 0.1  # the chance that a drawn parent re-enters itself (paper §8.1)
+PAUSE_VARIABLE = "DXNN_EVENT_PAUSE"  # test hook: seconds to sleep after in-transaction events
+SPECIES_KEY = {"prey": 0, "predator": 1}  # part of the replacement streams' keys
+
+
+@dataclass
+class Living:
+    """An agent in the world, between two of its lives or during one."""
+
+    agent_id: int
+    core_id: int
+    serial: int
+    species: str
+    phase: int  # its tuning phases so far: 0, +1 at each re-entry
+    genome: Genotype  # as stored: what its tuning started from
+    phenotype: Phenotype
+    tuner: Tuner
+    started: int  # the world step its current life began after
+
+
+@dataclass(frozen=True)
+class Member:
+    """A dead agent in its species' pool."""
+
+    agent_id: int
+    serial: int
+    fitness: float
+    genome: Genotype  # with its best parameters, as stored
+
+    @property
+    def candidate(self) -> Candidate:
+        return Candidate(self.serial, self.fitness, len(self.genome.neurons))
+
+
+class SteadyDriver:
+    def __init__(
+        self,
+        store: Store,
+        name: str,
+        *,
+        workers: int = 1,
+        on_event: Callable[[Event], None] | None = None,
+    ):
+        self.store = store
+        self.name = name
+        self.on_event = on_event or (lambda event: None)
+        with store.read() as session:
+            population = find_population(session, name)
+            self.population_id = population.id
+            self.scape = population.scape
+            self.seed = population.seed
+            self.config: Config = from_stored(population.scape, population.config)
+        self.spec = scape_spec(self.scape)
+        self.simulation = self.spec.make(self.config.scape)
+        self.lease = Lease(store, self.population_id, name)
+        self.storage = WorldStorage(store, self.population_id)
+        self._pause = float(os.environ.get(PAUSE_VARIABLE) or 0)
+        self.living: dict[int, Living] = {}  # serial -> agent
+        self.pools: dict[str, list[Member]] = {s: [] for s in self.spec.species}
+        self.evaluations = 0
+        self.next_serial = 0
+        self.lives: list[dict[str, Any]] = []  # since the last checkpoint
+        self.stats: list[dict[str, Any]] = []
+        self.period: dict[str, list[float]] = {s: [] for s in self.spec.species}
+        self._period_started = time.perf_counter()
+        self.world: World
+
+    def _emit(self, event: Event, *, in_transaction: bool = False) -> None:
+        self.on_event({"population": self.name, **event})
+        if in_transaction and self._pause:
+            time.sleep(self._pause)
+
+    # --- the run --------------------------------------------------------------------------------
+
+    def run(self):
+        from .driver import Summary
+
+        self.storage.fence = self.lease.acquire()
+        self._phases: dict[int, int] = {}  # serial -> its latest tuning phase, after re-entries
+        self._cores: dict[int, int] = {}  # agent id -> core id
+        self._prunable: int | None = None  # the last checkpoint, when the next one replaces it
+        try:
+            population = self.storage.population()
+            if population.stage != "done":
+                self._restore()
+                while self.evaluations < self.config.max_evaluations:
+                    self.lease.check()
+                    self._step()
+                self._finish()
+        finally:
+            self.lease.release()
+        population = self.storage.population()
+        champion = self.storage.champion_row()
+        summary = Summary(
+            name=self.name,
+            outcome=population.outcome or population.stage,
+            generation=0,
+            evaluations=population.evaluations,
+            champion_serial=population.champion_serial,
+            champion_fitness=champion.fitness if champion else None,
+            champion_neurons=champion.neuron_count if champion else None,
+        )
+        self._emit({"event": "done", **summary.__dict__})
+        return summary
+
+    def _step(self) -> None:
+        report = self.world.step()
+        before = self.evaluations
+        for life in report.deaths:
+            if self.evaluations >= self.config.max_evaluations:
+                break  # the budget ends the run at its last counted life
+            self.evaluations += 1
+            self._life_ended(life, report.step)
+            if self.evaluations % STAT_EVERY == 0:
+                self._record_period(report.step)
+        # Checkpoints fall between steps (every death of the step handled), the first one after
+        # every CHECKPOINT_EVERY evaluations; the final one is _finish's.
+        if before // CHECKPOINT_EVERY < self.evaluations // CHECKPOINT_EVERY and (
+            self.evaluations < self.config.max_evaluations
+        ):
+            self._checkpoint(
+                report.step, keep=before // STAT_EVERY < self.evaluations // STAT_EVERY
+            )
+
+    def _life_ended(self, life, step: int) -> None:
+        agent = self.living[life.serial]
+        agent.tuner.tell(life.fitness)
+        self.period[agent.species].append(life.fitness)
+        self.lives.append(
+            {
+                "agent_id": agent.agent_id,
+                "species": agent.species,
+                "evaluation": self.evaluations,
+                "phase": agent.phase,
+                "start_step": agent.started,
+                "end_step": step,
+                "fitness": life.fitness,
+                "plants": life.plants,
+                "poison": life.poison,
+                "prey": life.prey,
+                "cause": life.cause,
+            }
+        )
+        if agent.tuner.done:
+            del self.living[life.serial]
+            self._retire_and_replace(agent, step)
+        else:
+            self._enter(agent, step)
+
+    def _enter(self, agent: Living, step: int) -> None:
+        """The agent's next life: its tuner's next candidate enters the world (at the end of the
+        step, where the world spawns it)."""
+        agent.started = step
+        net = agent.phenotype.with_params(agent.tuner.ask())
+        sensors = [s.name for s in sorted(agent.genome.sensors, key=lambda s: s.number)]
+        self.world.add_robot(agent.species, agent.serial, net, sensors=sensors)
+        self.living[agent.serial] = agent
+
+    # --- dying for good, and what replaces it ---------------------------------------------------
+
+    def _retire_and_replace(self, agent: Living, step: int) -> None:
+        """One fenced transaction: the agent's best parameters, tuning row and death; its pool
+        entry (and who it pushes out); the replacement its species' pool sends in."""
+        best = agent.tuner.best_params
+        genome = agent.genome.with_values(*_changes(agent.phenotype, best))
+        member = Member(agent.agent_id, agent.serial, agent.tuner.best_fitness, genome)
+        pool = self.pools[agent.species]
+        kept, dropped = pool_keep(
+            [m.candidate for m in [*pool, member]], self.config.population_size
+        )
+        by_serial = {m.serial: m for m in [*pool, member]}
+        pool[:] = [by_serial[c.serial] for c in sorted(kept, key=lambda c: c.serial)]
+        rng = generator(
+            self.seed, self.evaluations, SPECIES_KEY[agent.species], Purpose.REPLACEMENT
+        )
+        parent = by_serial[draw_parent([m.candidate for m in pool], rng).serial]
+        reenters = rng.random() < REENTRY
+        with self.storage.write() as session:
+            connection = session.connection()
+            written = self.storage.phase_done(connection, agent.agent_id, agent.phase)
+            if not written:
+                self.storage.tunings_in(
+                    connection, agent.phase, [_tuning_write(agent, self.config)]
+                )
+                self.storage.retire(connection, agent.agent_id, self.evaluations)
+                self.storage.enter_pool(
+                    connection, agent.agent_id, agent.species, member.fitness, self.evaluations
+                )
+                for candidate in dropped:
+                    gone = by_serial[candidate.serial]
+                    self.storage.leave_pool(connection, gone.agent_id, self.evaluations, "dropped")
+            if reenters:
+                pool.remove(parent)
+                if not written:
+                    self.storage.revive(connection, parent.agent_id, self.evaluations)
+                newcomer = self._reentry(parent, agent.species)
+            else:
+                newcomer = self._mutant(connection, parent, agent.species, written)
+            self._emit(
+                {
+                    "event": "replacement",
+                    "evaluations": self.evaluations,
+                    "died": agent.serial,
+                    "parent": parent.serial,
+                    "serial": newcomer.serial,
+                    "reentry": reenters,
+                },
+                in_transaction=True,
+            )
+        self._enter(newcomer, step)
+
+    def _reentry(self, parent: Member, species: str) -> Living:
+        phases = self._phases.get(parent.serial, 0) + 1
+        self._phases[parent.serial] = phases
+        core_id = self._cores[parent.agent_id]
+        return self._living(parent.agent_id, core_id, parent.serial, species, phases, parent.genome)
+
+    def _mutant(self, connection, parent: Member, species: str, written: bool) -> Living:
+        serial = self.next_serial
+        self.next_serial += 1
+        existing = self.storage.agent_of_serial(connection, serial) if written else None
+        if existing is None:
+            made = clone_offspring(
+                connection,
+                self.population_id,
+                [(serial, parent.agent_id)],
+                self.evaluations,
+                species,
+            )
+            agent_id, core_id = made[serial]
+        else:  # made before a restart: the same rows, read back
+            agent_id, core_id = existing
+        rng = generator(self.seed, 0, serial, Purpose.MUTATION)
+        plan = plan_mutation(agent_id, core_id, parent.genome, self.config, rng)
+        if existing is None:
+            write_mutations(connection, [plan])
+        self._cores[agent_id] = core_id
+        genome = replace(plan.genome, label=f"{self.name}/{serial}")
+        return self._living(agent_id, core_id, serial, species, 0, genome)
+
+    def _living(self, agent_id, core_id, serial, species, phase, genome: Genotype) -> Living:
+        phenotype = compile_genotype(genome, self.config.weight_clamp)
+        problem = TuningProblem.of(phenotype, self.config, self.config.max_evaluations)
+        tuner = start(problem, generator(self.seed, phase, serial, Purpose.TUNING))
+        return Living(agent_id, core_id, serial, species, phase, genome, phenotype, tuner, 0)
+
+    # --- statistics and checkpoints -------------------------------------------------------------
+
+    def _record_period(self, step: int) -> None:
+        """A statistics row per species over the Total Population Set (dead pool + living)."""
+        now = time.perf_counter()
+        for species in self.spec.species:
+            living = [a for a in self.living.values() if a.species == species]
+            pool = self.pools[species]
+            fitness = [m.fitness for m in pool] + [
+                a.tuner.best_fitness for a in living if a.tuner.evaluations
+            ]
+            genomes = [m.genome for m in pool] + [a.genome for a in living]
+            lives = self.period[species]
+            row = {
+                "species": species,
+                "evaluations": self.evaluations,
+                "step": step,
+                "living": len(living),
+                "pool_size": len(pool),
+                "mean_fitness": sum(fitness) / len(fitness) if fitness else 0.0,
+                "max_fitness": max(fitness, default=0.0),
+                "pool_best": max((m.fitness for m in pool), default=None),
+                "mean_neurons": sum(len(g.neurons) for g in genomes) / len(genomes),
+                "diversity": len({fingerprint_of(g) for g in genomes}),
+                "mean_life_fitness": sum(lives) / len(lives) if lives else None,
+                "wall_time": now - self._period_started,
+            }
+            self.stats.append(row)
+            lives.clear()
+            self._emit({"event": "period", **row})
+        self._period_started = now
+
+    def _state(self) -> dict[str, Any]:
+        return {
+            "world": self.world.state(),
+            "evaluations": self.evaluations,
+            "next_serial": self.next_serial,
+            "living": [  # by serial: a checkpoint holds no database id
+                {
+                    "serial": a.serial,
+                    "species": a.species,
+                    "phase": a.phase,
+                    "started": a.started,
+                    "tuner": a.tuner.state(),
+                }
+                for a in sorted(self.living.values(), key=lambda a: a.serial)
+            ],
+            "pools": {
+                species: [[m.serial, m.fitness] for m in pool]
+                for species, pool in self.pools.items()
+            },
+            "phases": {str(serial): phase for serial, phase in self._phases.items()},
+            "period": self.period,
+            "prunable": self._prunable,
+        }
+
+    def _progress(self) -> dict[str, Any]:
+        champion = self._champion()
+        return {
+            "evaluations": self.evaluations,
+            "next_serial": self.next_serial,
+            "champion_serial": champion,
+        }
+
+    def _champion(self) -> int | None:
+        """The best agent of the first species in the Total Population Set (fitness, then fewer
+        neurons, then serial)."""
+        species = self.spec.species[0]
+        candidates = [m.candidate for m in self.pools[species]] + [
+            Candidate(a.serial, a.tuner.best_fitness, len(a.genome.neurons))
+            for a in self.living.values()
+            if a.species == species and a.tuner.evaluations
+        ]
+        return rank(candidates)[0].serial if candidates else None
+
+    def _checkpoint(self, step: int, keep: bool) -> None:
+        """`keep`: the first checkpoint after a statistics row stays for replays; any other is
+        deleted when the next one is written."""
+        drop, self._prunable = self._prunable, None if keep else self.evaluations
+        self.storage.checkpoint(
+            self.evaluations, step, self._state(), self.lives, self.stats, self._progress(), drop
+        )
+        self.lives, self.stats = [], []
+        self._emit({"event": "checkpoint", "evaluations": self.evaluations, "step": step})
+
+    def _finish(self) -> None:
+        """The budget is spent: the lives and statistics since the last checkpoint, the living
+        agents' best parameters so far (a tuning row each, still alive), and the outcome."""
+        with self.storage.write() as session:
+            connection = session.connection()
+            ongoing = [a for a in self.living.values() if a.tuner.evaluations]
+            for agent in ongoing:
+                if not self.storage.phase_done(connection, agent.agent_id, agent.phase):
+                    self.storage.tunings_in(
+                        connection, agent.phase, [_tuning_write(agent, self.config)]
+                    )
+        step = self.world.step_count
+        if self.evaluations % STAT_EVERY:
+            self._record_period(step)
+        drop, self._prunable = self._prunable, None
+        self.storage.checkpoint(
+            self.evaluations,
+            step,
+            self._state(),
+            self.lives,
+            self.stats,
+            {**self._progress(), "stage": "done", "outcome": "max_evaluations"},
+            drop,
+        )
+        self.lives, self.stats = [], []
+
+    # --- starting or continuing ---------------------------------------------------------------
+
+    def _restore(self) -> None:
+        """The world and every agent as the last checkpoint left them, or a new world."""
+        checkpoint = self.storage.latest_checkpoint()
+        if checkpoint is None:
+            self._start()
+            return
+        state = checkpoint.state
+        self.evaluations = state["evaluations"]
+        self.next_serial = state["next_serial"]
+        self._phases = {int(k): v for k, v in state["phases"].items()}
+        self._prunable = state["prunable"]
+        self.period = {s: list(v) for s, v in state["period"].items()}
+        serials = [entry["serial"] for entry in state["living"]]
+        serials += [serial for members in state["pools"].values() for serial, _ in members]
+        with self.storage.read() as connection:
+            ids = self.storage.agents_of_serials(connection, serials)
+            genomes = load_genotypes(connection, {ids[s]: f"{self.name}/{s}" for s in serials})
+        self._cores = {agent: core for agent, (core, _) in genomes.items()}
+        for species, members in state["pools"].items():
+            self.pools[species] = [
+                Member(ids[serial], serial, fitness, genomes[ids[serial]][1])
+                for serial, fitness in members
+            ]
+        controllers = {}
+        for entry in state["living"]:
+            agent_id = ids[entry["serial"]]
+            core_id, genome = genomes[agent_id]
+            phenotype = compile_genotype(genome, self.config.weight_clamp)
+            problem = TuningProblem.of(phenotype, self.config, self.config.max_evaluations)
+            tuner = restore(problem, entry["tuner"])
+            agent = Living(
+                agent_id,
+                core_id,
+                entry["serial"],
+                entry["species"],
+                entry["phase"],
+                genome,
+                phenotype,
+                tuner,
+                entry["started"],
+            )
+            self.living[agent.serial] = agent
+            controllers[(agent.species, agent.serial)] = phenotype.with_params(tuner.ask())
+        self.world = World.from_state(state["world"], controllers)
+
+    def _start(self) -> None:
+        population = self.storage.population()
+        self.next_serial = population.next_serial
+        from ..models import Agent
+
+        with self.store.read() as session:
+            agents = session.execute(
+                Agent.__table__.select()
+                .where(Agent.__table__.c.population_id == self.population_id)
+                .order_by(Agent.__table__.c.serial)
+            ).all()
+        labels = {a.id: f"{self.name}/{a.serial}" for a in agents}
+        with self.storage.read() as connection:
+            genomes = load_genotypes(connection, labels)
+        world_rng = generator(self.seed, 0, 0, Purpose.WORLD)
+        self.world = World(self.simulation.world_config, rng=world_rng)
+        for a in agents:
+            core_id, genome = genomes[a.id]
+            self._cores[a.id] = core_id
+            self._enter(self._living(a.id, core_id, a.serial, a.species, 0, genome), 0)
+
+
+def _changes(phenotype: Phenotype, params):
+    changes = phenotype.changes(params)
+    return changes.synapse_weights, changes.neuron_bias, changes.neuron_parameters
+
+
+def _tuning_write(agent: Living, config: Config) -> TuningWrite:
+    tuner = agent.tuner
+    weights, biases, learning = _changes(agent.phenotype, tuner.best_params)
+    return TuningWrite(
+        agent_id=agent.agent_id,
+        core_id=agent.core_id,
+        fitness=tuner.best_fitness,
+        evaluations=tuner.evaluations,
+        goal_evaluation=None,
+        best_evaluation=tuner.best_evaluation,
+        max_mistakes=tuner.problem.max_mistakes,
+        champion_test=None,
+        wall_time=0.0,  # lives interleave in one world: no phase has a wall time of its own
+        synapse_weights=weights,
+        neuron_bias=biases,
+        neuron_parameters=learning,
+    )
