@@ -28,6 +28,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
+import numpy as np
+
 from ..config import Config, from_stored
 from ..genotype import Genotype
 from ..models.convert import fingerprint_of, load_genotypes
@@ -78,6 +80,7 @@ class Member:
     serial: int
     fitness: float
     genome: Genotype  # with its best parameters, as stored
+    params: np.ndarray  # the same parameters in compiled order (for checkpoints)
 
     @property
     def candidate(self) -> Candidate:
@@ -125,8 +128,6 @@ class SteadyDriver:
     # --- the run --------------------------------------------------------------------------------
 
     def run(self):
-        from .driver import Summary
-
         self.storage.fence = self.lease.acquire()
         self._phases: dict[int, int] = {}  # serial -> its latest tuning phase, after re-entries
         self._cores: dict[int, int] = {}  # agent id -> core id
@@ -141,9 +142,16 @@ class SteadyDriver:
                 self._finish()
         finally:
             self.lease.release()
+        summary = self.summary()
+        self._emit({"event": "done", **summary.__dict__})
+        return summary
+
+    def summary(self):
+        from .driver import Summary
+
         population = self.storage.population()
         champion = self.storage.champion_row()
-        summary = Summary(
+        return Summary(
             name=self.name,
             outcome=population.outcome or population.stage,
             generation=0,
@@ -152,8 +160,6 @@ class SteadyDriver:
             champion_fitness=champion.fitness if champion else None,
             champion_neurons=champion.neuron_count if champion else None,
         )
-        self._emit({"event": "done", **summary.__dict__})
-        return summary
 
     def _step(self) -> None:
         report = self.world.step()
@@ -215,7 +221,7 @@ class SteadyDriver:
         entry (and who it pushes out); the replacement its species' pool sends in."""
         best = agent.tuner.best_params
         genome = agent.genome.with_values(*_changes(agent.phenotype, best))
-        member = Member(agent.agent_id, agent.serial, agent.tuner.best_fitness, genome)
+        member = Member(agent.agent_id, agent.serial, agent.tuner.best_fitness, genome, best.copy())
         pool = self.pools[agent.species]
         kept, dropped = pool_keep(
             [m.candidate for m in [*pool, member]], self.config.population_size
@@ -253,6 +259,7 @@ class SteadyDriver:
                     "event": "replacement",
                     "evaluations": self.evaluations,
                     "died": agent.serial,
+                    "fitness": member.fitness,
                     "parent": parent.serial,
                     "serial": newcomer.serial,
                     "reentry": reenters,
@@ -347,6 +354,15 @@ class SteadyDriver:
                 species: [[m.serial, m.fitness] for m in pool]
                 for species, pool in self.pools.items()
             },
+            # The parameters each one's rows held at this checkpoint: a retirement after it may
+            # rewrite them (a living agent's, a re-entered one's); a restart must not see that.
+            "values": {
+                str(serial): params.tolist()
+                for serial, params in sorted(
+                    [(a.serial, a.phenotype.net.params) for a in self.living.values()]
+                    + [(m.serial, m.params) for pool in self.pools.values() for m in pool]
+                )
+            },
             "phases": {str(serial): phase for serial, phase in self._phases.items()},
             "period": self.period,
             "prunable": self._prunable,
@@ -425,55 +441,60 @@ class SteadyDriver:
         serials += [serial for members in state["pools"].values() for serial, _ in members]
         with self.storage.read() as connection:
             ids = self.storage.agents_of_serials(connection, serials)
-            genomes = load_genotypes(connection, {ids[s]: f"{self.name}/{s}" for s in serials})
-        self._cores = {agent: core for agent, (core, _) in genomes.items()}
+            stored = load_genotypes(connection, {ids[s]: f"{self.name}/{s}" for s in serials})
+        self._cores = {agent: core for agent, (core, _) in stored.items()}
+        genomes, phenotypes = {}, {}
+        for serial in serials:
+            genome = stored[ids[serial]][1]
+            compiled = compile_genotype(genome, self.config.weight_clamp)
+            params = np.array(state["values"][str(serial)], dtype=compiled.net.params.dtype)
+            if not np.array_equal(params, compiled.net.params):  # rewritten after the checkpoint
+                genome = genome.with_values(*_changes(compiled, params))
+                compiled = compile_genotype(genome, self.config.weight_clamp)
+            genomes[serial], phenotypes[serial] = genome, compiled
         for species, members in state["pools"].items():
             self.pools[species] = [
-                Member(ids[serial], serial, fitness, genomes[ids[serial]][1])
+                Member(ids[serial], serial, fitness, genomes[serial], phenotypes[serial].net.params)
                 for serial, fitness in members
             ]
         controllers = {}
         for entry in state["living"]:
-            agent_id = ids[entry["serial"]]
-            core_id, genome = genomes[agent_id]
-            phenotype = compile_genotype(genome, self.config.weight_clamp)
+            serial = entry["serial"]
+            phenotype = phenotypes[serial]
             problem = TuningProblem.of(phenotype, self.config, self.config.max_evaluations)
             tuner = restore(problem, entry["tuner"])
             agent = Living(
-                agent_id,
-                core_id,
-                entry["serial"],
+                ids[serial],
+                self._cores[ids[serial]],
+                serial,
                 entry["species"],
                 entry["phase"],
-                genome,
+                genomes[serial],
                 phenotype,
                 tuner,
                 entry["started"],
             )
-            self.living[agent.serial] = agent
-            controllers[(agent.species, agent.serial)] = phenotype.with_params(tuner.ask())
+            self.living[serial] = agent
+            controllers[(agent.species, serial)] = phenotype.with_params(tuner.ask())
         self.world = World.from_state(state["world"], controllers)
 
     def _start(self) -> None:
-        population = self.storage.population()
-        self.next_serial = population.next_serial
-        from ..models import Agent
-
-        with self.store.read() as session:
-            agents = session.execute(
-                Agent.__table__.select()
-                .where(Agent.__table__.c.population_id == self.population_id)
-                .order_by(Agent.__table__.c.serial)
-            ).all()
-        labels = {a.id: f"{self.name}/{a.serial}" for a in agents}
+        """A new world with the seed agents (serials below the population's first next_serial;
+        a run that died before its first checkpoint may have made mutants already: they wait
+        to be read back when the replay makes them)."""
+        self.next_serial = self.storage.population().next_serial
+        seeds = range(self.next_serial)
         with self.storage.read() as connection:
-            genomes = load_genotypes(connection, labels)
-        world_rng = generator(self.seed, 0, 0, Purpose.WORLD)
-        self.world = World(self.simulation.world_config, rng=world_rng)
-        for a in agents:
-            core_id, genome = genomes[a.id]
-            self._cores[a.id] = core_id
-            self._enter(self._living(a.id, core_id, a.serial, a.species, 0, genome), 0)
+            ids = self.storage.agents_of_serials(connection, seeds)
+            genomes = load_genotypes(connection, {ids[s]: f"{self.name}/{s}" for s in seeds})
+        self.world = World(
+            self.simulation.world_config, rng=generator(self.seed, 0, 0, Purpose.WORLD)
+        )
+        for serial in seeds:
+            core_id, genome = genomes[ids[serial]]
+            self._cores[ids[serial]] = core_id
+            species = self.spec.species[serial // self.config.population_size]
+            self._enter(self._living(ids[serial], core_id, serial, species, 0, genome), 0)
 
 
 def _changes(phenotype: Phenotype, params):

@@ -28,12 +28,10 @@ from dxnn_db.store import open_store
 SMALL = ["population_size=3", "scape.world={max_age = 800}"]
 
 
-def _run(store, scape="flatland-food", budget=700, seed=4, sets=(), name=None, events=None):
+def _run(store, scape="flatland-food", budget=700, seed=4, sets=(), name=None, on_event=None):
     config = resolve(scape, sets=[*SMALL, f"max_evaluations={budget}", *sets])
     name, _ = new_population(store, scape, config, name=name, seed=seed)
-    summary = make_driver(
-        store, name, on_event=(events.append if events is not None else None)
-    ).run()
+    summary = make_driver(store, name, on_event=on_event).run()
     return name, summary
 
 
@@ -69,7 +67,7 @@ def test_allotments_are_the_papers_over_the_whole_pool():
 def food(tmp_path_factory):
     store = open_store(f"sqlite:///{tmp_path_factory.mktemp('steady') / 'food.sqlite'}")
     events: list = []
-    name, summary = _run(store, budget=1000, events=events)
+    name, summary = _run(store, budget=1000, on_event=events.append)
     yield store, name, summary, events
     store.dispose()
 
@@ -258,3 +256,56 @@ def test_ten_sigkills_resume_to_the_uninterrupted_run_row_for_row(db_url, dxnn):
         population = session.scalars(select(Population).where(Population.name == "killed")).one()
         assert population.stage == "done" and population.evaluations == 2200
     store.dispose()
+
+
+class _Crash(Exception):
+    pass
+
+
+def _crashed_and_resumed(store, sets, crash, budget, seed=4) -> None:
+    """Run "crashed" until `crash(event)` raises _Crash (in a replacement's transaction: that one
+    is rolled back, all before it kept), resume it, and compare it with the "whole" run."""
+    whole, _ = _run(store, budget=budget, seed=seed, name="whole", sets=sets)
+    with pytest.raises(_Crash):
+        _run(store, budget=budget, seed=seed, name="crashed", sets=sets, on_event=crash)
+    make_driver(store, "crashed").run()
+    assert world_snapshot(store, "crashed") == world_snapshot(store, whole)
+
+
+def test_a_crash_before_the_first_checkpoint_replays_from_the_seeds(sqlite_store):
+    """The mutants made before the crash are in the rows; the restart starts the world anew with
+    the seed agents only and reads the mutants back when it makes them again."""
+
+    def crash(event):
+        assert event["event"] != "checkpoint"
+        if event["event"] == "replacement" and event["evaluations"] >= 60:
+            raise _Crash
+
+    _crashed_and_resumed(sqlite_store, [], crash, budget=300)
+
+
+def test_a_restart_does_not_see_rows_rewritten_after_its_checkpoint(sqlite_store, monkeypatch):
+    """A pool member re-enters and retires again between two checkpoints (its rows rewritten
+    with the new phase's best), then the run crashes: the restart takes the pool member's
+    parameters from the checkpoint, not from the rows."""
+    reentered: dict[int, float] | None = None  # since the last checkpoint: serial -> fitness
+    best: dict[int, float] = {}  # serial -> fitness at its last retirement
+    armed = []
+
+    def crash(event):
+        nonlocal reentered
+        if event["event"] == "checkpoint":
+            reentered = {}
+        elif event["event"] == "replacement":
+            died, fitness = event["died"], event["fitness"]
+            if armed:
+                raise _Crash  # the re-entered agent's second retirement is committed
+            if reentered is not None and fitness > reentered.get(died, math.inf):
+                armed.append(died)  # it improved: its rows now hold other parameters
+            best[died] = fitness
+            if event["reentry"] and reentered is not None:
+                reentered[event["serial"]] = best[event["serial"]]
+
+    # Short tuning phases and checkpoints far apart: a whole phase fits between two.
+    monkeypatch.setattr(steady, "CHECKPOINT_EVERY", steady.STAT_EVERY)
+    _crashed_and_resumed(sqlite_store, ["base_max_mistakes=2"], crash, budget=1000, seed=2)
