@@ -26,7 +26,7 @@ ENV_VAR = "DXNN_DB"
 VERSION_TABLE = "dxnn_alembic_version"
 # The newest migration in migrations/versions (tests/store/test_migrations.py checks it), so that
 # opening a current database needs no Alembic.
-SCHEMA_HEAD = "0006"
+SCHEMA_HEAD = "0007"
 CONNECT_TIMEOUT_S = 5
 SQLITE_BUSY_TIMEOUT_MS = 60_000
 # Key of the PostgreSQL advisory lock that serialises schema creation between processes.

@@ -32,6 +32,14 @@ seed_option = click.option(
     show_default=True,
     help="Seed of the first run; run i uses seed + i.",
 )
+executor_option = click.option(
+    "--executor",
+    type=click.Choice(["local", "queue"]),
+    default="local",
+    show_default=True,
+    help="local: runs in this machine's processes (--workers); queue: one job per run for "
+    "`dxnn worker` processes on any machine (PostgreSQL only; --workers is then unused).",
+)
 SUMMARY_HEADER = ["solved", "mean ev", "median", "std", "neurons (min-max)", "generalization"]
 
 
@@ -40,7 +48,7 @@ def bench() -> None:
     """Benchmarks: the paper's tables and figures, run and printed beside its figures."""
 
 
-def _run_batches(store, batches, workers: int, quiet: bool) -> float:
+def _run_batches(store, batches, workers: int, quiet: bool, executor: str = "local") -> float:
     """Run the batches with a progress bar; returns the wall time."""
     from rich.progress import (
         BarColumn,
@@ -52,6 +60,10 @@ def _run_batches(store, batches, workers: int, quiet: bool) -> float:
 
     from ..evolution import experiments
 
+    if executor == "queue":
+        from ..evolution.queue import require_queue
+
+        require_queue(store)
     total = sum(len(b.seeds) for b in batches)
     started = time.perf_counter()
     solved = 0
@@ -73,7 +85,7 @@ def _run_batches(store, batches, workers: int, quiet: bool) -> float:
             solved += summary.outcome == "solved"
             bar.update(task, advance=1, description=f"runs ({solved} solved)")
 
-        experiments.run(store, batches, workers, on_done)
+        experiments.run(store, batches, workers, on_done, executor)
     return time.perf_counter() - started
 
 
@@ -81,12 +93,13 @@ def _run_batches(store, batches, workers: int, quiet: bool) -> float:
 @click.option("--task", type=TASKS, required=True)
 @runs_option
 @workers_option
+@executor_option
 @seed_option
 @set_option
 @format_option
 @click.option("--explain", is_flag=True, help="Also say where the evaluations went.")
 @db_option
-def dpb(task, runs, workers, seed, sets, output, explain, db_url) -> None:
+def dpb(task, runs, workers, executor, seed, sets, output, explain, db_url) -> None:
     """Double pole balancing: RUNS seeded runs of TASK beside the paper's Table 1 or 2."""
     from ..analysis.report import run_records, spending, summarise
     from ..analysis.tables import count_cell, format_table, summary_cells
@@ -97,7 +110,7 @@ def dpb(task, runs, workers, seed, sets, output, explain, db_url) -> None:
     config = resolve(task, sets=sets)
     batch = experiments.Batch(task, config, tuple(range(seed, seed + runs)))
     store = opened(db_url)
-    seconds = _run_batches(store, [batch], workers, quiet=output == "json")
+    seconds = _run_batches(store, [batch], workers, quiet=output == "json", executor=executor)
     with store.read() as session:
         records = run_records(session, batch.names)
         ours = summarise(records)
@@ -168,11 +181,12 @@ def _setting_label(setting: dict) -> str:
 @click.option("--task", type=TASKS, default="dpb-nv-damped", show_default=True)
 @click.option("--runs", type=click.IntRange(1), default=10, show_default=True)
 @workers_option
+@executor_option
 @seed_option
 @set_option
 @format_option
 @db_option
-def ablation(study, task, runs, workers, seed, sets, output, db_url) -> None:
+def ablation(study, task, runs, workers, executor, seed, sets, output, db_url) -> None:
     """The paper's Tables 3 (bmm), 4 (popsize) and 5 (rim): one batch per setting."""
     from ..analysis.report import run_records, summarise
     from ..analysis.tables import count_cell, format_table, summary_cells
@@ -187,7 +201,7 @@ def ablation(study, task, runs, workers, seed, sets, output, db_url) -> None:
         for setting in settings
     ]
     store = opened(db_url)
-    seconds = _run_batches(store, batches, workers, quiet=output == "json")
+    seconds = _run_batches(store, batches, workers, quiet=output == "json", executor=executor)
     with store.read() as session:
         results = [
             (setting, summarise(run_records(session, batch.names)))
@@ -250,6 +264,7 @@ def ablation(study, task, runs, workers, seed, sets, output, db_url) -> None:
     "--sizes", default="10,20,50,100", show_default=True, help="Population sizes, comma-separated."
 )
 @workers_option
+@executor_option
 @seed_option
 @click.option(
     "-o",
@@ -261,7 +276,7 @@ def ablation(study, task, runs, workers, seed, sets, output, db_url) -> None:
 )
 @set_option
 @db_option
-def diversity(runs, sizes, workers, seed, png, sets, db_url) -> None:
+def diversity(runs, sizes, workers, executor, seed, png, sets, db_url) -> None:
     """Figs 8-9: Minimum Diversity per generation on dpb-nv-damped (a PNG plot and a table)."""
     from ..analysis.plots import diversity_by_generation_plot, require_plotting
     from ..analysis.status import diversity_by_generation
@@ -291,7 +306,7 @@ def diversity(runs, sizes, workers, seed, png, sets, db_url) -> None:
         for size, functions in settings
     ]
     store = opened(db_url)
-    _run_batches(store, batches, workers, quiet=False)
+    _run_batches(store, batches, workers, quiet=False, executor=executor)
     with store.read() as session:
         curves = {
             setting: diversity_by_generation(session, batch.names)

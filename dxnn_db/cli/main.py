@@ -27,6 +27,7 @@ COMMANDS = {
     "import": "genotypes:import_command",
     "db": "db:db",
     "bench": "bench:bench",
+    "worker": "worker:worker",
     "replay": "replay:replay",
     "sql": "analysis:sql",
     "lineage": "analysis:lineage",

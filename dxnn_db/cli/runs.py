@@ -23,6 +23,15 @@ workers_option = click.option(
     show_default=True,
     help="Processes tuning agents in parallel (the result does not depend on it).",
 )
+executor_option = click.option(
+    "--executor",
+    type=click.Choice(["local", "queue"]),
+    default="local",
+    show_default=True,
+    help="local: tune in this machine's processes (--workers); queue: defer the tuning to "
+    "`dxnn worker` processes on any machine through the job queue in the database (PostgreSQL "
+    "only; --workers is then unused). The result is the same.",
+)
 
 
 class _Progress:
@@ -116,27 +125,72 @@ class _Progress:
         return table
 
 
-def _run(store, name: str, workers: int, progress: str) -> None:
+def _run(store, name: str, workers: int, progress: str, executor: str = "local") -> None:
+    from sqlalchemy.exc import DBAPIError
+
     from ..analysis.queries import find_population
     from ..config import from_stored
+    from ..errors import UserError
     from ..evolution.runs import make_driver
 
     with store.read() as session:
         population = find_population(session, name)
         config = from_stored(population.scape, population.config)
+    again = f"dxnn resume {name}" + (" --executor queue" if executor == "queue" else "")
     with _Progress(progress, config.max_evaluations, config.max_generations) as show:
         try:
-            summary = make_driver(store, name, workers=workers, on_event=show).run()
+            driver = make_driver(store, name, workers=workers, on_event=show)
+            summary = driver.run() if executor == "local" else _through_queue(driver)
         except KeyboardInterrupt:
-            click.echo(
-                f"\ninterrupted; nothing is lost: continue with `dxnn resume {name}`", err=True
-            )
+            click.echo(f"\ninterrupted; nothing is lost: continue with `{again}`", err=True)
             raise SystemExit(130) from None
+        except DBAPIError as err:
+            if not _lost_connection(store, err):
+                raise
+            detail = str(err.orig).strip().splitlines()[0] if err.orig else type(err).__name__
+            raise UserError(
+                f"lost the database ({detail}); nothing committed is lost: when it is back, "
+                f"continue with `{again}`"
+            ) from None
     if progress != "jsonl":
-        _print_summary(summary)
+        _print_summary(summary, steady=type(driver).__name__ == "SteadyDriver")
 
 
-def _print_summary(summary) -> None:
+def _through_queue(driver):
+    """The run with its work fanned out through the queue: a generational run's agents go out as
+    jobs; a steady-state (Flatland) run shares one world, so it is one sequential job."""
+    from ..evolution.driver import Driver
+
+    if type(driver) is Driver:
+        return Driver(driver.store, driver.name, executor="queue", on_event=driver.on_event).run()
+    from ..evolution.queue.coordinator import run_batch
+
+    click.echo(
+        f"{driver.name} runs as one job (its world is one process): a `dxnn worker` takes it",
+        err=True,
+    )
+    for _ in run_batch(driver.store, [driver.name]):
+        pass
+    return driver.summary()
+
+
+def _lost_connection(store, err) -> bool:
+    """A PostgreSQL server gone or restarted (SQLite's OperationalErrors are something else)."""
+    from sqlalchemy.exc import InterfaceError, OperationalError
+
+    return store.backend == "postgresql" and (
+        err.connection_invalidated or isinstance(err, OperationalError | InterfaceError)
+    )
+
+
+def _require_executor(store, executor: str) -> None:
+    if executor == "queue":
+        from ..evolution.queue import require_queue
+
+        require_queue(store)
+
+
+def _print_summary(summary, steady: bool = False) -> None:
     outcome = {
         "solved": "solved",
         "max_evaluations": "stopped at the evaluation limit",
@@ -144,8 +198,9 @@ def _print_summary(summary) -> None:
     }.get(summary.outcome, summary.outcome)
     agent = f"{summary.name}/{summary.champion_serial}"
     click.echo(
-        f"{summary.name}: {outcome} in generation {summary.generation} after "
-        f"{summary.evaluations:,} evaluations\n"
+        f"{summary.name}: {outcome}"
+        + ("" if steady else f" in generation {summary.generation}")
+        + f" after {summary.evaluations:,} evaluations\n"
         f"champion {agent}: fitness {summary.champion_fitness:.6g}, "
         f"{summary.champion_neurons} neurons\n"
         f"inspect it: dxnn show {agent} --tuples    export it: dxnn export {agent} -o champion.json"
@@ -161,6 +216,7 @@ def _print_summary(summary) -> None:
 @click.option("--max-evaluations", type=click.IntRange(1), help="Stop after N evaluations.")
 @click.option("--max-generations", type=click.IntRange(1), help="Stop after N generations.")
 @workers_option
+@executor_option
 @progress_option
 @db_option
 def run(
@@ -172,6 +228,7 @@ def run(
     max_evaluations,
     max_generations,
     workers,
+    executor,
     progress,
     db_url,
 ) -> None:
@@ -189,22 +246,25 @@ def run(
     }
     config = resolve(scape, config_file, sets, overrides)
     store = opened(db_url)
+    _require_executor(store, executor)
     name, _ = new_population(store, scape, config, name=name, seed=seed)
     if progress != "jsonl":
         click.echo(f"population {name}: {scape}, seed stored; resume it with `dxnn resume {name}`")
-    _run(store, name, workers, progress)
+    _run(store, name, workers, progress, executor)
 
 
 @click.command()
 @click.argument("name")
 @workers_option
+@executor_option
 @progress_option
 @db_option
-def resume(name, workers, progress, db_url) -> None:
+def resume(name, workers, executor, progress, db_url) -> None:
     """Continue population NAME from where it stopped (same result as an uninterrupted run)."""
     from ..analysis.queries import find_population
 
     store = opened(db_url)
+    _require_executor(store, executor)
     with store.read() as session:
         population = find_population(session, name)
         if population.stage == "done":
@@ -212,7 +272,7 @@ def resume(name, workers, progress, db_url) -> None:
                 f"population {name} is finished ({population.outcome}); `dxnn status {name}`"
             )
             return
-    _run(store, name, workers, progress)
+    _run(store, name, workers, progress, executor)
 
 
 @click.command()
@@ -229,7 +289,12 @@ def status(name, output, db_url) -> None:
         if name is None:
             rows = population_rows(session)
         else:
-            row = population_detail(session, find_population(session, name))
+            population = find_population(session, name)
+            row = population_detail(session, population)
+            if store.backend == "postgresql":  # its jobs in the queue, if it has one
+                from ..evolution.queue.status import queue_status
+
+                row["queue"] = queue_status(session.connection(), population.id)
     if name is None:
         if output == "json":
             echo_json(rows)
@@ -253,6 +318,11 @@ def _print_detail(row: dict) -> None:
     )
     if row["champion"]:
         click.echo(f"champion {row['champion']}")
+    if row.get("queue"):
+        from ..evolution.queue.status import describe
+
+        for line in describe(row["queue"]):
+            click.echo(line)
     click.echo(
         "configuration: "
         + ", ".join(f"{key}={json.dumps(value)}" for key, value in row["config"].items())

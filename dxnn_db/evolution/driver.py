@@ -72,6 +72,7 @@ class Driver:
         name: str,
         *,
         workers: int = 1,
+        executor: str = "local",
         on_event: Callable[[Event], None] | None = None,
     ):
         from ..models.storage import find_population
@@ -79,6 +80,9 @@ class Driver:
         self.store = store
         self.name = name
         self.workers = max(1, workers)
+        # "local": this process (and `workers - 1` helpers) tunes; "queue": `dxnn worker`
+        # processes anywhere do, through the job queue in the database (evolution/queue).
+        self.executor = executor
         self.on_event = on_event or (lambda event: None)
         with store.read() as session:
             population = find_population(session, name)
@@ -101,7 +105,14 @@ class Driver:
     def run(self) -> Summary:
         self.storage.fence = self.lease.acquire()
         try:
-            pool = _ProcessPool(self.workers, self.scape, self.config) if self.workers > 1 else None
+            if self.executor == "queue":
+                from .queue.coordinator import QueueTuning
+
+                pool = QueueTuning(self.store, self.name, self.population_id, self.lease)
+            elif self.workers > 1:
+                pool = _ProcessPool(self.workers, self.scape, self.config)
+            else:
+                pool = None
             with pool or _InlinePool() as self._pool:
                 population = self.storage.population()
                 stage, generation = population.stage, population.generation
@@ -118,6 +129,8 @@ class Driver:
     # --- tune ----------------------------------------------------------------------------------
 
     def tune(self, generation: int) -> tuple[str, int]:
+        if self.executor == "queue":
+            return self._tune_by_queue(generation)
         with self.storage.read() as connection:
             population = self.storage.population(connection)
             self.storage.check_holder(population)  # after a take-over: stop before any work
@@ -149,6 +162,26 @@ class Driver:
                 self._write_back(generation, batch)
                 batch, flushed = [], time.monotonic()
         self._write_back(generation, batch)
+        return self._finish_generation(generation)
+
+    def _tune_by_queue(self, generation: int) -> tuple[str, int]:
+        """The agents go out as jobs; workers load, tune and write them (evolution/queue)."""
+        with self.storage.read() as connection:
+            self.storage.check_holder(self.storage.population(connection))
+            pending = self.storage.pending(generation, connection)
+        self._emit({"event": "tuning", "generation": generation, "agents": len(pending)})
+        for tuned in self._pool.tune_generation(generation, pending):
+            self._genomes.pop(tuned.agent_id, None)  # its tuned weights are in the rows only
+            self._emit(
+                {
+                    "event": "tuned",
+                    "generation": generation,
+                    "serial": tuned.serial,
+                    "fitness": tuned.fitness,
+                    "evaluations": tuned.evaluations,
+                    "goal": tuned.goal_evaluation is not None,
+                }
+            )
         return self._finish_generation(generation)
 
     def _genotypes(

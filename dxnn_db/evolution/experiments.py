@@ -110,12 +110,23 @@ def run(
     batches: Batch | Sequence[Batch],
     workers: int = 1,
     on_done: Callable[[Summary, float], None] | None = None,
+    executor: str = "local",
 ) -> None:
     """Run every unfinished run of the batches, `workers` at a time: a run is the unit of
-    parallel work, and one pool of processes serves all the batches."""
+    parallel work, and one pool of processes serves all the batches. With the "queue" executor
+    each run is one job for the `dxnn worker` processes (evolution/queue), however many."""
     batches = [batches] if isinstance(batches, Batch) else list(batches)
     names = [name for batch in batches for name in prepare(store, batch)]
-    for summary, seconds in _results(store, names, workers):
+    if executor == "queue":
+        from .queue.coordinator import run_batch
+
+        results = (
+            (make_driver(store, name).summary(), seconds)
+            for name, seconds in run_batch(store, names)
+        )
+    else:
+        results = _results(store, names, workers)
+    for summary, seconds in results:
         if on_done is not None:
             on_done(summary, seconds)
 

@@ -44,6 +44,17 @@ class Fence:
 
 
 @dataclass(frozen=True)
+class EpochFence:
+    """What a queue worker holds while it writes a job's result: the lease epoch of the
+    coordinator that deferred the job (evolution/queue). A worker holds no lease token; its write
+    is kept only while that coordinator still holds the run."""
+
+    population_id: int
+    name: str
+    epoch: int
+
+
+@dataclass(frozen=True)
 class TunedAgent:
     agent_id: int
     serial: int
@@ -182,6 +193,12 @@ _TUNED = (
     )
     .order_by(_agent.c.serial)
 )
+_PENDING_AMONG = _PENDING.where(_agent.c.serial.in_(bindparam("serials", expanding=True)))
+_LIVING = (
+    select(_agent.c.serial)
+    .where(_agent.c.population_id == bindparam("p"), _agent.c.status == "alive")
+    .order_by(_agent.c.serial)
+)
 _ALREADY_TUNED = select(_tuning.c.agent_id).where(
     _tuning.c.generation == bindparam("g"),
     _tuning.c.agent_id.in_(bindparam("agents", expanding=True)),
@@ -234,9 +251,10 @@ _CORE_OF = select(_core.c.agent_id, _core.c.id).where(
 
 
 class RunStorage:
-    """A run's rows, for the process that holds its lease (`fence`; None only to read)."""
+    """A run's rows, for the process that holds its lease (`fence`; None only to read), or for
+    a queue worker writing a job's result (an `EpochFence`)."""
 
-    def __init__(self, store, population_id: int, fence: Fence | None = None):
+    def __init__(self, store, population_id: int, fence: Fence | EpochFence | None = None):
         self.store = store
         self.population_id = population_id
         self.fence = fence
@@ -254,6 +272,9 @@ class RunStorage:
     def check_fence(self, connection: Connection) -> None:
         if self.fence is None:
             raise RuntimeError("writing a run needs its lease")
+        if isinstance(self.fence, EpochFence):
+            self._check_epoch(connection, self.fence)
+            return
         renewed = connection.execute(
             _FENCE,
             {
@@ -268,6 +289,20 @@ class RunStorage:
                 connection.execute(
                     select(_population).where(_population.c.id == self.population_id)
                 ).one()
+            )
+
+    def _check_epoch(self, connection: Connection, fence: EpochFence) -> None:
+        """A worker's fence: the run's epoch is still the job's. The row stays share-locked to
+        the commit, so a take-over (which bumps the epoch) waits for this write or comes first."""
+        epoch = connection.execute(
+            select(_population.c.lease_epoch)
+            .where(_population.c.id == self.population_id)
+            .with_for_update(read=True)
+        ).scalar_one()
+        if epoch != fence.epoch:
+            raise LeaseLost(
+                f"{fence.name} was taken over since this job was deferred (epoch {epoch}, the "
+                f"job's {fence.epoch}): its result was not kept"
             )
 
     def check_holder(self, population: Any) -> None:
@@ -312,6 +347,20 @@ class RunStorage:
         """(agent id, serial) of every living agent without a tuning row for `generation`."""
         rows = self._reading(connection, _PENDING, {"p": self.population_id, "g": generation})
         return [(row.id, row.serial) for row in rows]
+
+    def pending_among(
+        self, generation: int, serials: Sequence[int], connection: Connection
+    ) -> list[tuple[int, int]]:
+        """`pending`, for the agents with these serials only (a queue job's chunk)."""
+        rows = connection.execute(
+            _PENDING_AMONG, {"p": self.population_id, "g": generation, "serials": list(serials)}
+        )
+        return [(row.id, row.serial) for row in rows]
+
+    def living_serials(self, connection: Connection | None = None) -> list[int]:
+        """The serials of the living agents, in order (a generation's are fixed once tuning
+        starts: the queue cuts them into jobs the same way every time)."""
+        return [row.serial for row in self._reading(connection, _LIVING, {"p": self.population_id})]
 
     def genotypes(
         self, labels: dict[int, str], connection: Connection | None = None
