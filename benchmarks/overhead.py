@@ -111,11 +111,11 @@ def xor_section(runs: int) -> None:
     )
 
 
-def _dpb_run(url: str, name: str, sets: list[str], seed: int, timed: bool):
-    """One DXNN run in this process: (wall, evaluations performed, seconds inside evaluate)."""
+def _dpb_run(store, name: str, sets: list[str], seed: int, timed: bool):
+    """One DXNN run in this process, on the section's open store as a batch's runs share theirs:
+    (wall, evaluations performed, seconds inside evaluate)."""
     from dxnn_db.sims.dpb.scape import DoublePole
 
-    store = open_store(url)
     name, _ = new_population(store, "dpb-v", resolve("dpb-v", sets=sets), name=name, seed=seed)
     inside = [0.0]
     original = DoublePole.evaluate
@@ -145,25 +145,25 @@ def _dpb_run(url: str, name: str, sets: list[str], seed: int, timed: bool):
             ),
             {"n": name},
         ).scalar()
-    store.dispose()
     return wall, performed, inside[0], summary.evaluations
 
 
 def dpb_section(runs: int) -> None:
-    url = _scratch()
+    store = open_store(_scratch())
     walls, baseline, scored = [], [], []
     rim_overhead, rim_episode = [], []
     for seed in range(1, runs + 1):
-        wall, *_ = _dpb_run(url, f"cmaes-{seed}", CMAES_SETTING, seed, timed=False)
+        wall, *_ = _dpb_run(store, f"cmaes-{seed}", CMAES_SETTING, seed, timed=False)
         walls.append(wall)
-        wall, *_ = _dpb_run(url, f"cmaes-scored-{seed}", CMAES_SETTING[1:], seed, timed=False)
+        wall, *_ = _dpb_run(store, f"cmaes-scored-{seed}", CMAES_SETTING[1:], seed, timed=False)
         scored.append(wall)
         started = time.perf_counter()
         peers.cmaes_run("dpb-v", seed, 1, False, False, 1.0, None, peers.MAX_EVALUATIONS)
         baseline.append(time.perf_counter() - started)
-        wall, performed, inside, _ = _dpb_run(url, f"rim-{seed}", [NO_SCORE], seed, timed=True)
+        wall, performed, inside, _ = _dpb_run(store, f"rim-{seed}", [NO_SCORE], seed, timed=True)
         rim_overhead.append((wall - inside) / performed)
         rim_episode.append(inside / performed)
+    store.dispose()
     _header(f"2. dpb-v, {runs} runs each (one process)", "DXNN", "baseline")
     us, them = statistics.median(walls), statistics.median(baseline)
     _row("cmaes tuning vs fixed-topology CMA-ES, run wall", us, them, "s", "<= 2x", us <= 2 * them)
