@@ -203,11 +203,13 @@ def batch_curves_plot(
     title: str,
     *,
     xlabel: str = "evaluations",
+    references: Mapping[str, float] | None = None,
 ) -> None:
     """One line per named curve {name: (x, mean, low, high)}, shaded between low and high.
 
     This is the paper's Figs 11-16: one line per version, the mean over its runs with a band
-    (low/high may be None for no band).
+    (low/high may be None for no band). `references` {label: y} adds dashed horizontal lines
+    (e.g. the most a diversity can be).
     """
     if not curves:
         _no_data(path, title)
@@ -220,6 +222,9 @@ def batch_curves_plot(
             axis.fill_between(xs, low, high, color=colour, alpha=0.15, linewidth=0)
         marker = "o" if len(xs) <= MARKERS_UP_TO else None
         axis.plot(xs, mean, color=colour, linewidth=1.8, marker=marker, markersize=3, label=name)
+    for index, (name, y) in enumerate((references or {}).items()):
+        style = ("--", ":", "-.")[index % 3]
+        axis.axhline(y, color="0.5", linewidth=1, linestyle=style, label=name)
     _style(axis, xlabel, ylabel, title, integer_x=xlabel == "generation")
     axis.legend(loc="best", fontsize=9)
     figure.tight_layout()

@@ -331,3 +331,9 @@ def diversity(runs, sizes, workers, executor, seed, png, sets, db_url) -> None:
         f"solved, so later generations average fewer runs); plot: {png}"
     )
     click.echo(format_table(header, rows))
+
+
+# The Flatland experiments (paper §8) live in their own module; it gets the shared options.
+from .flatland_bench import flatland_command  # noqa: E402 - after the options it is given
+
+bench.add_command(flatland_command(workers_option, executor_option, seed_option))

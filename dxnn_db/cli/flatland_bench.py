@@ -1,0 +1,313 @@
+"""`dxnn bench flatland`: the paper's §8 experiments — seeded runs of each version, its Figs 11-16
+as PNGs and a table beside the paper's claims.
+
+Each version is an ordinary batch (evolution/experiments.py), its runs named
+`bench-SCAPE-KEY-SEED`, so the same command again reuses the finished runs and resumes the others;
+`--report-only` reports what is finished without creating or running anything (a batch another
+process is running can be looked at while it runs).
+
+bench.py registers this command and hands it its --workers, --executor and --seed options: they
+are passed in, not imported, because importing bench.py from here would be an import cycle.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import click
+
+from ..errors import UserError
+from .common import console, db_option, echo_json, format_option, opened, set_option
+
+Decorator = Callable[[Callable], Callable]
+POLL_SECONDS = 2.0  # how often the progress bar reads the runs' evaluation counts
+# The keys each version sets: a --set of one of them would make two versions the same runs.
+VERSION_KEYS = (("population_size",), ("scape", "sensors"))
+
+
+def flatland_command(
+    workers_option: Decorator, executor_option: Decorator, seed_option: Decorator
+) -> click.Command:
+    """The `flatland` subcommand of `dxnn bench`, with bench.py's shared options."""
+
+    @click.command("flatland")
+    @click.option(
+        "--experiment",
+        required=True,
+        metavar="food|poison|predprey",
+        help="food gathering (§8.2), dangerous food gathering (§8.3) or predators vs prey (§8.4).",
+    )
+    @click.option(
+        "--runs",
+        type=click.IntRange(1),
+        default=10,
+        show_default=True,
+        help="Runs per version (the paper made 10).",
+    )
+    @click.option(
+        "--versions",
+        metavar="KEY,…",
+        default=None,
+        help="A subset of the versions, e.g. p10-range+color,p10-range (default: all; food and "
+        "poison: p10-range+color, p10-range, p20-range+color, p20-range; predprey: the p10 two).",
+    )
+    @seed_option
+    @workers_option
+    @executor_option
+    @set_option
+    @db_option
+    @click.option(
+        "-o",
+        "--output-dir",
+        "out_dir",
+        type=click.Path(file_okay=False, path_type=Path),
+        default=None,
+        help="Where the PNGs go (default: bench-flatland-EXPERIMENT).",
+    )
+    @format_option
+    @click.option("--quiet", is_flag=True, help="No progress bar.")
+    @click.option(
+        "--report-only",
+        is_flag=True,
+        help="Create and run nothing: report the runs already finished.",
+    )
+    def flatland(
+        experiment,
+        runs,
+        versions,
+        seed,
+        workers,
+        executor,
+        sets,
+        db_url,
+        out_dir,
+        output,
+        quiet,
+        report_only,
+    ) -> None:
+        """Flatland (paper §8): RUNS seeded runs of each version of EXPERIMENT, the paper's
+        Figs 11-16 as PNGs (mean over runs, band min-max) and a table beside its claims."""
+        from ..analysis import flatland as fl
+        from ..analysis.plots import require_plotting
+        from ..analysis.tables import format_table
+        from ..config import parse_set, resolve
+        from ..evolution import experiments
+
+        chosen = fl.experiment(experiment)
+        picked = fl.choose_versions(chosen, versions)
+        for assignment in sets:
+            _refuse_version_keys(parse_set, assignment)
+        batches = {
+            version: experiments.Batch(
+                chosen.scape,
+                resolve(chosen.scape, sets=[*version.sets, *sets]),
+                tuple(range(seed, seed + runs)),
+            )
+            for version in picked
+        }
+        require_plotting()  # before any run: the plots are half of the result
+        directory = out_dir or Path(f"bench-flatland-{experiment}")
+        store = opened(db_url)
+        seconds = 0.0
+        if not report_only:
+            seconds = _run(
+                store, list(batches.values()), workers, quiet or output == "json", executor
+            )
+        with store.read() as session:
+            found = {v: fl.load_runs(session, b.names) for v, b in batches.items()}
+        by_version = {
+            v: [found[v][n] for n in b.names if n in found[v]] for v, b in batches.items()
+        }
+        summaries = [
+            fl.summarise(version, species, by_version[version], runs)
+            for version in picked
+            for species in chosen.species
+        ]
+        plots = fl.render(chosen, by_version, directory)
+        budget = batches[picked[0]].config.max_evaluations
+        if output == "json":
+            echo_json(
+                {
+                    "experiment": chosen.name,
+                    "scape": chosen.scape,
+                    "budget": budget,
+                    "paper_budget": chosen.budget,
+                    "band": fl.BAND,
+                    "wall_seconds": seconds,
+                    "plots": [str(p) for p in plots],
+                    "paper": dict(chosen.paper),
+                    "versions": [
+                        {
+                            "key": version.key,
+                            "label": version.label,
+                            "population_size": version.population_size,
+                            "sensors": version.sensors,
+                            "batch": batch.key,
+                            "runs": [_run_json(found[version], name) for name in batch.names],
+                            "summary": {
+                                s.species: s.as_dict() for s in summaries if s.version == version
+                            },
+                            "curves": {
+                                species: fl.curves_json(by_version[version], species)
+                                for species in chosen.species
+                            },
+                        }
+                        for version, batch in batches.items()
+                    ],
+                }
+            )
+            return
+        click.echo(
+            f"{chosen.scape}: {chosen.title.lower()} (paper {chosen.section}), "
+            f"{budget:,} evaluations per run (paper: {chosen.budget:,}), {runs} runs per version "
+            f"from seed {seed}"
+            + (
+                "; report only"
+                if report_only
+                else f"; {seconds:.0f} s wall time for this invocation"
+            )
+        )
+        for version, batch in batches.items():
+            waiting = [_waiting(found[version], name, budget) for name in batch.names]
+            waiting = [w for w in waiting if w]
+            if waiting:
+                click.echo(f"  {version.key}: not finished: {'; '.join(waiting)}")
+        header, rows = fl.table(chosen, summaries)
+        click.echo(format_table(header, rows, left=(0, len(header) - 1)))
+        click.echo(
+            "adaptation: the first 500-evaluation point where the mean fitness reaches half its "
+            "gain from the first point to the last; diversity from the first point where every "
+            "run's Total Population Set is full (docs/flatland.md)"
+        )
+        click.echo(f"plots (mean over finished runs, band {fl.BAND}): {', '.join(map(str, plots))}")
+
+    return flatland
+
+
+def _refuse_version_keys(parse_set, assignment: str) -> None:
+    """A --set of population_size or scape.sensors would make the versions lie (or coincide)."""
+    try:
+        path, value = parse_set(assignment)
+    except UserError:
+        return  # resolve() reports a malformed assignment with the others
+    touches = tuple(path) in VERSION_KEYS or (
+        tuple(path) == ("scape",) and isinstance(value, dict) and "sensors" in value
+    )
+    if touches:
+        raise UserError(
+            f"--set {assignment}: each version sets population_size and scape.sensors itself; "
+            "choose versions with --versions instead"
+        )
+
+
+def _run_json(runs: dict, name: str) -> dict:
+    run = runs.get(name)
+    if run is None:
+        return {"name": name, "stage": "absent"}
+    return {
+        "name": name,
+        "seed": run.seed,
+        "stage": run.stage,
+        "evaluations": run.evaluations,
+        "wall_seconds": run.wall_seconds,
+        "species": {
+            species: {
+                "adaptation": part.adaptation,
+                "final": None
+                if part.final is None
+                else {k: getattr(part.final, k) for k in ("evaluations", *_FINAL)},
+                "best_life": part.best_life,
+                "color_agents": part.color_agents,
+                "tps_agents": part.tps_agents,
+            }
+            for species, part in run.species.items()
+        },
+    }
+
+
+_FINAL = ("mean_fitness", "max_fitness", "mean_neurons", "diversity", "living", "pool_size")
+
+
+def _waiting(runs: dict, name: str, budget: int) -> str | None:
+    run = runs.get(name)
+    if run is None:
+        return f"{name} not started"
+    if run.finished:
+        return None
+    return f"{name} at {run.evaluations:,} of {budget:,} evaluations"
+
+
+def _run(store, batches, workers: int, quiet: bool, executor: str) -> float:
+    """Run the batches' unfinished runs with a progress bar of evaluations (read from the runs'
+    rows every few seconds: a run writes its count at each checkpoint) and of runs done."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+    from sqlalchemy import func, select
+
+    from ..evolution import experiments
+    from ..models import Population
+
+    if executor == "queue":
+        from ..evolution.queue import require_queue
+
+        require_queue(store)
+    names = [name for batch in batches for name in batch.names]
+    total = sum(batch.config.max_evaluations * len(batch.seeds) for batch in batches)
+    runs_total = len(names)
+    started = time.perf_counter()
+    stop = threading.Event()
+
+    def evaluations() -> int:
+        with store.read() as session:
+            return session.scalar(
+                select(func.coalesce(func.sum(Population.evaluations), 0)).where(
+                    Population.name.in_(names)
+                )
+            )
+
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console(),
+        disable=quiet,
+        transient=True,
+    ) as bar:
+        task = bar.add_task("evaluations", total=total)
+        done = runs_total - sum(len(experiments.prepare(store, batch)) for batch in batches)
+
+        def describe() -> str:
+            return f"evaluations ({done}/{runs_total} runs done)"
+
+        bar.update(task, completed=evaluations(), description=describe())
+
+        def poll() -> None:
+            while not stop.wait(POLL_SECONDS):
+                bar.update(task, completed=evaluations())
+
+        def on_done(summary, seconds) -> None:
+            nonlocal done
+            done += 1
+            bar.update(task, description=describe())
+
+        poller = threading.Thread(target=poll, daemon=True) if not quiet else None
+        if poller:
+            poller.start()
+        try:
+            experiments.run(store, batches, workers, on_done, executor)
+        finally:
+            stop.set()
+            if poller:
+                poller.join()
+    return time.perf_counter() - started
