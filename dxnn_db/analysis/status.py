@@ -8,10 +8,10 @@ import socket
 from typing import Any
 
 from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, aliased
 
 from ..evolution.lease import holder_description, lease_is_free
-from ..models import Agent, GenerationStat, Population
+from ..models import Agent, GenerationStat, Population, Tuning
 
 
 def population_rows(session: Session, name: str | None = None) -> list[dict[str, Any]]:
@@ -27,8 +27,15 @@ def population_rows(session: Session, name: str | None = None) -> list[dict[str,
         .group_by(Agent.population_id)
         .subquery()
     )
+    champion = aliased(Agent)
     query = (
-        select(Population, GenerationStat.best_fitness, GenerationStat.diversity, alive.c.n)
+        select(
+            Population,
+            GenerationStat.best_fitness,
+            GenerationStat.diversity,
+            alive.c.n,
+            champion.fitness,
+        )
         .outerjoin(latest, latest.c.population_id == Population.id)
         .outerjoin(
             GenerationStat,
@@ -36,6 +43,11 @@ def population_rows(session: Session, name: str | None = None) -> list[dict[str,
             & (GenerationStat.generation == latest.c.g),
         )
         .outerjoin(alive, alive.c.population_id == Population.id)
+        .outerjoin(
+            champion,
+            (champion.population_id == Population.id)
+            & (champion.serial == Population.champion_serial),
+        )
         .order_by(Population.id)
     )
     if name is not None:
@@ -56,18 +68,100 @@ def population_rows(session: Session, name: str | None = None) -> list[dict[str,
                 if population.champion_serial is not None
                 else None
             ),
+            "champion_fitness": champion_fitness,
+            # the best fitness of the latest generation (a solved run's champion, the first to
+            # reach the goal, may be less fit: see champion_account)
             "best_fitness": best,
             "diversity": diversity,
             "running": None if lease_is_free(population, host) else holder_description(population),
             "created_at": population.created_at.isoformat(timespec="seconds"),
         }
-        for population, best, diversity, alive_count in session.execute(query)
+        for population, best, diversity, alive_count, champion_fitness in session.execute(query)
     ]
 
 
+def champion_account(session: Session, population: Population) -> dict[str, Any]:
+    """The champion beside the best fitness of the last recorded generation, and why they can
+    differ: a solved run's champion is the agent that reached the goal first by the lockstep
+    count (on the damped double pole: the first to pass the champion test, 100,000 steps and 200
+    of the 625 starts), which need not be the fittest; an unsolved run's champion is the fittest
+    (ties: fewer neurons, then the lower serial)."""
+    account: dict[str, Any] = {
+        "champion_fitness": None,
+        "champion_neurons": None,
+        "champion_test": None,
+        "champion_is": None,
+        "generation_best_fitness": None,
+        "generation_best_agent": None,
+    }
+    if population.champion_serial is None:
+        return account
+    agent = session.scalars(
+        select(Agent).where(
+            Agent.population_id == population.id, Agent.serial == population.champion_serial
+        )
+    ).one_or_none()
+    if agent is None:
+        return account
+    account["champion_fitness"] = agent.fitness
+    account["champion_neurons"] = agent.neuron_count
+    latest = session.scalars(
+        select(GenerationStat)
+        .where(GenerationStat.population_id == population.id)
+        .order_by(GenerationStat.generation.desc())
+        .limit(1)
+    ).first()
+    if latest is None:  # a steady-state run: no generations
+        account["champion_is"] = "the champion the run recorded"
+        return account
+    account["champion_test"] = session.scalar(
+        select(Tuning.champion_test).where(
+            Tuning.agent_id == agent.id, Tuning.generation == latest.generation
+        )
+    )
+    best = session.execute(
+        select(Agent.serial, Tuning.fitness)
+        .join(Tuning, Tuning.agent_id == Agent.id)
+        .where(Agent.population_id == population.id, Tuning.generation == latest.generation)
+        .order_by(Tuning.fitness.desc(), Agent.neuron_count, Agent.serial)
+        .limit(1)
+    ).first()
+    if best is not None:
+        account["generation_best_fitness"] = best.fitness
+        account["generation_best_agent"] = f"{population.name}/{best.serial}"
+    if latest.solved:
+        test = account["champion_test"] or {}
+        account["champion_is"] = (
+            "the first agent to pass the champion test (100,000 steps, then 200 of the 625 "
+            "starts), by the lockstep count"
+            if "generalization_test" in test
+            else "the first agent to reach the goal, by the lockstep count"
+        )
+    else:
+        account["champion_is"] = (
+            f"the fittest agent of generation {latest.generation} (ties: fewer neurons, then "
+            "the lower serial)"
+        )
+    return account
+
+
+def explain_champion(account: dict[str, Any]) -> str | None:
+    """One line saying why the champion's fitness is not the best shown, or None if it is."""
+    best, fitness = account["generation_best_fitness"], account["champion_fitness"]
+    if best is None or fitness is None or fitness >= best:
+        return None
+    return (
+        f"the champion is {account['champion_is']}; fitness ranks the evaluations, not the "
+        f"goal: {account['generation_best_agent']} has the generation's best fitness, "
+        f"{best:.6g}, without reaching the goal first"
+    )
+
+
 def population_detail(session: Session, population: Population) -> dict[str, Any]:
-    """The population's row, its stored configuration and every generation's statistics."""
+    """The population's row, its stored configuration, its champion beside the best fitness
+    (`champion_account`) and every generation's statistics."""
     row = population_rows(session, population.name)[0]
+    row.update(champion_account(session, population))
     row["config"] = population.config
     row["generations"] = [
         {

@@ -21,6 +21,8 @@ COMMANDS = {
     "status": "runs:status",
     "list": "runs:list_command",
     "config": "runs:config_command",
+    "delete": "manage:delete",
+    "rename": "manage:rename",
     "init": "genotypes:init",
     "show": "genotypes:show",
     "export": "genotypes:export_command",

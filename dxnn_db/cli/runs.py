@@ -34,6 +34,20 @@ executor_option = click.option(
 )
 
 
+def db_hint(db_url: str | None) -> str:
+    """' --db URL' for the hints a command prints, when the user gave --db on the command line
+    (from $DXNN_DB or the default, the same command finds the same database without it)."""
+    import shlex
+
+    from click.core import ParameterSource
+
+    context = click.get_current_context(silent=True)
+    given = context is not None and (
+        context.get_parameter_source("db_url") == ParameterSource.COMMANDLINE
+    )
+    return f" --db {shlex.quote(db_url)}" if given and db_url else ""
+
+
 class _Progress:
     """Renders driver events: a live table on a terminal, plain lines or JSON lines otherwise."""
 
@@ -109,8 +123,8 @@ class _Progress:
             "neurons of best",
             "mean neurons",
             "diversity",
-        ):
-            table.add_column(column, justify="right")
+        ):  # a narrow terminal folds a cell onto two lines rather than cutting it
+            table.add_column(column, justify="right", overflow="fold")
         for e in self.rows[-12:]:
             table.add_row(
                 str(e["generation"]),
@@ -125,7 +139,9 @@ class _Progress:
         return table
 
 
-def _run(store, name: str, workers: int, progress: str, executor: str = "local") -> None:
+def _run(
+    store, name: str, workers: int, progress: str, executor: str = "local", db: str = ""
+) -> None:
     from sqlalchemy.exc import DBAPIError
 
     from ..analysis.queries import find_population
@@ -136,7 +152,7 @@ def _run(store, name: str, workers: int, progress: str, executor: str = "local")
     with store.read() as session:
         population = find_population(session, name)
         config = from_stored(population.scape, population.config)
-    again = f"dxnn resume {name}" + (" --executor queue" if executor == "queue" else "")
+    again = f"dxnn resume {name}{db}" + (" --executor queue" if executor == "queue" else "")
     with _Progress(progress, config.max_evaluations, config.max_generations) as show:
         try:
             driver = make_driver(store, name, workers=workers, on_event=show)
@@ -153,7 +169,7 @@ def _run(store, name: str, workers: int, progress: str, executor: str = "local")
                 f"continue with `{again}`"
             ) from None
     if progress != "jsonl":
-        _print_summary(summary, steady=type(driver).__name__ == "SteadyDriver")
+        _print_summary(store, summary, steady=type(driver).__name__ == "SteadyDriver", db=db)
 
 
 def _through_queue(driver):
@@ -190,21 +206,39 @@ def _require_executor(store, executor: str) -> None:
         require_queue(store)
 
 
-def _print_summary(summary, steady: bool = False) -> None:
+def _print_summary(store, summary, steady: bool = False, db: str = "") -> None:
+    from ..analysis.queries import find_population
+    from ..analysis.status import champion_account, explain_champion
+
     outcome = {
         "solved": "solved",
         "max_evaluations": "stopped at the evaluation limit",
         "max_generations": "stopped at the generation limit",
     }.get(summary.outcome, summary.outcome)
     agent = f"{summary.name}/{summary.champion_serial}"
+    with store.read() as session:
+        account = champion_account(session, find_population(session, summary.name))
+    why = explain_champion(account)
     click.echo(
         f"{summary.name}: {outcome}"
         + ("" if steady else f" in generation {summary.generation}")
         + f" after {summary.evaluations:,} evaluations\n"
         f"champion {agent}: fitness {summary.champion_fitness:.6g}, "
-        f"{summary.champion_neurons} neurons\n"
-        f"inspect it: dxnn show {agent} --tuples    export it: dxnn export {agent} -o champion.json"
+        f"{summary.champion_neurons} neurons"
+        + _report_text(account["champion_test"])
+        + (f"\n{why}" if why else "")
+        + f"\ninspect it: dxnn show {agent}{db} --tuples    "
+        f"export it: dxnn export {agent}{db} -o champion.json"
     )
+
+
+def _report_text(test: dict | None) -> str:
+    """The champion's stored test figures (e.g. the double pole generalization score)."""
+    if not test:
+        return ""
+    words = {"long_run": "steps balanced", "generalization": "of 625 starts generalize"}
+    parts = [f"{value} {words[key]}" for key, value in test.items() if key in words]
+    return f" ({', '.join(parts)})" if parts else ""
 
 
 @click.command()
@@ -247,32 +281,88 @@ def run(
     config = resolve(scape, config_file, sets, overrides)
     store = opened(db_url)
     _require_executor(store, executor)
-    name, _ = new_population(store, scape, config, name=name, seed=seed)
+    name, seed = new_population(store, scape, config, name=name, seed=seed)
+    db = db_hint(db_url)
     if progress != "jsonl":
-        click.echo(f"population {name}: {scape}, seed stored; resume it with `dxnn resume {name}`")
-    _run(store, name, workers, progress, executor)
+        click.echo(
+            f"population {name}: {scape}, seed {seed} (stored; the same seed repeats the run); "
+            f"resume it with `dxnn resume {name}{db}`"
+        )
+    _run(store, name, workers, progress, executor, db)
 
 
 @click.command()
 @click.argument("name")
+@click.option(
+    "--max-evaluations",
+    type=click.IntRange(1),
+    help="New evaluation limit (stored; at least what the run has done).",
+)
+@click.option(
+    "--max-generations",
+    type=click.IntRange(1),
+    help="New generation limit (stored; at least the generations begun).",
+)
+@click.option(
+    "--recompute",
+    is_flag=True,
+    help="With new limits the stored run cannot take exactly (a tuning phase was cut by the old "
+    "limit): run it again from its seed under them.",
+)
 @workers_option
 @executor_option
 @progress_option
 @db_option
-def resume(name, workers, executor, progress, db_url) -> None:
-    """Continue population NAME from where it stopped (same result as an uninterrupted run)."""
+def resume(
+    name, max_evaluations, max_generations, recompute, workers, executor, progress, db_url
+) -> None:
+    """Continue population NAME from where it stopped (same result as an uninterrupted run).
+
+    With --max-evaluations / --max-generations: new limits first, for a finished run too; the
+    run then ends as one started with them would have (docs/commands.md)."""
     from ..analysis.queries import find_population
 
     store = opened(db_url)
     _require_executor(store, executor)
+    db = db_hint(db_url)
     with store.read() as session:
         population = find_population(session, name)
-        if population.stage == "done":
+        stage, outcome = population.stage, population.outcome
+    if max_evaluations is not None or max_generations is not None:
+        from ..evolution.extend import extend
+
+        extension = extend(store, name, max_evaluations, max_generations, recompute=recompute)
+        (evaluations, generations), (before_e, before_g) = (
+            extension.limits_after,
+            extension.limits_before,
+        )
+        if progress != "jsonl":
             click.echo(
-                f"population {name} is finished ({population.outcome}); `dxnn status {name}`"
+                f"{name}: limits {evaluations:,} evaluations, {generations} generations (were "
+                f"{before_e:,} and {before_g})"
             )
+        stage, outcome = extension.stage_after, extension.outcome_after
+        if extension.recomputed and progress != "jsonl":
+            click.echo(f"{name}: started again from its seed under the new limits")
+        if stage == "done":
+            why = (
+                "it is solved, and a run started with these limits is solved at the same point"
+                if outcome == "solved"
+                else f"a run started with these limits ends there too ({outcome})"
+            )
+            click.echo(f"population {name} stays finished: {why}; `dxnn status {name}{db}`")
             return
-    _run(store, name, workers, progress, executor)
+    elif recompute:
+        from ..errors import UserError
+
+        raise UserError("--recompute goes with new limits: --max-evaluations or --max-generations")
+    elif stage == "done":
+        click.echo(
+            f"population {name} is finished ({outcome}); `dxnn status {name}{db}`; give it "
+            f"more with `dxnn resume {name}{db} --max-evaluations N --max-generations G`"
+        )
+        return
+    _run(store, name, workers, progress, executor, db)
 
 
 @click.command()
@@ -317,7 +407,18 @@ def _print_detail(row: dict) -> None:
         + (f", running ({row['running']})" if row["running"] else "")
     )
     if row["champion"]:
-        click.echo(f"champion {row['champion']}")
+        from ..analysis.status import explain_champion
+
+        fitness = row["champion_fitness"]
+        click.echo(
+            f"champion {row['champion']}: "
+            + ("fitness -" if fitness is None else f"fitness {fitness:.6g}")
+            + ("" if row["champion_neurons"] is None else f", {row['champion_neurons']} neurons")
+            + _report_text(row["champion_test"])
+            + (f", {row['champion_is']}" if row["champion_is"] else "")
+        )
+        if why := explain_champion(row):
+            click.echo(why)
     if row.get("queue"):
         from ..evolution.queue.status import describe
 
@@ -351,21 +452,35 @@ def _print_populations(rows: list[dict]) -> None:
     if not rows:
         click.echo("no populations yet: start one with `dxnn run xor`")
         return
-    header = ["name", "scape", "generation", "state", "evaluations", "best", "champion", "running"]
+    header = [
+        "name",
+        "scape",
+        "seed",
+        "generation",
+        "state",
+        "evaluations",
+        "champion",
+        "its fitness",
+        "best (last gen)",
+        "running",
+    ]
     cells = [
         [
             r["name"],
             r["scape"],
+            r["seed"],
             r["generation"],
             r["outcome"] or r["stage"],
             f"{r['evaluations']:,}",
-            "-" if r["best_fitness"] is None else f"{r['best_fitness']:.5g}",
             r["champion"] or "-",
+            "-" if r["champion_fitness"] is None else f"{r['champion_fitness']:.5g}",
+            "-" if r["best_fitness"] is None else f"{r['best_fitness']:.5g}",
             r["running"] or "",
         ]
         for r in rows
     ]
-    click.echo(format_table(header, cells, left=(0, 1, 3, 6, 7)))
+    # every cell whole (format_table widens a column to its longest cell, never cuts one)
+    click.echo(format_table(header, cells, left=(0, 1, 4, 6, 9)))
 
 
 @click.command(name="list")
