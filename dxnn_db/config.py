@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import importlib
 import math
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
@@ -19,6 +20,16 @@ from typing import Any
 from . import catalog
 from .errors import ConfigError
 from .sims.registry import ScapeSpec, scape_spec
+
+# Bounds that keep every value within the database's columns and the run within reason. Agent
+# serials, generations and evaluation counts are 32-bit integers on PostgreSQL.
+INT32_MAX = 2**31 - 1
+# A seed population is written in one transaction before the first line of output (about 2 ms an
+# agent): 10,000 agents already take some 20 s.
+MAX_POPULATION = 10_000
+# Weights and step sizes: beyond this uniform draws overflow (numpy refuses a range of 2e308) and
+# tanh is saturated by any input anyway.
+MAX_WEIGHT = 1e9
 
 
 def _field(default: Any, doc: str, **rules: Any) -> Any:
@@ -31,7 +42,13 @@ def _field(default: Any, doc: str, **rules: Any) -> Any:
 
 @dataclass(frozen=True)
 class Config:
-    population_size: int = _field(10, "agents per generation (PopulationLimit)", min=1)
+    population_size: int = _field(
+        10,
+        "agents per generation (PopulationLimit)",
+        min=1,
+        max=MAX_POPULATION,
+        why="a seed population is written, about 2 ms an agent, before the first line of output",
+    )
     survival_fraction: float = _field(
         0.5,
         "fraction of the ranked population kept by Competition",
@@ -39,17 +56,25 @@ class Config:
         min_open=True,
         max=1.0,
     )
-    max_evaluations: int = _field(50_000, "stop after this many evaluations (lockstep)", min=1)
-    max_generations: int = _field(100, "stop after this many generations", min=1)
-    base_max_mistakes: int = _field(10, "BaseMaxMistakes of the tuning phase", min=1)
-    ngn_generations: int = _field(3, "generations whose neurons are all tuned (NGN)", min=1)
+    max_evaluations: int = _field(
+        50_000, "stop after this many evaluations (lockstep)", min=1, max=1_000_000_000
+    )
+    max_generations: int = _field(100, "stop after this many generations", min=1, max=INT32_MAX)
+    base_max_mistakes: int = _field(10, "BaseMaxMistakes of the tuning phase", min=1, max=1_000_000)
+    ngn_generations: int = _field(
+        3, "generations whose neurons are all tuned (NGN)", min=1, max=INT32_MAX
+    )
     activations: tuple[str, ...] = _field(("tanh",), "activation functions to draw from", tags="af")
     learning: tuple[str, ...] = _field(("none",), "learning methods to draw from", tags="lm")
     init_weight_range: float = _field(
-        math.pi / 2, "new weights are uniform in [-r, r]", min=0.0, min_open=True
+        math.pi / 2, "new weights are uniform in [-r, r]", min=0.0, min_open=True, max=MAX_WEIGHT
     )
     weight_limit: float = _field(
-        math.pi, "WeightLimit: perturbations are uniform in [-L/2, L/2]", min=0.0, min_open=True
+        math.pi,
+        "WeightLimit: perturbations are uniform in [-L/2, L/2]",
+        min=0.0,
+        min_open=True,
+        max=MAX_WEIGHT,
     )
     perturbation: str = _field(
         "paper",
@@ -65,7 +90,7 @@ class Config:
         max=1.0,
     )
     weight_clamp: float = _field(
-        10 * math.pi, "every weight is clamped to [-c, c]", min=0.0, min_open=True
+        10 * math.pi, "every weight is clamped to [-c, c]", min=0.0, min_open=True, max=MAX_WEIGHT
     )
     splice_weights: str = _field(
         "neutral",
@@ -85,12 +110,24 @@ class Config:
         (), "actuators seed agents start connected to (empty: all)", tags="actuator"
     )
     tuning: str = _field("rim", "tuning strategy (evolution/tuning/)", strategy=True)
-    cmaes_sigma: float = _field(1.0, "tuning = 'cmaes': initial step size", min=0.0, min_open=True)
-    cmaes_popsize: int = _field(0, "tuning = 'cmaes': population size (0: 4 + 3 ln n)", min=0)
+    cmaes_sigma: float = _field(
+        1.0, "tuning = 'cmaes': initial step size", min=0.0, min_open=True, max=MAX_WEIGHT
+    )
+    cmaes_popsize: int = _field(
+        0, "tuning = 'cmaes': population size (0: 4 + 3 ln n)", min=0, max=MAX_POPULATION
+    )
     retain_dead_genotypes: bool = _field(
         True, "keep the neurons and synapses of removed agents (lineage rows are always kept)"
     )
     scape: dict[str, Any] = _field({}, "scape-specific options")
+
+    @property
+    def weight_bound(self) -> float:
+        """The largest |weight| or |bias| a run of this configuration stores: tuning clamps to
+        weight_clamp, but new genes are drawn from ±init_weight_range and a neutral splice writes a
+        weight of 1 before any tuning (`db check` and `dxnn import` hold weights to it)."""
+        splice = 1.0 if self.splice_weights == "neutral" else 0.0
+        return max(self.weight_clamp, self.init_weight_range, splice)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready (tuples become lists)."""
@@ -143,15 +180,39 @@ def _check_value(key: str, value: Any) -> tuple[Any, str | None]:
         bound = ">" if rules.get("min_open") else ">="
         return value, f"{key} must be {bound} {rules['min']}, got {value!r}"
     if "max" in rules and value > rules["max"]:
-        return value, f"{key} must be <= {rules['max']}, got {value!r}"
+        why = f" ({rules['why']})" if "why" in rules else ""
+        bound = rules["max"]
+        shown = f"{int(bound):,}" if bound >= 1000 and float(bound).is_integer() else bound
+        return value, f"{key} must be <= {shown}{why}, got {value!r}"
     choices = tuple(catalog.TUNING_STRATEGIES) if rules.get("strategy") else rules.get("choices")
     if choices is not None and value not in choices:
         return value, f"{key} must be one of {', '.join(map(repr, choices))}, got {value!r}"
-    if rules.get("strategy") and (hint := catalog.missing_extra(value)):
+    if rules.get("strategy") and (hint := _strategy_problem(value)):
         return value, hint
     if rules.get("tags") in _TAGS:
         return value, _tag_problem(key, value, _TAGS[rules["tags"]])
     return value, None
+
+
+def _strategy_problem(strategy: str) -> str | None:
+    """Why a tuning strategy cannot run here, else None. The package it needs is imported, not
+    only looked for: a run must not store a population its tuner then fails to import (a broken
+    install is found by the import, not by find_spec)."""
+    if hint := catalog.missing_extra(strategy):
+        return hint
+    needs = catalog.TUNING_STRATEGIES.get(strategy)
+    if needs is None:
+        return None
+    module, extra = needs
+    try:
+        importlib.import_module(module)
+    except Exception as err:  # noqa: BLE001 - whatever a broken package raises, one line
+        return (
+            f"tuning = {strategy!r} needs the {module} package, which is installed but cannot "
+            f"be imported ({type(err).__name__}: {err}): pip install --force-reinstall "
+            f"'dxnn_db[{extra}]'"
+        )
+    return None
 
 
 def _tag_problem(key: str, value: tuple[str, ...], known: tuple[str, ...]) -> str | None:
@@ -288,6 +349,15 @@ def _cross_checks(
     if tags > 1:
         problems.append(
             f"sensor_tag_probability + actuator_tag_probability must be <= 1, got {tags}"
+        )
+    # Every generation gives each offspring a new serial, a 32-bit integer in the database.
+    agents = values.get("population_size", defaults.population_size) * (
+        values.get("max_generations", defaults.max_generations) + 1
+    )
+    if agents > INT32_MAX:
+        problems.append(
+            f"population_size × (max_generations + 1) must be <= {INT32_MAX:,} (agent serials "
+            f"are 32-bit integers in the database), got {agents:,}: lower either"
         )
     sensors, actuators = spec.morphology(scape_options)
     for key, ports in (("seed_sensors", sensors), ("seed_actuators", actuators)):

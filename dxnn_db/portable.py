@@ -8,6 +8,7 @@ genotype.py's field tables; moving files in and out of a database is evolution/t
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 from pathlib import Path
@@ -31,6 +32,8 @@ from .genotype import (
     check_genotype,
 )
 
+# Integers land in the database's INTEGER columns (32-bit on PostgreSQL).
+INT32_MAX = 2**31 - 1
 FORMAT = "dxnn-genotype"
 VERSION = 1
 _SECTIONS = (
@@ -88,6 +91,14 @@ def document(
     }
 
 
+def _strict_json(value: Any) -> bool:
+    try:
+        json.dumps(value, allow_nan=False)
+    except (ValueError, TypeError):
+        return False
+    return True
+
+
 class _Reader:
     """Reads a decoded JSON document, naming the path of the first thing that is wrong."""
 
@@ -111,6 +122,8 @@ class _Reader:
             return None
         if kind == "int":
             ok = isinstance(value, int) and not isinstance(value, bool)
+            if ok and not -INT32_MAX <= value <= INT32_MAX:  # the database's integer columns
+                raise self.fail(path, f"must lie within ±{INT32_MAX:,}, got {value}")
         elif kind == "number":
             ok = (
                 isinstance(value, int | float)
@@ -126,6 +139,8 @@ class _Reader:
             ok = isinstance(value, list)
         else:
             ok = isinstance(value, dict)
+            if ok and not _strict_json(value):  # a JSON column refuses NaN and infinities
+                raise self.fail(path, "must hold only finite numbers (no NaN or Infinity)")
         if not ok:
             names = {
                 "int": "an integer",
@@ -151,6 +166,9 @@ class _Reader:
 
 def genotype_from_dict(data: dict[str, Any], label: str, origin: str) -> Genotype:
     read = _Reader(origin)
+    clamp = read.get(data, "weight_clamp", "$", "number", optional=True)
+    if clamp is not None and clamp <= 0:
+        raise read.fail("$.weight_clamp", f"must be > 0, got {clamp!r}")
     core = read.get(data, "core", "$", "dict")
     kind = read.get(core, "kind", "$.core", "str")
     if kind not in CORE_KINDS:
@@ -199,6 +217,20 @@ def genotype_from_dict(data: dict[str, Any], label: str, origin: str) -> Genotyp
     return genotype
 
 
+def weight_problem(genotype: Genotype, bound: float) -> str | None:
+    """The first weight or bias whose magnitude exceeds `bound`, described; else None."""
+    for synapse in sorted(genotype.synapses, key=lambda s: s.number):
+        for i, weight in enumerate(synapse.weights):
+            if abs(weight) > bound:
+                return (
+                    f"synapse {synapse.number} has weight {weight!r} (index {i}) beyond ±{bound:g}"
+                )
+    for neuron in sorted(genotype.neurons, key=lambda n: n.number):
+        if neuron.bias is not None and abs(neuron.bias) > bound:
+            return f"neuron {neuron.number} has bias {neuron.bias!r} beyond ±{bound:g}"
+    return None
+
+
 def scape_of(document: dict[str, Any], origin: str) -> str:
     return _Reader(origin).get(document, "scape", "$", "str")
 
@@ -222,9 +254,34 @@ def history_of(document: dict[str, Any], origin: str) -> list[dict[str, Any]]:
 
 
 def write_file(document: dict[str, Any], path: Path) -> None:
+    """Write the file whole or not at all (through a temporary file beside it)."""
+    if path.is_dir():
+        raise UserError(f"cannot write {path}: it is a directory; give a file name (-o DIR/x.json)")
+    if not path.parent.is_dir():
+        raise UserError(
+            f"cannot write {path}: directory {path.parent} does not exist; create it first "
+            f"(mkdir -p {path.parent})"
+        )
     temporary = path.with_name(path.name + ".tmp")
-    temporary.write_text(json.dumps(document, indent=1) + "\n")
-    temporary.replace(path)
+    try:
+        temporary.write_text(json.dumps(document, indent=1) + "\n")
+        temporary.replace(path)
+    except OSError as err:
+        temporary.unlink(missing_ok=True)
+        if err.errno in _PATH_ERRORS:  # the path given is wrong; a full disk is not the user's
+            raise UserError(f"cannot write {path}: {err.strerror}; choose another path") from None
+        raise
+
+
+# A file path the user can correct (the rest, e.g. a full disk, are faults of the machine).
+_PATH_ERRORS = (
+    errno.ENOENT,
+    errno.ENOTDIR,
+    errno.EISDIR,
+    errno.EACCES,
+    errno.EPERM,
+    errno.ENAMETOOLONG,
+)
 
 
 def read_file(path: Path) -> dict[str, Any]:
@@ -232,6 +289,10 @@ def read_file(path: Path) -> dict[str, Any]:
         document = json.loads(path.read_text())
     except FileNotFoundError:
         raise UserError(f"genotype file {path} does not exist") from None
+    except IsADirectoryError:
+        raise UserError(f"genotype file {path} is a directory: give the .json file") from None
+    except RecursionError:
+        raise GenotypeError(f"{path}: nested too deeply to be a genotype file") from None
     except (OSError, UnicodeDecodeError) as err:
         raise UserError(f"cannot read genotype file {path}: {err}") from None
     except json.JSONDecodeError as err:

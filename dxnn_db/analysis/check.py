@@ -7,7 +7,9 @@ again here, from the rows.
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 from collections import defaultdict
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -17,6 +19,7 @@ from sqlalchemy import Text, and_, cast, func, select
 from sqlalchemy.orm import Session, aliased
 
 from ..catalog import ACTIVATIONS, LEARNING, parameter_count
+from ..config import Config
 from ..models import Actuator, ActuatorInput, Agent, Core, Neuron, Population, Sensor, Synapse
 
 
@@ -30,21 +33,33 @@ class Violation:
 
 
 class _Scope:
-    """Labels for cores and agents, restricted to one population when asked."""
+    """Labels for cores and agents, restricted to one population or one agent when asked (the
+    rules then read only that scope's rows: `dxnn show` checks one agent of a large database)."""
 
-    def __init__(self, session: Session, population: str | None):
+    def __init__(self, session: Session, population: str | None, agent_id: int | None = None):
         query = select(Agent.id, Agent.serial, Agent.status, Population.name, Population.id).join(
             Population, Agent.population_id == Population.id
         )
         if population is not None:
             query = query.where(Population.name == population)
+        if agent_id is not None:
+            query = query.where(Agent.id == agent_id)
         self.agents = {row[0]: row for row in session.execute(query)}
-        self.cores: dict[int, int] = dict(  # core id -> agent id
-            session.execute(select(Core.id, Core.agent_id)).all()
+        narrow = population is not None or agent_id is not None
+        self.core_ids = (
+            select(Core.id).where(Core.agent_id.in_(select(query.subquery().c.id)))
+            if narrow
+            else None
         )
-        if population is not None:
-            self.cores = {c: a for c, a in self.cores.items() if a in self.agents}
+        self.cores: dict[int, int] = dict(  # core id -> agent id
+            session.execute(self.restrict(select(Core.id, Core.agent_id), Core.id)).all()
+        )
         self.population = population
+        self.narrow = narrow
+
+    def restrict(self, query, core_column):
+        """`query` limited to this scope's cores (unchanged for the whole database)."""
+        return query if self.core_ids is None else query.where(core_column.in_(self.core_ids))
 
     def core_label(self, core_id: int) -> str:
         agent = self.cores.get(core_id)
@@ -62,14 +77,19 @@ def _serials_unique(session: Session, scope: _Scope) -> Iterator[str]:
         .group_by(Population.name, Agent.serial)
         .having(func.count() > 1)
     )
+    if scope.narrow:  # the scope's agents' own (population, serial) pairs
+        query = query.where(Population.id.in_({row[4] for row in scope.agents.values()}))
+    wanted = {(row[3], row[1]) for row in scope.agents.values()}
     for name, serial, count in session.execute(query):
-        if scope.population in (None, name):
+        if not scope.narrow or scope.population is not None or (name, serial) in wanted:
             yield f"population {name} has {count} agents with serial {serial}"
 
 
 def _one_core_per_agent(session: Session, scope: _Scope) -> Iterator[str]:
     counts = dict(
-        session.execute(select(Core.agent_id, func.count()).group_by(Core.agent_id)).all()
+        session.execute(
+            scope.restrict(select(Core.agent_id, func.count()), Core.id).group_by(Core.agent_id)
+        ).all()
     )
     for agent_id, (_, serial, status, name, _) in scope.agents.items():
         count = counts.get(agent_id, 0)
@@ -77,7 +97,7 @@ def _one_core_per_agent(session: Session, scope: _Scope) -> Iterator[str]:
             yield f"agent {name}/{serial} has {count} cores"
         elif count == 0 and status == "alive":
             yield f"agent {name}/{serial} is alive but has no core"
-    if scope.population is None:
+    if not scope.narrow:
         for core_id, agent_id in scope.cores.items():
             if agent_id not in scope.agents:
                 yield f"core {core_id} belongs to missing agent {agent_id}"
@@ -86,7 +106,7 @@ def _one_core_per_agent(session: Session, scope: _Scope) -> Iterator[str]:
 def _numbers_unique(session: Session, scope: _Scope) -> Iterator[str]:
     for table in (Neuron, Sensor, Actuator, Synapse):
         query = (
-            select(table.core_id, table.number, func.count())
+            scope.restrict(select(table.core_id, table.number, func.count()), table.core_id)
             .group_by(table.core_id, table.number)
             .having(func.count() > 1)
         )
@@ -99,26 +119,33 @@ def _numbers_unique(session: Session, scope: _Scope) -> Iterator[str]:
 
 
 def _layers_in_range(session: Session, scope: _Scope) -> Iterator[str]:
-    query = select(Neuron.core_id, Neuron.number, Neuron.layer).where(
-        (Neuron.layer.is_(None)) | (Neuron.layer < 0) | (Neuron.layer >= 1)
+    query = scope.restrict(
+        select(Neuron.core_id, Neuron.number, Neuron.layer).where(
+            (Neuron.layer.is_(None)) | (Neuron.layer < 0) | (Neuron.layer >= 1)
+        ),
+        Neuron.core_id,
     )
     for core_id, number, layer in session.execute(query):
         if scope.wants(core_id):
             yield f"{scope.core_label(core_id)}: neuron {number} has layer {layer} outside [0, 1)"
 
 
-def _elements(session: Session) -> tuple[dict, dict, dict]:
+def _elements(session: Session, scope: _Scope) -> tuple[dict, dict, dict]:
     neurons: dict[int, set[int]] = defaultdict(set)
-    for core_id, number in session.execute(select(Neuron.core_id, Neuron.number)):
+    for core_id, number in session.execute(
+        scope.restrict(select(Neuron.core_id, Neuron.number), Neuron.core_id)
+    ):
         neurons[core_id].add(number)
     sensors: dict[int, dict[int, int]] = defaultdict(dict)
     for core_id, number, length in session.execute(
-        select(Sensor.core_id, Sensor.number, Sensor.vector_length)
+        scope.restrict(select(Sensor.core_id, Sensor.number, Sensor.vector_length), Sensor.core_id)
     ):
         sensors[core_id][number] = length
     actuators: dict[int, dict[int, int]] = defaultdict(dict)
     for core_id, number, length in session.execute(
-        select(Actuator.core_id, Actuator.number, Actuator.vector_length)
+        scope.restrict(
+            select(Actuator.core_id, Actuator.number, Actuator.vector_length), Actuator.core_id
+        )
     ):
         actuators[core_id][number] = length
     return neurons, sensors, actuators
@@ -147,7 +174,7 @@ def _numbers(value) -> bool:
     )
 
 
-def _synapses(session: Session) -> Iterator[SimpleNamespace]:
+def _synapses(session: Session, scope: _Scope) -> Iterator[SimpleNamespace]:
     query = select(
         Synapse.core_id,
         Synapse.number,
@@ -160,7 +187,7 @@ def _synapses(session: Session) -> Iterator[SimpleNamespace]:
         Synapse.vector_length,
         _json_text(Synapse.weights),
     ).execution_options(yield_per=10_000)
-    for row in session.execute(query):
+    for row in session.execute(scope.restrict(query, Synapse.core_id)):
         fields = row._asdict()
         fields["sensor_list"] = _decode(fields["sensor_list"])
         fields["weights"] = _decode(fields["weights"])
@@ -176,8 +203,8 @@ def _sensor_numbers(row) -> list:
 
 
 def _no_dangling_links(session: Session, scope: _Scope) -> Iterator[str]:
-    neurons, sensors, actuators = _elements(session)
-    for row in _synapses(session):
+    neurons, sensors, actuators = _elements(session, scope)
+    for row in _synapses(session, scope):
         if not scope.wants(row.core_id):
             continue
         where = f"{scope.core_label(row.core_id)}: synapse {row.number}"
@@ -210,11 +237,14 @@ def _no_dangling_links(session: Session, scope: _Scope) -> Iterator[str]:
             if index is None or not 0 <= index < sensors[row.core_id][row.from_sensor]:
                 yield f"{where} reads element {index} outside sensor {row.from_sensor}"
     for core_id, actuator, position, neuron in session.execute(
-        select(
+        scope.restrict(
+            select(
+                ActuatorInput.core_id,
+                ActuatorInput.actuator_number,
+                ActuatorInput.position,
+                ActuatorInput.neuron_number,
+            ),
             ActuatorInput.core_id,
-            ActuatorInput.actuator_number,
-            ActuatorInput.position,
-            ActuatorInput.neuron_number,
         )
     ):
         if not scope.wants(core_id):
@@ -227,8 +257,8 @@ def _no_dangling_links(session: Session, scope: _Scope) -> Iterator[str]:
 
 
 def _weight_lengths(session: Session, scope: _Scope) -> Iterator[str]:
-    _, sensors, _ = _elements(session)
-    for row in _synapses(session):
+    _, sensors, _ = _elements(session, scope)
+    for row in _synapses(session, scope):
         if not scope.wants(row.core_id):
             continue
         where = f"{scope.core_label(row.core_id)}: synapse {row.number}"
@@ -271,6 +301,7 @@ def _actuator_fan_in(session: Session, scope: _Scope) -> Iterator[str]:
         )
         .where(fan_in.c.n > Actuator.vector_length)
     )
+    query = scope.restrict(query, Actuator.core_id)
     for core_id, number, length, count in session.execute(query):
         if scope.wants(core_id):
             yield (
@@ -289,14 +320,18 @@ def _actuator_fan_in(session: Session, scope: _Scope) -> Iterator[str]:
             duplicate.id > ActuatorInput.id,
         ),
     )
+    query = scope.restrict(query, ActuatorInput.core_id)
     for core_id, actuator, neuron in session.execute(query):
         if scope.wants(core_id):
             yield f"{scope.core_label(core_id)}: actuator {actuator} reads neuron {neuron} twice"
 
 
 def _known_tags(session: Session, scope: _Scope) -> Iterator[str]:
-    query = select(
-        Neuron.core_id, Neuron.number, Neuron.activation, Neuron.learning, Neuron.parameters
+    query = scope.restrict(
+        select(
+            Neuron.core_id, Neuron.number, Neuron.activation, Neuron.learning, Neuron.parameters
+        ),
+        Neuron.core_id,
     )
     for core_id, number, activation, learning, parameters in session.execute(query):
         if not scope.wants(core_id):
@@ -312,6 +347,66 @@ def _known_tags(session: Session, scope: _Scope) -> Iterator[str]:
                 f"{where} ({learning}) has {count} learning parameters, needs "
                 f"{parameter_count(learning)}"
             )
+
+
+def _weight_bounds(session: Session, scope: _Scope) -> dict[int, float]:
+    """Population id -> the largest |weight| its runs store (Config.weight_bound), from the
+    stored configuration as it is (a malformed one gives no bound: nothing to hold weights to)."""
+    defaults = Config()
+    bounds = {}
+    wanted = {row[4] for row in scope.agents.values()}
+    for population_id, text in session.execute(
+        select(Population.id, _json_text(Population.config))
+    ):
+        if population_id not in wanted:
+            continue
+        stored = _decode(text)
+        stored = stored if isinstance(stored, dict) else {}
+        try:
+            config = dataclasses.replace(
+                defaults,
+                **{
+                    key: float(stored[key])
+                    for key in ("weight_clamp", "init_weight_range")
+                    if key in stored
+                },
+                splice_weights=stored.get("splice_weights", defaults.splice_weights),
+            )
+            bounds[population_id] = config.weight_bound
+        except (TypeError, ValueError):
+            continue
+    return bounds
+
+
+def _weights_in_bounds(session: Session, scope: _Scope) -> Iterator[str]:
+    bounds = _weight_bounds(session, scope)
+
+    def bound_of(core_id: int) -> float | None:
+        agent = scope.agents.get(scope.cores.get(core_id))
+        return bounds.get(agent[4]) if agent else None
+
+    def problem(value: float, bound: float | None) -> str | None:
+        if not math.isfinite(value):
+            return "which is not finite"
+        if bound is not None and abs(value) > bound:
+            return f"beyond ±{bound:g}, the population's weight_clamp (or init_weight_range)"
+        return None
+
+    for row in _synapses(session, scope):
+        if not scope.wants(row.core_id) or not _numbers(row.weights):
+            continue  # malformed weights are weight-lengths' to report
+        bound = bound_of(row.core_id)
+        for i, weight in enumerate(row.weights):
+            if why := problem(weight, bound):
+                yield (
+                    f"{scope.core_label(row.core_id)}: synapse {row.number} has weight "
+                    f"{weight!r} (index {i}) {why}"
+                )
+                break  # one line per synapse
+    query = scope.restrict(select(Neuron.core_id, Neuron.number, Neuron.bias), Neuron.core_id)
+    for core_id, number, bias in session.execute(query.where(Neuron.bias.is_not(None))):
+        if scope.wants(core_id) and (why := problem(bias, bound_of(core_id))):
+            yield f"{scope.core_label(core_id)}: neuron {number} has bias {bias!r} {why}"
 
 
 INVARIANTS: dict[str, tuple[str, Callable[[Session, _Scope], Iterator[str]]]] = {
@@ -335,11 +430,19 @@ INVARIANTS: dict[str, tuple[str, Callable[[Session, _Scope], Iterator[str]]]] = 
         _actuator_fan_in,
     ),
     "known-tags": ("activation and learning tags are known, with their parameters", _known_tags),
+    "weights-in-bounds": (
+        "weights and biases are finite and within the population's weight_clamp (or "
+        "init_weight_range, which new genes draw from, when larger)",
+        _weights_in_bounds,
+    ),
 }
 
 
-def check(session: Session, population: str | None = None) -> list[Violation]:
-    scope = _Scope(session, population)
+def check(
+    session: Session, population: str | None = None, agent_id: int | None = None
+) -> list[Violation]:
+    """Every violation in the database, one population, or one agent (by row id)."""
+    scope = _Scope(session, population, agent_id)
     return [
         Violation(name, message)
         for name, (_, rule) in INVARIANTS.items()

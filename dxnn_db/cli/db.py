@@ -7,6 +7,29 @@ import click
 from .common import connected, db_option, opened
 
 
+def _migrating(store, direction: str, revision: str):
+    """Run store.upgrade/downgrade to `revision`; Alembic's refusal of a revision (unknown, or
+    on the wrong side of the current one) becomes one line naming the revisions there are.
+    The migration runs in one transaction, so a refused one changes nothing."""
+    from alembic.util import CommandError
+
+    from ..errors import UserError
+    from ..store import known_revisions
+
+    revisions = ", ".join(["base", *sorted(known_revisions()), "head"])
+    if not revision.strip():  # Alembic asserts on it
+        raise UserError(f"name a revision to {direction} to: one of {revisions}")
+    try:
+        return getattr(store, direction)(revision)
+    except CommandError as err:
+        current = store.revision() or "base"
+        detail = str(err).strip().splitlines()[0] if str(err).strip() else "refused"
+        raise UserError(
+            f"cannot {direction} to revision {revision!r}: {detail} (the revisions: "
+            f"{revisions}; this database is at {current})"
+        ) from None
+
+
 @click.group()
 def db() -> None:
     """The database itself: schema version, upgrade, integrity check."""
@@ -36,7 +59,7 @@ def current(db_url: str | None) -> None:
 def upgrade(db_url: str | None, revision: str) -> None:
     """Migrate the schema (a new database is created)."""
     store = connected(db_url)
-    before, after = store.upgrade(revision)
+    before, after = _migrating(store, "upgrade", revision)
     if before == after:
         click.echo(f"{store.display_url}: already at revision {after}")
     else:
@@ -49,7 +72,7 @@ def upgrade(db_url: str | None, revision: str) -> None:
 def downgrade(db_url: str | None, revision: str) -> None:
     """Migrate the schema back to REVISION ('base' drops every dxnn table: data is lost)."""
     store = connected(db_url)
-    before, after = store.downgrade(revision)
+    before, after = _migrating(store, "downgrade", revision)
     click.echo(f"{store.display_url}: downgraded {before} -> {after or 'base'}")
 
 

@@ -9,6 +9,21 @@ import click
 from .common import config_option, db_option, opened, set_option
 
 
+def _warn_if_broken(session, agent_id: int, label: str, done: str) -> None:
+    """One line on stderr when `dxnn db check` would flag this agent: it is still shown or
+    exported as stored, but the user must not take it for a sound genotype."""
+    from ..analysis.check import check
+
+    violations = check(session, agent_id=agent_id)
+    if violations:
+        more = f" (and {len(violations) - 1} more)" if len(violations) > 1 else ""
+        click.echo(
+            f"warning: {label} breaks an invariant of `dxnn db check`: {violations[0]}{more}; "
+            f"{done} as stored",
+            err=True,
+        )
+
+
 @click.command()
 @click.argument("scape")
 @click.option("--name", help="Population name (default: the next free SCAPE-N).")
@@ -65,6 +80,7 @@ def show(agent, tuples, png, svg, dot, db_url) -> None:
         population, row = find_agent(session, agent)
         label = f"{population.name}/{row.serial}"
         genotype = load_genotype(session, row.id, label)
+        _warn_if_broken(session, row.id, label, "shown")
         if drawings or dot:
             from ..analysis.drawing import draw_network, to_dot
 
@@ -121,6 +137,7 @@ def export_command(agent, output, db_url) -> None:
     with store.read() as session:
         population, row = find_agent(session, agent)
         document = export_agent(session, population, row)
+        _warn_if_broken(session, row.id, f"{population.name}/{row.serial}", "exported")
     write_file(document, output)
     click.echo(f"wrote {population.name}/{row.serial} to {output}")
 

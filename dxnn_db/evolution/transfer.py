@@ -12,11 +12,11 @@ from sqlalchemy import func, insert, select
 from sqlalchemy.orm import Session
 
 from ..analysis.queries import history
-from ..config import resolve
+from ..config import from_stored, resolve
 from ..errors import GenotypeError, UserError
 from ..models import Agent, Mutation, Population
 from ..models.convert import insert_genotype, load_genotype
-from ..portable import document, genotype_from_dict, history_of, scape_of
+from ..portable import document, genotype_from_dict, history_of, scape_of, weight_problem
 from ..sims.registry import scape_spec
 from .initialize import check_population_name
 
@@ -79,6 +79,13 @@ def import_agent(
         + 1,
     )
     genotype = genotype_from_dict(file, f"{name}/{serial}", origin)
+    bound = from_stored(scape, population.config).weight_bound
+    if problem := weight_problem(genotype, bound):
+        raise GenotypeError(
+            f"{origin}: {problem}, the most population {name!r} stores (its weight_clamp, or "
+            "init_weight_range when larger): edit the file, or import into a --population "
+            "whose weight_clamp admits it"
+        )
     sensors, actuators = spec.morphology(population.config.get("scape", {}))
     ports = (
         [(s.name, s.vector_length) for s in genotype.sensors],

@@ -11,6 +11,8 @@ reward threshold (option `goal` overrides it). Every agent gets one episode seed
 
 from __future__ import annotations
 
+import importlib
+import math
 from typing import Any
 
 import numpy as np
@@ -20,29 +22,83 @@ from ..runtime.network import Network
 from .base import Evaluation, Scape
 from .registry import Option, Port, ScapeSpec
 
+
+def _goal_problem(value: Any) -> str | None:
+    if value is None or (
+        isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    ):
+        return None
+    return f"must be a finite number (or absent: the env's reward threshold), got {value!r}"
+
+
+def _steps_problem(value: Any) -> str | None:
+    if value is None or (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
+        return None
+    return f"must be an integer >= 1 (or absent: the env's limit), got {value!r}"
+
+
 OPTIONS = {
     "squash": Option("tanh", "unbounded observations: 'tanh' or 'none'", ("tanh", "none")),
-    "goal": Option(None, "return that solves the task (default: the env's reward threshold)"),
-    "max_episode_steps": Option(None, "cut episodes at this many steps (default: the env's)"),
+    "goal": Option(
+        None,
+        "return that solves the task (default: the env's reward threshold)",
+        check=_goal_problem,
+    ),
+    "max_episode_steps": Option(
+        None, "cut episodes at this many steps (default: the env's)", check=_steps_problem
+    ),
 }
 
 
 def _gymnasium():
     try:
         import gymnasium
-    except ModuleNotFoundError:
+    except ModuleNotFoundError as err:
+        if err.name not in (None, "gymnasium"):  # gymnasium is there, but it needs a module
+            raise UserError(
+                f"gymnasium cannot be imported: it needs {err.name!r} ({err}): "
+                "pip install --force-reinstall 'dxnn_db[gym]'"
+            ) from None
         raise UserError("gym: scapes need gymnasium: pip install 'dxnn_db[gym]'") from None
+    except Exception as err:  # noqa: BLE001 - a broken install: one line, not a traceback
+        raise UserError(
+            f"gymnasium is installed but cannot be imported ({type(err).__name__}: {err}): "
+            "pip install --force-reinstall 'dxnn_db[gym]'"
+        ) from None
     from .dpb import gym_env  # noqa: F401 - registers dxnn/DoublePole-v0
 
     return gymnasium
 
 
+def _import_env_module(env_id: str) -> None:
+    """`gym:module:Env` imports `module` first (it registers Env): an import that fails is the
+    user's module, so say so, rather than gymnasium's wrapped message."""
+    module, sep, name = env_id.rpartition(":")
+    if not sep:
+        return
+    if not module or not name:
+        raise UserError(
+            f"gym:{env_id}: expected gym:ENV_ID or gym:MODULE:ENV_ID (e.g. gym:CartPole-v1)"
+        )
+    try:
+        importlib.import_module(module)
+    except Exception as err:  # noqa: BLE001 - whatever the module raises, the user gets one line
+        raise UserError(
+            f"gym:{env_id}: cannot import module {module!r} ({type(err).__name__}: {err}): "
+            "check its name and that it is on PYTHONPATH or installed"
+        ) from None
+
+
 def make_env(env_id: str, max_episode_steps: int | None = None):
     gymnasium = _gymnasium()
+    _import_env_module(env_id)
     try:
         return gymnasium.make(env_id, max_episode_steps=max_episode_steps)
     except Exception as err:  # noqa: BLE001 - an unknown id, an unimportable module: one line
-        raise UserError(f"gymnasium cannot make {env_id!r}: {type(err).__name__}: {err}") from None
+        raise UserError(
+            f"gymnasium cannot make {env_id!r}: {type(err).__name__}: {err} (check the id: "
+            "python -c 'import gymnasium; gymnasium.pprint_registry()' lists them)"
+        ) from None
 
 
 def _action_size(space) -> tuple[str, int]:
@@ -57,9 +113,9 @@ def _action_size(space) -> tuple[str, int]:
 
 def describe(env_id: str) -> ScapeSpec:
     """The spec of gym:ENV_ID (port sizes read from the environment's spaces)."""
+    env = make_env(env_id)  # first: it says so when gymnasium is missing
     from gymnasium import spaces
 
-    env = make_env(env_id)
     try:
         if not isinstance(env.observation_space, spaces.Box | spaces.Discrete):
             raise UserError(

@@ -586,6 +586,29 @@ for _name, _label, _number, _assignment, _expected in (
         )
 
 
+@corruption(
+    "weights-in-bounds",
+    "weight-beyond-the-clamp",
+    "agent rich-1/0: synapse 3 has weight 1e+308 (index 0) beyond ±31.4159",
+    "rich-1",
+)
+def _(db):
+    _update_synapse(db, 3, "weights = :w", w="[1e308]")
+
+
+@corruption(
+    "weights-in-bounds",
+    "bias-beyond-the-clamp",
+    "agent rich-1/0: neuron 2 has bias -40.0 beyond ±31.4159",
+    "rich-1",
+)
+def _(db):
+    db.run(
+        "UPDATE neuron SET bias = -40 WHERE core_id = :core AND number = 2",
+        core=db.core("rich-1/0"),
+    )
+
+
 # --- tests ----------------------------------------------------------------------------------------
 
 

@@ -38,8 +38,10 @@ class CmaEs(Tuner):
         super().__init__(problem, rng)
         try:
             import cma
-        except ModuleNotFoundError:
-            raise UserError(catalog.missing_extra("cmaes")) from None
+        except ImportError as err:  # configuration checks this first (config.py); a last guard
+            raise UserError(
+                catalog.missing_extra("cmaes") or f"the cma package cannot be imported: {err}"
+            ) from None
         self._cma = cma
         self.mistakes = 0  # consecutive evaluations without a new best
         self._es: Any = None  # cma.CMAEvolutionStrategy of the current run
