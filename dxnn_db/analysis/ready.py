@@ -166,6 +166,57 @@ JOIN agent a ON a.id = line.id
 ORDER BY line.depth
 LIMIT 1""",
     ),
+    ReadyQuery(
+        "agent_lives",
+        "a steady-state run's agents: lives, best and mean life, items eaten, how they died",
+        ("population",),
+        """SELECT
+    a.serial,
+    parent.serial AS parent_serial,
+    l.species,
+    COUNT(*) AS lives,
+    MAX(l.phase) + 1 AS phases,
+    MIN(l.evaluation) AS first_evaluation,
+    MAX(l.evaluation) AS last_evaluation,
+    MAX(l.fitness) AS best_life,
+    AVG(l.fitness) AS mean_life,
+    SUM(l.plants) AS plants,
+    SUM(l.poison) AS poison,
+    SUM(l.prey) AS prey,
+    SUM(CASE WHEN l.cause = 'age' THEN 1 ELSE 0 END) AS died_of_age,
+    SUM(CASE WHEN l.cause = 'energy' THEN 1 ELSE 0 END) AS starved,
+    SUM(CASE WHEN l.cause = 'eaten' THEN 1 ELSE 0 END) AS eaten,
+    a.neuron_count AS neurons,
+    a.fingerprint
+FROM life l
+JOIN population p ON p.id = l.population_id
+JOIN agent a ON a.id = l.agent_id
+LEFT JOIN agent parent ON parent.id = a.parent_id
+WHERE p.name = :population
+GROUP BY a.id, a.serial, parent.serial, l.species, a.neuron_count, a.fingerprint
+ORDER BY a.serial""",
+    ),
+    ReadyQuery(
+        "dead_pool_at",
+        "a steady-state run's dead pool as it stood after N evaluations, best first",
+        ("population", "evaluation"),
+        """SELECT
+    d.species,
+    a.serial,
+    d.fitness,
+    d.entered_at,
+    d.left_at,
+    d.left_reason,
+    a.neuron_count AS neurons,
+    a.fingerprint
+FROM dead_pool d
+JOIN population p ON p.id = d.population_id
+JOIN agent a ON a.id = d.agent_id
+WHERE p.name = :population
+  AND d.entered_at <= :evaluation
+  AND (d.left_at IS NULL OR d.left_at > :evaluation)
+ORDER BY d.species, d.fitness DESC, a.serial""",
+    ),
 ]
 QUERIES: dict[str, ReadyQuery] = {q.name: q for q in _QUERIES}
 
