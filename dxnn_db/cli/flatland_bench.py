@@ -162,8 +162,8 @@ def flatland_command(
             return
         click.echo(
             f"{chosen.scape}: {chosen.title.lower()} (paper {chosen.section}), "
-            f"{budget:,} evaluations per run (paper: {chosen.budget:,}), {runs} runs per version "
-            f"from seed {seed}"
+            f"{budget:,} evaluations per run (paper: {chosen.budget:,}), "
+            f"{runs} run{'s' if runs != 1 else ''} per version from seed {seed}"
             + (
                 "; report only"
                 if report_only

@@ -200,12 +200,13 @@ def test_a_second_invocation_reuses_the_runs_and_more_runs_only_add(food):
 def test_predators_and_prey_get_a_table_and_plots_per_species(tmp_path):
     url = f"sqlite:///{tmp_path / 'pp.sqlite'}"
     args = ["bench", "flatland", "--experiment", "predprey", "--versions", "p10-range"]
-    result = dxnn(*args, "--runs", "1", *SMALL, "--db", url, "-o", str(tmp_path / "pp"))
+    loud = [a for a in SMALL if a != "--quiet"]  # the progress bar and its poller run too
+    result = dxnn(*args, "--runs", "1", *loud, "--db", url, "-o", str(tmp_path / "pp"))
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in (tmp_path / "pp").iterdir()) == sorted(
         f"{species}-{stem}.png" for species in ("prey", "predator") for _, stem, _, _ in fl.PLOTS
     )
-    labels = [line.split(":")[0] for line in result.stdout.splitlines()[2:20]]
+    labels = [line.split(":")[0] for line in result.stdout.splitlines()]
     assert labels.count("prey") == labels.count("predator") == len(fl.ROWS)
     assert "finished runs" in result.stdout and "1/1" in result.stdout
 
