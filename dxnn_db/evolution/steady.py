@@ -18,13 +18,19 @@ mutation streams, one stream per replacement); a retirement and its replacement 
 transaction keyed by the agent's tuning phase, the lives and statistics are written with the
 checkpoints. A run restarts from its latest checkpoint and replays: what it finds written already
 (a retirement, a newborn's rows) it keeps, so the database ends as an uninterrupted run's.
+
+Read-only (`read_only=True`, for evolution/replay.py): the same restore and the same steps, for
+watching a stored stretch again. It takes no lease and writes nothing: a retirement's rows and
+a newborn's are read back (they exist: the run made them), checkpoints, lives and statistics
+stay in memory.
 """
 
 from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -39,9 +45,10 @@ from ..mutators.clone import clone_offspring
 from ..mutators.phase import plan_mutation, write_mutations
 from ..rng import Purpose, generator
 from ..runtime.phenotype import Phenotype, compile_genotype
-from ..sims.flatland.world import World
+from ..sims.flatland.world import StepReport, World
 from ..sims.registry import scape_spec
 from ..store import Store
+from .initialize import seed_genotype
 from .lease import Lease
 from .selection import Candidate, draw_parent, pool_keep, rank
 from .tuning import Tuner, TuningProblem, restore, start
@@ -55,6 +62,11 @@ CHECKPOINT_EVERY = 100
 REENTRY = 0.1  # the chance that a drawn parent re-enters itself (paper §8.1)
 PAUSE_VARIABLE = "DXNN_EVENT_PAUSE"  # test hook: seconds to sleep after in-transaction events
 SPECIES_KEY = {"prey": 0, "predator": 1}  # part of the replacement streams' keys
+
+
+class NotStoredYet(Exception):
+    """A read-only driver needs a newborn's rows that the run has not written yet (it is still
+    running, or stopped before it got there)."""
 
 
 @dataclass
@@ -95,9 +107,11 @@ class SteadyDriver:
         *,
         workers: int = 1,
         on_event: Callable[[Event], None] | None = None,
+        read_only: bool = False,
     ):
         self.store = store
         self.name = name
+        self.read_only = read_only
         self.on_event = on_event or (lambda event: None)
         with store.read() as session:
             population = find_population(session, name)
@@ -118,6 +132,9 @@ class SteadyDriver:
         self.stats: list[dict[str, Any]] = []
         self.period: dict[str, list[float]] = {s: [] for s in self.spec.species}
         self._period_started = time.perf_counter()
+        self._phases: dict[int, int] = {}  # serial -> its latest tuning phase, after re-entries
+        self._cores: dict[int, int] = {}  # agent id -> core id
+        self._prunable: int | None = None  # the last checkpoint, when the next one replaces it
         self.world: World
 
     def _emit(self, event: Event, *, in_transaction: bool = False) -> None:
@@ -128,17 +145,16 @@ class SteadyDriver:
     # --- the run --------------------------------------------------------------------------------
 
     def run(self):
+        if self.read_only:
+            raise RuntimeError("a read-only driver replays (evolution/replay.py); it cannot run")
         self.storage.fence = self.lease.acquire()
-        self._phases: dict[int, int] = {}  # serial -> its latest tuning phase, after re-entries
-        self._cores: dict[int, int] = {}  # agent id -> core id
-        self._prunable: int | None = None  # the last checkpoint, when the next one replaces it
         try:
             population = self.storage.population()
             if population.stage != "done":
                 self._restore()
                 while self.evaluations < self.config.max_evaluations:
                     self.lease.check()
-                    self._step()
+                    self.step()
                 self._finish()
         finally:
             self.lease.release()
@@ -161,7 +177,9 @@ class SteadyDriver:
             champion_neurons=champion.neuron_count if champion else None,
         )
 
-    def _step(self) -> None:
+    def step(self) -> StepReport:
+        """One world step and what it ends: lives, retirements and their replacements, the
+        statistics and checkpoint that fall due."""
         report = self.world.step()
         before = self.evaluations
         for life in report.deaths:
@@ -179,6 +197,7 @@ class SteadyDriver:
             self._checkpoint(
                 report.step, keep=before // STAT_EVERY < self.evaluations // STAT_EVERY
             )
+        return report
 
     def _life_ended(self, life, step: int) -> None:
         agent = self.living[life.serial]
@@ -233,9 +252,11 @@ class SteadyDriver:
         )
         parent = by_serial[draw_parent([m.candidate for m in pool], rng).serial]
         reenters = rng.random() < REENTRY
-        with self.storage.write() as session:
-            connection = session.connection()
-            written = self.storage.phase_done(connection, agent.agent_id, agent.phase)
+        with self._retirement() as connection:
+            # Read-only: the run wrote this retirement (a newborn's rows are checked in _mutant).
+            written = self.read_only or self.storage.phase_done(
+                connection, agent.agent_id, agent.phase
+            )
             if not written:
                 self.storage.tunings_in(
                     connection, agent.phase, [_tuning_write(agent, self.config)]
@@ -268,6 +289,16 @@ class SteadyDriver:
             )
         self._enter(newcomer, step)
 
+    @contextmanager
+    def _retirement(self) -> Iterator[Any]:
+        """A retirement's fenced write transaction; a read-only driver's reads in its place."""
+        if self.read_only:
+            with self.storage.read() as connection:
+                yield connection
+        else:
+            with self.storage.write() as session:
+                yield session.connection()
+
     def _reentry(self, parent: Member, species: str) -> Living:
         phases = self._phases.get(parent.serial, 0) + 1
         self._phases[parent.serial] = phases
@@ -278,6 +309,8 @@ class SteadyDriver:
         serial = self.next_serial
         self.next_serial += 1
         existing = self.storage.agent_of_serial(connection, serial) if written else None
+        if existing is None and self.read_only:
+            raise NotStoredYet(f"{self.name} has not made its agent {serial} yet")
         if existing is None:
             made = clone_offspring(
                 connection,
@@ -389,7 +422,10 @@ class SteadyDriver:
 
     def _checkpoint(self, step: int, keep: bool) -> None:
         """`keep`: the first checkpoint after a statistics row stays for replays; any other is
-        deleted when the next one is written."""
+        deleted when the next one is written. A read-only driver keeps the lives and statistics
+        for its caller to take."""
+        if self.read_only:
+            return
         drop, self._prunable = self._prunable, None if keep else self.evaluations
         self.storage.checkpoint(
             self.evaluations, step, self._state(), self.lives, self.stats, self._progress(), drop
@@ -427,7 +463,11 @@ class SteadyDriver:
 
     def _restore(self) -> None:
         """The world and every agent as the last checkpoint left them, or a new world."""
-        checkpoint = self.storage.latest_checkpoint()
+        self.restore_from(self.storage.latest_checkpoint())
+
+    def restore_from(self, checkpoint: Any) -> None:
+        """The world and every agent as `checkpoint` (a world_checkpoint row) left them; None:
+        the world at the start of the run."""
         if checkpoint is None:
             self._start()
             return
@@ -482,11 +522,25 @@ class SteadyDriver:
         """A new world with the seed agents (serials below the population's first next_serial;
         a run that died before its first checkpoint may have made mutants already: they wait
         to be read back when the replay makes them)."""
-        self.next_serial = self.storage.population().next_serial
+        if self.read_only:  # the population's next_serial has moved on with the checkpoints
+            self.next_serial = self.config.population_size * len(self.spec.species)
+        else:
+            self.next_serial = self.storage.population().next_serial
         seeds = range(self.next_serial)
         with self.storage.read() as connection:
             ids = self.storage.agents_of_serials(connection, seeds)
             genomes = load_genotypes(connection, {ids[s]: f"{self.name}/{s}" for s in seeds})
+            for serial in seeds:
+                if self.storage.phase_done(connection, ids[serial], 0):
+                    # It retired since: its rows hold its best parameters, not those it was
+                    # born with. Those come from the seed, as create_population made them.
+                    rng = generator(self.seed, 0, serial, Purpose.SEED_AGENT)
+                    label = f"{self.name}/{serial}"
+                    core_id = genomes[ids[serial]][0]
+                    genomes[ids[serial]] = (
+                        core_id,
+                        seed_genotype(self.spec, self.config, rng, label),
+                    )
         self.world = World(
             self.simulation.world_config, rng=generator(self.seed, 0, 0, Purpose.WORLD)
         )

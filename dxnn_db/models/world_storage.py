@@ -163,3 +163,37 @@ class WorldStorage(RunStorage):
             return connection.execute(
                 query.order_by(_checkpoint.c.evaluations.desc()).limit(1)
             ).first()
+
+    # --- for replays (evolution/replay.py): reads only -------------------------------------------
+
+    def kept_checkpoint(self, at_most: int) -> Any:
+        """The newest checkpoint at or before `at_most` evaluations that the run keeps (state
+        "prunable" None), or None. Only the run's latest checkpoint can be one it will delete
+        (each checkpoint deletes its predecessor unless that one is kept), so two rows suffice."""
+        query = (
+            select(_checkpoint)
+            .where(
+                _checkpoint.c.population_id == self.population_id,
+                _checkpoint.c.evaluations <= at_most,
+            )
+            .order_by(_checkpoint.c.evaluations.desc())
+            .limit(2)
+        )
+        with self.read() as connection:
+            rows = connection.execute(query).all()
+        return next((row for row in rows if row.state.get("prunable") is None), None)
+
+    def lives_between(self, first: int, last: int) -> list[dict[str, Any]]:
+        """The stored lives of evaluations `first` … `last`, in evaluation order, as the driver
+        records them (without their row's ids)."""
+        columns = [c for c in _life.c if c.name not in ("id", "population_id")]
+        query = (
+            select(*columns)
+            .where(
+                _life.c.population_id == self.population_id,
+                _life.c.evaluation.between(first, last),
+            )
+            .order_by(_life.c.evaluation)
+        )
+        with self.read() as connection:
+            return [dict(row._mapping) for row in connection.execute(query)]

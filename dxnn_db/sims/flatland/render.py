@@ -7,8 +7,9 @@ GIF with Pillow (no display, no external program).
 Drawing: y points up as in the world. Prey are blue circles, predators red, plants green dots,
 poison black dots, each robot with a line from its centre along its heading and its serial beside
 it; recorded rays are thin lines to where they hit, tinted by what they hit. The spawn areas are
-shaded (prey and plants light green, predators light red). A legend under the map gives the step
-and every robot's energy.
+shaded (prey and plants light green, predators light red). A legend under the map gives the
+frame's caption if it has one (e.g. the run and its evaluation count), the step and every robot's
+energy.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ class Frame:
     poison_radius: float
     # (x0, y0, x1, y1, colour code of the hit or of nothing), 5 per robot, when recorded
     rays: tuple[tuple[float, float, float, float, float], ...] = ()
+    caption: str = ""  # a line above the legend
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -74,10 +76,11 @@ class Frame:
             plant_radius=d["plant_radius"],
             poison_radius=d["poison_radius"],
             rays=tuple(map(tuple, d["rays"])),
+            caption=d.get("caption", ""),
         )
 
 
-def snapshot(world: World, rays: bool = False) -> Frame:
+def snapshot(world: World, rays: bool = False, caption: str = "") -> Frame:
     """The world now, with every robot's rays (from the observation it senses next) if asked."""
     robots = world.robots()
     segments = []
@@ -99,6 +102,7 @@ def snapshot(world: World, rays: bool = False) -> Frame:
         plant_radius=world.config.plant_radius,
         poison_radius=world.config.poison_radius,
         rays=tuple(segments),
+        caption=caption,
     )
 
 
@@ -123,15 +127,23 @@ def record(
 
 
 def _view(frames: Sequence[Frame], config: FlatlandConfig, margin: float) -> tuple[float, ...]:
-    """The spawn areas, widened to every robot of every frame, plus a margin."""
+    """The spawn areas (of the plants and of the species recorded: a world without predators
+    needs no room for theirs), widened to every robot of every frame, plus a margin."""
+    areas = [config.plant_area] + [config.area(s) for s in _species(frames)]
     x0, x1, y0, y1 = (math.inf, -math.inf, math.inf, -math.inf)
-    for ax0, ax1, ay0, ay1 in (config.plant_area, config.prey_area, config.predator_area):
+    for ax0, ax1, ay0, ay1 in areas:
         x0, x1, y0, y1 = min(x0, ax0), max(x1, ax1), min(y0, ay0), max(y1, ay1)
     for frame in frames:
         for r in frame.robots:
             x0, x1 = min(x0, r.x - r.radius), max(x1, r.x + r.radius)
             y0, y1 = min(y0, r.y - r.radius), max(y1, r.y + r.radius)
     return x0 - margin, x1 + margin, y0 - margin, y1 + margin
+
+
+def _species(frames: Sequence[Frame]) -> tuple[str, ...]:
+    """The species recorded (both when no robot is)."""
+    present = {r.species for frame in frames for r in frame.robots}
+    return tuple(s for s in (PREY, PREDATOR) if s in present or not present)
 
 
 def _ray_color(code: float, config: FlatlandConfig) -> tuple[int, int, int]:
@@ -162,13 +174,16 @@ def render_frame(
     view: tuple[float, float, float, float],
     scale: float,
     font: ImageFont.ImageFont | ImageFont.FreeTypeFont | None = None,
+    species: Sequence[str] = (PREY, PREDATOR),
 ) -> Image.Image:
-    """One frame as an RGB image: the map, then the legend."""
+    """One frame as an RGB image: the map (the spawn areas of `species` shaded), then the
+    legend."""
     font = font or ImageFont.load_default()
     vx0, vx1, vy0, vy1 = view
     width, map_height = round((vx1 - vx0) * scale), round((vy1 - vy0) * scale)
     per_row = max(1, width // LEGEND_COLUMN)
-    legend_rows = 1 + math.ceil(len(frame.robots) / per_row)
+    captions = 1 if frame.caption else 0
+    legend_rows = captions + 1 + math.ceil(len(frame.robots) / per_row)
     image = Image.new("RGB", (width, map_height + LEGEND_ROW * legend_rows + 6), BACKGROUND)
     world_map = Image.new("RGB", (width, map_height), BACKGROUND)  # clips what leaves the view
     draw = ImageDraw.Draw(world_map)
@@ -181,9 +196,10 @@ def render_frame(
         rr = max(r * scale, 1.5)
         draw.ellipse((cx - rr, cy - rr, cx + rr, cy + rr), fill=fill, outline=outline)
 
-    for species, area in ((PREY, config.prey_area), (PREDATOR, config.predator_area)):
+    for kind in species:
+        area = config.area(kind)
         (ax, ay), (bx, by) = px(area[0], area[3]), px(area[1], area[2])
-        draw.rectangle((ax, ay, bx, by), fill=AREA_TINT[species])
+        draw.rectangle((ax, ay, bx, by), fill=AREA_TINT[kind])
     for x0, y0, x1, y1, code in frame.rays:
         draw.line((*px(x0, y0), *px(x1, y1)), fill=_ray_color(code, config), width=1)
     for kind, points, radius in (
@@ -206,6 +222,9 @@ def render_frame(
     draw = ImageDraw.Draw(image)
     top = map_height + 3
     draw.line((0, map_height, width, map_height), fill=(180, 180, 180))
+    if frame.caption:
+        draw.text((4, top), frame.caption, fill=TEXT, font=font)
+        top += LEGEND_ROW
     counts = {s: sum(1 for r in frame.robots if r.species == s) for s in (PREY, PREDATOR)}
     draw.text(
         (4, top),
@@ -241,8 +260,9 @@ def render_gif(
     font = ImageFont.load_default()
     # One fixed palette for every frame: quantizing each frame adaptively costs 25x more.
     palette = _palette(config)
+    species = _species(frames)
     images = [
-        render_frame(f, config, view, scale, font).quantize(
+        render_frame(f, config, view, scale, font, species).quantize(
             palette=palette, dither=Image.Dither.NONE
         )
         for f in frames
