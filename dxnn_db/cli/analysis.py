@@ -80,9 +80,21 @@ def _parameters(params: tuple[str, ...]) -> dict[str, str]:
     return values
 
 
-def _print_listing() -> None:
+def _print_listing(output: str = "table") -> None:
     from ..analysis.ready import QUERIES, VIEWS
     from ..analysis.tables import format_table
+
+    if output == "json":
+        echo_json(
+            {
+                "views": [{"view": v, "answers": what} for v, what in VIEWS.items()],
+                "queries": [
+                    {"query": q.name, "parameters": list(q.parameters), "answers": q.description}
+                    for q in QUERIES.values()
+                ],
+            }
+        )
+        return
 
     click.echo("views (SELECT … FROM name):")
     click.echo(format_table(["view", "what it answers"], list(VIEWS.items()), left=(0, 1)))
@@ -124,7 +136,7 @@ def sql(statement, output, listing, params, db_url) -> None:
     from ..errors import UserError
 
     if listing:
-        _print_listing()
+        _print_listing(output)
         return
     if statement is None:
         raise UserError('no SQL given: dxnn sql "SELECT …", or dxnn sql --list')
