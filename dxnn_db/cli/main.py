@@ -23,6 +23,7 @@ COMMANDS = {
     "config": "runs:config_command",
     "delete": "manage:delete",
     "rename": "manage:rename",
+    "eval": "evaluate:evaluate",
     "init": "genotypes:init",
     "show": "genotypes:show",
     "export": "genotypes:export_command",
