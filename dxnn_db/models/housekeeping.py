@@ -132,15 +132,22 @@ def delete_rows(connection: Connection, population_id: int, name: str) -> dict[s
     rows["agent"] = connection.execute(
         delete(_agent).where(_agent.c.population_id == population_id)
     ).rowcount
-    if keys is not None:  # its finished and waiting jobs (their events cascade)
-        rows["procrastinate_jobs"] = connection.execute(
-            text(f"DELETE FROM {SCHEMA}.procrastinate_jobs WHERE lock LIKE :tune OR lock = :run"),
-            keys,
-        ).rowcount
     _population = Population.__table__
     rows["population"] = connection.execute(
         delete(_population).where(_population.c.id == population_id)
     ).rowcount
+    if keys is not None:  # its finished and waiting jobs (their events cascade)
+        # procrastinate's triggers name its tables without their schema: the queue's schema
+        # goes first on the search path for this statement, then the path is as it was.
+        path = connection.execute(text("SELECT current_setting('search_path')")).scalar_one()
+        connection.execute(
+            text("SELECT set_config('search_path', :path, true)"), {"path": f"{SCHEMA}, {path}"}
+        )
+        rows["procrastinate_jobs"] = connection.execute(
+            text(f"DELETE FROM {SCHEMA}.procrastinate_jobs WHERE lock LIKE :tune OR lock = :run"),
+            keys,
+        ).rowcount
+        connection.execute(text("SELECT set_config('search_path', :path, true)"), {"path": path})
     return {table: count for table, count in rows.items() if count}
 
 

@@ -181,3 +181,57 @@ def test_rename_keeps_every_row_and_refuses_a_taken_name(store, dxnn_inprocess):
     shown = dxnn_inprocess("show", "new", "--db", url)
     assert shown.returncode == 0 and shown.stdout.startswith("agent new/")
     assert dxnn_inprocess("db", "check", "--db", url).returncode == 0
+
+
+@pytest.mark.postgres
+def test_delete_takes_the_populations_queue_jobs_and_no_others(postgres_url, dxnn_inprocess):
+    from sqlalchemy import text
+
+    from dxnn_db.evolution.queue import QUEUE, run_key, tune_key
+    from dxnn_db.store import open_store
+
+    store = open_store(postgres_url)
+    try:
+        small = ["population_size=3", "max_generations=1"]
+        _make(store, "xor", "queued", small)
+        _make(store, "xor", "neighbour", small)
+        with store.read() as session:
+            ids = dict(session.execute(select(Population.name, Population.id)).all())
+        insert = text(
+            "INSERT INTO dxnn_queue.procrastinate_jobs (queue_name, task_name, lock, args, status)"
+            " VALUES (:q, 'tune', :lock, '{}', :status) RETURNING id"
+        )
+        queue_path = text("SET LOCAL search_path TO dxnn_queue, public")  # its triggers' tables
+        with store.transaction() as session:
+            connection = session.connection()
+            connection.execute(queue_path)
+            for name, status in (
+                ("queued", "succeeded"),
+                ("queued", "todo"),
+                ("neighbour", "todo"),
+            ):
+                connection.execute(
+                    insert, {"q": QUEUE, "lock": tune_key(ids[name], 1, 0, 0), "status": status}
+                )
+            connection.execute(
+                insert, {"q": QUEUE, "lock": run_key(ids["queued"]), "status": "succeeded"}
+            )
+
+        def jobs():
+            with store.read() as session:
+                return session.execute(
+                    text("SELECT lock, status FROM dxnn_queue.procrastinate_jobs ORDER BY id")
+                ).all()
+
+        result = dxnn_inprocess("delete", "queued", "--yes", "--db", postgres_url)
+        assert result.returncode == 0 and "3 procrastinate_jobs" in result.stdout, result
+        assert jobs() == [(tune_key(ids["neighbour"], 1, 0, 0), "todo")]
+        with store.transaction() as session:  # a worker has taken the neighbour's job
+            session.execute(queue_path)
+            session.execute(text("UPDATE dxnn_queue.procrastinate_jobs SET status = 'doing'"))
+        before = _dump(store)
+        refused = dxnn_inprocess("delete", "neighbour", "--yes", "--db", postgres_url)
+        assert refused.returncode == 2 and "1 job(s) running" in refused.stderr, refused
+        assert _dump(store) == before and len(jobs()) == 1
+    finally:
+        store.dispose()
