@@ -494,7 +494,8 @@ def render(
                 done = [r for r in runs if r.finished]
                 points = curve(done, species, metric)
                 if points:
-                    curves[f"{version.label} ({len(done)} runs)"] = (
+                    count = f"{len(done)} run" + ("s" if len(done) != 1 else "")
+                    curves[f"{version.label} ({count})"] = (
                         [p.evaluations for p in points],
                         [p.mean for p in points],
                         [p.low for p in points],
@@ -502,7 +503,9 @@ def render(
                     )
             figure = chosen.figures.get(metric)
             title = f"{chosen.title}{f', {species}' if len(chosen.species) > 1 else ''}: "
-            title += f"{caption} vs. Evaluations" + (f" (paper {figure})" if figure else "")
+            title += f"{caption} vs. Evaluations" + (
+                f" (paper {figure})" if figure else " (no figure in the paper)"
+            )
             name = f"{species}-{stem}.png" if len(chosen.species) > 1 else f"{stem}.png"
             path = directory / name
             # The Total Population Set holds 2 x PopulationSize: the most diversity can be.
