@@ -251,6 +251,10 @@ def load_file(path: Path) -> dict[str, Any]:
         raise ConfigError([f"config file {path} does not exist"]) from None
     except tomllib.TOMLDecodeError as err:
         raise ConfigError([f"config file {path} is not valid TOML: {err}"]) from None
+    except UnicodeDecodeError as err:
+        raise ConfigError(
+            [f"config file {path} is not valid TOML: not UTF-8 text (byte {err.start})"]
+        ) from None
     except OSError as err:
         raise ConfigError([f"cannot read config file {path}: {err.strerror}"]) from None
 

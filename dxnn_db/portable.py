@@ -253,15 +253,21 @@ def history_of(document: dict[str, Any], origin: str) -> list[dict[str, Any]]:
     return rows
 
 
-def write_file(document: dict[str, Any], path: Path) -> None:
-    """Write the file whole or not at all (through a temporary file beside it)."""
+def check_writable(path: Path) -> None:
+    """A UserError when `path` cannot be a file to write: a directory, or in a missing folder
+    (checked before any work, so a mistyped path costs nothing)."""
     if path.is_dir():
-        raise UserError(f"cannot write {path}: it is a directory; give a file name (-o DIR/x.json)")
+        raise UserError(f"cannot write {path}: it is a directory; give a file name")
     if not path.parent.is_dir():
         raise UserError(
             f"cannot write {path}: directory {path.parent} does not exist; create it first "
             f"(mkdir -p {path.parent})"
         )
+
+
+def write_file(document: dict[str, Any], path: Path) -> None:
+    """Write the file whole or not at all (through a temporary file beside it)."""
+    check_writable(path)
     temporary = path.with_name(path.name + ".tmp")
     try:
         temporary.write_text(json.dumps(document, indent=1) + "\n")

@@ -191,6 +191,9 @@ def lineage(agent, png, tree, output, db_url) -> None:
         from ..analysis.plots import require_plotting
 
         require_plotting("dxnn lineage --png")  # before any work
+        from ..portable import check_writable
+
+        check_writable(png)
     store = opened(db_url)
     with store.read() as session:
         population, row = find_agent(session, agent)

@@ -71,6 +71,10 @@ def show(agent, tuples, png, svg, dot, db_url) -> None:
     if tuples and dot:
         raise UserError("--tuples and --dot both print the agent: choose one")
     drawings = [(path, kind) for path, kind in ((png, "png"), (svg, "svg")) if path is not None]
+    for path, _ in drawings:
+        from ..portable import check_writable
+
+        check_writable(path)
     if drawings:
         from ..analysis.plots import require_plotting
 
@@ -131,8 +135,9 @@ def export_command(agent, output, db_url) -> None:
     """Write AGENT's genotype to a portable JSON file (docs/genotype-format.md)."""
     from ..analysis.queries import find_agent
     from ..evolution.transfer import export_agent
-    from ..portable import write_file
+    from ..portable import check_writable, write_file
 
+    check_writable(output)  # before any work
     store = opened(db_url)
     with store.read() as session:
         population, row = find_agent(session, agent)

@@ -116,11 +116,13 @@ def find_agent(session: Session, reference: str) -> tuple[Population, Agent]:
         if agent is None:
             raise UserError(f"population {reference!r} has no agents")
         return population, agent
-    if not serial_text.isdigit():
+    if not (serial_text.isascii() and serial_text.isdigit()):
         raise UserError(
             f"agent reference {reference!r} must look like POPULATION/SERIAL, e.g. xor-1/7"
         )
     population = find_population(session, name)
+    if int(serial_text) > 2**31 - 1:  # beyond the serial column (PostgreSQL: out of range)
+        raise UserError(f"population {name!r} has no agent with serial {serial_text}")
     agent = session.scalars(
         select(Agent).where(Agent.population_id == population.id, Agent.serial == int(serial_text))
     ).one_or_none()

@@ -62,9 +62,11 @@ def reference_of(function: Callable) -> str:
 
 
 def describe(reference: str) -> ScapeSpec:
-    """The spec of function:MODULE:NAME (the function is imported when the scape is made)."""
+    """The spec of function:MODULE:NAME (its function must import)."""
     if reference.count(":") != 1:
         raise UserError(f"scape 'function:{reference}' must look like function:MODULE:NAME")
+    # Imported now, so a mistyped name is refused before a population is stored.
+    import_reference(reference, f"scape function:{reference}")
     return ScapeSpec(
         f"{PREFIX}:{reference}",
         (),
