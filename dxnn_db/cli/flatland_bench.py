@@ -110,6 +110,12 @@ def flatland_command(
         }
         require_plotting()  # before any run: the plots are half of the result
         directory = out_dir or Path(f"bench-flatland-{experiment}")
+        try:  # now, not after hours of runs
+            directory.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise UserError(
+                f"cannot make the plots' directory {directory}: {err.strerror} (choose -o DIR)"
+            ) from None
         store = opened(db_url)
         seconds = 0.0
         if not report_only:

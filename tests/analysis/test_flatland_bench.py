@@ -240,3 +240,13 @@ def test_evaluations_to_adaptation_is_the_first_point_past_half_the_gain():
     assert run(1.0, 6.0, 3.0, 9.0).adaptation == 1000  # a dip later does not matter
     assert run(4.0, 3.0, 4.0).adaptation is None  # no gain: never adapted
     assert run(4.0).adaptation is None
+
+
+def test_an_unusable_plot_directory_is_refused_before_any_run(tmp_path):
+    (tmp_path / "file").write_text("")
+    url = f"sqlite:///{tmp_path / 'bad.sqlite'}"
+    out = str(tmp_path / "file" / "plots")
+    result = dxnn("bench", "flatland", "--experiment", "food", "--db", url, "-o", out)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and "plots' directory" in result.stderr
+    assert not (tmp_path / "bad.sqlite").exists()
