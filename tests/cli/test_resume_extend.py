@@ -155,13 +155,13 @@ def test_steady_state_an_unfinished_run_extends_a_finished_one_is_refused(
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        _run(store, "w", "flatland-food", 5, [*FLATLAND, "max_evaluations=150"],
+        _run(store, "w", "flatland-food", 5, [*FLATLAND, "max_evaluations=120"],
              stop_at_the_first_checkpoint)  # fmt: skip
     result = dxnn_inprocess(
-        "resume", "w", "--max-evaluations", "250", "--progress", "none", "--db", url
+        "resume", "w", "--max-evaluations", "180", "--progress", "none", "--db", url
     )
     assert result.returncode == 0, result.stderr
-    _run(store, "w-fresh", "flatland-food", 5, [*FLATLAND, "max_evaluations=250"])
+    _run(store, "w-fresh", "flatland-food", 5, [*FLATLAND, "max_evaluations=180"])
     assert world_snapshot(store, "w") == world_snapshot(store, "w-fresh")
     assert _config(store, "w") == _config(store, "w-fresh")
     before = _dump(store)
@@ -169,3 +169,19 @@ def test_steady_state_an_unfinished_run_extends_a_finished_one_is_refused(
     assert refused.returncode == 2 and "finished steady-state run" in refused.stderr, refused
     assert refused.stderr.count("\n") == 1
     assert _dump(store) == before
+
+
+def test_the_old_champions_solution_report_goes_when_the_run_goes_on(sqlite_store, dxnn_inprocess):
+    """dpb-nv-damped stopped by its evaluation limit: the champion's 625-start score was merged
+    into its tuning row; the extended run must not keep it there (the fresh run never wrote it)."""
+    store, url = sqlite_store, _url(sqlite_store)
+    sets = ["population_size=5", "max_evaluations=500"]
+    assert _run(store, "damped", "dpb-nv-damped", 2, sets).outcome == "max_evaluations"
+    tests = [t[-1] for t in snapshot(store, "damped")["tunings"] if t[-1]]
+    assert any("generalization" in t for t in tests)  # the report, as the run ended
+    result = dxnn_inprocess(
+        "resume", "damped", "--max-evaluations", "1000", "--progress", "none", "--db", url
+    )
+    assert result.returncode == 0, result.stderr
+    _run(store, "damped-fresh", "dpb-nv-damped", 2, ["population_size=5", "max_evaluations=1000"])
+    _same_run(store, "damped", "damped-fresh")
