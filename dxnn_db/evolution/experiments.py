@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import pickle
+import queue
 import time
-from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
 
@@ -90,19 +90,33 @@ def prepare(store: Store, batch: Batch) -> list[str]:
         ]
 
 
-_stores: dict[str, Store] = {}  # a worker process's open store, one per database
-
-
 def _run_one(store: Store, name: str) -> tuple[Summary, float]:
     started = time.perf_counter()
     summary = make_driver(store, name).run()
     return summary, time.perf_counter() - started
 
 
-def _run_in_worker(url: str, name: str) -> tuple[Summary, float]:
-    if url not in _stores:
-        _stores[url] = open_store(url)
-    return _run_one(_stores[url], name)
+def _helper(url: str, todo, done) -> None:
+    """A helper process: run the names it takes from `todo` until the end mark, reporting each
+    (summary, seconds), or the error that stopped it, on `done`."""
+    store = open_store(url)
+    try:
+        for name in iter(todo.get, None):
+            try:
+                done.put(("ok", _run_one(store, name)))
+            except BaseException as err:  # the parent re-raises it
+                done.put(("error", _picklable(err)))
+                return
+    finally:
+        store.dispose()
+
+
+def _picklable(err: BaseException) -> BaseException:
+    try:
+        pickle.dumps(err)
+        return err
+    except Exception:
+        return RuntimeError(f"{type(err).__name__}: {err}")
 
 
 def run(
@@ -133,26 +147,57 @@ def run(
 
 def _results(store: Store, names: list[str], workers: int) -> Iterator[tuple[Summary, float]]:
     """Each run's (summary, wall seconds), as they finish. With several workers this process is
-    one of them: it runs from the same queue while `workers - 1` helper processes start up and
-    work, each kept two runs ahead so it never waits for this one."""
-    queue = deque(names)
+    one of them: it and `workers - 1` helper processes take the next run from one shared queue
+    whenever they are free, so nobody waits while runs are left (a long run at the end of the
+    queue costs only itself)."""
     if workers <= 1 or len(names) <= 1:
-        while queue:
-            yield _run_one(store, queue.popleft())
+        for name in names:
+            yield _run_one(store, name)
         return
-    helpers = min(workers, len(names)) - 1
-    with ProcessPoolExecutor(helpers, mp_context=get_context("spawn")) as pool:
-        running: set = set()
-        while queue or running:
-            while queue and len(running) < 2 * helpers:
-                running.add(pool.submit(_run_in_worker, store.url, queue.popleft()))
-            finished = {future for future in running if future.done()}
-            running -= finished
-            for future in finished:
-                yield future.result()
-            if queue:
-                yield _run_one(store, queue.popleft())
-            elif running:
-                finished, running = wait(running, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    yield future.result()
+    context = get_context("spawn")
+    todo, done = context.Queue(), context.Queue()
+    helpers = [
+        context.Process(target=_helper, args=(store.url, todo, done), daemon=True)
+        for _ in range(min(workers, len(names)) - 1)
+    ]
+    for name in names:
+        todo.put(name)
+    for _ in range(len(helpers) + 1):  # one end mark for each taker, this process included
+        todo.put(None)
+    for helper in helpers:
+        helper.start()
+    left, working = len(names), True
+    try:
+        while left:
+            for result in _finished(done, block=not working, helpers=helpers):
+                left -= 1
+                yield result
+            if working and left:
+                name = todo.get()
+                if name is None:
+                    working = False
+                else:
+                    left -= 1
+                    yield _run_one(store, name)
+    finally:
+        for helper in helpers:
+            if helper.is_alive():
+                helper.terminate()
+            helper.join()
+
+
+def _finished(done, block: bool, helpers) -> Iterator[tuple[Summary, float]]:
+    """The helpers' results that are in; with `block`, wait for at least one."""
+    while True:
+        try:
+            kind, value = done.get(timeout=1.0) if block else done.get_nowait()
+        except queue.Empty:
+            if not block:
+                return
+            if not any(helper.is_alive() for helper in helpers) and done.empty():
+                raise RuntimeError("a helper process died without its result") from None
+            continue
+        if kind == "error":
+            raise value
+        yield value
+        block = False

@@ -1,0 +1,45 @@
+"""Batches: this process and its helpers take runs from one queue; any worker count gives the same
+runs, and an error in any of them stops the batch with that error."""
+
+from __future__ import annotations
+
+import pytest
+from run_snapshot import snapshot
+from sqlalchemy import text
+
+from dxnn_db.config import resolve
+from dxnn_db.errors import UserError
+from dxnn_db.evolution import experiments
+from dxnn_db.store import open_store
+
+BATCH = experiments.Batch("xor", resolve("xor", sets=["max_generations=4"]), (1, 2, 3, 4, 5))
+
+
+def _run(url: str, workers: int) -> dict:
+    store = open_store(url)
+    done = []
+    experiments.run(store, BATCH, workers=workers, on_done=lambda s, _: done.append(s.name))
+    assert sorted(done) == sorted(BATCH.names)  # each run reported once
+    rows = {name: snapshot(store, name) for name in BATCH.names}
+    store.dispose()
+    return rows
+
+
+def test_two_workers_give_the_runs_of_one(tmp_path):
+    one = _run(f"sqlite:///{tmp_path / 'one.sqlite'}", 1)
+    two = _run(f"sqlite:///{tmp_path / 'two.sqlite'}", 2)
+    assert one == two
+
+
+def test_an_error_in_any_run_stops_the_batch_with_it(tmp_path):
+    url = f"sqlite:///{tmp_path / 'bad.sqlite'}"
+    store = open_store(url)
+    experiments.prepare(store, BATCH)
+    with store.transaction() as session:  # a stored configuration edited into nonsense
+        session.execute(
+            text("UPDATE population SET config = :c WHERE name = :n"),
+            {"c": '{"population_size": "many"}', "n": BATCH.name(4)},
+        )
+    with pytest.raises(UserError, match="population_size"):
+        experiments.run(store, BATCH, workers=2)
+    store.dispose()
