@@ -112,7 +112,10 @@ def champion_account(session: Session, population: Population) -> dict[str, Any]
         .limit(1)
     ).first()
     if latest is None:  # a steady-state run: no generations
-        account["champion_is"] = "the champion the run recorded"
+        account["champion_is"] = (
+            "the fittest agent of the first species, living or in the dead pool (ties: fewer "
+            "neurons, then the lower serial)"
+        )
         return account
     account["champion_test"] = session.scalar(
         select(Tuning.champion_test).where(

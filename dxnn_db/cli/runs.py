@@ -224,7 +224,7 @@ def _print_summary(store, summary, steady: bool = False, db: str = "") -> None:
         + ("" if steady else f" in generation {summary.generation}")
         + f" after {summary.evaluations:,} evaluations\n"
         f"champion {agent}: fitness {summary.champion_fitness:.6g}, "
-        f"{summary.champion_neurons} neurons"
+        f"{_neurons(summary.champion_neurons)}"
         + _report_text(account["champion_test"])
         + (f"\n{why}" if why else "")
         + f"\ninspect it: dxnn show {agent}{db} --tuples    "
@@ -239,6 +239,10 @@ def _report_text(test: dict | None) -> str:
     words = {"long_run": "steps balanced", "generalization": "of 625 starts generalize"}
     parts = [f"{value} {words[key]}" for key, value in test.items() if key in words]
     return f" ({', '.join(parts)})" if parts else ""
+
+def _neurons(count: int | None) -> str:
+    return f"{count} neuron" + ("" if count == 1 else "s")
+
 
 
 @click.command()
@@ -331,7 +335,9 @@ def resume(
     if max_evaluations is not None or max_generations is not None:
         from ..evolution.extend import extend
 
-        extension = extend(store, name, max_evaluations, max_generations, recompute=recompute)
+        extension = extend(
+            store, name, max_evaluations, max_generations, recompute=recompute, db=db
+        )
         (evaluations, generations), (before_e, before_g) = (
             extension.limits_after,
             extension.limits_before,
@@ -413,7 +419,7 @@ def _print_detail(row: dict) -> None:
         click.echo(
             f"champion {row['champion']}: "
             + ("fitness -" if fitness is None else f"fitness {fitness:.6g}")
-            + ("" if row["champion_neurons"] is None else f", {row['champion_neurons']} neurons")
+            + ("" if row["champion_neurons"] is None else f", {_neurons(row['champion_neurons'])}")
             + _report_text(row["champion_test"])
             + (f", {row['champion_is']}" if row["champion_is"] else "")
         )

@@ -55,7 +55,7 @@ class Extension:
     recomputed: bool = False  # started again from its seed
 
 
-def rerun_command(population: Any, max_evaluations: int, max_generations: int) -> str:
+def rerun_command(population: Any, max_evaluations: int, max_generations: int, db: str = "") -> str:
     """The `dxnn run` that repeats `population` from its seed with these limits: every stored
     configuration value that differs from the scape's defaults as a --set."""
     stored = dict(population.config)
@@ -74,6 +74,7 @@ def rerun_command(population: Any, max_evaluations: int, max_generations: int) -
         f"dxnn run {population.scape} --name NEW_NAME --seed {population.seed} "
         f"--max-evaluations {max_evaluations} --max-generations {max_generations}"
         + (f" {options}" if options else "")
+        + db
     )
 
 
@@ -94,19 +95,21 @@ def extend(
     max_generations: int | None = None,
     *,
     recompute: bool = False,
+    db: str = "",
 ) -> Extension:
     """Store new limits for population `name` (None: keep that one) and, for a finished run,
     take its last generation's decision again under them. One transaction, under the lease;
     UserError (nothing changed) when the new limits cannot give the run a larger one would —
     unless `recompute`, when a phase cut by the old limit makes it start again from its seed
-    (generation 0, the same name, seed and configuration but the new limits)."""
+    (generation 0, the same name, seed and configuration but the new limits). `db`: the
+    ` --db URL` the commands in its messages carry."""
     from .lease import Lease
 
     with store.read() as session:
         population = find_population(session, name)
         old = from_stored(population.scape, population.config)
         new = _new_config(population, old, max_evaluations, max_generations)
-        _check(session, population, old, new, recompute)  # refuse before taking the lease
+        _check(session, population, old, new, recompute, db)  # refuse before taking the lease
         population_id = population.id
     lease = Lease(store, population_id, name)
     fence = lease.acquire()
@@ -118,7 +121,7 @@ def extend(
             population = session.get(Population, population_id)
             outcome_before = population.outcome
             # what the run holds now, under the lease
-            again = _check(session, population, old, new, recompute) == "recompute"
+            again = _check(session, population, old, new, recompute, db) == "recompute"
             if again:
                 population = _start_again(session, population, new)
             elif population.stage == "done":
@@ -176,7 +179,7 @@ def _previous_evaluations(session, population: Any) -> int:
 
 
 def _check(
-    session, population: Any, old: Config, new: Config, recompute: bool = False
+    session, population: Any, old: Config, new: Config, recompute: bool = False, db: str = ""
 ) -> str | None:
     """Refuse (UserError) limits the run cannot be given; "recompute" when only starting again
     from the seed gives them (and `recompute` allows it)."""
@@ -191,7 +194,7 @@ def _check(
             raise UserError(
                 f"{name} is a finished steady-state run, which cannot be extended yet (its end "
                 "wrote what a longer run would not have): start it again from its seed, "
-                f"`{rerun_command(population, new.max_evaluations, new.max_generations)}`"
+                f"`{rerun_command(population, new.max_evaluations, new.max_generations, db)}`"
             )
         if not done and new.max_evaluations <= evaluations:
             raise UserError(
@@ -236,7 +239,7 @@ def _check(
     if recompute:
         return "recompute"
     agents = ", ".join(f"{name}/{s}" for s in cut[:5]) + (" …" if len(cut) > 5 else "")
-    again = rerun_command(population, new.max_evaluations, new.max_generations)
+    again = rerun_command(population, new.max_evaluations, new.max_generations, db)
     raise UserError(
         f"the tuning of {agents} in generation {generation} used all {max(budget, 0):,} "
         f"evaluations the old limit left it, so a run with --max-evaluations "

@@ -74,7 +74,7 @@ def test_a_phase_cut_by_the_old_limit_is_refused_unless_recomputed(sqlite_store,
     assert refused.returncode == 2 and refused.stderr.count("\n") == 1, refused
     assert "used all" in refused.stderr and "--recompute" in refused.stderr
     assert "dxnn run xor --name NEW_NAME --seed 2 --max-evaluations 1200" in refused.stderr
-    assert "--set 'population_size=6'" in refused.stderr
+    assert "--set 'population_size=6'" in refused.stderr and f"--db {url}" in refused.stderr
     assert _dump(store) == before
     again = dxnn_inprocess(
         "resume", "cut", "--max-evaluations", "1200", "--recompute", "--progress", "none",
@@ -98,6 +98,8 @@ def test_limits_below_what_the_run_did_change_nothing(sqlite_store, dxnn_inproce
         assert result.returncode == 2 and problem in result.stderr, result
         assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
     assert _dump(store) == before
+    alone = dxnn_inprocess("resume", "done", "--recompute", "--db", url)
+    assert alone.returncode == 2 and "--recompute goes with new limits" in alone.stderr
     plain = dxnn_inprocess("resume", "done", "--db", url)  # finished: says how to extend it
     assert plain.returncode == 0 and "--max-evaluations N --max-generations G" in plain.stdout
     assert f"--db {url}" in plain.stdout  # the --db the user gave is in the hint
