@@ -238,7 +238,11 @@ def bind(query: ReadyQuery, values: dict[str, Any]) -> dict[str, Any]:
     if missing or unknown:
         wanted = " ".join(f"-p {p}=…" for p in query.parameters)
         raise UserError(f"ready query {query.name!r} takes {wanted}")
-    return {name: _number_or_text(values[name]) for name in query.parameters}
+    bound = {name: _number_or_text(values[name]) for name in query.parameters}
+    for name, value in bound.items():
+        if isinstance(value, int) and not -(2**63) <= value < 2**63:
+            raise UserError(f"-p {name}={value} is beyond the database's 64-bit integers")
+    return bound
 
 
 def _number_or_text(value: Any) -> Any:

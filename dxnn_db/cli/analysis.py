@@ -172,7 +172,7 @@ def _number(value, digits: str = ".5g") -> str:
 )
 @click.option(
     "--tree",
-    type=click.IntRange(1),
+    type=click.IntRange(1, 2**31 - 1),  # generations: a 32-bit column
     metavar="N",
     help="With --png: draw the family tree of the population's last N generations instead.",
 )

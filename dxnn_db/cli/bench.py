@@ -17,7 +17,11 @@ from .common import console, db_option, echo_json, format_option, opened, set_op
 
 # The scapes that reproduce one of the paper's tables (their spec names it).
 TASKS = click.Choice([name for name in scape_names() if scape_spec(name).paper])
-runs_option = click.option("--runs", type=click.IntRange(1), default=100, show_default=True)
+# A bound, not a limit anyone reaches: beyond it a list of runs overflows.
+MAX_RUNS = 100_000
+runs_option = click.option(
+    "--runs", type=click.IntRange(1, MAX_RUNS), default=100, show_default=True
+)
 workers_option = click.option(
     "--workers",
     type=click.IntRange(1, 256),
@@ -179,7 +183,7 @@ def _setting_label(setting: dict) -> str:
 @bench.command()
 @click.option("--study", type=click.Choice(list(paper.ABLATION)), required=True)
 @click.option("--task", type=TASKS, default="dpb-nv-damped", show_default=True)
-@click.option("--runs", type=click.IntRange(1), default=10, show_default=True)
+@click.option("--runs", type=click.IntRange(1, MAX_RUNS), default=10, show_default=True)
 @workers_option
 @executor_option
 @seed_option
@@ -255,7 +259,7 @@ def ablation(study, task, runs, workers, executor, seed, sets, output, db_url) -
 @bench.command()
 @click.option(
     "--runs",
-    type=click.IntRange(1),
+    type=click.IntRange(1, MAX_RUNS),
     default=10,
     show_default=True,
     help="Runs per setting (the paper used 50).",

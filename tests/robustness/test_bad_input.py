@@ -477,6 +477,51 @@ case("sql-ready-missing-param", "sql", "lineage", "-p", "population=xor-1", *DB,
 case("sql-ready-bad-param", "sql", "lineage", "-p", "serial", *DB, expect=r"NAME=VALUE|param")
 case("sql-ready-unknown", "sql", "lineages", "-p", "serial=1", *DB, expect=r"lineages|ready")
 case("sql-nothing", "sql", *DB, expect=r"statement|STATEMENT|--list")
+case(
+    "sql-ready-huge-param",
+    "sql",
+    "lineage",
+    "-p",
+    "population=xor-1",
+    "-p",
+    f"serial={2**70}",
+    *DB,
+    expect=r"beyond the database's 64-bit integers",
+)
+case(
+    "lineage-tree-huge",
+    "lineage",
+    "xor-1",
+    "--tree",
+    str(2**70),
+    "--png",
+    "{tmp}/tree.png",
+    *DB,
+    expect=r"Error: .*--tree",
+)
+case(
+    "bench-runs-huge",
+    "bench",
+    "dpb",
+    "--task",
+    "dpb-v",
+    "--runs",
+    str(2**70),
+    *DB,
+    expect=r"Error: .*--runs",
+)
+case(
+    "bench-ablation-runs-huge",
+    "bench",
+    "ablation",
+    "--study",
+    "bmm",
+    "--runs",
+    str(2**70),
+    *DB,
+    expect=r"Error: .*--runs",
+)
+case("run-workers-huge", "run", "xor", "--workers", str(2**37), *DB, expect=r"Error: .*--workers")
 
 # Bench, worker, replay.
 case("bench-task", "bench", "dpb", "--task", "dpb-z", *DB, expect=r"Error: .*--task")
