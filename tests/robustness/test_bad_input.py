@@ -1002,3 +1002,31 @@ def test_random_json_mutations_of_an_export_never_raise(world, data):
         assert status == 2, err
         problem_line(err)
         assert _digest(copy_) == before
+
+
+# --- signals --------------------------------------------------------------------------------------
+# faults: SIGTERM and SIGHUP (handled as Ctrl-C is) are the fault suite's.
+
+
+def test_ctrl_c_during_a_run_is_one_line_naming_resume_and_the_database_stays_consistent(tmp_path):
+    import signal
+
+    url = f"sqlite:///{tmp_path / 'interrupted.sqlite'}"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "dxnn_db", "run", "dpb-nv-damped", "--seed", "3"]
+        + ["--progress", "jsonl", "--db", url],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    for line in process.stdout:  # interrupt inside the second generation's work
+        if '"event": "generation"' in line:
+            break
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert "Traceback" not in err
+    line = problem_line(err.replace("interrupted", "error: interrupted", 1))
+    assert "dxnn resume" in line, line
+    status, out, err = run_cli(["db", "check", "--db", url])
+    assert status == 0 and "invariants hold" in out, out + err
