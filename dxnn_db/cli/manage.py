@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import click
 
 from .common import db_option, echo_json, format_option, opened
@@ -15,24 +17,32 @@ from .common import db_option, echo_json, format_option, opened
 def delete(name, yes, output, db_url) -> None:
     """Delete population NAME and every row that belongs to it (agents, genotypes, history,
     statistics, world checkpoints, its queue jobs), in one transaction. Refused while a process
-    runs it."""
+    runs it. Asks first (--yes skips it); declined: exit status 1, nothing deleted."""
     from ..models.housekeeping import delete_population, population_size_of
 
     store = opened(db_url)
     size = population_size_of(store, name)
-    if not yes:  # a declined (or unanswered: end of input) confirmation changes nothing
-        click.confirm(
-            f"delete population {name} ({size['agents']:,} agents, generation "
-            f"{size['generation']}, {size['evaluations']:,} evaluations)? It cannot be undone",
-            abort=True,
-            err=True,
-        )
+    if not yes and not _confirmed(
+        f"delete population {name} ({size['agents']:,} agents, generation "
+        f"{size['generation']}, {size['evaluations']:,} evaluations)? It cannot be undone"
+    ):
+        newline = "" if sys.stdin.isatty() else "\n"  # piped input is not echoed
+        click.echo(f"{newline}{name} not deleted", err=True)
+        click.get_current_context().exit(1)
     deleted = delete_population(store, name)
     if output == "json":
         echo_json({"deleted": deleted.name, "rows": deleted.rows})
         return
     counts = ", ".join(f"{count:,} {table}" for table, count in deleted.rows.items())
     click.echo(f"deleted population {deleted.name}: {deleted.total:,} rows ({counts})")
+
+
+def _confirmed(question: str) -> bool:
+    """A yes to `question` on stderr; no answer (the end of the input) is a no."""
+    try:
+        return click.confirm(question, err=True)
+    except click.Abort:
+        return False
 
 
 @click.command()

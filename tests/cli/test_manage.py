@@ -127,10 +127,12 @@ def test_delete_asks_first_and_a_no_changes_nothing(sqlite_store, dxnn_inprocess
     before = _dump(sqlite_store)
     monkeypatch.setattr(sys, "stdin", io.StringIO("n\n"))
     declined = dxnn_inprocess("delete", "asked", "--db", url)
-    assert declined.returncode != 0 and "delete population asked (3 agents" in declined.stderr
+    assert declined.returncode == 1 and "delete population asked (3 agents" in declined.stderr
+    assert declined.stderr.endswith("asked not deleted\n")
     assert _dump(sqlite_store) == before
     monkeypatch.setattr(sys, "stdin", io.StringIO(""))  # no answer at all: the same
-    assert dxnn_inprocess("delete", "asked", "--db", url).returncode != 0
+    unanswered = dxnn_inprocess("delete", "asked", "--db", url)
+    assert unanswered.returncode == 1 and "asked not deleted" in unanswered.stderr
     assert _dump(sqlite_store) == before
     monkeypatch.setattr(sys, "stdin", io.StringIO("y\n"))
     accepted = dxnn_inprocess("delete", "asked", "--db", url)
