@@ -120,7 +120,9 @@ def extend(
         with storage.write() as session:
             population = session.get(Population, population_id)
             outcome_before = population.outcome
-            # what the run holds now, under the lease
+            # again with what the run holds now, under the lease
+            old = from_stored(population.scape, population.config)
+            new = _new_config(population, old, max_evaluations, max_generations)
             again = _check(session, population, old, new, recompute, db) == "recompute"
             if again:
                 population = _start_again(session, population, new)
