@@ -17,7 +17,11 @@ def _number(value: float) -> str:
 
 
 def neuron_id(genotype: Genotype, number: int) -> str:
-    return f"{{{{{_number(genotype.neuron(number).layer)},{number}}},neuron}}"
+    try:
+        layer = _number(genotype.neuron(number).layer)
+    except KeyError:  # a dangling link, edited in behind dxnn_db's back: shown as stored
+        layer = "?"
+    return f"{{{{{layer},{number}}},neuron}}"
 
 
 def sensor_id(number: int) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import click
@@ -111,7 +112,12 @@ def show(agent, tuples, png, svg, dot, db_url) -> None:
             f"{len(genotype.actuators)} actuators, {len(genotype.neurons)} neurons, "
             f"{len(genotype.synapses)} synapses",
         ]
-        for neuron in sorted(genotype.neurons, key=lambda n: (n.layer, n.number)):
+
+        # Rows edited behind dxnn_db's back may hold a NULL layer: shown as stored.
+        def layer(neuron) -> float:
+            return neuron.layer if isinstance(neuron.layer, float) else math.inf
+
+        for neuron in sorted(genotype.neurons, key=lambda n: (layer(n), n.number)):
             inputs = ", ".join(
                 f"{'neuron ' + str(s.from_neuron) if s.link_type == 'neuron' else 'sensor'}"
                 f"({s.link_type}, {len(s.weights)})"
@@ -119,7 +125,7 @@ def show(agent, tuples, png, svg, dot, db_url) -> None:
             )
             bias = "-" if neuron.bias is None else f"{neuron.bias:.4g}"
             lines.append(
-                f"  neuron {neuron.number} layer {neuron.layer:g} {neuron.activation}/"
+                f"  neuron {neuron.number} layer {layer(neuron):g} {neuron.activation}/"
                 f"{neuron.learning} bias {bias} generation {neuron.generation} <- {inputs}"
             )
         click.echo("\n".join(lines))

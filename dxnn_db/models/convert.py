@@ -105,12 +105,17 @@ _LOADERS = {
 
 def core_of(session: Session, agent_id: int):
     """The agent's core row (agent_id, id, kind, generation, parameters)."""
-    core = session.connection().execute(_CORES, {"agents": [agent_id]}).one_or_none()
-    if core is None:
+    cores = session.connection().execute(_CORES, {"agents": [agent_id]}).all()
+    if not cores:
         raise GenotypeError(
             f"agent {agent_label(session, agent_id)} has no genotype (it was deleted)"
         )
-    return core
+    if len(cores) > 1:  # only an edit behind dxnn_db's back does this
+        raise GenotypeError(
+            f"agent {agent_label(session, agent_id)} has {len(cores)} cores, so no one genotype: "
+            "`dxnn db check` reports it"
+        )
+    return cores[0]
 
 
 def load_genotype(session: Session, agent_id: int, label: str | None = None) -> Genotype:
@@ -138,7 +143,13 @@ def load_genotypes(connection, labels: dict[int, str]) -> dict[int, tuple[int, G
                 if gene_class is ActuatorGene
                 else {}
             )
-            by_core[core_id].append(read(fields, **extra))
+            try:
+                by_core[core_id].append(read(fields, **extra))
+            except (TypeError, ValueError) as err:  # rows edited behind dxnn_db's back
+                raise GenotypeError(
+                    f"agent {labels[cores[core_id].agent_id]}: a {gene_class.__name__} row "
+                    f"cannot be read ({err}): `dxnn db check` names what is broken"
+                ) from None
         genes[gene_class] = by_core
     return {
         core.agent_id: (

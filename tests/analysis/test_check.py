@@ -699,3 +699,39 @@ def test_weights_that_are_not_json_are_reported(sqlite_url, dxnn):
         "weight-lengths",
         "agent rich-1/0: synapse 3 has weights that are not a list of numbers",
     )
+
+
+def _flagged_agents() -> list[tuple[str, str]]:
+    """(corruption, agent label) for every corruption that names the agent it breaks."""
+    found = []
+    for name, corruption in CORRUPTIONS.items():
+        match = re.search(r"agent ([\w.-]+/\d+)", corruption.expected)
+        if match:
+            found.append((name, match.group(1)))
+    return found
+
+
+@pytest.mark.parametrize("name, label", _flagged_agents(), ids=[n for n, _ in _flagged_agents()])
+def test_show_and_export_of_a_flagged_agent_warn_in_one_line(
+    sqlite_url, dxnn, tmp_path, name, label
+):
+    """`dxnn show` / `dxnn export` of an agent `db check` flags: shown or exported as stored with
+    one `warning:` line naming the invariant, or, when its rows cannot even be read as a
+    genotype, refused in one `error:` line; never a traceback."""
+    database = build_database(sqlite_url)
+    corruption = CORRUPTIONS[name]
+    with editing(database) as db:
+        corruption.apply(db)
+    for argv in (
+        ["show", label],
+        ["show", label, "--tuples"],
+        ["export", label, "-o", str(tmp_path / "agent.json")],
+    ):
+        result = dxnn(*argv, "--db", database)
+        assert "Traceback" not in result.stderr, result.stderr
+        lines = [line for line in result.stderr.splitlines() if line.strip()]
+        assert len(lines) == 1, (argv, result.stderr)
+        if result.returncode == 0:
+            assert lines[0].startswith("warning: ") and corruption.invariant in lines[0], lines
+        else:
+            assert result.returncode == 2 and lines[0].startswith("error: "), (argv, lines)
