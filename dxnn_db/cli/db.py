@@ -60,7 +60,12 @@ def upgrade(db_url: str | None, revision: str) -> None:
     """Migrate the schema (a new database is created)."""
     store = connected(db_url)
     before, after = _migrating(store, "upgrade", revision)
-    if before == after:
+    if before == after and revision not in ("head", "heads", after):
+        click.echo(
+            f"{store.display_url}: at revision {after}, already past {revision}; nothing done "
+            f"(`dxnn db downgrade {revision}` migrates back)"
+        )
+    elif before == after:
         click.echo(f"{store.display_url}: already at revision {after}")
     else:
         click.echo(f"{store.display_url}: upgraded {before or 'empty'} -> {after}")

@@ -173,7 +173,7 @@ def new_population(
     """Create a population in its own transaction (the one path of `dxnn run`, `dxnn init` and
     `dxnn_db.evolve`); returns its (name, seed)."""
     with store.transaction() as session:
-        name = name or next_free_name(session, scape)
+        name = next_free_name(session, scape) if name is None else name  # "" is refused
         population = create_population(
             session, name=name, scape=scape, config=config, seed=new_seed(seed)
         )

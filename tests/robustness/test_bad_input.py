@@ -364,7 +364,9 @@ case("run-workers-0", "run", "xor", "--workers", "0", *DB, expect=r"Error: .*--w
 case("run-progress", "run", "xor", "--progress", "loud", *DB, expect=r"Error: .*--progress")
 case("run-queue-on-sqlite", "run", "xor", "--executor", "queue", *DB, expect=r"PostgreSQL")
 case("run-name-taken", "run", "xor", "--name", "xor-1", *DB, expect=r"xor-1.*(exists|taken)")
-case("run-name-bad", "run", "xor", "--name", "a b/c", *DB, expect=r"name")
+case("run-name-bad", "run", "xor", "--name", "a b/c", *DB, expect=r"invalid population name")
+case("init-name-empty", "init", "xor", "--name", "", *DB, expect=r"invalid population name ''")
+
 case("run-no-scape", "run", *DB, expect=r"Error: Missing argument")
 case("run-unknown-scape", "run", "tetris", *DB, expect=r"unknown scape 'tetris'")
 case("run-unknown-option", "run", "xor", "--colour", *DB, expect=r"Error: No such option")
@@ -717,6 +719,14 @@ def test_bad_input_is_one_line_exit_2_and_changes_nothing(world, case_, monkeypa
         assert not (world.root / "no").exists()
     assert_refused(world, _argv(world, case_), case_.expect, case_.code)
     assert not list(world.root.glob("*.tmp")), "a temporary file was left behind"
+
+
+def test_an_upgrade_to_an_older_revision_does_nothing_and_says_so(world):
+    before = world.digest()
+    status, out, err = run_cli(["db", "upgrade", "--revision", "0003", "--db", world.url])
+    assert status == 0 and err == "", err
+    assert "already past 0003" in out and "dxnn db downgrade 0003" in out, out
+    assert world.digest() == before
 
 
 # --- the same mistakes on PostgreSQL --------------------------------------------------------------
