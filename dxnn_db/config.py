@@ -47,6 +47,7 @@ class Config:
         "agents per generation (PopulationLimit)",
         min=1,
         max=MAX_POPULATION,
+        sane=True,
         why="a seed population is written, about 2 ms an agent, before the first line of output",
     )
     survival_fraction: float = _field(
@@ -60,14 +61,21 @@ class Config:
         50_000, "stop after this many evaluations (lockstep)", min=1, max=1_000_000_000
     )
     max_generations: int = _field(100, "stop after this many generations", min=1, max=INT32_MAX)
-    base_max_mistakes: int = _field(10, "BaseMaxMistakes of the tuning phase", min=1, max=1_000_000)
+    base_max_mistakes: int = _field(
+        10, "BaseMaxMistakes of the tuning phase", min=1, max=1_000_000, sane=True
+    )
     ngn_generations: int = _field(
         3, "generations whose neurons are all tuned (NGN)", min=1, max=INT32_MAX
     )
     activations: tuple[str, ...] = _field(("tanh",), "activation functions to draw from", tags="af")
     learning: tuple[str, ...] = _field(("none",), "learning methods to draw from", tags="lm")
     init_weight_range: float = _field(
-        math.pi / 2, "new weights are uniform in [-r, r]", min=0.0, min_open=True, max=MAX_WEIGHT
+        math.pi / 2,
+        "new weights are uniform in [-r, r]",
+        min=0.0,
+        min_open=True,
+        max=MAX_WEIGHT,
+        sane=True,
     )
     weight_limit: float = _field(
         math.pi,
@@ -75,6 +83,7 @@ class Config:
         min=0.0,
         min_open=True,
         max=MAX_WEIGHT,
+        sane=True,
     )
     perturbation: str = _field(
         "paper",
@@ -90,7 +99,12 @@ class Config:
         max=1.0,
     )
     weight_clamp: float = _field(
-        10 * math.pi, "every weight is clamped to [-c, c]", min=0.0, min_open=True, max=MAX_WEIGHT
+        10 * math.pi,
+        "every weight is clamped to [-c, c]",
+        min=0.0,
+        min_open=True,
+        max=MAX_WEIGHT,
+        sane=True,
     )
     splice_weights: str = _field(
         "neutral",
@@ -111,10 +125,19 @@ class Config:
     )
     tuning: str = _field("rim", "tuning strategy (evolution/tuning/)", strategy=True)
     cmaes_sigma: float = _field(
-        1.0, "tuning = 'cmaes': initial step size", min=0.0, min_open=True, max=MAX_WEIGHT
+        1.0,
+        "tuning = 'cmaes': initial step size",
+        min=0.0,
+        min_open=True,
+        max=MAX_WEIGHT,
+        sane=True,
     )
     cmaes_popsize: int = _field(
-        0, "tuning = 'cmaes': population size (0: 4 + 3 ln n)", min=0, max=MAX_POPULATION
+        0,
+        "tuning = 'cmaes': population size (0: 4 + 3 ln n)",
+        min=0,
+        max=MAX_POPULATION,
+        sane=True,
     )
     retain_dead_genotypes: bool = _field(
         True, "keep the neurons and synapses of removed agents (lineage rows are always kept)"
@@ -152,8 +175,10 @@ def _type_name(annotation: str) -> str:
     }[annotation]
 
 
-def _check_value(key: str, value: Any) -> tuple[Any, str | None]:
-    """(normalised value, problem or None) for one general key (ports are checked later)."""
+def _check_value(key: str, value: Any, stored: bool = False) -> tuple[Any, str | None]:
+    """(normalised value, problem or None) for one general key (ports are checked later). A
+    stored value is not held to the bounds marked `sane` (limits of reason for a new run, not of
+    the database): a population made before such a bound existed can still be resumed."""
     spec = FIELDS[key]
     annotation = spec.type
     rules = spec.metadata
@@ -179,7 +204,7 @@ def _check_value(key: str, value: Any) -> tuple[Any, str | None]:
     ):
         bound = ">" if rules.get("min_open") else ">="
         return value, f"{key} must be {bound} {rules['min']}, got {value!r}"
-    if "max" in rules and value > rules["max"]:
+    if "max" in rules and value > rules["max"] and not (stored and rules.get("sane")):
         why = f" ({rules['why']})" if "why" in rules else ""
         bound = rules["max"]
         shown = f"{int(bound):,}" if bound >= 1000 and float(bound).is_integer() else bound
@@ -290,14 +315,19 @@ def resolve(
 def from_stored(scape: str, stored: Mapping[str, Any]) -> Config:
     """The configuration stored with a population, validated again by the same rules (the rows
     may have been edited, or written by another version)."""
-    return validate(scape, [("stored configuration", stored)])
+    return validate(scape, [("stored configuration", stored)], stored=True)
 
 
 def validate(
-    scape: str, layers: Sequence[tuple[str, Mapping[str, Any]]], problems: Sequence[str] = ()
+    scape: str,
+    layers: Sequence[tuple[str, Mapping[str, Any]]],
+    problems: Sequence[str] = (),
+    *,
+    stored: bool = False,
 ) -> Config:
     """Built-in defaults, then the scape's defaults, then each (origin, values) layer; every
-    problem is reported, prefixed by the layer it came from."""
+    problem is reported, prefixed by the layer it came from. `stored`: a population's own
+    configuration (see _check_value)."""
     spec = scape_spec(scape)
     problems = list(problems)
     values: dict[str, Any] = {}
@@ -310,7 +340,7 @@ def validate(
             if key not in FIELDS:
                 problems.append(f"{origin}: unknown key {key!r}{_suggest(key, FIELDS)}")
                 continue
-            normalised, problem = _check_value(key, value)
+            normalised, problem = _check_value(key, value, stored)
             if problem:
                 problems.append(f"{origin}: {problem}")
             else:

@@ -729,6 +729,19 @@ def test_an_upgrade_to_an_older_revision_does_nothing_and_says_so(world):
     assert world.digest() == before
 
 
+def test_a_population_stored_before_a_sanity_bound_still_resumes(tmp_path):
+    """population_size <= 10,000 is a bound of reason for new runs, not of the database: a
+    stored configuration beyond it (made by an earlier version) is still valid, while a value
+    beyond the database's columns is not."""
+    from dxnn_db.config import from_stored, resolve
+    from dxnn_db.errors import ConfigError
+
+    stored = resolve("xor").to_dict()
+    assert from_stored("xor", {**stored, "population_size": 20_000}).population_size == 20_000
+    with pytest.raises(ConfigError, match="32-bit"):
+        from_stored("xor", {**stored, "population_size": 20_000, "max_generations": 10**6})
+
+
 # --- the same mistakes on PostgreSQL --------------------------------------------------------------
 
 
