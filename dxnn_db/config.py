@@ -289,9 +289,12 @@ def resolve(
     file: Path | None = None,
     sets: Sequence[str] = (),
     overrides: Mapping[str, Any] | None = None,
+    first: Sequence[tuple[str, Mapping[str, Any]]] = (),
 ) -> Config:
-    """The configuration of a new run, validated in full (ConfigError lists every problem)."""
-    layers: list[tuple[str, Mapping[str, Any]]] = []
+    """The configuration of a new run, validated in full (ConfigError lists every problem).
+    Layers, each over the last: `first` (origin, values) pairs (e.g. a genotype file's scape
+    options), the file, each --set, the command-line options."""
+    layers: list[tuple[str, Mapping[str, Any]]] = list(first)
     problems: list[str] = []
     if file is not None:
         layers.append((f"config file {file}", load_file(file)))

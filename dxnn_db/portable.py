@@ -75,15 +75,18 @@ def document(
     genotype: Genotype,
     *,
     scape: str,
+    scape_options: dict[str, Any],
     weight_clamp: float,
     source: dict[str, Any],
     history: list[dict[str, Any]],
 ) -> dict[str, Any]:
-    """The whole file: format, scape, clamp, where it came from, genes and History."""
+    """The whole file: format, scape and its options, clamp, where it came from, genes and
+    History."""
     return {
         "format": FORMAT,
         "version": VERSION,
         "scape": scape,
+        "scape_options": scape_options,
         "weight_clamp": weight_clamp,
         "source": {**source, "dxnn_db": __version__},
         **genotype_to_dict(genotype),
@@ -233,6 +236,12 @@ def weight_problem(genotype: Genotype, bound: float) -> str | None:
 
 def scape_of(document: dict[str, Any], origin: str) -> str:
     return _Reader(origin).get(document, "scape", "$", "str")
+
+
+def scape_options_of(document: dict[str, Any], origin: str) -> dict[str, Any]:
+    """The scape options the genotype was evolved under ({} in files written before they were
+    recorded: the scape's defaults)."""
+    return _Reader(origin).get(document, "scape_options", "$", "dict", optional=True) or {}
 
 
 def history_of(document: dict[str, Any], origin: str) -> list[dict[str, Any]]:

@@ -87,3 +87,39 @@ def test_unreadable_files(dxnn, sqlite_url, tmp_path):
 def test_missing_fields_name_their_path():
     with pytest.raises(GenotypeError, match=r"\$\.core is missing"):
         genotype_from_dict({}, "x", "f")
+
+
+def test_an_export_records_its_scape_options_and_they_travel(dxnn_inprocess, sqlite_url, tmp_path):
+    """A network evolved on NEAT's double-pole variant is exported as such; importing it makes a
+    population of that variant; `dxnn eval` of the file runs that variant; a file without the
+    field (written before it existed) means the scape's defaults."""
+    dxnn = dxnn_inprocess
+    init = ("init", "dpb-v", "--seed", "2", "--set", "scape.variant=neat", "--db", sqlite_url)
+    assert dxnn(*init).returncode == 0
+    document = _export(dxnn, sqlite_url, tmp_path, "dpb-v-1/0")
+    assert document["scape_options"]["variant"] == "neat"
+    path = tmp_path / "agent.json"
+    assert dxnn("import", str(path), "--population", "neat", "--db", sqlite_url).returncode == 0
+    old = dict(document)
+    old.pop("scape_options")
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    result = dxnn("import", str(tmp_path / "old.json"), "--population", "old", "--db", sqlite_url)
+    assert result.returncode == 0, result.stderr
+    from dxnn_db.store import open_store
+
+    store = open_store(sqlite_url)
+    with store.read() as session:
+        from dxnn_db.models import Population
+
+        variants = {
+            p.name: p.config["scape"].get("variant") for p in session.scalars(select(Population))
+        }
+    store.dispose()
+    assert variants == {"dpb-v-1": "neat", "neat": "neat", "old": "gomez"}
+    neat = json.loads(dxnn("eval", str(path), "--format", "json").stdout)
+    gomez = json.loads(dxnn("eval", str(tmp_path / "old.json"), "--format", "json").stdout)
+    assert (neat["scape_options"]["variant"], gomez["scape_options"]["variant"]) == (
+        "neat",
+        "gomez",
+    )
+    assert neat["generalization"] != gomez["generalization"]  # the physics differ

@@ -65,12 +65,13 @@ def evaluate_subject(
 
 
 def _of_file(path: Path, sets: tuple[str, ...], episode_seed: int | None) -> dict[str, Any]:
-    from ..portable import genotype_from_dict, read_file, scape_of
+    from ..portable import genotype_from_dict, read_file, scape_of, scape_options_of
 
     document = read_file(path)
     scape = scape_of(document, str(path))
     genotype = genotype_from_dict(document, path.stem, str(path))
-    config = resolve(scape, sets=sets)
+    options = scape_options_of(document, str(path))
+    config = resolve(scape, sets=sets, first=[(f"{path} scape_options", {"scape": options})])
     clamp = document.get("weight_clamp")
     clamp = config.weight_clamp if clamp is None else float(clamp)
     seed = 0 if episode_seed is None else episode_seed
@@ -81,4 +82,10 @@ def _of_file(path: Path, sets: tuple[str, ...], episode_seed: int | None) -> dic
         isinstance(stored["fitness"], int | float) and math.isfinite(stored["fitness"])
     ):
         stored["fitness"] = None
-    return {"file": str(path), **result, "stored": stored, "reproduced": agreement(result, stored)}
+    return {
+        "file": str(path),
+        "scape_options": dict(config.scape),
+        **result,
+        "stored": stored,
+        "reproduced": agreement(result, stored),
+    }

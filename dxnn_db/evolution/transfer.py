@@ -16,7 +16,14 @@ from ..config import from_stored, resolve
 from ..errors import GenotypeError, UserError
 from ..models import Agent, Mutation, Population
 from ..models.convert import insert_genotype, load_genotype
-from ..portable import document, genotype_from_dict, history_of, scape_of, weight_problem
+from ..portable import (
+    document,
+    genotype_from_dict,
+    history_of,
+    scape_of,
+    scape_options_of,
+    weight_problem,
+)
 from ..sims.registry import scape_spec
 from .initialize import check_population_name
 
@@ -26,6 +33,7 @@ def export_agent(session: Session, population: Population, agent: Agent) -> dict
     return document(
         genotype,
         scape=population.scape,
+        scape_options=dict(population.config.get("scape", {})),
         weight_clamp=population.config.get("weight_clamp", 10 * math.pi),
         source={
             "population": population.name,
@@ -55,7 +63,9 @@ def import_agent(
     check_population_name(name)
     population = session.scalars(select(Population).where(Population.name == name)).one_or_none()
     if population is None:
-        population = Population(name=name, scape=scape, config=resolve(scape).to_dict(), seed=0)
+        options = scape_options_of(file, origin)
+        config = resolve(scape, first=[(f"{origin} scape_options", {"scape": options})])
+        population = Population(name=name, scape=scape, config=config.to_dict(), seed=0)
         session.add(population)
         session.flush()
     elif population.scape != scape:
