@@ -4,8 +4,11 @@ table checked against the stored rows by independent SQL, and bad input refused 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import io
 import json
+import shutil
+import sqlite3
 import statistics
 import subprocess
 from types import SimpleNamespace
@@ -42,14 +45,44 @@ def sql(url: str, query: str, **params) -> list:
         engine.dispose()
 
 
-@pytest.fixture(scope="module")
-def food(tmp_path_factory):
-    directory = tmp_path_factory.mktemp("flatland")
+def dumped(url: str) -> list[str]:
+    """The whole database as SQL statements (every row of every table)."""
+    connection = sqlite3.connect(url.removeprefix("sqlite:///"))
+    try:
+        return list(connection.iterdump())
+    finally:
+        connection.close()
+
+
+def _make_food(directory) -> None:
     url = f"sqlite:///{directory / 'bench.sqlite'}"
     plots = directory / "plots"
     result = dxnn(*FOOD, "--runs", "2", *SMALL, "--db", url, "-o", str(plots), "--format", "json")
     assert result.returncode == 0, result.stderr
-    return SimpleNamespace(url=url, plots=plots, report=json.loads(result.stdout))
+    (directory / "report.json").write_text(result.stdout)
+
+
+@pytest.fixture(scope="session")
+def food(tmp_path_factory, worker_id):
+    """One food batch for every test here, made once even with several xdist workers (their
+    shared temporary root, a lock file; pytest-xdist's documented recipe). Tests only read it."""
+    if worker_id == "master":
+        directory = tmp_path_factory.mktemp("flatland")
+        _make_food(directory)
+    else:
+        root = tmp_path_factory.getbasetemp().parent  # this session's, shared by its workers
+        directory = root / "flatland-bench"
+        with open(root / "flatland-bench.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not (directory / "report.json").exists():
+                directory.mkdir(exist_ok=True)
+                _make_food(directory)
+    return SimpleNamespace(
+        directory=directory,
+        url=f"sqlite:///{directory / 'bench.sqlite'}",
+        plots=directory / "plots",
+        report=json.loads((directory / "report.json").read_text()),
+    )
 
 
 def test_each_version_is_a_batch_of_seeded_runs_that_all_finished(food):
@@ -169,7 +202,9 @@ def test_the_plots_are_real_pictures(food):
             assert len(image.convert("RGB").getcolors(1 << 16) or range(1 << 16)) > 20  # drawn
 
 
-def test_a_second_invocation_reuses_the_runs_and_more_runs_only_add(food):
+def test_a_second_invocation_reuses_the_runs_and_more_runs_only_add(food, tmp_path):
+    shutil.copy(food.directory / "bench.sqlite", tmp_path / "bench.sqlite")  # others read food's
+    food = SimpleNamespace(url=f"sqlite:///{tmp_path / 'bench.sqlite'}", plots=tmp_path / "plots")
     before = sql(food.url, "SELECT name, id FROM population ORDER BY id")
     stats = sql(food.url, "SELECT count(*) FROM world_stat")[0][0]
     again = dxnn(*FOOD, "--runs", "2", *SMALL, "--db", food.url, "-o", str(food.plots))
@@ -181,11 +216,12 @@ def test_a_second_invocation_reuses_the_runs_and_more_runs_only_add(food):
     assert lines[2].split()[:4] == ["finished", "runs", "2/2", "2/2"]
     assert "(l. 542)" in again.stdout  # the paper's column
 
-    # --report-only with more runs asked for: nothing made, the missing ones named
+    # --report-only with more runs asked for: nothing made or changed, the missing ones named
+    dump = dumped(food.url)
     report = dxnn(*FOOD, "--runs", "3", *SMALL, "--db", food.url, "-o", str(food.plots),
                   "--report-only")  # fmt: skip
     assert report.returncode == 0, report.stderr
-    assert sql(food.url, "SELECT name, id FROM population ORDER BY id") == before
+    assert dumped(food.url) == dump
     assert "-3 not started" in report.stdout and "2/3" in report.stdout
 
     # one more run of one version: the two stored ones are reused, one is made
