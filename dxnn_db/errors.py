@@ -1,4 +1,5 @@
-"""Errors a user can cause: the CLI prints them as one line and exits with status 2."""
+"""Errors the CLI prints as one line: a user's mistake (exit status 2) or a fault of the machine
+or its environment (exit status 3)."""
 
 
 class UserError(Exception):
@@ -24,3 +25,22 @@ class GenotypeError(UserError):
 class LeaseLost(UserError):
     """Another process took the run over (this one's lease had expired): this one must stop, and
     nothing it tried to write after the take-over was kept."""
+
+
+class FaultError(Exception):
+    """A fault of the machine or environment, not of the input: a read-only or full disk, a
+    database server gone away. Its message names the cause and what to do; nothing committed is
+    lost, so the same command (or `dxnn resume`) works once the fault is cleared. Exit status 3."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, handled as Ctrl-C is: the command stops, nothing committed is lost; the
+    exit status is 128 + the signal's number (the shell's convention)."""
+
+    def __init__(self, number: int):
+        import signal
+
+        self.number = number
+        self.name = signal.Signals(number).name
+        self.status = 128 + number
+        super().__init__(self.name)

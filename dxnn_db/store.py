@@ -4,11 +4,19 @@ Transactions are short and explicit (`Store.transaction()`), as in Optuna's RDB 
 database is created at the head revision; a database at any other revision is refused with a line
 that names the command to run, never migrated silently. Opening a database at head reads the
 version table with one query: Alembic is imported only to create or migrate a schema.
+
+A store is opened for one of three uses (`READ`, `WRITE`, `CREATE`; cli/common.py says which
+command is which): only `CREATE` makes a database that does not exist; `READ` opens SQLite
+read-only, so a reading command changes nothing and works on a read-only file or filesystem. Faults
+of the machine (a read-only or full disk, a server gone away) become one line each
+(`fault_of`, docs/reliability.md).
 """
 
 from __future__ import annotations
 
+import errno
 import os
+import sqlite3
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -19,7 +27,7 @@ from sqlalchemy.engine.url import URL
 from sqlalchemy.exc import ArgumentError, DBAPIError, NoSuchModuleError
 from sqlalchemy.orm import Session, sessionmaker
 
-from .errors import SchemaError, UserError
+from .errors import FaultError, SchemaError, UserError
 
 DEFAULT_URL = "sqlite:///dxnn.sqlite"
 ENV_VAR = "DXNN_DB"
@@ -32,6 +40,9 @@ SQLITE_BUSY_TIMEOUT_MS = 60_000
 # Key of the PostgreSQL advisory lock that serialises schema creation between processes.
 _SCHEMA_LOCK_KEY = 0x64786E6E  # "dxnn"
 _URL_HINT = "expected e.g. sqlite:///dxnn.sqlite or postgresql://user:password@host:5432/dbname"
+# What a store is opened for: only CREATE makes a database (a SQLite file, or the schema in an
+# empty PostgreSQL database); READ never writes (SQLite opens the file read-only).
+READ, WRITE, CREATE = "read", "write", "create"
 
 
 def resolve_url(url: str | None = None) -> str:
@@ -67,13 +78,24 @@ def _masked(url: URL) -> str:
     return url.render_as_string(hide_password=True)
 
 
-def make_engine(url: str) -> Engine:
-    """An engine with the pragmas and timeouts this project relies on (DESIGN.md, "Traps")."""
+def make_engine(url: str, mode: str = CREATE) -> Engine:
+    """An engine with the pragmas and timeouts this project relies on (DESIGN.md, "Traps");
+    for READ, one that cannot write."""
     parsed = parse_url(url)
     try:
         if parsed.get_backend_name() == "sqlite":
-            engine = create_engine(parsed)
-            _configure_sqlite(engine)
+            if mode == READ:
+                path = sqlite_path(parsed)
+                engine = create_engine(parsed, creator=lambda: read_only_connection(path))
+            else:
+                engine = create_engine(parsed)
+            _configure_sqlite(engine, read_only=mode == READ)
+        elif mode == READ:  # the server refuses any write a reading command might attempt
+            engine = create_engine(
+                parsed,
+                pool_pre_ping=True,
+                connect_args={"options": "-c default_transaction_read_only=on"},
+            )
         else:
             engine = create_engine(parsed, pool_pre_ping=True)
     except NoSuchModuleError:
@@ -85,16 +107,18 @@ def make_engine(url: str) -> Engine:
     return engine
 
 
-def _configure_sqlite(engine: Engine) -> None:
+def _configure_sqlite(engine: Engine, read_only: bool = False) -> None:
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection, _record) -> None:
         # Take transaction control away from pysqlite so SAVEPOINT and transactional DDL work.
         dbapi_connection.isolation_level = None
         cursor = dbapi_connection.cursor()
         cursor.execute(f"PRAGMA busy_timeout = {SQLITE_BUSY_TIMEOUT_MS}")  # before WAL: it waits
+        if read_only:
+            cursor.execute("PRAGMA query_only = ON")
         # Switching the journal mode needs the write lock; a file already in WAL mode stays there,
         # so only a new database pays that (and other readers never wait on a busy writer).
-        if cursor.execute("PRAGMA journal_mode").fetchone()[0].lower() != "wal":
+        elif cursor.execute("PRAGMA journal_mode").fetchone()[0].lower() != "wal":
             cursor.execute("PRAGMA journal_mode = WAL")
         cursor.execute("PRAGMA foreign_keys = ON")
         cursor.execute("PRAGMA synchronous = NORMAL")  # safe with WAL; a crash loses no commit
@@ -105,7 +129,63 @@ def _configure_sqlite(engine: Engine) -> None:
         # A WAL read transaction that later writes fails at once with SQLITE_BUSY, whatever the
         # timeout, so writers take the write lock up front. Readers ask for DEFERRED.
         mode = connection.get_execution_options().get("sqlite_begin", "IMMEDIATE")
-        connection.exec_driver_sql(f"BEGIN {mode}")
+        connection.exec_driver_sql(f"BEGIN {'DEFERRED' if read_only else mode}")
+
+
+def sqlite_path(url: URL) -> Path:
+    return Path(url.database).expanduser()
+
+
+def _wal(path: Path) -> Path:
+    return path.with_name(path.name + "-wal")
+
+
+def read_only_connection(path: Path) -> sqlite3.Connection:
+    """A connection to an existing SQLite file that SQLite itself keeps from writing (mode=ro).
+
+    A WAL database needs its -shm file, which a read-only directory or filesystem cannot hold,
+    so mode=ro cannot open it there; then nothing can be writing the file either, and
+    `immutable=1` reads it exactly as it is, unless its -wal holds commits (immutable would
+    ignore them): that is refused rather than showing a stale database."""
+    uri = path.resolve().as_uri()
+    connection = sqlite3.connect(f"{uri}?mode=ro", uri=True, check_same_thread=False)
+    try:
+        connection.execute("SELECT count(*) FROM sqlite_master").fetchone()  # opens the WAL
+        return connection
+    except sqlite3.Error as err:
+        # Any other error (not a database, locked) is the caller's to see at its first query.
+        if getattr(err, "sqlite_errorcode", 0) & 0xFF != sqlite3.SQLITE_CANTOPEN:
+            return connection
+        connection.close()
+        if not path.is_file():
+            raise
+    wal = _wal(path)
+    if wal.is_file() and wal.stat().st_size > 0:
+        raise FaultError(
+            f"cannot read SQLite database {path}: its write-ahead log {wal.name} holds commits, "
+            f"and SQLite cannot make the {path.name}-shm file it needs to read them (the "
+            "directory or filesystem is read-only); copy the database with its -wal file to a "
+            "writable directory, or make this one writable"
+        )
+    return sqlite3.connect(f"{uri}?immutable=1", uri=True, check_same_thread=False)
+
+
+def _unwritable(path: Path) -> str | None:
+    """Why SQLite could not write the database at `path` (and its -wal and -shm beside it)."""
+    directory = path.parent if str(path.parent) else Path(".")
+    try:
+        if os.statvfs(directory).f_flag & os.ST_RDONLY:
+            return f"its directory {directory} is on a read-only filesystem"
+    except OSError:
+        return None  # a missing directory: connecting says so
+    if path.exists() and not os.access(path, os.W_OK):
+        return "the file is read-only (chmod u+w, or chattr -i, makes it writable)"
+    for beside in (_wal(path), path.with_name(path.name + "-shm")):
+        if beside.exists() and not os.access(beside, os.W_OK):
+            return f"{beside.name} beside it is read-only"
+    if not os.access(directory, os.W_OK | os.X_OK):
+        return f"its directory {directory} is not writable (SQLite keeps its -wal and -shm there)"
+    return None
 
 
 def migrations_dir() -> Path:
@@ -150,9 +230,11 @@ def _our_tables_exist(connection: Connection) -> bool:
 class Store:
     """One database: an engine and its session factories."""
 
-    def __init__(self, url: str | None = None):
+    def __init__(self, url: str | None = None, mode: str = CREATE):
         self.url = resolve_url(url)
-        self.engine = make_engine(self.url)
+        self.mode = mode
+        self._made_file = False  # check_connection: did connecting create the SQLite file?
+        self.engine = make_engine(self.url, mode)
         self._write = sessionmaker(self.engine, expire_on_commit=False)
         # Reads begin DEFERRED on SQLite: they never wait for, or block, a writer.
         self.reader = self.engine.execution_options(sqlite_begin="DEFERRED")
@@ -178,17 +260,44 @@ class Store:
         with self._read() as session, session.begin():
             yield session
 
+    @property
+    def path(self) -> Path | None:
+        """The SQLite file (None on PostgreSQL)."""
+        return sqlite_path(self.engine.url) if self.backend == "sqlite" else None
+
     def check_connection(self) -> None:
-        """Connect once, so a bad or unreachable URL fails here with one clear line."""
+        """Connect once, so a bad or unreachable URL fails here with one clear line; a database
+        that this store's mode may not create, or may not write, is refused before any work."""
+        path = self.path
+        if path is not None:
+            self._made_file = not path.exists()  # connecting creates it (CREATE only)
+            if self.mode != CREATE and self._made_file:
+                raise UserError(
+                    f"cannot open SQLite database {path}: there is no such file (only run, init, "
+                    "import, bench and db upgrade create a database): check the path, --db or "
+                    f"$DXNN_DB, or create it with `dxnn db upgrade --db {self.display_url}` or by "
+                    "`dxnn run`"
+                )
+            reason = None if self.mode == READ else _unwritable(path)
+            if reason is not None:
+                raise FaultError(
+                    f"cannot write SQLite database {path}: {reason}; nothing was changed. Make "
+                    "it writable, or copy it somewhere writable; reading commands (list, status, "
+                    "show, export, sql) work on it as it is"
+                )
         try:
             with self.reader.connect() as connection:
                 connection.exec_driver_sql("SELECT 1")
         except DBAPIError as err:
             detail = str(err.orig).strip().splitlines()[0] if err.orig else str(err)
             if self.backend == "sqlite":
+                hint = (
+                    "is it a dxnn database?"
+                    if self.mode == READ
+                    else "does its directory exist, and is it writable?"
+                )
                 raise UserError(
-                    f"cannot open SQLite database {self.display_url}: {detail} "
-                    "(does its directory exist, and is it writable?)"
+                    f"cannot open SQLite database {self.display_url}: {detail} ({hint})"
                 ) from None
             raise UserError(
                 f"cannot connect to {self.display_url}: {detail} "
@@ -198,22 +307,34 @@ class Store:
     # --- schema -----------------------------------------------------------------------------
 
     def ensure_schema(self) -> None:
-        """Create a new database at head; refuse one at any other revision."""
+        """Create a new database at head (CREATE only); refuse one at any other revision."""
         with self.reader.begin() as connection:  # the common case takes no write lock
             revision = current_revision(connection)
+        if revision is None and self.mode != CREATE:
+            raise UserError(
+                f"{self.display_url} holds no dxnn database (no {VERSION_TABLE} table): check "
+                f"the URL, or create one with `dxnn db upgrade --db {self.display_url}` or by "
+                "`dxnn run`"
+            )
         if revision is None:
-            with self.engine.begin() as connection:
-                self._lock_schema(connection)
-                revision = current_revision(connection)  # another process may have made it
-                if revision is None:
-                    if _our_tables_exist(connection):
-                        raise SchemaError(
-                            f"database {self.display_url} has dxnn tables but no "
-                            f"{VERSION_TABLE} table: it was not made by dxnn_db; use an empty "
-                            "database"
-                        )
-                    self._upgrade(connection, "head")
-                    return
+            created = self._made_file and self._empty_file()
+            try:
+                with self.engine.begin() as connection:
+                    self._lock_schema(connection)
+                    revision = current_revision(connection)  # another process may have made it
+                    if revision is None:
+                        if _our_tables_exist(connection):
+                            raise SchemaError(
+                                f"database {self.display_url} has dxnn tables but no "
+                                f"{VERSION_TABLE} table: it was not made by dxnn_db; use an "
+                                "empty database"
+                            )
+                        self._upgrade(connection, "head")
+                        return
+            except DBAPIError:
+                if created:  # e.g. a full disk: leave no empty file behind, as before
+                    self._remove_empty_file()
+                raise
         head = SCHEMA_HEAD
         if revision == head:
             return
@@ -249,6 +370,17 @@ class Store:
             command.downgrade(alembic_config(connection), revision)
             return before, current_revision(connection)
 
+    def _empty_file(self) -> bool:
+        """A SQLite file without a single table: one this store has just made (or an empty one)."""
+        with self.reader.begin() as connection:
+            return connection.exec_driver_sql("SELECT count(*) FROM sqlite_master").scalar() == 0
+
+    def _remove_empty_file(self) -> None:
+        self.engine.dispose()
+        path = self.path
+        for leftover in (path, _wal(path), path.with_name(path.name + "-shm")):
+            leftover.unlink(missing_ok=True)
+
     def revision(self) -> str | None:
         with self.reader.connect() as connection:
             return current_revision(connection)
@@ -267,9 +399,93 @@ class Store:
         self.engine.dispose()
 
 
-def open_store(url: str | None = None) -> Store:
-    """Open a database for use: connect, create it at head if new, check its schema version."""
-    store = Store(url)
+def open_store(url: str | None = None, mode: str = CREATE) -> Store:
+    """Open a database for use: connect, create it at head if new (CREATE), check its schema
+    version."""
+    store = Store(url, mode)
     store.check_connection()
     store.ensure_schema()
     return store
+
+
+# --- faults of the machine ------------------------------------------------------------------------
+
+# SQLite's primary result codes that are faults of the machine, not of the input.
+_SQLITE_FULL, _SQLITE_READONLY, _SQLITE_IOERR = 13, 8, 10
+_DISK_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO}
+
+
+def fault_of(
+    error: BaseException, store: Store | None = None, again: str = "give the same command again"
+) -> FaultError | None:
+    """The one-line FaultError for an exception that is a fault of the machine (a full or
+    read-only disk, an I/O error, the PostgreSQL server gone), else None. `again` says how to
+    carry on once the fault is cleared (e.g. "continue with `dxnn resume NAME`")."""
+    where = store.display_url if store is not None else "the database"
+    seen: BaseException | None = error
+    while seen is not None:
+        if isinstance(seen, DBAPIError):
+            fault = _database_fault(seen, store, where, again)
+            if fault is not None:
+                return fault
+        elif isinstance(seen, OSError) and seen.errno in _DISK_ERRNOS:
+            target = seen.filename
+            if isinstance(target, str) and target.endswith(".tmp"):  # written whole, then renamed
+                target = target.removesuffix(".tmp")
+            return FaultError(
+                (f"cannot write {target}" if target else "a write failed")
+                + f": {seen.strerror}; nothing stored is lost or changed: free space (or fix the "
+                f"disk), then {again}"
+            )
+        seen = seen.__cause__ or seen.__context__
+    return None
+
+
+def _database_fault(
+    error: DBAPIError, store: Store | None, where: str, again: str
+) -> FaultError | None:
+    detail = _first_line(error.orig) if error.orig is not None else type(error).__name__
+    if isinstance(error.orig, sqlite3.Error):
+        code = getattr(error.orig, "sqlite_errorcode", 0) & 0xFF
+        if code == _SQLITE_FULL:
+            return FaultError(
+                f"the disk is full ({detail}) writing {where}; the database is consistent and "
+                f"nothing committed is lost: free some space, then {again}"
+            )
+        if code == _SQLITE_READONLY:
+            reason = _unwritable(store.path) if store is not None and store.path else None
+            return FaultError(
+                f"cannot write {where}: {reason or detail}; nothing committed is lost: make it "
+                f"writable, then {again}"
+            )
+        if code == _SQLITE_IOERR:
+            return FaultError(
+                f"disk I/O error ({detail}) on {where}; nothing committed is lost: check the "
+                f"disk (is it full, or gone?), then {again}"
+            )
+        return None
+    from sqlalchemy.exc import InterfaceError, OperationalError
+
+    # PostgreSQL: SQLSTATE class 08 is a broken connection, 57P01-57P03 a server shutting down
+    # or starting; a connection that failed before the server said anything has no SQLSTATE.
+    # Class 53 is the server out of resources (disk full, memory, connections).
+    state = getattr(error.orig, "sqlstate", None) or ""
+    if state.startswith("53"):
+        return FaultError(
+            f"the database server is out of resources ({detail}) on {where}; nothing committed "
+            f"is lost: free them (disk space, memory, connections), then {again}"
+        )
+    lost = state.startswith("08") or state in ("57P01", "57P02", "57P03")
+    if error.connection_invalidated or (
+        isinstance(error, OperationalError | InterfaceError) and (lost or not state)
+    ):
+        return FaultError(
+            f"lost the database {where} ({detail}); nothing committed is lost: when it is back, "
+            f"{again}"
+        )
+    return None
+
+
+def _first_line(error: BaseException) -> str:
+    lines = str(error).strip().splitlines()
+    return lines[0] if lines else type(error).__name__

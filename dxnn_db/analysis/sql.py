@@ -2,7 +2,8 @@
 
 Layers, so that no single mistake lets a statement write:
 
-- SQLite: the file is opened through a `file:…?mode=ro` URI (SQLite itself refuses every write),
+- SQLite: the file is opened through a `file:…?mode=ro` URI (SQLite itself refuses every write;
+  `immutable=1` on a read-only filesystem, store.read_only_connection),
   with `PRAGMA query_only = ON`, and an authorizer that allows only reading: ATTACH (which would
   create a file, as would VACUUM INTO), transaction control and pragmas that set something are
   refused before they run. A missing file is an error, not a new empty database.
@@ -27,7 +28,7 @@ from sqlalchemy.exc import DBAPIError
 from sqlalchemy.pool import NullPool
 
 from ..errors import UserError
-from ..store import SCHEMA_HEAD, current_revision, parse_url, resolve_url
+from ..store import SCHEMA_HEAD, current_revision, parse_url, read_only_connection, resolve_url
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
 # Pragmas that read something about a named table or index (their argument is a name).
@@ -74,10 +75,10 @@ def _sqlite_engine(database: str):
             f"no SQLite database at {path}: dxnn sql reads existing databases only "
             "(check the path, or --db / $DXNN_DB)"
         )
-    uri = f"{path.resolve().as_uri()}?mode=ro"
 
     def connect() -> sqlite3.Connection:
-        connection = sqlite3.connect(uri, uri=True, isolation_level=None, check_same_thread=False)
+        connection = read_only_connection(path)  # mode=ro; immutable on a read-only filesystem
+        connection.isolation_level = None
         connection.execute(f"PRAGMA busy_timeout = {SQLITE_BUSY_TIMEOUT_MS}")
         connection.execute("PRAGMA query_only = ON")
         return connection

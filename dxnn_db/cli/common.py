@@ -48,24 +48,74 @@ def echo_json(value) -> None:
     click.echo(json.dumps(value, indent=1, default=str))
 
 
-def opened(db_url: str | None) -> Store:
-    """The store, checked and at the current schema (created at head when new); its connections
-    are closed when the command ends."""
-    from ..store import open_store
+# Which commands may make a database that does not exist, and which only read one (a SQLite file
+# opened read-only: they change nothing, and work on a read-only file or filesystem). Any other
+# command writes an existing database. Keyed by the command path after `dxnn`.
+CREATING = {"run", "init", "import", "db upgrade", "bench", "worker"}
+READING = {
+    "list",
+    "status",
+    "show",
+    "export",
+    "sql",
+    "lineage",
+    "report",
+    "export-phylogeny",
+    "eval",
+    "replay",
+    "db check",
+    "db current",
+}
+_last_store: Store | None = None  # the store the running command opened (fault messages name it)
 
-    return _closing(open_store(db_url))
+
+def database_mode(command: str) -> str:
+    """READ, WRITE or CREATE (dxnn_db/store.py) for a command path such as "db check"."""
+    from ..store import CREATE, READ, WRITE
+
+    words = command.split()
+    for size in range(len(words), 0, -1):  # "bench dpb" is "bench"
+        name = " ".join(words[:size])
+        if name in READING:
+            return READ
+        if name in CREATING:
+            return CREATE
+    return WRITE
+
+
+def _mode() -> str:
+    context = click.get_current_context(silent=True)
+    path = context.command_path.split(maxsplit=1)[1:] if context is not None else []
+    return database_mode(path[0] if path else "")
+
+
+def opened(db_url: str | None) -> Store:
+    """The store, checked and at the current schema (created at head when new, by the commands
+    that may create one); its connections are closed when the command ends."""
+    from ..store import Store
+
+    store = _closing(Store(db_url, _mode()))
+    store.check_connection()
+    store.ensure_schema()
+    return store
 
 
 def connected(db_url: str | None) -> Store:
     """The store, connected but with its schema unchecked (for the commands that manage it)."""
     from ..store import Store
 
-    store = _closing(Store(db_url))
+    store = _closing(Store(db_url, _mode()))
     store.check_connection()
     return store
 
 
+def last_store() -> Store | None:
+    return _last_store
+
+
 def _closing(store: Store) -> Store:
+    global _last_store
+    _last_store = store
     context = click.get_current_context(silent=True)
     if context is not None:
         context.call_on_close(store.dispose)

@@ -7,12 +7,16 @@ command pays only for what it uses.
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager, suppress
 
 import click
 
 from .. import __version__
-from ..errors import UserError
+from ..errors import FaultError, Interrupted, UserError
 
 # command name -> "module:attribute" within dxnn_db.cli
 COMMANDS = {
@@ -63,9 +67,13 @@ def cli() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: user errors are one line each on stderr and exit status 2, never a traceback."""
+    """Entry point: errors are one line each on stderr, never a traceback; exit status 2 for a
+    user's mistake, 3 for a fault of the machine (full or read-only disk, database server gone),
+    128 + N when stopped by signal N (130 Ctrl-C, 129 SIGHUP, 143 SIGTERM)."""
+    args = sys.argv[1:] if argv is None else list(argv)
     try:
-        code = cli.main(args=argv, prog_name="dxnn", standalone_mode=False)
+        with _signals_interrupt(_command_of(args)):
+            code = cli.main(args=args, prog_name="dxnn", standalone_mode=False)
     except click.ClickException as err:
         err.show()
         return 2 if isinstance(err, click.UsageError) else err.exit_code
@@ -73,13 +81,70 @@ def main(argv: list[str] | None = None) -> int:
         click.echo("aborted", err=True)
         return 130
     except UserError as err:
-        for line in str(err).splitlines():
-            click.echo(f"error: {line}", err=True)
-        return 2
-    except KeyboardInterrupt:
-        click.echo("interrupted", err=True)
-        return 130
+        return _error(err, 2)
+    except FaultError as err:
+        return _error(err, 3)
+    except KeyboardInterrupt as err:
+        status = err.status if isinstance(err, Interrupted) else 130
+        what = f" ({err.name})" if isinstance(err, Interrupted) else ""
+        click.echo(f"interrupted{what}; nothing committed is lost", err=True)
+        return status
+    except Exception as err:
+        fault = _fault(err)
+        if fault is None:
+            raise
+        return _error(fault, 3)
     return code if isinstance(code, int) else 0
+
+
+def _error(err: Exception, status: int) -> int:
+    for line in str(err).splitlines():
+        click.echo(f"error: {line}", err=True)
+    return status
+
+
+def _fault(err: Exception) -> FaultError | None:
+    """A fault of the machine that reached here (a full disk, the server gone) as one line."""
+    from ..store import fault_of
+    from .common import last_store
+
+    return fault_of(err, last_store())
+
+
+def _command_of(args: list[str]) -> str | None:
+    return next((a for a in args if not a.startswith("-")), None)
+
+
+@contextmanager
+def _signals_interrupt(command: str | None) -> Iterator[None]:
+    """SIGTERM and SIGHUP stop a command as Ctrl-C does (KeyboardInterrupt: transactions roll
+    back, a run says how to resume), with exit status 128 + N. Helper processes (spawned, so
+    without this handler) are sent the same signal, as a terminal's Ctrl-C reaches them all.
+    `dxnn worker` has its own handlers (finish the job, then stop)."""
+    if command == "worker" or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    numbers = (signal.SIGTERM, signal.SIGHUP)
+    previous = {number: signal.getsignal(number) for number in numbers}
+
+    def on_signal(number: int, _frame) -> None:
+        import multiprocessing
+        import os
+
+        for each in numbers:  # a second signal ends the process at once
+            signal.signal(each, signal.SIG_DFL)
+        for child in multiprocessing.active_children():
+            with suppress(ProcessLookupError):
+                os.kill(child.pid, number)
+        raise Interrupted(number)
+
+    for number in numbers:
+        signal.signal(number, on_signal)
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, signal.SIG_DFL if handler is None else handler)
 
 
 if __name__ == "__main__":

@@ -142,12 +142,11 @@ class _Progress:
 def _run(
     store, name: str, workers: int, progress: str, executor: str = "local", db: str = ""
 ) -> None:
-    from sqlalchemy.exc import DBAPIError
-
     from ..analysis.queries import find_population
     from ..config import from_stored
-    from ..errors import UserError
+    from ..errors import Interrupted
     from ..evolution.runs import make_driver
+    from ..store import fault_of
 
     with store.read() as session:
         population = find_population(session, name)
@@ -157,19 +156,37 @@ def _run(
         try:
             driver = make_driver(store, name, workers=workers, on_event=show)
             summary = driver.run() if executor == "local" else _through_queue(driver)
-        except KeyboardInterrupt:
-            click.echo(f"\ninterrupted; nothing is lost: continue with `{again}`", err=True)
-            raise SystemExit(130) from None
-        except DBAPIError as err:
-            if not _lost_connection(store, err):
+        except KeyboardInterrupt as err:  # Ctrl-C, SIGTERM or SIGHUP (cli/main.py)
+            what = f" ({err.name})" if isinstance(err, Interrupted) else ""
+            after_caret = "\n" if sys.stderr.isatty() else ""  # a terminal shows ^C first
+            click.echo(
+                f"{after_caret}interrupted{what}; nothing is lost: continue with `{again}`",
+                err=True,
+            )
+            raise SystemExit(err.status if isinstance(err, Interrupted) else 130) from None
+        except Exception as err:  # a full or read-only disk, the server gone: one line, exit 3
+            fault = fault_of(err, store, f"continue with `{again}`")
+            if fault is None:
                 raise
-            detail = str(err.orig).strip().splitlines()[0] if err.orig else type(err).__name__
-            raise UserError(
-                f"lost the database ({detail}); nothing committed is lost: when it is back, "
-                f"continue with `{again}`"
-            ) from None
+            raise fault from None
     if progress != "jsonl":
         _print_summary(store, summary, steady=type(driver).__name__ == "SteadyDriver", db=db)
+
+
+def _resumable(session, name: str):
+    """The population to resume; when there is none, say that a run stopped before its first
+    commit (the population and its seed agents are one transaction) leaves nothing to resume."""
+    from ..analysis.queries import find_population
+    from ..errors import UserError
+
+    try:
+        return find_population(session, name)
+    except UserError as err:
+        raise UserError(
+            f"{err}; a `dxnn run … --name {name}` stopped before its first commit (killed while "
+            "starting, before its seed agents were stored) leaves nothing to resume: give that "
+            "`dxnn run` command again (the same --seed gives the same run)"
+        ) from None
 
 
 def _through_queue(driver):
@@ -188,15 +205,6 @@ def _through_queue(driver):
     for _ in run_batch(driver.store, [driver.name]):
         pass
     return driver.summary()
-
-
-def _lost_connection(store, err) -> bool:
-    """A PostgreSQL server gone or restarted (SQLite's OperationalErrors are something else)."""
-    from sqlalchemy.exc import InterfaceError, OperationalError
-
-    return store.backend == "postgresql" and (
-        err.connection_invalidated or isinstance(err, OperationalError | InterfaceError)
-    )
 
 
 def _require_executor(store, executor: str) -> None:
@@ -324,13 +332,11 @@ def resume(
 
     With --max-evaluations / --max-generations: new limits first, for a finished run too; the
     run then ends as one started with them would have (docs/commands.md)."""
-    from ..analysis.queries import find_population
-
     store = opened(db_url)
     _require_executor(store, executor)
     db = db_hint(db_url)
     with store.read() as session:
-        population = find_population(session, name)
+        population = _resumable(session, name)
         stage, outcome = population.stage, population.outcome
     if max_evaluations is not None or max_generations is not None:
         from ..evolution.extend import extend

@@ -54,7 +54,8 @@ def test_status_list_and_resume_of_a_finished_run(dxnn, sqlite_url):
     assert table.returncode == 0 and "configuration: population_size=6" in table.stdout
 
 
-def test_unknown_population_and_bad_arguments_are_one_line(dxnn, sqlite_url):
+def test_unknown_population_and_bad_arguments_are_one_line(dxnn, sqlite_store, sqlite_url):
+    sqlite_store.dispose()  # the database exists (a missing one is its own error)
     for arguments in (["resume", "nobody"], ["status", "nobody"], ["show", "nobody/3"]):
         result = dxnn(*arguments, "--db", sqlite_url)
         assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr

@@ -154,8 +154,9 @@ def test_a_lost_server_outside_the_wait_ends_in_one_line(dxnn_inprocess, postgre
     assert dxnn_inprocess("init", "xor", "--name", "gone", "--db", postgres_url).returncode == 0
     monkeypatch.setattr(runs, "make_driver", Lost)
     result = dxnn_inprocess("resume", "gone", "--progress", "none", "--db", postgres_url)
-    assert result.returncode == 2
-    assert result.stderr == (
-        "error: lost the database (server closed the connection); nothing committed is lost: "
-        "when it is back, continue with `dxnn resume gone`\n"
+    assert result.returncode == 3  # a fault of the machine (docs/reliability.md)
+    assert result.stderr.count("\n") == 1 and result.stderr.startswith("error: lost the database ")
+    assert (
+        " (server closed the connection); nothing committed is lost: when it is back, continue "
+        "with `dxnn resume gone" in result.stderr
     )

@@ -196,7 +196,7 @@ def test_the_server_stopped_and_started_mid_run(private_server, workers, queue_e
     group.wait_ready(4)  # both processes reconnected
     out, err = run.communicate(timeout=120)
     if run.returncode != 0:  # allowed: one line, then resume
-        assert run.returncode == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+        assert run.returncode == 3 and err.count("\n") == 1 and "Traceback" not in err, err
         resumed = subprocess.run(
             [sys.executable, "-m", "dxnn_db", "resume", "restarted", "--executor", "queue"]
             + ["--db", url],
