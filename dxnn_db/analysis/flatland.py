@@ -14,6 +14,8 @@ the runs and prints. Definitions (docs/flatland.md, "The benchmark command"):
 - Color sensor found: an agent of the run's final Total Population Set (living plus dead pool at
   the end) has a synapse reading the `color` sensor. Every core lists both sensors (add_sensor_tag
   connects an unused one), so the sensor rows alone say nothing: the synapses decide.
+- First color link: the run's evaluation count at the birth of its first agent made by
+  add_sensor_tag onto the color sensor (its `mutation` rows), whether or not its line lived on.
 """
 
 from __future__ import annotations
@@ -28,7 +30,17 @@ from sqlalchemy import func, or_, select
 from sqlalchemy.orm import Session
 
 from ..errors import UserError
-from ..models import Agent, Core, Life, PoolEntry, Population, Sensor, Synapse, WorldStat
+from ..models import (
+    Agent,
+    Core,
+    Life,
+    Mutation,
+    PoolEntry,
+    Population,
+    Sensor,
+    Synapse,
+    WorldStat,
+)
 from .tables import count_cell
 
 COLOR_SENSOR = "color"  # the name sims/flatland/config.py gives it (not imported: that is a sim)
@@ -94,6 +106,7 @@ EXPERIMENTS: dict[str, Experiment] = {
             "diversity": "P-10: 14-18; P-20: 30-38 (l. 542)",
             "color": "range-only runs 'did rapidly evolve connections to the color sensors' "
             "(l. 540)",
+            "first_color": "'rapidly' (l. 540)",
         },
         25_000,
     ),
@@ -171,6 +184,7 @@ class SpeciesRun:
     best_life: float | None  # the best fitness of any single life
     color_agents: int = 0  # agents of the final Total Population Set reading the color sensor
     tps_agents: int = 0  # agents in the final Total Population Set
+    first_color: int | None = None  # evaluations when add_sensor_tag first linked color
 
     @property
     def adaptation(self) -> int | None:
@@ -240,6 +254,7 @@ def load_runs(session: Session, names: Sequence[str]) -> dict[str, Run]:
             )
         if run.finished:
             _count_color(session, population.id, run)
+        _first_color(session, population.id, run)
         runs[run.name] = run
     return runs
 
@@ -279,6 +294,28 @@ def _count_color(session: Session, population_id: int, run: Run) -> None:
         if species in run.species:
             run.species[species].tps_agents += 1
             run.species[species].color_agents += core in reads
+
+
+def _first_color(session: Session, population_id: int, run: Run) -> None:
+    """Per species, the run's evaluation count at the birth of its first agent that
+    add_sensor_tag linked to the color sensor (clones keep their parent's sensor numbers, so one
+    core's numbering is every core's)."""
+    number = session.scalar(
+        select(Sensor.number)
+        .join(Core, Core.id == Sensor.core_id)
+        .join(Agent, Agent.id == Core.agent_id)
+        .where(Agent.population_id == population_id, Sensor.name == COLOR_SENSOR)
+        .limit(1)
+    )
+    rows = session.execute(
+        select(Agent.species, Agent.born_generation, Mutation.info)
+        .join(Mutation, Mutation.agent_id == Agent.id)
+        .where(Agent.population_id == population_id, Mutation.operator == "add_sensor_tag")
+    ).all()
+    for species, born, info in rows:
+        part = run.species.get(species)
+        if part is not None and number is not None and (info or {}).get("sensor") == number:
+            part.first_color = born if part.first_color is None else min(part.first_color, born)
 
 
 # --- over the runs of one version -------------------------------------------------------------
@@ -339,6 +376,8 @@ class Summary:
     diversity_from: int | None  # the evaluations where that range starts
     color_runs: int  # runs whose final Total Population Set reads the color sensor
     color_share: float | None  # mean share of that set's agents reading it
+    first_color: dict[str, float] | None  # over the runs where add_sensor_tag linked color
+    color_linked: int  # those runs
     wall_seconds: float | None  # mean per run
 
     def as_dict(self) -> dict[str, Any]:
@@ -358,6 +397,7 @@ class Summary:
             "diversity_from": self.diversity_from,
             "color_runs": self.color_runs,
             "color_share": self.color_share,
+            "first_color": self.first_color,
             "wall_seconds": self.wall_seconds,
         }
 
@@ -397,6 +437,8 @@ def summarise(version: Version, species: str, runs: Sequence[Run], wanted: int) 
         color_share=statistics.fmean(p.color_agents / p.tps_agents for p in parts)
         if parts and all(p.tps_agents for p in parts)
         else None,
+        first_color=_spread([p.first_color for p in parts if p.first_color is not None]),
+        color_linked=sum(p.first_color is not None for p in parts),
         wall_seconds=statistics.fmean(r.wall_seconds for r in done) if done else None,
     )
 
@@ -412,6 +454,7 @@ ROWS = (  # (key, what the row says)
     ("mean_neurons", "mean neurons at the budget, mean (min-max)"),
     ("diversity", "diversity range (mean curve, full set)"),
     ("color", "runs whose final set reads color (share of agents)"),
+    ("first_color", "first color link by add_sensor_tag, evaluations"),
     ("wall", "wall time per run"),
 )
 
@@ -446,6 +489,15 @@ def _cell(summary: Summary, key: str) -> str:
     if key == "color":
         share = "" if s.color_share is None else f" ({s.color_share:.0%})"
         return f"{s.color_runs}/{s.runs}{share}"
+    if key == "first_color":
+        if s.version.sensors == "range+color":
+            return "seeded"
+        if s.first_color is None:
+            return "never"
+        f, never = s.first_color, s.runs - s.color_linked
+        return f"{count_cell(f['mean'])} ({count_cell(f['min'])}-{count_cell(f['max'])})" + (
+            f"; never: {never}" if never else ""
+        )
     if key == "wall":
         return "-" if s.wall_seconds is None else f"{s.wall_seconds / 60:.1f} min"
     raise ValueError(key)

@@ -228,6 +228,7 @@ def _run_json(runs: dict, name: str) -> dict:
                 "best_life": part.best_life,
                 "color_agents": part.color_agents,
                 "tps_agents": part.tps_agents,
+                "first_color": part.first_color,
             }
             for species, part in run.species.items()
         },

@@ -190,6 +190,29 @@ def test_the_color_sensor_count_is_the_final_sets_synapses(food):
     assert found["p10-range+color"] == 2  # seeded connected to it
 
 
+def test_the_first_color_link_is_the_first_birth_by_add_sensor_tag_to_color(food):
+    for version in food.report["versions"]:
+        for run in version["runs"]:
+            first = sql(
+                food.url,
+                "SELECT min(a.born_generation) FROM mutation m JOIN agent a ON a.id = m.agent_id "
+                "JOIN population p ON p.id = a.population_id WHERE p.name = :n "
+                "AND m.operator = 'add_sensor_tag' AND json_extract(m.info, '$.sensor') = "
+                "(SELECT s.number FROM sensor s JOIN core c ON c.id = s.core_id JOIN agent b "
+                "ON b.id = c.agent_id WHERE b.population_id = p.id AND s.name = 'color' LIMIT 1)",
+                n=run["name"],
+            )[0][0]
+            assert run["species"]["prey"]["first_color"] == first
+        firsts = [r["species"]["prey"]["first_color"] for r in version["runs"]]
+        linked = [f for f in firsts if f is not None]
+        summary = version["summary"]["prey"]["first_color"]
+        assert summary == (
+            {"mean": statistics.fmean(linked), "min": min(linked), "max": max(linked)}
+            if linked
+            else None
+        )
+
+
 def test_the_plots_are_real_pictures(food):
     assert sorted(p.name for p in food.plots.iterdir()) == sorted(
         f"{stem}.png" for _, stem, _, _ in fl.PLOTS
