@@ -116,7 +116,7 @@ def flatland_command(
             raise UserError(
                 f"cannot make the plots' directory {directory}: {err.strerror} (choose -o DIR)"
             ) from None
-        store = opened(db_url)
+        store = _reading(db_url) if report_only else opened(db_url)
         seconds = 0.0
         if not report_only:
             seconds = _run(
@@ -191,6 +191,18 @@ def flatland_command(
         click.echo(f"plots (mean over finished runs, band {fl.BAND}): {', '.join(map(str, plots))}")
 
     return flatland
+
+
+def _reading(db_url: str | None):
+    """The store opened for reading only (--report-only writes nothing: SQLite opens the file
+    read-only, PostgreSQL allows only read-only transactions, no database is created)."""
+    from ..store import READ, Store
+
+    store = Store(db_url, READ)
+    click.get_current_context().call_on_close(store.dispose)
+    store.check_connection()
+    store.ensure_schema()
+    return store
 
 
 def _refuse_version_keys(parse_set, assignment: str) -> None:

@@ -278,6 +278,7 @@ def test_predators_and_prey_get_a_table_and_plots_per_species(tmp_path):
         (["--experiment", "food", "--set", "max_evaluationz=5"], "max_evaluationz"),
         (["--experiment", "food", "--set", "population_size=5"], "--versions instead"),
         (["--experiment", "poison", "--set", "scape={sensors = 'range'}"], "--versions instead"),
+        (["--experiment", "food", "--report-only"], "no such file"),  # reads, never creates
     ],
 )
 def test_bad_input_is_one_line_and_exit_2_and_stores_nothing(args, says, tmp_path):
