@@ -398,6 +398,7 @@ class Summary:
             "color_runs": self.color_runs,
             "color_share": self.color_share,
             "first_color": self.first_color,
+            "color_linked": self.color_linked,
             "wall_seconds": self.wall_seconds,
         }
 
