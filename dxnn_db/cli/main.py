@@ -7,6 +7,7 @@ command pays only for what it uses.
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -72,8 +73,16 @@ def main(argv: list[str] | None = None) -> int:
     128 + N when stopped by signal N (130 Ctrl-C, 129 SIGHUP, 143 SIGTERM)."""
     args = sys.argv[1:] if argv is None else list(argv)
     try:
-        with _signals_interrupt(_command_of(args)):
-            code = cli.main(args=args, prog_name="dxnn", standalone_mode=False)
+        # As click's Command.main(standalone_mode=False) does, but without turning Ctrl-C into
+        # click.Abort (a blank line and "aborted"): an interrupted command says what it was.
+        with _signals_interrupt(_command_of(args)), cli.make_context("dxnn", args) as context:
+            code = cli.invoke(context)
+    except click.exceptions.Exit as exit_:  # --help, --version, ctx.exit(N)
+        return exit_.exit_code
+    except BrokenPipeError:  # `dxnn sql … | head`: the reader left; nothing more to say
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so the interpreter's final flush cannot fail
+        return 1
     except click.ClickException as err:
         err.show()
         return 2 if isinstance(err, click.UsageError) else err.exit_code
@@ -87,7 +96,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as err:
         status = err.status if isinstance(err, Interrupted) else 130
         what = f" ({err.name})" if isinstance(err, Interrupted) else ""
-        click.echo(f"interrupted{what}; nothing committed is lost", err=True)
+        click.echo(
+            f"interrupted{what}; nothing committed is lost: the same command again continues",
+            err=True,
+        )
         return status
     except Exception as err:
         fault = _fault(err)
@@ -129,7 +141,6 @@ def _signals_interrupt(command: str | None) -> Iterator[None]:
 
     def on_signal(number: int, _frame) -> None:
         import multiprocessing
-        import os
 
         for each in numbers:  # a second signal ends the process at once
             signal.signal(each, signal.SIG_DFL)

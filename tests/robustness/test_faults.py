@@ -189,9 +189,10 @@ def _start_run(url: str, *options: str) -> subprocess.Popen:
     )
 
 
-def _at_event(process: subprocess.Popen, kind: str, then: Callable[[], None]):
-    """Call `then` at the run's first `kind` event of generation >= 1; the finished process's
-    CompletedProcess (the rest of stdout read, so the run is never blocked on its pipe)."""
+def _at_event(process: subprocess.Popen, kind: str | Callable[[], bool], then: Callable[[], None]):
+    """Call `then` at the run's first `kind` event of generation >= 1 (or, for a function, once
+    it returns true); the finished process's CompletedProcess (the rest of stdout read, so the
+    run is never blocked on its pipe). None of the process group may outlive it."""
     import threading
 
     def end_group() -> None:  # a hung run (or a helper holding its pipes) fails, never hangs
@@ -200,13 +201,26 @@ def _at_event(process: subprocess.Popen, kind: str, then: Callable[[], None]):
 
     watchdog = threading.Timer(WATCHDOG_SECONDS, end_group)
     watchdog.start()
-    fired = False
+    fired = threading.Event()
+
+    def poll() -> None:
+        while process.poll() is None and not fired.is_set():
+            if kind():
+                then()
+                fired.set()
+            time.sleep(0.05)
+
+    poller = threading.Thread(target=poll, daemon=True) if callable(kind) else None
+    if poller is not None:
+        poller.start()
     try:
         for line in process.stdout:
+            if poller is not None or fired.is_set():
+                continue
             event = json.loads(line)
-            if not fired and event["event"] == kind and event.get("generation", 0) >= 1:
+            if event["event"] == kind and event.get("generation", 0) >= 1:
                 then()
-                fired = True
+                fired.set()
         stderr = process.stderr.read()
         process.wait()
         time.sleep(0.5)  # a helper ended with the run has gone by now
@@ -217,7 +231,7 @@ def _at_event(process: subprocess.Popen, kind: str, then: Callable[[], None]):
         process.wait()
         process.stdout.close()
         process.stderr.close()
-    assert fired, f"the run ended before its first {kind!r} event: {stderr}"
+    assert fired.is_set(), f"the run ended before its first {kind!r} event: {stderr}"
     assert process.returncode != -signal.SIGKILL, f"the watchdog ended a hung run: {stderr}"
     assert left == [], f"processes of the run outlived it: {left}"
     return subprocess.CompletedProcess(process.args, process.returncode, "", stderr)
@@ -514,6 +528,64 @@ def test_a_signal_stops_a_run_as_ctrl_c_does_and_it_resumes_identically(
     assert line.strip().endswith(f"`dxnn resume x --db {sqlite_url}`"), line
     assert bool(helpers) == (workers > 1), helpers  # (and _at_event: none outlived the run)
     _resumed_as_uninterrupted(dxnn_inprocess, sqlite_url, reference)
+
+
+BENCH = ["bench", "dpb", "--task", "dpb-nv", "--runs", "2", "--seed", "4"]
+BENCH += ["--set", "population_size=4", "--set", "max_generations=5", "--format", "json"]
+
+
+def test_sigterm_stops_a_bench_with_its_helpers_and_the_same_command_continues(
+    tmp_path, dxnn_inprocess
+):
+    url = _url(tmp_path / "bench.sqlite")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "dxnn_db", *BENCH, "--workers", "2", "--db", url],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "DXNN_EVENT_PAUSE": PAUSE},
+        start_new_session=True,
+    )
+    helpers: list[int] = []
+
+    def under_way() -> bool:  # a run of the batch past its first generation, none finished
+        with (
+            contextlib.suppress(sqlite3.Error),
+            sqlite3.connect(f"file:{url[10:]}?mode=ro", uri=True) as db,
+        ):
+            rows = db.execute("SELECT generation, stage FROM population").fetchall()
+            return any(g >= 1 for g, _ in rows) and all(stage != "done" for _, stage in rows)
+        return False
+
+    def send() -> None:
+        helpers.extend(_children(process.pid))
+        process.send_signal(signal.SIGTERM)
+
+    result = _at_event(process, under_way, send)
+    _one_line(result, 143, "interrupted (SIGTERM); nothing committed is lost", "same command")
+    assert helpers, "no helper process was running"
+    check = dxnn_inprocess("db", "check", "--db", url)
+    assert check.returncode == 0, check.stdout + check.stderr
+    again = dxnn_inprocess(*BENCH, "--workers", "1", "--db", url)
+    assert again.returncode == 0, again.stderr
+    whole = _url(tmp_path / "whole.sqlite")
+    uninterrupted = dxnn_inprocess(*BENCH, "--workers", "1", "--db", whole)
+    assert uninterrupted.returncode == 0, uninterrupted.stderr
+    runs = [
+        [
+            {k: v for k, v in run.items() if k != "tuning_seconds"}
+            for run in json.loads(out.stdout)["runs"]
+        ]
+        for out in (again, uninterrupted)
+    ]
+    assert runs[0] == runs[1] and len(runs[0]) == 2
+    stores = [open_store(u) for u in (url, whole)]
+    try:
+        for name in (row["name"] for row in runs[0]):
+            assert snapshot(stores[0], name) == snapshot(stores[1], name)
+    finally:
+        for store in stores:
+            store.dispose()
 
 
 # --- kill -9 before the first commit -----------------------------------------------------------
