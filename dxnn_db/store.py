@@ -411,7 +411,7 @@ def open_store(url: str | None = None, mode: str = CREATE) -> Store:
 # --- faults of the machine ------------------------------------------------------------------------
 
 # SQLite's primary result codes that are faults of the machine, not of the input.
-_SQLITE_FULL, _SQLITE_READONLY, _SQLITE_IOERR = 13, 8, 10
+_SQLITE_FULL, _SQLITE_READONLY, _SQLITE_IOERR, _SQLITE_BUSY = 13, 8, 10, 5
 _DISK_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO}
 
 
@@ -457,6 +457,11 @@ def _database_fault(
             return FaultError(
                 f"cannot write {where}: {reason or detail}; nothing committed is lost: make it "
                 f"writable, then {again}"
+            )
+        if code == _SQLITE_BUSY:  # after the busy timeout: another process kept the write lock
+            return FaultError(
+                f"{where} stayed locked by another process for {SQLITE_BUSY_TIMEOUT_MS // 1000} s "
+                f"({detail}); nothing committed is lost: when that process is done, {again}"
             )
         if code == _SQLITE_IOERR:
             return FaultError(

@@ -305,7 +305,12 @@ def test_a_read_only_filesystem_reads_and_refuses_writes_in_one_line(
     _without_empty_wal(database)  # a WAL-mode file alone, as a copied or archived one is:
     before = _digest(database)
     view = read_only_view(database.parent) / database.name  # SQLite cannot make its -shm there
-    for command in READING + [["export", "p/0", "-o", str(tmp_path / "out.json")]]:
+    outputs = [
+        ["export", "p/0", "-o", str(tmp_path / "out.json")],
+        ["export-phylogeny", "p", "-o", str(tmp_path / "tree.csv")],
+        ["report", "p", "-o", str(tmp_path / "report")],
+    ]
+    for command in READING + outputs:
         result = dxnn_inprocess(*command, "--db", _url(view))
         assert result.returncode == 0, (command, result.stderr)
         assert result.stderr == "", (command, result.stderr)
@@ -351,6 +356,26 @@ def test_a_read_only_filesystem_whose_wal_holds_commits_is_refused_not_shown_sta
     view = read_only_view(copy) / "runs.sqlite"
     for command in (["list"], ["sql", "SELECT name FROM population"]):
         _one_line(dxnn_inprocess(*command, "--db", _url(view)), 3, "holds commits", "-wal")
+
+
+def test_a_write_lock_held_past_the_busy_timeout_is_one_line(
+    sqlite_store, sqlite_url, dxnn_inprocess, monkeypatch
+):
+    """Another process keeping SQLite's write lock longer than the busy timeout (60 s; 0.2 s
+    here) is a fault of the environment, not a traceback."""
+    import dxnn_db.store
+
+    sqlite_store.dispose()
+    monkeypatch.setattr(dxnn_db.store, "SQLITE_BUSY_TIMEOUT_MS", 200)
+    holder = sqlite3.connect(sqlite_url.removeprefix("sqlite:///"), isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")
+    try:
+        result = dxnn_inprocess("init", "xor", "--name", "p", "--db", sqlite_url)
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()
+    _one_line(result, 3, "stayed locked by another process", "give the same command again")
+    assert dxnn_inprocess("init", "xor", "--name", "p", "--db", sqlite_url).returncode == 0
 
 
 # --- a mistyped path --------------------------------------------------------------------------
