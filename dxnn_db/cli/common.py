@@ -52,6 +52,8 @@ def echo_json(value) -> None:
 # opened read-only: they change nothing, and work on a read-only file or filesystem). Any other
 # command writes an existing database. Keyed by the command path after `dxnn`.
 CREATING = {"run", "init", "import", "db upgrade", "bench", "worker"}
+# ... but only on PostgreSQL: SQLite has no job queue, so a worker refuses it (a file is not made).
+POSTGRESQL_ONLY = {"worker"}
 READING = {
     "list",
     "status",
@@ -69,7 +71,7 @@ READING = {
 _last_store: Store | None = None  # the store the running command opened (fault messages name it)
 
 
-def database_mode(command: str) -> str:
+def database_mode(command: str, backend: str = "sqlite") -> str:
     """READ, WRITE or CREATE (dxnn_db/store.py) for a command path such as "db check"."""
     from ..store import CREATE, READ, WRITE
 
@@ -79,14 +81,17 @@ def database_mode(command: str) -> str:
         if name in READING:
             return READ
         if name in CREATING:
-            return CREATE
+            return CREATE if backend == "postgresql" or name not in POSTGRESQL_ONLY else WRITE
     return WRITE
 
 
-def _mode() -> str:
+def _mode(db_url: str | None) -> str:
+    from ..store import parse_url, resolve_url
+
     context = click.get_current_context(silent=True)
     path = context.command_path.split(maxsplit=1)[1:] if context is not None else []
-    return database_mode(path[0] if path else "")
+    backend = parse_url(resolve_url(db_url)).get_backend_name()
+    return database_mode(path[0] if path else "", backend)
 
 
 def opened(db_url: str | None) -> Store:
@@ -94,7 +99,7 @@ def opened(db_url: str | None) -> Store:
     that may create one); its connections are closed when the command ends."""
     from ..store import Store
 
-    store = _closing(Store(db_url, _mode()))
+    store = _closing(Store(db_url, _mode(db_url)))
     store.check_connection()
     store.ensure_schema()
     return store
@@ -104,7 +109,7 @@ def connected(db_url: str | None) -> Store:
     """The store, connected but with its schema unchecked (for the commands that manage it)."""
     from ..store import Store
 
-    store = _closing(Store(db_url, _mode()))
+    store = _closing(Store(db_url, _mode(db_url)))
     store.check_connection()
     return store
 

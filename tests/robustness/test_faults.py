@@ -391,6 +391,7 @@ def test_commands_other_than_the_creating_ones_never_create_a_database(
         ["export-phylogeny", "p", "-o", str(tmp_path / "x.csv")],
         ["resume", "p"],
         ["db", "downgrade", "0001"],
+        ["worker"],  # it refuses SQLite (no job queue): without making the file first
     ]
     for command in commands:
         words = (  # `dxnn sql` has always had its own line for this
