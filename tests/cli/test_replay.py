@@ -23,7 +23,10 @@ def _robot_file(tmp_path, name: str, seed: int, scape: str = "replay-test"):
     file = tmp_path / f"{name}.json"
     file.write_text(
         json.dumps(
-            document(genotype, scape=scape, weight_clamp=31.4, source={}, history=[]), indent=1
+            document(
+                genotype, scape=scape, scape_options={}, weight_clamp=31.4, source={}, history=[]
+            ),
+            indent=1,
         )
     )
     return file

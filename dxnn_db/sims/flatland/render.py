@@ -36,6 +36,10 @@ AREA_TINT = {PREY: (228, 244, 228), PREDATOR: (248, 228, 228)}
 TEXT = (40, 40, 40)
 LEGEND_ROW = 14
 LEGEND_COLUMN = 120
+# How far beyond the spawn areas the view widens to show robots, as a fraction of the areas'
+# extent: one robot that wandered off (late in a long run, say) must not shrink the map to a
+# corner. A robot farther away is drawn hollow at the map's edge, with its position.
+REACH = 0.5
 
 
 @dataclass(frozen=True)
@@ -128,15 +132,23 @@ def record(
 
 def _view(frames: Sequence[Frame], config: FlatlandConfig, margin: float) -> tuple[float, ...]:
     """The spawn areas (of the plants and of the species recorded: a world without predators
-    needs no room for theirs), widened to every robot of every frame, plus a margin."""
+    needs no room for theirs), widened to every robot of every frame within REACH of them,
+    plus a margin."""
     areas = [config.plant_area] + [config.area(s) for s in _species(frames)]
     x0, x1, y0, y1 = (math.inf, -math.inf, math.inf, -math.inf)
     for ax0, ax1, ay0, ay1 in areas:
         x0, x1, y0, y1 = min(x0, ax0), max(x1, ax1), min(y0, ay0), max(y1, ay1)
-    for frame in frames:
-        for r in frame.robots:
-            x0, x1 = min(x0, r.x - r.radius), max(x1, r.x + r.radius)
-            y0, y1 = min(y0, r.y - r.radius), max(y1, r.y + r.radius)
+    reach_x, reach_y = REACH * (x1 - x0), REACH * (y1 - y0)
+    low_x, high_x, low_y, high_y = x0 - reach_x, x1 + reach_x, y0 - reach_y, y1 + reach_y
+    near = [
+        r
+        for frame in frames
+        for r in frame.robots
+        if low_x <= r.x <= high_x and low_y <= r.y <= high_y
+    ]
+    for r in near:
+        x0, x1 = min(x0, r.x - r.radius), max(x1, r.x + r.radius)
+        y0, y1 = min(y0, r.y - r.radius), max(y1, r.y + r.radius)
     return x0 - margin, x1 + margin, y0 - margin, y1 + margin
 
 
@@ -209,6 +221,16 @@ def render_frame(
         for x, y in points:
             disc(x, y, radius, COLORS[kind])
     for r in frame.robots:
+        if not (vx0 <= r.x <= vx1 and vy0 <= r.y <= vy1):  # off the map: hollow, at its edge
+            edge = r.radius + 4 / scale
+            x = min(max(r.x, vx0 + edge), vx1 - edge)
+            y = min(max(r.y, vy0 + edge), vy1 - edge)
+            disc(x, y, r.radius, BACKGROUND, outline=COLORS[r.species])
+            label = f"{r.serial} at ({r.x:.0f}, {r.y:.0f})"
+            lx, ly = px(x, y)
+            lx = min(lx + 4, width - draw.textlength(label, font=font) - 2)
+            draw.text((lx, ly - 14 if ly > 14 else ly + 6), label, fill=TEXT, font=font)
+            continue
         disc(r.x, r.y, r.radius, COLORS[r.species], outline=(0, 0, 0))
         tip = (
             r.x + 1.6 * r.radius * math.cos(r.heading),
