@@ -52,7 +52,8 @@ def echo_json(value) -> None:
 # opened read-only: they change nothing, and work on a read-only file or filesystem). Any other
 # command writes an existing database. Keyed by the command path after `dxnn`.
 CREATING = {"run", "init", "import", "db upgrade", "bench", "worker"}
-# ... but only on PostgreSQL: SQLite has no job queue, so a worker refuses it (a file is not made).
+# ... but only on PostgreSQL: SQLite has no job queue, so a worker gets its SQLite store unopened
+# and refuses it itself (the file is neither made nor touched).
 POSTGRESQL_ONLY = {"worker"}
 READING = {
     "list",
@@ -71,7 +72,7 @@ READING = {
 _last_store: Store | None = None  # the store the running command opened (fault messages name it)
 
 
-def database_mode(command: str, backend: str = "sqlite") -> str:
+def database_mode(command: str) -> str:
     """READ, WRITE or CREATE (dxnn_db/store.py) for a command path such as "db check"."""
     from ..store import CREATE, READ, WRITE
 
@@ -81,17 +82,14 @@ def database_mode(command: str, backend: str = "sqlite") -> str:
         if name in READING:
             return READ
         if name in CREATING:
-            return CREATE if backend == "postgresql" or name not in POSTGRESQL_ONLY else WRITE
+            return CREATE
     return WRITE
 
 
-def _mode(db_url: str | None) -> str:
-    from ..store import parse_url, resolve_url
-
+def _command() -> str:
     context = click.get_current_context(silent=True)
     path = context.command_path.split(maxsplit=1)[1:] if context is not None else []
-    backend = parse_url(resolve_url(db_url)).get_backend_name()
-    return database_mode(path[0] if path else "", backend)
+    return path[0] if path else ""
 
 
 def opened(db_url: str | None) -> Store:
@@ -99,7 +97,10 @@ def opened(db_url: str | None) -> Store:
     that may create one); its connections are closed when the command ends."""
     from ..store import Store
 
-    store = _closing(Store(db_url, _mode(db_url)))
+    command = _command()
+    store = _closing(Store(db_url, database_mode(command)))
+    if command in POSTGRESQL_ONLY and store.backend == "sqlite":
+        return store  # unopened: the command refuses SQLite in its own words
     store.check_connection()
     store.ensure_schema()
     return store
@@ -109,7 +110,7 @@ def connected(db_url: str | None) -> Store:
     """The store, connected but with its schema unchecked (for the commands that manage it)."""
     from ..store import Store
 
-    store = _closing(Store(db_url, _mode(db_url)))
+    store = _closing(Store(db_url, database_mode(_command())))
     store.check_connection()
     return store
 

@@ -391,14 +391,13 @@ def test_commands_other_than_the_creating_ones_never_create_a_database(
         ["export-phylogeny", "p", "-o", str(tmp_path / "x.csv")],
         ["resume", "p"],
         ["db", "downgrade", "0001"],
-        ["worker"],  # it refuses SQLite (no job queue): without making the file first
+        ["worker"],  # it refuses SQLite (no job queue), and makes no file first
     ]
     for command in commands:
-        words = (  # `dxnn sql` has always had its own line for this
-            ["no SQLite database at", "reads existing databases only"]
-            if command[0] == "sql"
-            else ["there is no such file", "create it with `dxnn db upgrade --db"]
-        )
+        words = {  # `dxnn sql` has always had its own line for this, `worker` its own
+            "sql": ["no SQLite database at", "reads existing databases only"],
+            "worker": ["needs a PostgreSQL database"],
+        }.get(command[0], ["there is no such file", "create it with `dxnn db upgrade --db"])
         _one_line(dxnn_inprocess(*command, "--db", _url(typo)), 2, str(typo), *words)
         assert sorted(os.listdir(tmp_path)) == [], command
     _one_line(dxnn("list", "--db", _url(typo)), 2, "no such file")
