@@ -240,6 +240,10 @@ def _print_summary(store, summary, steady: bool = False, db: str = "") -> None:
     )
 
 
+def _neurons(count: int | None) -> str:
+    return f"{count} neuron" + ("" if count == 1 else "s")
+
+
 def _report_text(test: dict | None) -> str:
     """The champion's stored test figures (e.g. the double pole generalization score)."""
     if not test:
@@ -247,10 +251,6 @@ def _report_text(test: dict | None) -> str:
     words = {"long_run": "steps balanced", "generalization": "of 625 starts generalize"}
     parts = [f"{value} {words[key]}" for key, value in test.items() if key in words]
     return f" ({', '.join(parts)})" if parts else ""
-
-def _neurons(count: int | None) -> str:
-    return f"{count} neuron" + ("" if count == 1 else "s")
-
 
 
 @click.command()
