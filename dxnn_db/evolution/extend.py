@@ -22,8 +22,8 @@ for row. That decides what may change:
   configuration (it then equals a run started with them) and there is nothing to continue.
 - Limits below what the run did are refused (one line, nothing changed).
 - A steady-state (Flatland) run can be extended while it is unfinished (its limit only stops it);
-  a finished one cannot yet: its end wrote the living agents' best parameters and a partial
-  statistics period, which a longer run would not have (docs/commands.md).
+  a finished one only with `--recompute`: its end wrote the living agents' best parameters and
+  a partial statistics period, which a longer run would not have (docs/commands.md).
 """
 
 from __future__ import annotations
@@ -193,9 +193,12 @@ def _check(
             old.max_evaluations,
             old.max_generations,
         ):
+            if recompute:
+                return "recompute"
             raise UserError(
-                f"{name} is a finished steady-state run, which cannot be extended yet (its end "
-                "wrote what a longer run would not have): start it again from its seed, "
+                f"{name} is a finished steady-state run, whose end wrote what a longer run would "
+                "not have: add --recompute to run it again from its seed under its name with the "
+                "new limits, or start a copy with "
                 f"`{rerun_command(population, new.max_evaluations, new.max_generations, db)}`"
             )
         if not done and new.max_evaluations <= evaluations:

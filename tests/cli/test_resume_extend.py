@@ -147,7 +147,7 @@ def test_dpb_stopped_by_the_generation_limit_goes_on(sqlite_store, dxnn_inproces
 FLATLAND = ["population_size=3", "scape.world={max_age = 300}"]
 
 
-def test_steady_state_an_unfinished_run_extends_a_finished_one_is_refused(
+def test_steady_state_an_unfinished_run_extends_a_finished_one_is_recomputed(
     sqlite_store, dxnn_inprocess
 ):
     store, url = sqlite_store, _url(sqlite_store)
@@ -169,8 +169,13 @@ def test_steady_state_an_unfinished_run_extends_a_finished_one_is_refused(
     before = _dump(store)
     refused = dxnn_inprocess("resume", "w", "--max-evaluations", "400", "--db", url)
     assert refused.returncode == 2 and "finished steady-state run" in refused.stderr, refused
-    assert refused.stderr.count("\n") == 1
+    assert refused.stderr.count("\n") == 1 and "--recompute" in refused.stderr
     assert _dump(store) == before
+    again = ("resume", "w", "--max-evaluations", "400", "--recompute", "--progress", "none")
+    result = dxnn_inprocess(*again, "--db", url)
+    assert result.returncode == 0, result.stderr
+    _run(store, "w-400", "flatland-food", 5, [*FLATLAND, "max_evaluations=400"])
+    assert world_snapshot(store, "w") == world_snapshot(store, "w-400")
 
 
 def test_the_old_champions_solution_report_goes_when_the_run_goes_on(sqlite_store, dxnn_inprocess):
