@@ -30,13 +30,13 @@ import sys
 import tempfile
 import time
 import uuid
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import redirect_stdout
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import distributed  # noqa: E402 - benchmarks/distributed.py (the machine's ceiling)
 import peers  # noqa: E402 - benchmarks/peers.py
 import xor as xor_bench  # noqa: E402 - benchmarks/xor.py
 
@@ -186,26 +186,9 @@ def dpb_section(runs: int) -> None:
     )
 
 
-def _spin(n: int) -> float:
-    total = 0.0
-    for i in range(n):
-        total += (i % 7) * 0.5
-    return total
-
-
 def _ceiling() -> float:
     """Two copies of a CPU-bound loop at once, against one after the other."""
-    n = 6_000_000
-    with ProcessPoolExecutor(2) as pool:
-        list(pool.map(_spin, [1000, 1000]))  # start both workers first
-        started = time.perf_counter()
-        list(pool.map(_spin, [n]))
-        list(pool.map(_spin, [n]))
-        one_by_one = time.perf_counter() - started
-        started = time.perf_counter()
-        list(pool.map(_spin, [n, n]))
-        together = time.perf_counter() - started
-    return one_by_one / together
+    return distributed.ceiling(6_000_000)
 
 
 def _batch_wall(url: str, runs: int, workers: int) -> float:
