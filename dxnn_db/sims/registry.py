@@ -324,7 +324,10 @@ def markdown_table() -> str:
         if spec.entry_point is None:  # described but not runnable (tests register such)
             continue
         options = ", ".join(f"`{key}`" for key in spec.options) or "-"
-        defaults = ", ".join(f"`{k}` = {v}" for k, v in spec.defaults.items()) or "-"
+        unused = {"max_generations"} if spec.driver == "steady" else set()  # no generations
+        defaults = (
+            ", ".join(f"`{k}` = {v}" for k, v in spec.defaults.items() if k not in unused) or "-"
+        )
         lines.append(
             f"| `{name}` | {ports(spec.sensors)} | {ports(spec.actuators)} | {options} | "
             f"{defaults} | {spec.doc} |"
