@@ -126,3 +126,17 @@ def _closing(store: Store) -> Store:
     if context is not None:
         context.call_on_close(store.dispose)
     return store
+
+
+def db_hint(db_url: str | None) -> str:
+    """' --db URL' for the hints a command prints, when the user gave --db on the command line
+    (from $DXNN_DB or the default, the same command finds the same database without it)."""
+    import shlex
+
+    from click.core import ParameterSource
+
+    context = click.get_current_context(silent=True)
+    given = context is not None and (
+        context.get_parameter_source("db_url") == ParameterSource.COMMANDLINE
+    )
+    return f" --db {shlex.quote(db_url)}" if given and db_url else ""

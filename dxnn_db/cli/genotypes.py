@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from .common import config_option, db_option, opened, set_option
+from .common import config_option, db_hint, db_option, opened, set_option
 
 
 def _warn_if_broken(session, agent_id: int, label: str, done: str) -> None:
@@ -42,7 +42,7 @@ def init(scape, name, seed, config_file, sets, db_url) -> None:
     name, seed = new_population(store, scape, config, name=name, seed=seed)
     click.echo(
         f"created population {name}: {config.population_size} seed agents of {scape}, "
-        f"seed {seed}\ninspect one with: dxnn show {name}/0 --tuples"
+        f"seed {seed}\ninspect one with: dxnn show {name}/0 --tuples{db_hint(db_url)}"
     )
 
 

@@ -7,7 +7,16 @@ import sys
 
 import click
 
-from .common import config_option, console, db_option, echo_json, format_option, opened, set_option
+from .common import (
+    config_option,
+    console,
+    db_hint,
+    db_option,
+    echo_json,
+    format_option,
+    opened,
+    set_option,
+)
 
 progress_option = click.option(
     "--progress",
@@ -32,20 +41,6 @@ executor_option = click.option(
     "`dxnn worker` processes on any machine through the job queue in the database (PostgreSQL "
     "only; --workers is then unused). The result is the same.",
 )
-
-
-def db_hint(db_url: str | None) -> str:
-    """' --db URL' for the hints a command prints, when the user gave --db on the command line
-    (from $DXNN_DB or the default, the same command finds the same database without it)."""
-    import shlex
-
-    from click.core import ParameterSource
-
-    context = click.get_current_context(silent=True)
-    given = context is not None and (
-        context.get_parameter_source("db_url") == ParameterSource.COMMANDLINE
-    )
-    return f" --db {shlex.quote(db_url)}" if given and db_url else ""
 
 
 class _Progress:

@@ -103,7 +103,7 @@ def find_population(session: Session, name: str) -> Population:
     if population is None:
         names = session.scalars(select(Population.name).order_by(Population.id)).all()
         hint = f" (populations: {', '.join(names[-10:])})" if names else " (the database is empty)"
-        raise UserError(f"no population named {name!r}{hint}; `dxnn list` shows them")
+        raise UserError(f"no population named {name!r}{hint}; `dxnn list` (same --db) shows them")
     return population
 
 

@@ -66,6 +66,9 @@ def test_hints_carry_the_db_given_on_the_command_line_only(tmp_path, dxnn_inproc
     from_env = dxnn_inprocess("run", "xor", "--seed", "3", "--max-generations", "1")
     assert from_env.returncode == 0, from_env.stderr
     assert "--db" not in from_env.stdout and "`dxnn resume xor-2`" in from_env.stdout
+    monkeypatch.delenv("DXNN_DB")
+    made = dxnn_inprocess("init", "xor", "--name", "seeds", "--db", url).stdout
+    assert f"dxnn show seeds/0 --tuples {quoted}" in made
 
 
 def test_tables_never_cut_a_name_at_80_columns(tmp_path, dxnn):
