@@ -1,5 +1,5 @@
-"""The steady-state ready queries (agent_lives, dead_pool_at) on a small Flatland run, checked
-against the run's rows counted in Python."""
+"""The steady-state ready queries (agent_lives, dead_pool_at) on a small Flatland run, on SQLite
+and PostgreSQL, checked against the run's rows counted in Python."""
 
 from __future__ import annotations
 
@@ -18,18 +18,15 @@ from dxnn_db.models.world import Life, PoolEntry
 SMALL = ["population_size=3", "scape.world={max_age = 800}", "max_evaluations=600"]
 
 
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    from dxnn_db.store import open_store
-
-    store = open_store(f"sqlite:///{tmp_path_factory.mktemp('steady') / 'q.sqlite'}")
+@pytest.fixture
+def run(store):
+    """A small Flatland run, on SQLite and on PostgreSQL."""
     name, _ = new_population(store, "flatland-food", resolve("flatland-food", sets=SMALL), seed=3)
     make_driver(store, name).run()
-    yield store, name
-    store.dispose()
+    return store, name
 
 
-def test_agent_lives_counts_every_life_of_every_agent(run):
+def test_lives_per_agent_and_the_dead_pool_over_time(run):
     store, name = run
     with store.read() as session:
         rows = run_ready(session, "agent_lives", population=name)
@@ -48,19 +45,15 @@ def test_agent_lives_counts_every_life_of_every_agent(run):
         assert row["died_of_age"] + row["starved"] + row["eaten"] == len(mine)
         assert row["phases"] == max(life.phase for life in mine) + 1
 
-
-@pytest.mark.parametrize("evaluation", [350, 600])
-def test_dead_pool_at_is_the_pool_as_it_stood(run, evaluation):
-    store, name = run
-    with store.read() as session:
-        rows = run_ready(session, "dead_pool_at", population=name, evaluation=evaluation)
-        serial = dict(session.execute(select(Agent.id, Agent.serial)).all())
-        entries = session.scalars(select(PoolEntry)).all()
-    members = {
-        serial[e.agent_id]
-        for e in entries
-        if e.entered_at <= evaluation and (e.left_at is None or e.left_at > evaluation)
-    }
-    assert members and {r["serial"] for r in rows} == members
-    assert len(rows) <= 3  # never more than PopulationSize
-    assert [r["fitness"] for r in rows] == sorted((r["fitness"] for r in rows), reverse=True)
+    for evaluation in (350, 600):  # the dead pool as it stood
+        with store.read() as session:
+            rows = run_ready(session, "dead_pool_at", population=name, evaluation=evaluation)
+            entries = session.scalars(select(PoolEntry)).all()
+        members = {
+            serial[e.agent_id]
+            for e in entries
+            if e.entered_at <= evaluation and (e.left_at is None or e.left_at > evaluation)
+        }
+        assert members and {r["serial"] for r in rows} == members
+        assert len(rows) <= 3  # never more than PopulationSize
+        assert [r["fitness"] for r in rows] == sorted((r["fitness"] for r in rows), reverse=True)
