@@ -117,6 +117,8 @@ def main() -> None:
     print(f"{'paper: DXNN':<22}{'100/100':>9}{'':>10}{'':>10}{'2-3':>7}")
     for row in rows:
         print(row)
+    if not args.skip_neat:
+        print("neat-python's config: benchmarks/neat-xor.cfg, its XOR example as shipped")
 
 
 if __name__ == "__main__":
