@@ -157,7 +157,7 @@ class Driver:
         flushed = time.monotonic()
         for result in self._pool.tune([job for _, _, job in jobs.values()]):
             agent_id, core_id, job = jobs[result.serial]
-            batch.append((result, _tuning_write(agent_id, core_id, job, result)))
+            batch.append((result, tuning_write(agent_id, core_id, job, result)))
             if len(batch) >= BATCH_RESULTS or time.monotonic() - flushed >= BATCH_SECONDS:
                 self._write_back(generation, batch)
                 batch, flushed = [], time.monotonic()
@@ -369,7 +369,8 @@ class Driver:
         )
 
 
-def _tuning_write(agent_id: int, core_id: int, job: TuningJob, result: TuningResult) -> TuningWrite:
+def tuning_write(agent_id: int, core_id: int, job: TuningJob, result: TuningResult) -> TuningWrite:
+    """A tuning phase's result as the rows to write (the queue's workers write it too)."""
     changes = job.phenotype.changes(result.params)
     return TuningWrite(
         agent_id=agent_id,

@@ -97,13 +97,13 @@ def tune_agents(
         if isinstance(jobs, str):  # nothing to do, and why
             log.info("job %s: %s generation %s %s: %s", job, name, generation, serials, jobs)
             return jobs
-        from ..driver import _tuning_write
+        from ..driver import tuning_write
         from ..tuning import run as run_tuning
 
         writes = []
         for agent_id, core_id, tuning_job in jobs:
             result = run_tuning(tuning_job)
-            writes.append(_tuning_write(agent_id, core_id, tuning_job, result))
+            writes.append(tuning_write(agent_id, core_id, tuning_job, result))
         pause = float(os.environ.get(PAUSE_VARIABLE) or 0)
         if pause:
             time.sleep(pause)
