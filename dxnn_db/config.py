@@ -58,7 +58,11 @@ class Config:
         max=1.0,
     )
     max_evaluations: int = _field(
-        50_000, "stop after this many evaluations (lockstep)", min=1, max=1_000_000_000
+        50_000,
+        "stop after this many evaluations (lockstep)",
+        min=1,
+        max=1_000_000_000,
+        sane=True,
     )
     max_generations: int = _field(100, "stop after this many generations", min=1, max=INT32_MAX)
     base_max_mistakes: int = _field(
@@ -321,6 +325,18 @@ def from_stored(scape: str, stored: Mapping[str, Any]) -> Config:
     return validate(scape, [("stored configuration", stored)], stored=True)
 
 
+def check_new_values(origin: str, values: Mapping[str, Any]) -> None:
+    """New values for a stored run (e.g. resume's new limits) held to every bound a new run's
+    are, the bounds of reason included; ConfigError lists the problems."""
+    problems = [
+        f"{origin}: {problem}"
+        for key, value in values.items()
+        if (problem := _check_value(key, value, False)[1])
+    ]
+    if problems:
+        raise ConfigError(problems)
+
+
 def validate(
     scape: str,
     layers: Sequence[tuple[str, Mapping[str, Any]]],
@@ -348,7 +364,7 @@ def validate(
                 problems.append(f"{origin}: {problem}")
             else:
                 values[key] = normalised
-    problems += _cross_checks(values, spec, scape_options)
+    problems += _cross_checks(values, spec, scape_options, stored)
     if problems:
         raise ConfigError(problems)
     return Config(**values, scape=scape_options)
@@ -374,9 +390,14 @@ def _scape_options(
 
 
 def _cross_checks(
-    values: Mapping[str, Any], spec: ScapeSpec, scape_options: Mapping[str, Any]
+    values: Mapping[str, Any],
+    spec: ScapeSpec,
+    scape_options: Mapping[str, Any],
+    stored: bool = False,
 ) -> list[str]:
-    """Rules between keys, over the valid values (defaults for the others)."""
+    """Rules between keys, over the valid values (defaults for the others). The serial bound
+    is one of reason for a new run: a stored run only fails it if it really makes that many
+    agents (the database then refuses the serial), so it stays resumable."""
     defaults = Config()
     problems = []
     tags = sum(
@@ -391,7 +412,7 @@ def _cross_checks(
     agents = values.get("population_size", defaults.population_size) * (
         values.get("max_generations", defaults.max_generations) + 1
     )
-    if agents > INT32_MAX:
+    if agents > INT32_MAX and not stored:
         problems.append(
             f"population_size × (max_generations + 1) must be <= {INT32_MAX:,} (agent serials "
             f"are 32-bit integers in the database), got {agents:,}: lower either"

@@ -416,3 +416,15 @@ def test_status_shows_the_resolved_configuration(dxnn, tmp_path):
     assert from_stored("xor", shown) == Config(
         population_size=4, activations=("tanh", "sin"), base_max_mistakes=4, max_generations=1
     )
+
+
+def test_a_stored_run_beyond_todays_bounds_of_reason_still_loads():
+    """A population stored before a bound of reason existed (no generation limit to speak of,
+    a huge evaluation budget) must stay resumable; a new run is held to the bounds."""
+    stored = {"max_generations": 10**9, "max_evaluations": 10**10}
+    config = from_stored("xor", stored)
+    assert (config.max_generations, config.max_evaluations) == (10**9, 10**10)
+    with pytest.raises(ConfigError, match="population_size × \\(max_generations \\+ 1\\)"):
+        resolve("xor", sets=["max_generations=1000000000"])
+    with pytest.raises(ConfigError, match="max_evaluations must be <="):
+        resolve("xor", sets=["max_evaluations=10000000000"])

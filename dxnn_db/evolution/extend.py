@@ -36,7 +36,7 @@ from typing import Any
 
 from sqlalchemy import select
 
-from ..config import Config, from_stored, resolve
+from ..config import Config, check_new_values, from_stored, resolve
 from ..errors import UserError
 from ..models import Agent, GenerationStat, Population, Tuning
 from ..models.base import utcnow
@@ -160,12 +160,10 @@ def _start_again(session, population: Population, new: Config) -> Population:
 def _new_config(
     population: Any, old: Config, max_evaluations: int | None, max_generations: int | None
 ) -> Config:
-    stored = dict(population.config)
-    if max_evaluations is not None:
-        stored["max_evaluations"] = max_evaluations
-    if max_generations is not None:
-        stored["max_generations"] = max_generations
-    return from_stored(population.scape, stored)
+    given = {"max_evaluations": max_evaluations, "max_generations": max_generations}
+    limits = {key: value for key, value in given.items() if value is not None}
+    check_new_values("new limit", limits)
+    return from_stored(population.scape, {**population.config, **limits})
 
 
 def _previous_evaluations(session, population: Any) -> int:
