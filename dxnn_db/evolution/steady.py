@@ -484,10 +484,14 @@ class SteadyDriver:
             stored = load_genotypes(connection, {ids[s]: f"{self.name}/{s}" for s in serials})
         self._cores = {agent: core for agent, (core, _) in stored.items()}
         genomes, phenotypes = {}, {}
+        values = state.get("values", {})  # absent in checkpoints written before it was kept
         for serial in serials:
             genome = stored[ids[serial]][1]
             compiled = compile_genotype(genome, self.config.weight_clamp)
-            params = np.array(state["values"][str(serial)], dtype=compiled.net.params.dtype)
+            if str(serial) not in values:
+                genomes[serial], phenotypes[serial] = genome, compiled
+                continue
+            params = np.array(values[str(serial)], dtype=compiled.net.params.dtype)
             if not np.array_equal(params, compiled.net.params):  # rewritten after the checkpoint
                 genome = genome.with_values(*_changes(compiled, params))
                 compiled = compile_genotype(genome, self.config.weight_clamp)

@@ -309,3 +309,25 @@ def test_a_restart_does_not_see_rows_rewritten_after_its_checkpoint(sqlite_store
     # Short tuning phases and checkpoints far apart: a whole phase fits between two.
     monkeypatch.setattr(steady, "CHECKPOINT_EVERY", steady.STAT_EVERY)
     _crashed_and_resumed(sqlite_store, ["base_max_mistakes=2"], crash, budget=1000, seed=2)
+
+
+def test_a_checkpoint_from_before_the_parameters_were_kept_still_resumes(sqlite_store):
+    """Checkpoints written before they held each agent's parameters ("values") resume from the
+    rows (as they did then) instead of failing with a KeyError."""
+    from dxnn_db.models.world import WorldCheckpoint
+
+    def crash(event):
+        if event["event"] == "checkpoint" and event.get("evaluations", 0) >= 200:
+            raise _Crash
+
+    with pytest.raises(_Crash):
+        _run(sqlite_store, budget=400, name="old", on_event=crash)
+    with sqlite_store.transaction() as session:
+        for checkpoint in session.scalars(select(WorldCheckpoint)):
+            state = dict(checkpoint.state)
+            state.pop("values")
+            checkpoint.state = state
+    summary = make_driver(sqlite_store, "old").run()
+    assert summary.evaluations == 400
+    with sqlite_store.read() as session:
+        assert check(session) == []
