@@ -42,6 +42,7 @@ from ..sims.registry import make_scape
 from ..store import Store
 from .lease import Lease
 from .lockstep import AgentCount, count_generation
+from .processes import interrupts_ignored, stop
 from .selection import Candidate, competition, rank
 from .tuning import TuningJob, TuningResult
 from .tuning import run as run_tuning
@@ -431,12 +432,21 @@ class _ProcessPool:
             initializer=_warm_up,
             initargs=(scape, config),
         )
+        with interrupts_ignored():  # spawned at submit: start them all now, Ctrl-C left to us
+            for _ in range(workers - 1):
+                self.executor.submit(int)
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.executor.shutdown(cancel_futures=True)
+    def __exit__(self, kind, *exc) -> None:
+        if kind is None:
+            self.executor.shutdown(cancel_futures=True)
+            return
+        # Interrupted or failed: do not wait for the helpers' chunks (nothing of them is kept).
+        processes = list(getattr(self.executor, "_processes", {}).values())
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        stop(processes)
 
     def tune(self, jobs: list[TuningJob]) -> Iterator[TuningResult]:
         size = max(1, math.ceil(len(jobs) / (2 * self.workers)))

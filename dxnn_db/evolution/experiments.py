@@ -25,6 +25,7 @@ from ..models import Population
 from ..store import Store, open_store
 from .driver import Summary
 from .initialize import create_population
+from .processes import interrupts_ignored, stop
 from .runs import make_driver
 
 
@@ -99,7 +100,11 @@ def _run_one(store: Store, name: str) -> tuple[Summary, float]:
 def _helper(url: str, todo, done) -> None:
     """A helper process: run the names it takes from `todo` until the end mark, reporting each
     (summary, seconds), or the error that stopped it, on `done`."""
-    store = open_store(url)
+    try:
+        store = open_store(url)
+    except BaseException as err:  # e.g. the server refused one more connection
+        done.put(("error", _picklable(err)))
+        return
     try:
         for name in iter(todo.get, None):
             try:
@@ -113,7 +118,7 @@ def _helper(url: str, todo, done) -> None:
 
 def _picklable(err: BaseException) -> BaseException:
     try:
-        pickle.dumps(err)
+        pickle.loads(pickle.dumps(err))
         return err
     except Exception:
         return RuntimeError(f"{type(err).__name__}: {err}")
@@ -156,6 +161,7 @@ def _results(store: Store, names: list[str], workers: int) -> Iterator[tuple[Sum
         return
     context = get_context("spawn")
     todo, done = context.Queue(), context.Queue()
+    todo.cancel_join_thread()  # names left unsent when the batch stops must not block the exit
     helpers = [
         context.Process(target=_helper, args=(store.url, todo, done), daemon=True)
         for _ in range(min(workers, len(names)) - 1)
@@ -164,8 +170,9 @@ def _results(store: Store, names: list[str], workers: int) -> Iterator[tuple[Sum
         todo.put(name)
     for _ in range(len(helpers) + 1):  # one end mark for each taker, this process included
         todo.put(None)
-    for helper in helpers:
-        helper.start()
+    with interrupts_ignored():
+        for helper in helpers:
+            helper.start()
     left, working = len(names), True
     try:
         while left:
@@ -180,10 +187,7 @@ def _results(store: Store, names: list[str], workers: int) -> Iterator[tuple[Sum
                     left -= 1
                     yield _run_one(store, name)
     finally:
-        for helper in helpers:
-            if helper.is_alive():
-                helper.terminate()
-            helper.join()
+        stop(helpers)
 
 
 def _finished(done, block: bool, helpers) -> Iterator[tuple[Summary, float]]:

@@ -555,6 +555,22 @@ def test_a_signal_stops_a_run_as_ctrl_c_does_and_it_resumes_identically(
     _resumed_as_uninterrupted(dxnn_inprocess, sqlite_url, reference)
 
 
+@pytest.mark.parametrize("moment", ["starting", "selected"])
+def test_ctrl_c_at_a_terminal_reaches_the_helpers_too_and_is_one_line(
+    sqlite_url, dxnn_inprocess, reference, moment
+):
+    """A terminal's Ctrl-C goes to the whole process group: the helpers (spawned, perhaps still
+    importing) leave it to the run, which says its one line (they printed tracebacks before)."""
+    process = _start_run(sqlite_url, "--workers", "2")
+    started = time.monotonic()
+    when = (lambda: time.monotonic() - started > 0.8) if moment == "starting" else moment
+    result = _at_event(process, when, lambda: os.killpg(process.pid, signal.SIGINT))
+    if result.returncode == 0:
+        pytest.fail(f"the run ended before the interrupt: {result.stderr}")
+    _one_line(result, 130, "interrupted")
+    _resumed_as_uninterrupted(dxnn_inprocess, sqlite_url, reference)
+
+
 BENCH = ["bench", "dpb", "--task", "dpb-nv", "--runs", "2", "--seed", "4"]
 BENCH += ["--set", "population_size=4", "--set", "max_generations=5", "--format", "json"]
 
