@@ -123,3 +123,20 @@ def test_an_export_records_its_scape_options_and_they_travel(dxnn_inprocess, sql
         "gomez",
     )
     assert neat["generalization"] != gomez["generalization"]  # the physics differ
+
+
+def test_a_file_imports_into_a_new_population_with_its_own_weight_clamp(
+    dxnn_inprocess, sqlite_url, tmp_path
+):
+    dxnn = dxnn_inprocess
+    sets = ("--set", "weight_clamp=100", "--set", "init_weight_range=80")
+    assert dxnn("init", "xor", "--seed", "5", *sets, "--db", sqlite_url).returncode == 0
+    document = _export(dxnn, sqlite_url, tmp_path, "xor-1/0")
+    weights = [abs(w) for synapse in document["synapses"] for w in synapse["weights"]]
+    assert max(weights) > 10 * 3.1416  # beyond the default clamp: the case that was refused
+    result = dxnn(
+        "import", str(tmp_path / "agent.json"), "--population", "wide", "--db", sqlite_url
+    )
+    assert result.returncode == 0, result.stderr
+    again = _export(dxnn, sqlite_url, tmp_path, "wide/0")
+    assert again["weight_clamp"] == 100 and again["synapses"] == document["synapses"]

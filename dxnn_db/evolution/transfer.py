@@ -63,8 +63,12 @@ def import_agent(
     check_population_name(name)
     population = session.scalars(select(Population).where(Population.name == name)).one_or_none()
     if population is None:
-        options = scape_options_of(file, origin)
-        config = resolve(scape, first=[(f"{origin} scape_options", {"scape": options})])
+        # A new population takes what the file was evolved under: its scape's options and its
+        # weight clamp (so the file's own weights fit).
+        made = {"scape": scape_options_of(file, origin)}
+        if file.get("weight_clamp") is not None:
+            made["weight_clamp"] = file["weight_clamp"]
+        config = resolve(scape, first=[(origin, made)])
         population = Population(name=name, scape=scape, config=config.to_dict(), seed=0)
         session.add(population)
         session.flush()
