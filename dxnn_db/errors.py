@@ -44,3 +44,6 @@ class Interrupted(KeyboardInterrupt):
         self.name = signal.Signals(number).name
         self.status = 128 + number
         super().__init__(self.name)
+
+    def __reduce__(self):  # rebuilt from the number (its args hold the name)
+        return Interrupted, (self.number,)

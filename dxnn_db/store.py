@@ -332,7 +332,9 @@ class Store:
                         self._upgrade(connection, "head")
                         return
             except DBAPIError:
-                if created:  # e.g. a full disk: leave no empty file behind, as before
+                # e.g. a full disk: leave no empty file behind, as before (but never one another
+                # process has filled meanwhile)
+                if created and self._empty_file():
                     self._remove_empty_file()
                 raise
         head = SCHEMA_HEAD
