@@ -238,8 +238,15 @@ def bind(query: ReadyQuery, values: dict[str, Any]) -> dict[str, Any]:
     if missing or unknown:
         wanted = " ".join(f"-p {p}=…" for p in query.parameters)
         raise UserError(f"ready query {query.name!r} takes {wanted}")
-    bound = {name: _number_or_text(values[name]) for name in query.parameters}
+    # `population` is a name (text, even "2024"); every other parameter is an integer (a serial,
+    # a count of generations, an evaluation): text there would silently match nothing.
+    bound = {
+        name: str(values[name]) if name == "population" else _number_or_text(values[name])
+        for name in query.parameters
+    }
     for name, value in bound.items():
+        if name != "population" and not (isinstance(value, int) and not isinstance(value, bool)):
+            raise UserError(f"-p {name}={values[name]} must be an integer")
         if isinstance(value, int) and not -(2**63) <= value < 2**63:
             raise UserError(f"-p {name}={value} is beyond the database's 64-bit integers")
     return bound

@@ -57,3 +57,11 @@ def test_lives_per_agent_and_the_dead_pool_over_time(run):
         assert members and {r["serial"] for r in rows} == members
         assert len(rows) <= 3  # never more than PopulationSize
         assert [r["fitness"] for r in rows] == sorted((r["fitness"] for r in rows), reverse=True)
+
+
+def test_a_population_named_like_a_number_is_found(store):
+    """`-p population=2024` is a name, not the integer 2024 (which matches no text on SQLite)."""
+    new_population(store, "xor", resolve("xor"), name="2024", seed=3)
+    with store.read() as session:
+        rows = run_ready(session, "lineage", population="2024", serial="0")
+    assert [row["serial"] for row in rows] == [0]

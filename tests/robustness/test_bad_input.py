@@ -478,6 +478,17 @@ case("sql-two-statements", "sql", "SELECT 1; SELECT 2", *DB, expect=r"one|statem
 case("sql-ready-missing-param", "sql", "lineage", "-p", "population=xor-1", *DB, expect="serial")
 case("sql-ready-bad-param", "sql", "lineage", "-p", "serial", *DB, expect=r"NAME=VALUE|param")
 case("sql-ready-unknown", "sql", "lineages", "-p", "serial=1", *DB, expect=r"lineages|ready")
+case(
+    "sql-ready-text-for-integer",
+    "sql",
+    "dead_pool_at",
+    "-p",
+    "population=xor-1",
+    "-p",
+    "evaluation=abc",
+    *DB,
+    expect=r"-p evaluation=abc must be an integer",
+)
 case("sql-nothing", "sql", *DB, expect=r"statement|STATEMENT|--list")
 case(
     "sql-ready-huge-param",
