@@ -66,8 +66,9 @@ def import_agent(
         # A new population takes what the file was evolved under: its scape's options and its
         # weight clamp (so the file's own weights fit).
         made = {"scape": scape_options_of(file, origin)}
-        if file.get("weight_clamp") is not None:
-            made["weight_clamp"] = file["weight_clamp"]
+        clamp = file.get("weight_clamp")
+        if isinstance(clamp, int | float) and not isinstance(clamp, bool) and 0 < clamp < math.inf:
+            made["weight_clamp"] = clamp  # (a bad one is refused below, naming the file's path)
         config = resolve(scape, first=[(origin, made)])
         population = Population(name=name, scape=scape, config=config.to_dict(), seed=0)
         session.add(population)

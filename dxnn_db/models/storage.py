@@ -20,6 +20,7 @@ from sqlalchemy import bindparam, delete, insert, select, update
 from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session
 
+from ..config import INT32_MAX
 from ..errors import LeaseLost, UserError
 from ..genotype import Genotype
 from .base import utcnow
@@ -526,6 +527,12 @@ class RunStorage:
             removed, offspring, next_serial = plan(
                 self.tuned(generation, connection), population.next_serial
             )
+            if next_serial - 1 > INT32_MAX:  # a stored run made before new runs were bounded
+                raise UserError(
+                    f"population {population.name!r} has used every agent serial the database "
+                    f"holds (32-bit, {INT32_MAX:,}): it cannot make another generation; its "
+                    "rows so far are complete and can be queried"
+                )
             if removed:
                 connection.execute(_KILL, [{"agent": a, "g": generation} for a in removed])
                 if not retain_genotypes:

@@ -749,8 +749,14 @@ def test_a_population_stored_before_a_sanity_bound_still_resumes(tmp_path):
 
     stored = resolve("xor").to_dict()
     assert from_stored("xor", {**stored, "population_size": 20_000}).population_size == 20_000
+    # The 32-bit serial bound too is one of reason for a stored run (the run stops with one
+    # line if it really runs out of serials); a new run is held to it.
+    huge = {"population_size": 20_000, "max_generations": 10**6}
+    assert from_stored("xor", {**stored, **huge}).max_generations == 10**6
     with pytest.raises(ConfigError, match="32-bit"):
-        from_stored("xor", {**stored, "population_size": 20_000, "max_generations": 10**6})
+        resolve("xor", overrides={**huge, "population_size": 10_000})
+    with pytest.raises(ConfigError, match="max_generations must be <="):
+        from_stored("xor", {**stored, "max_generations": 2**40})  # beyond the database's column
 
 
 # --- the same mistakes on PostgreSQL --------------------------------------------------------------
@@ -1064,3 +1070,25 @@ def test_ctrl_c_during_a_run_is_one_line_naming_resume_and_the_database_stays_co
     assert "dxnn resume" in line, line
     status, out, err = run_cli(["db", "check", "--db", url])
     assert status == 0 and "invariants hold" in out, out + err
+
+
+def test_a_stored_run_out_of_serials_stops_in_one_line(tmp_path, dxnn_inprocess):
+    """What the 32-bit bound protects, when a stored run was allowed past it: the generation
+    that would need a serial beyond 2**31 - 1 is refused in one line, nothing half-made."""
+    from sqlalchemy import text
+
+    from dxnn_db.store import open_store
+
+    url = f"sqlite:///{tmp_path / 'serials.sqlite'}"
+    made = dxnn_inprocess(
+        "init", "xor", "--name", "full", "--set", "population_size=4", "--db", url
+    )
+    assert made.returncode == 0, made.stderr
+    store = open_store(url)
+    with store.transaction() as session:
+        session.execute(text("UPDATE population SET next_serial = :n"), {"n": 2**31 - 2})
+    store.dispose()
+    result = dxnn_inprocess("resume", "full", "--progress", "none", "--db", url)
+    assert result.returncode == 2, (result.stdout, result.stderr)
+    assert result.stderr.count("\n") == 1 and "has used every agent serial" in result.stderr
+    assert dxnn_inprocess("db", "check", "--db", url).returncode == 0
