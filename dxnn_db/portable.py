@@ -167,11 +167,28 @@ class _Reader:
         return self.get(entry, field.file_key, path, field.kind, optional=field.optional)
 
 
-def genotype_from_dict(data: dict[str, Any], label: str, origin: str) -> Genotype:
+def weight_clamp_of(document: dict[str, Any], origin: str) -> float | None:
+    """The file's weight clamp, a finite number > 0 (None when absent: the default 10π)."""
     read = _Reader(origin)
-    clamp = read.get(data, "weight_clamp", "$", "number", optional=True)
+    clamp = read.get(document, "weight_clamp", "$", "number", optional=True)
     if clamp is not None and clamp <= 0:
         raise read.fail("$.weight_clamp", f"must be > 0, got {clamp!r}")
+    return clamp
+
+
+def evolved_under(document: dict[str, Any], origin: str) -> dict[str, Any]:
+    """The configuration keys the file records about the run it came from (its scape's options
+    and weight clamp): a layer for the configuration of a population made for it, or of a test
+    of it."""
+    made: dict[str, Any] = {"scape": scape_options_of(document, origin)}
+    if (clamp := weight_clamp_of(document, origin)) is not None:
+        made["weight_clamp"] = clamp
+    return made
+
+
+def genotype_from_dict(data: dict[str, Any], label: str, origin: str) -> Genotype:
+    read = _Reader(origin)
+    weight_clamp_of(data, origin)
     core = read.get(data, "core", "$", "dict")
     kind = read.get(core, "kind", "$.core", "str")
     if kind not in CORE_KINDS:

@@ -65,17 +65,14 @@ def evaluate_subject(
 
 
 def _of_file(path: Path, sets: tuple[str, ...], episode_seed: int | None) -> dict[str, Any]:
-    from ..portable import genotype_from_dict, read_file, scape_of, scape_options_of
+    from ..portable import evolved_under, genotype_from_dict, read_file, scape_of
 
     document = read_file(path)
     scape = scape_of(document, str(path))
     genotype = genotype_from_dict(document, path.stem, str(path))
-    options = scape_options_of(document, str(path))
-    config = resolve(scape, sets=sets, first=[(f"{path} scape_options", {"scape": options})])
-    clamp = document.get("weight_clamp")
-    clamp = config.weight_clamp if clamp is None else float(clamp)
+    config = resolve(scape, sets=sets, first=[(str(path), evolved_under(document, str(path)))])
     seed = 0 if episode_seed is None else episode_seed
-    result = retest(genotype, scape, config.scape, clamp, seed)
+    result = retest(genotype, scape, config.scape, config.weight_clamp, seed)
     source = document.get("source") or {}
     stored = {"fitness": source.get("fitness") if isinstance(source, dict) else None}
     if stored["fitness"] is not None and not (

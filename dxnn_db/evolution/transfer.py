@@ -18,10 +18,10 @@ from ..models import Agent, Mutation, Population
 from ..models.convert import insert_genotype, load_genotype
 from ..portable import (
     document,
+    evolved_under,
     genotype_from_dict,
     history_of,
     scape_of,
-    scape_options_of,
     weight_problem,
 )
 from ..sims.registry import scape_spec
@@ -63,13 +63,8 @@ def import_agent(
     check_population_name(name)
     population = session.scalars(select(Population).where(Population.name == name)).one_or_none()
     if population is None:
-        # A new population takes what the file was evolved under: its scape's options and its
-        # weight clamp (so the file's own weights fit).
-        made = {"scape": scape_options_of(file, origin)}
-        clamp = file.get("weight_clamp")
-        if isinstance(clamp, int | float) and not isinstance(clamp, bool) and 0 < clamp < math.inf:
-            made["weight_clamp"] = clamp  # (a bad one is refused below, naming the file's path)
-        config = resolve(scape, first=[(origin, made)])
+        # A new population takes what the file was evolved under (so its own weights fit).
+        config = resolve(scape, first=[(origin, evolved_under(file, origin))])
         population = Population(name=name, scape=scape, config=config.to_dict(), seed=0)
         session.add(population)
         session.flush()
