@@ -31,9 +31,9 @@ from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from typing import Any
 
-from ..config import Config, from_stored
+from ..config import Config
 from ..genotype import Genotype
-from ..models.storage import Decision, RunStorage, TunedAgent, TuningWrite
+from ..models.storage import Decision, RunStorage, TunedAgent, TuningWrite, stored_run
 from ..mutators.clone import clone_offspring
 from ..mutators.phase import plan_mutation, write_mutations
 from ..rng import Purpose, generator
@@ -76,8 +76,6 @@ class Driver:
         executor: str = "local",
         on_event: Callable[[Event], None] | None = None,
     ):
-        from ..models.storage import find_population
-
         self.store = store
         self.name = name
         self.workers = max(1, workers)
@@ -85,12 +83,9 @@ class Driver:
         # processes anywhere do, through the job queue in the database (evolution/queue).
         self.executor = executor
         self.on_event = on_event or (lambda event: None)
-        with store.read() as session:
-            population = find_population(session, name)
-            self.population_id = population.id
-            self.scape = population.scape
-            self.seed = population.seed
-            self.config: Config = from_stored(population.scape, population.config)
+        run = stored_run(store, name)
+        self.population_id, self.scape, self.seed = run.population_id, run.scape, run.seed
+        self.config: Config = run.config
         self.lease = Lease(store, self.population_id, name)
         self.storage = RunStorage(store, self.population_id)
         # The genotypes of the living agents as this process last wrote them (agent id -> (core

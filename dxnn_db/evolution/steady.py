@@ -36,10 +36,10 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Config, from_stored
+from ..config import Config
 from ..genotype import Genotype
 from ..models.convert import fingerprint_of, load_genotypes
-from ..models.storage import TuningWrite, find_population
+from ..models.storage import TuningWrite, stored_run
 from ..models.world_storage import WorldStorage
 from ..mutators.clone import clone_offspring
 from ..mutators.phase import plan_mutation, write_mutations
@@ -113,12 +113,9 @@ class SteadyDriver:
         self.name = name
         self.read_only = read_only
         self.on_event = on_event or (lambda event: None)
-        with store.read() as session:
-            population = find_population(session, name)
-            self.population_id = population.id
-            self.scape = population.scape
-            self.seed = population.seed
-            self.config: Config = from_stored(population.scape, population.config)
+        run = stored_run(store, name)
+        self.population_id, self.scape, self.seed = run.population_id, run.scape, run.seed
+        self.config: Config = run.config
         self.spec = scape_spec(self.scape)
         self.simulation = self.spec.make(self.config.scape)
         self.lease = Lease(store, self.population_id, name)

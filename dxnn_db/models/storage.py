@@ -20,7 +20,7 @@ from sqlalchemy import bindparam, delete, insert, select, update
 from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session
 
-from ..config import INT32_MAX
+from ..config import INT32_MAX, Config, from_stored
 from ..errors import LeaseLost, UserError
 from ..genotype import Genotype
 from .base import utcnow
@@ -106,6 +106,27 @@ def find_population(session: Session, name: str) -> Population:
         hint = f" (populations: {', '.join(names[-10:])})" if names else " (the database is empty)"
         raise UserError(f"no population named {name!r}{hint}; `dxnn list` (same --db) shows them")
     return population
+
+
+@dataclass(frozen=True)
+class StoredRun:
+    """What a driver needs to know of its population before it starts."""
+
+    population_id: int
+    scape: str
+    seed: int
+    config: Config  # validated again by the rules of a new run's (config.from_stored)
+
+
+def stored_run(store, name: str) -> StoredRun:
+    with store.read() as session:
+        population = find_population(session, name)
+        return StoredRun(
+            population.id,
+            population.scape,
+            population.seed,
+            from_stored(population.scape, population.config),
+        )
 
 
 def find_agent(session: Session, reference: str) -> tuple[Population, Agent]:
