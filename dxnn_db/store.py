@@ -17,6 +17,7 @@ from __future__ import annotations
 import errno
 import os
 import sqlite3
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -119,7 +120,7 @@ def _configure_sqlite(engine: Engine, read_only: bool = False) -> None:
         # Switching the journal mode needs the write lock; a file already in WAL mode stays there,
         # so only a new database pays that (and other readers never wait on a busy writer).
         elif cursor.execute("PRAGMA journal_mode").fetchone()[0].lower() != "wal":
-            cursor.execute("PRAGMA journal_mode = WAL")
+            _switch_to_wal(cursor)
         cursor.execute("PRAGMA foreign_keys = ON")
         cursor.execute("PRAGMA synchronous = NORMAL")  # safe with WAL; a crash loses no commit
         cursor.close()
@@ -130,6 +131,21 @@ def _configure_sqlite(engine: Engine, read_only: bool = False) -> None:
         # timeout, so writers take the write lock up front. Readers ask for DEFERRED.
         mode = connection.get_execution_options().get("sqlite_begin", "IMMEDIATE")
         connection.exec_driver_sql(f"BEGIN {'DEFERRED' if read_only else mode}")
+
+
+def _switch_to_wal(cursor) -> None:
+    """`PRAGMA journal_mode = WAL` on a new file. SQLite answers "database is locked" at once,
+    without its busy handler, while another process is making the same file: wait and retry,
+    for as long as the busy timeout would have."""
+    deadline = time.monotonic() + SQLITE_BUSY_TIMEOUT_MS / 1000
+    while True:
+        try:
+            cursor.execute("PRAGMA journal_mode = WAL")
+            return
+        except sqlite3.OperationalError as err:
+            if "locked" not in str(err) or time.monotonic() > deadline:
+                raise
+            time.sleep(0.01)
 
 
 def sqlite_path(url: URL) -> Path:
