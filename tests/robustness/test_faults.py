@@ -562,8 +562,17 @@ def test_ctrl_c_at_a_terminal_reaches_the_helpers_too_and_is_one_line(
     """A terminal's Ctrl-C goes to the whole process group: the helpers (spawned, perhaps still
     importing) leave it to the run, which says its one line (they printed tracebacks before)."""
     process = _start_run(sqlite_url, "--workers", "2")
-    started = time.monotonic()
-    when = (lambda: time.monotonic() - started > 0.8) if moment == "starting" else moment
+
+    def stored() -> bool:  # the population is committed: its helpers are starting now
+        with contextlib.suppress(sqlite3.Error):  # read-only: never makes the file itself
+            database = sqlite3.connect(f"file:{sqlite_url[10:]}?mode=ro", uri=True)
+            try:
+                return database.execute("SELECT count(*) FROM population").fetchone()[0] > 0
+            finally:
+                database.close()
+        return False
+
+    when = stored if moment == "starting" else moment
     result = _at_event(process, when, lambda: os.killpg(process.pid, signal.SIGINT))
     if result.returncode == 0:
         pytest.fail(f"the run ended before the interrupt: {result.stderr}")
