@@ -143,6 +143,19 @@ class Config:
         max=MAX_POPULATION,
         sane=True,
     )
+    # Beyond the paper (docs/algorithm.md, "Restarting a stalled population"); 0 is the paper.
+    stall_generations: int = _field(
+        0,
+        "re-seed the whole population when its best fitness gained at most stall_gain "
+        "(relative) over this many generations (0: never, the paper)",
+        min=0,
+        max=INT32_MAX,
+    )
+    stall_gain: float = _field(
+        0.0,
+        "stall_generations: the relative gain of the best fitness that still counts as stalled",
+        min=0.0,
+    )
     retain_dead_genotypes: bool = _field(
         True, "keep the neurons and synapses of removed agents (lineage rows are always kept)"
     )

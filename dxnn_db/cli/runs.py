@@ -85,6 +85,12 @@ class _Progress:
             self.rows.append(event)
             if self.mode == "lines":
                 click.echo(self._line(event))
+        elif kind == "reseeded":  # stall_generations: the population starts again
+            echo = self.live.console.print if self.live is not None else click.echo
+            echo(
+                f"generation {event['generation']:>3}  stalled: the population starts again "
+                f"from {event['seeds']} new seed agents"
+            )
         elif kind == "period":  # a steady-state run's statistics, every 500 evaluations
             echo = self.live.console.print if self.live is not None else click.echo
             echo(

@@ -25,7 +25,7 @@ import math
 import os
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, replace
 from multiprocessing import get_context
@@ -38,8 +38,9 @@ from ..mutators.clone import clone_offspring
 from ..mutators.phase import plan_mutation, write_mutations
 from ..rng import Purpose, generator
 from ..runtime.phenotype import compile_genotype
-from ..sims.registry import make_scape
+from ..sims.registry import make_scape, scape_spec
 from ..store import Store
+from .initialize import seed_genotype
 from .lease import Lease
 from .lockstep import AgentCount, count_generation
 from .processes import interrupts_ignored, stop
@@ -278,6 +279,8 @@ class Driver:
     # --- select --------------------------------------------------------------------------------
 
     def select(self, generation: int) -> tuple[str, int]:
+        if self._stalled(generation):
+            return self._reseed(generation)
         chosen = {}
 
         def plan(tuned: list[TunedAgent], serial: int):
@@ -317,6 +320,48 @@ class Driver:
             on_stored=stored,
         )
         return "mutate", generation
+
+    def _stalled(self, generation: int) -> bool:
+        """Whether the population starts again from seeds after this generation
+        (stall_generations), decided from the recorded best fitness of every generation, so a
+        resumed run decides the same."""
+        if not self.config.stall_generations:
+            return False
+        best = self.storage.best_fitness_history()[: generation + 1]
+        stalls = stalled_generations(best, self.config.stall_generations, self.config.stall_gain)
+        return generation in stalls
+
+    def _reseed(self, generation: int) -> tuple[str, int]:
+        """Every agent dies; population_size new seed agents (spec §2), each from its own stream
+        (keyed by the next generation and its serial), begin the next generation."""
+        spec = scape_spec(self.scape)
+        size = self.config.population_size
+
+        def seeds(first: int) -> list[tuple[int, Genotype]]:
+            return [
+                (
+                    serial,
+                    seed_genotype(
+                        spec,
+                        self.config,
+                        generator(self.seed, generation + 1, serial, Purpose.SEED_AGENT),
+                        f"{self.name}/{serial}",
+                        generation + 1,
+                    ),
+                )
+                for serial in range(first, first + size)
+            ]
+
+        self._genomes = self.storage.reseed(
+            generation,
+            seeds,
+            retain_genotypes=self.config.retain_dead_genotypes,
+            on_stored=lambda: self._emit(
+                {"event": "reseeded", "generation": generation, "seeds": size},
+                in_transaction=True,
+            ),
+        )
+        return "tune", generation + 1
 
     # --- mutate --------------------------------------------------------------------------------
 
@@ -382,6 +427,21 @@ def tuning_write(agent_id: int, core_id: int, job: TuningJob, result: TuningResu
         neuron_bias=changes.neuron_bias,
         neuron_parameters=changes.neuron_parameters,
     )
+
+
+def stalled_generations(best: Sequence[float], window: int, gain: float) -> list[int]:
+    """The generations after which a population with this best-fitness history starts again:
+    those whose best gained at most `gain` (relative) over the `window` generations before,
+    counted since the last restart."""
+    stalls: list[int] = []
+    start = 0
+    for g, fitness in enumerate(best):
+        if g - window >= start:
+            before = best[g - window]
+            if fitness <= before + gain * abs(before):
+                stalls.append(g)
+                start = g + 1
+    return stalls
 
 
 class _InlinePool:

@@ -30,8 +30,9 @@ _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:+-]{0,99}$")
 
 
 def seed_genotype(
-    spec: ScapeSpec, config: Config, rng: np.random.Generator, label: str
+    spec: ScapeSpec, config: Config, rng: np.random.Generator, label: str, generation: int = 0
 ) -> Genotype:
+    """A seed agent's genotype, every element of `generation` (0, or a re-seed's generation)."""
     sensor_ports, actuator_ports = spec.morphology(config.scape)
     sensors = tuple(SensorGene(i, p.name, p.vector_length) for i, p in enumerate(sensor_ports))
     actuators = [(i, p) for i, p in enumerate(actuator_ports)]
@@ -50,7 +51,7 @@ def seed_genotype(
             layer=layer,
             activation=choose(rng, config.activations),
             learning=learning,
-            generation=0,
+            generation=generation,
             parameters=new_learning_parameters(rng, learning),
         )
 
@@ -104,7 +105,7 @@ def seed_genotype(
     return Genotype(
         label=label,
         kind="neural",
-        generation=0,
+        generation=generation,
         sensors=sensors,
         actuators=tuple(actuator_genes),
         neurons=tuple(neurons),

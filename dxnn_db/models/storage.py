@@ -24,7 +24,7 @@ from ..config import INT32_MAX, Config, from_stored
 from ..errors import LeaseLost, UserError
 from ..genotype import Genotype
 from .base import utcnow
-from .convert import load_genotypes
+from .convert import insert_genotype, load_genotypes
 from .genome import GENOME_TABLES, Core, Neuron, Synapse
 from .history import GenerationStat, OffspringPlan, Tuning
 from .population import Agent, Population
@@ -257,6 +257,11 @@ _KILL = (
     update(_agent)
     .where(_agent.c.id == bindparam("agent"))
     .values(status="dead", died_generation=bindparam("g"))
+)
+_BEST_HISTORY = (
+    select(_stat.c.best_fitness)
+    .where(_stat.c.population_id == bindparam("p"))
+    .order_by(_stat.c.generation)
 )
 _PLANNED = (
     select(_plan.c.serial, _plan.c.parent_id)
@@ -548,16 +553,8 @@ class RunStorage:
             removed, offspring, next_serial = plan(
                 self.tuned(generation, connection), population.next_serial
             )
-            if next_serial - 1 > INT32_MAX:  # a stored run made before new runs were bounded
-                raise UserError(
-                    f"population {population.name!r} has used every agent serial the database "
-                    f"holds (32-bit, {INT32_MAX:,}): it cannot make another generation; its "
-                    "rows so far are complete and can be queried"
-                )
-            if removed:
-                connection.execute(_KILL, [{"agent": a, "g": generation} for a in removed])
-                if not retain_genotypes:
-                    self.delete_genotypes(connection, removed)
+            _check_serials(population, next_serial)
+            self._kill(connection, generation, removed, retain_genotypes)
             if offspring:
                 connection.execute(
                     insert(_plan),
@@ -573,6 +570,57 @@ class RunStorage:
                 )
             self._advance(connection, next_serial=next_serial, stage="mutate")
             on_stored()
+
+    def reseed(
+        self,
+        generation: int,
+        make_seeds: Callable[[int], list[tuple[int, Genotype]]],
+        *,
+        retain_genotypes: bool,
+        on_stored: Callable[[], None] = lambda: None,
+    ) -> dict[int, tuple[int, Genotype]]:
+        """A stalled population starts again, in one transaction: every living agent dies and
+        `make_seeds(next serial)`'s (serial, genotype) seed agents begin the next generation.
+        Returns agent id -> (core id, genotype) of the seeds."""
+        with self.write() as session:
+            connection = session.connection()
+            population = self.population(connection)
+            living = [t.agent_id for t in self.tuned(generation, connection)]
+            seeds = make_seeds(population.next_serial)
+            next_serial = seeds[-1][0] + 1
+            _check_serials(population, next_serial)
+            self._kill(connection, generation, living, retain_genotypes)
+            made = {}
+            for serial, genotype in seeds:
+                agent_id = connection.execute(
+                    insert(_agent)
+                    .values(
+                        population_id=self.population_id,
+                        serial=serial,
+                        born_generation=generation + 1,
+                        status="alive",
+                    )
+                    .returning(_agent.c.id)
+                ).scalar_one()
+                made[agent_id] = insert_genotype(session, agent_id, genotype), genotype
+            self._advance(
+                connection, next_serial=next_serial, generation=generation + 1, stage="tune"
+            )
+            on_stored()
+            return made
+
+    def _kill(
+        self, connection: Connection, generation: int, agents: Sequence[int], retain: bool
+    ) -> None:
+        if agents:
+            connection.execute(_KILL, [{"agent": a, "g": generation} for a in agents])
+            if not retain:
+                self.delete_genotypes(connection, agents)
+
+    def best_fitness_history(self, connection: Connection | None = None) -> list[float]:
+        """The best fitness of every recorded generation, oldest first."""
+        rows = self._reading(connection, _BEST_HISTORY, {"p": self.population_id})
+        return [row.best_fitness for row in rows]
 
     @staticmethod
     def delete_genotypes(connection: Connection, agents: Sequence[int]) -> None:
@@ -613,3 +661,12 @@ class RunStorage:
                 )
                 .one_or_none()
             )
+
+
+def _check_serials(population: Any, next_serial: int) -> None:
+    if next_serial - 1 > INT32_MAX:  # a stored run made before new runs were bounded
+        raise UserError(
+            f"population {population.name!r} has used every agent serial the database "
+            f"holds (32-bit, {INT32_MAX:,}): it cannot make another generation; its "
+            "rows so far are complete and can be queried"
+        )

@@ -9,7 +9,7 @@ from sqlalchemy import func, select
 from dxnn_db.analysis.check import check
 from dxnn_db.config import resolve
 from dxnn_db.errors import LeaseLost, UserError
-from dxnn_db.evolution.driver import Driver
+from dxnn_db.evolution.driver import Driver, stalled_generations
 from dxnn_db.evolution.initialize import create_population
 from dxnn_db.models import Agent, GenerationStat, OffspringPlan, Population, Tuning
 
@@ -221,3 +221,49 @@ def test_every_take_over_bumps_the_epoch(sqlite_store):
         Driver(sqlite_store, "epochs").run()
         with sqlite_store.read() as session:
             assert session.scalars(select(Population.lease_epoch)).one() == expected
+
+
+STALLING_XOR = ["population_size=5", "max_generations=8", "stall_generations=2", "stall_gain=0.5"]
+
+
+def test_stalled_generations_are_counted_from_the_last_restart():
+    assert stalled_generations([1.0] * 6, 2, 0.0) == [2, 5]
+    assert stalled_generations([1.0, 2.0, 3.0, 3.0, 3.0], 2, 0.0) == [4]
+    assert stalled_generations([1.0, 1.04, 1.08], 2, 0.05) == []  # 8% over two generations
+    assert stalled_generations([1.0, 1.04, 1.04], 2, 0.05) == [2]
+    assert stalled_generations([-2.0, -1.95, -1.95], 2, 0.05) == [2]  # relative to |best|
+    assert stalled_generations([1.0] * 5, 1, 0.0) == [1, 3]
+
+
+def test_a_stalled_population_starts_again_from_new_seed_agents(store):
+    _start(store, "stall", seed=4, sets=STALLING_XOR)
+    events = []
+    Driver(store, "stall", on_event=events.append).run()
+    restarts = [e["generation"] for e in events if e["event"] == "reseeded"]
+    assert restarts, "the settings should make this run stall"
+    with store.read() as session:
+        history = session.scalars(
+            select(GenerationStat.best_fitness).order_by(GenerationStat.generation)
+        ).all()
+        assert restarts == stalled_generations(history[:-1], 2, 0.5)
+        for g in restarts:  # everyone died; the next generation is all new parentless seeds
+            born = session.scalars(
+                select(Agent.parent_id).where(Agent.born_generation == g + 1)
+            ).all()
+            assert born == [None] * 5
+            outlived = select(func.count()).where(
+                Agent.born_generation <= g,
+                Agent.died_generation.is_(None) | (Agent.died_generation > g),
+            )
+            assert session.scalar(outlived) == 0
+        assert check(session) == []
+
+
+@pytest.mark.parametrize("kind, nth", [("reseeded", 1), ("tuned", 16), ("generation", 3)])
+def test_a_restart_interrupted_anywhere_resumes_to_the_same_result(store, kind, nth):
+    _start(store, "reference", seed=4, sets=STALLING_XOR)
+    Driver(store, "reference").run()
+    _start(store, "interrupted", seed=4, sets=STALLING_XOR)
+    assert _interrupt_at(store, "interrupted", kind, nth), "the run ended before the interruption"
+    Driver(store, "interrupted").run()
+    _same_run(snapshot(store, "reference"), snapshot(store, "interrupted"))
