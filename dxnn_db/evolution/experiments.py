@@ -12,6 +12,7 @@ import hashlib
 import json
 import pickle
 import queue
+import re
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -58,11 +59,13 @@ def label(scape: str, config: Config) -> str:
 def recorded_batches(session: Session, scape: str, exclude: str) -> list[tuple[str, list[str]]]:
     """(label, run names) of every other finished batch of `scape` in this database."""
     prefix = f"bench-{scape}-"
+    # KEY-SEED exactly: dpb-nv's prefix also starts every dpb-nv-damped name.
+    name = re.compile(rf"{re.escape(prefix)}([0-9a-f]{{8}})-\d+")
     groups: dict[str, list[Population]] = {}
     for population in session.scalars(select(Population).where(Population.name.like(f"{prefix}%"))):
-        key = population.name.removeprefix(prefix).rsplit("-", 1)[0]
-        if key != exclude:
-            groups.setdefault(key, []).append(population)
+        match = name.fullmatch(population.name)
+        if match and match[1] != exclude:
+            groups.setdefault(match[1], []).append(population)
     return [
         (label(scape, from_stored(scape, members[0].config)), [p.name for p in members])
         for members in groups.values()

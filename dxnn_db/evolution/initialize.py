@@ -19,8 +19,8 @@ from sqlalchemy.orm import Session
 from ..config import Config
 from ..errors import UserError
 from ..genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
-from ..models import Agent, Population
-from ..models.convert import insert_genotype
+from ..models import Population
+from ..models.convert import insert_new_agents
 from ..mutators.genes import choose, new_learning_parameters, new_modulatory_flag, new_weights
 from ..rng import Purpose, generator
 from ..sims.registry import ScapeSpec, scape_spec
@@ -139,17 +139,21 @@ def create_population(
     )
     session.add(population)
     session.flush()
-    for serial in range(size * len(species)):
-        agent = Agent(
-            population_id=population.id,
-            serial=serial,
-            born_generation=0,
-            species=species[serial // size],
-        )
-        session.add(agent)
-        session.flush()
-        rng = generator(seed, 0, serial, Purpose.SEED_AGENT)
-        insert_genotype(session, agent.id, seed_genotype(spec, config, rng, f"{name}/{serial}"))
+    insert_new_agents(
+        session,
+        population.id,
+        0,
+        [
+            (
+                serial,
+                species[serial // size],
+                seed_genotype(
+                    spec, config, generator(seed, 0, serial, Purpose.SEED_AGENT), f"{name}/{serial}"
+                ),
+            )
+            for serial in range(size * len(species))
+        ],
+    )
     return population
 
 

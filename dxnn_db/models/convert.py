@@ -1,4 +1,4 @@
-"""Genotype rows <-> plain data: `load_genotypes` (the runtime's input) and `insert_genotype`.
+"""Genotype rows <-> plain data: `load_genotypes` (the runtime's input) and `insert_genotypes`.
 
 Loading any number of agents is one SELECT per element table; inserting is one executemany per
 table. The columns are the genes' fields (genotype.py's field tables).
@@ -171,26 +171,30 @@ def load_genotypes(connection, labels: dict[int, str]) -> dict[int, tuple[int, G
 
 def insert_genotype(session: Session, agent_id: int, genotype: Genotype) -> int:
     """Write `genotype` as the agent's core and elements; returns the core id."""
-    core_id = session.execute(
-        insert(Core)
-        .values(
-            agent_id=agent_id,
-            kind=genotype.kind,
-            generation=genotype.generation,
-            parameters=genotype.parameters,
-        )
-        .returning(Core.id)
-    ).scalar_one()
-    elements = {
-        SensorGene: genotype.sensors,
-        ActuatorGene: genotype.actuators,
-        NeuronGene: genotype.neurons,
-        SynapseGene: genotype.synapses,
-    }
+    return insert_genotypes(session, [(agent_id, genotype)])[0]
+
+
+def insert_genotypes(session: Session, genotypes: Sequence[tuple[int, Genotype]]) -> list[int]:
+    """Write each (agent id, genotype) as the agent's core and elements, one executemany per
+    table for them all; returns the core ids, in order."""
+    if not genotypes:
+        return []
+    core_rows = [
+        {
+            "agent_id": agent_id,
+            "kind": genotype.kind,
+            "generation": genotype.generation,
+            "parameters": genotype.parameters,
+        }
+        for agent_id, genotype in genotypes
+    ]
+    returning = insert(Core).returning(Core.id, sort_by_parameter_order=True)
+    cores = list(session.execute(returning, core_rows).scalars())
     for gene_class, table, fields in _ELEMENTS:  # in foreign-key order
         rows = [
             {"core_id": core_id, **{f.attr: _column(getattr(gene, f.attr)) for f in fields}}
-            for gene in elements[gene_class]
+            for core_id, (_, genotype) in zip(cores, genotypes, strict=True)
+            for gene in _genes(genotype, gene_class)
         ]
         if table is Synapse:
             for row in rows:
@@ -199,13 +203,46 @@ def insert_genotype(session: Session, agent_id: int, genotype: Genotype) -> int:
             session.execute(insert(table), rows)
     inputs = [
         dict(core_id=core_id, actuator_number=a.number, position=position, neuron_number=neuron)
+        for core_id, (_, genotype) in zip(cores, genotypes, strict=True)
         for a in genotype.actuators
         for position, neuron in enumerate(a.inputs)
     ]
     if inputs:
         session.execute(insert(ActuatorInput), inputs)
-    write_topology(session.connection(), [(agent_id, genotype)])
-    return core_id
+    write_topology(session.connection(), genotypes)
+    return cores
+
+
+def insert_new_agents(
+    session: Session,
+    population_id: int,
+    born_generation: int,
+    agents: Sequence[tuple[int, str | None, Genotype]],
+) -> list[tuple[int, int]]:
+    """Parentless agents (serial, species, genotype) born in `born_generation`, in one
+    executemany per table; returns their (agent id, core id), in order."""
+    rows = [
+        {
+            "population_id": population_id,
+            "serial": serial,
+            "born_generation": born_generation,
+            "species": species,
+        }
+        for serial, species, _ in agents
+    ]
+    returning = insert(Agent).returning(Agent.id, sort_by_parameter_order=True)
+    ids = list(session.execute(returning, rows).scalars())
+    cores = insert_genotypes(session, [(i, g) for i, (_, _, g) in zip(ids, agents, strict=True)])
+    return list(zip(ids, cores, strict=True))
+
+
+def _genes(genotype: Genotype, gene_class) -> tuple:
+    return {
+        SensorGene: genotype.sensors,
+        ActuatorGene: genotype.actuators,
+        NeuronGene: genotype.neurons,
+        SynapseGene: genotype.synapses,
+    }[gene_class]
 
 
 _SET_TOPOLOGY = (

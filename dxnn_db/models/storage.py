@@ -24,7 +24,7 @@ from ..config import INT32_MAX, Config, from_stored
 from ..errors import LeaseLost, UserError
 from ..genotype import Genotype
 from .base import utcnow
-from .convert import insert_genotype, load_genotypes
+from .convert import insert_new_agents, load_genotypes
 from .genome import GENOME_TABLES, Core, Neuron, Synapse
 from .history import GenerationStat, OffspringPlan, Tuning
 from .population import Agent, Population
@@ -590,19 +590,13 @@ class RunStorage:
             next_serial = seeds[-1][0] + 1
             _check_serials(population, next_serial)
             self._kill(connection, generation, living, retain_genotypes)
-            made = {}
-            for serial, genotype in seeds:
-                agent_id = connection.execute(
-                    insert(_agent)
-                    .values(
-                        population_id=self.population_id,
-                        serial=serial,
-                        born_generation=generation + 1,
-                        status="alive",
-                    )
-                    .returning(_agent.c.id)
-                ).scalar_one()
-                made[agent_id] = insert_genotype(session, agent_id, genotype), genotype
+            born = insert_new_agents(
+                session, self.population_id, generation + 1, [(s, None, g) for s, g in seeds]
+            )
+            made = {
+                agent: (core, genotype)
+                for (agent, core), (_, genotype) in zip(born, seeds, strict=True)
+            }
             self._advance(
                 connection, next_serial=next_serial, generation=generation + 1, stage="tune"
             )

@@ -43,3 +43,21 @@ def test_an_error_in_any_run_stops_the_batch_with_it(tmp_path):
     with pytest.raises(UserError, match="population_size"):
         experiments.run(store, BATCH, workers=2)
     store.dispose()
+
+
+def test_the_recorded_batches_of_a_task_are_its_own(tmp_path):
+    """dpb-nv's name prefix also starts every dpb-nv-damped run's name."""
+    store = open_store(f"sqlite:///{tmp_path / 'b.sqlite'}")
+    nv = experiments.Batch("dpb-nv", resolve("dpb-nv"), (1, 2))
+    damped = experiments.Batch("dpb-nv-damped", resolve("dpb-nv-damped"), (1, 2))
+    for batch in (nv, damped):
+        experiments.prepare(store, batch)
+    with store.transaction() as session:
+        session.execute(text("UPDATE population SET stage = 'done', outcome = 'solved'"))
+    with store.read() as session:
+        assert experiments.recorded_batches(session, "dpb-nv", "none") == [("defaults", nv.names)]
+        assert [
+            names for _, names in experiments.recorded_batches(session, "dpb-nv-damped", "x")
+        ] == [damped.names]
+        assert experiments.recorded_batches(session, "dpb-nv", nv.key) == []
+    store.dispose()
