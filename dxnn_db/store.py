@@ -25,7 +25,7 @@ from pathlib import Path
 from sqlalchemy import Engine, create_engine, event, inspect, select, text
 from sqlalchemy.engine import Connection, make_url
 from sqlalchemy.engine.url import URL
-from sqlalchemy.exc import ArgumentError, DBAPIError, NoSuchModuleError
+from sqlalchemy.exc import ArgumentError, DBAPIError, DisconnectionError, NoSuchModuleError
 from sqlalchemy.orm import Session, sessionmaker
 
 from .errors import FaultError, SchemaError, UserError
@@ -37,6 +37,7 @@ VERSION_TABLE = "dxnn_alembic_version"
 # opening a current database needs no Alembic.
 SCHEMA_HEAD = "0007"
 CONNECT_TIMEOUT_S = 5
+PING_AFTER_IDLE_S = 1.0  # a pooled connection idle this long is tested before use
 SQLITE_BUSY_TIMEOUT_MS = 60_000
 # Key of the PostgreSQL advisory lock that serialises schema creation between processes.
 _SCHEMA_LOCK_KEY = 0x64786E6E  # "dxnn"
@@ -93,12 +94,12 @@ def make_engine(url: str, mode: str = CREATE) -> Engine:
             _configure_sqlite(engine, read_only=mode == READ)
         elif mode == READ:  # the server refuses any write a reading command might attempt
             engine = create_engine(
-                parsed,
-                pool_pre_ping=True,
-                connect_args={"options": "-c default_transaction_read_only=on"},
+                parsed, connect_args={"options": "-c default_transaction_read_only=on"}
             )
+            _ping_when_idle(engine)
         else:
-            engine = create_engine(parsed, pool_pre_ping=True)
+            engine = create_engine(parsed)
+            _ping_when_idle(engine)
     except NoSuchModuleError:
         raise UserError(f"no driver for {_masked(parsed)}: {_URL_HINT}") from None
     except ModuleNotFoundError as err:
@@ -106,6 +107,29 @@ def make_engine(url: str, mode: str = CREATE) -> Engine:
             f"the PostgreSQL driver is not installed ({err.name}): pip install 'dxnn_db[postgres]'"
         ) from None
     return engine
+
+
+def _ping_when_idle(engine: Engine) -> None:
+    """Test a pooled server connection before use only if it sat idle (pool_pre_ping tests it at
+    every checkout: one more round trip per transaction of the evolution loop, whose
+    transactions follow each other within milliseconds). A dead one is replaced, as with
+    pool_pre_ping; the server lost mid-run fails the next statement, which says so in one line."""
+
+    @event.listens_for(engine, "checkin")
+    def _checkin(_dbapi_connection, record) -> None:
+        record.info["idle_since"] = time.monotonic()
+
+    @event.listens_for(engine, "checkout")
+    def _checkout(dbapi_connection, record, _proxy) -> None:
+        idle_since = record.info.get("idle_since")
+        if idle_since is None or time.monotonic() - idle_since < PING_AFTER_IDLE_S:
+            return
+        try:
+            engine.dialect.do_ping(dbapi_connection)
+        except engine.dialect.loaded_dbapi.Error as err:
+            if engine.dialect.is_disconnect(err, dbapi_connection, None):
+                raise DisconnectionError(str(err)) from err  # the pool connects anew
+            raise
 
 
 def _configure_sqlite(engine: Engine, read_only: bool = False) -> None:

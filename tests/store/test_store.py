@@ -6,10 +6,11 @@ import time
 
 import pytest
 from sqlalchemy import text
+from sqlalchemy.exc import DBAPIError
 
-from dxnn_db.errors import UserError
+from dxnn_db.errors import FaultError, UserError
 from dxnn_db.models import Population
-from dxnn_db.store import DEFAULT_URL, Store, parse_url, resolve_url
+from dxnn_db.store import DEFAULT_URL, Store, open_store, parse_url, resolve_url
 
 
 def test_url_resolution_order(monkeypatch):
@@ -120,3 +121,30 @@ def test_reading_commands_never_wait_for_a_writer(sqlite_store, dxnn):
     finally:
         writer.execute("ROLLBACK")
         writer.close()
+
+
+@pytest.mark.parametrize("idle", [False, True])
+def test_a_pooled_server_connection_is_tested_only_after_sitting_idle(
+    postgres_url, postgres_admin, monkeypatch, idle
+):
+    """A connection the server dropped while it sat idle in the pool is replaced unseen; one
+    back in use within PING_AFTER_IDLE_S is not tested (the loop's transactions are that close),
+    so a drop in that moment fails the next statement."""
+    import dxnn_db.store as store_module
+
+    monkeypatch.setattr(store_module, "PING_AFTER_IDLE_S", 0.0 if idle else 3600.0)
+    store = open_store(postgres_url)
+    try:
+        with store.read() as session:
+            backend = session.execute(text("SELECT pg_backend_pid()")).scalar_one()
+        with postgres_admin.connect() as admin:
+            admin.execute(text("SELECT pg_terminate_backend(:pid)"), {"pid": backend})
+        time.sleep(0.2)  # the backend is gone
+        if idle:
+            with store.read() as session:
+                assert session.execute(text("SELECT pg_backend_pid()")).scalar_one() != backend
+        else:
+            with pytest.raises((DBAPIError, FaultError)), store.read() as session:
+                session.execute(text("SELECT 1"))
+    finally:
+        store.dispose()
