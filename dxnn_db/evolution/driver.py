@@ -366,11 +366,10 @@ class Driver:
     # --- mutate --------------------------------------------------------------------------------
 
     def mutate(self, generation: int) -> tuple[str, int]:
-        with self.storage.read() as connection:
+        with self.storage.write() as session:  # the parents are read in it (usually held here)
+            connection = session.connection()
             planned = self.storage.planned(generation, connection)
             parents = self._genotypes({p for _, p in planned}, connection)
-        with self.storage.write() as session:
-            connection = session.connection()
             made = clone_offspring(connection, self.population_id, planned, generation + 1)
             plans = []
             for serial, parent_id in planned:

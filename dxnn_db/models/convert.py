@@ -188,8 +188,13 @@ def insert_genotypes(session: Session, genotypes: Sequence[tuple[int, Genotype]]
         }
         for agent_id, genotype in genotypes
     ]
-    returning = insert(Core).returning(Core.id, sort_by_parameter_order=True)
-    cores = list(session.execute(returning, core_rows).scalars())
+    # Plain executemany and one SELECT: RETURNING in parameter order is row by row on SQLite.
+    session.execute(insert(Core), core_rows)
+    agents = [agent_id for agent_id, _ in genotypes]
+    core_of_agent = dict(
+        session.execute(select(Core.agent_id, Core.id).where(Core.agent_id.in_(agents))).all()
+    )
+    cores = [core_of_agent[agent_id] for agent_id in agents]
     for gene_class, table, fields in _ELEMENTS:  # in foreign-key order
         rows = [
             {"core_id": core_id, **{f.attr: _column(getattr(gene, f.attr)) for f in fields}}
@@ -230,8 +235,16 @@ def insert_new_agents(
         }
         for serial, species, _ in agents
     ]
-    returning = insert(Agent).returning(Agent.id, sort_by_parameter_order=True)
-    ids = list(session.execute(returning, rows).scalars())
+    session.execute(insert(Agent), rows)
+    serials = [serial for serial, _, _ in agents]
+    id_of = dict(
+        session.execute(
+            select(Agent.serial, Agent.id).where(
+                Agent.population_id == population_id, Agent.serial.in_(serials)
+            )
+        ).all()
+    )
+    ids = [id_of[serial] for serial in serials]
     cores = insert_genotypes(session, [(i, g) for i, (_, _, g) in zip(ids, agents, strict=True)])
     return list(zip(ids, cores, strict=True))
 

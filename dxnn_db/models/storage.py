@@ -294,18 +294,28 @@ class RunStorage:
     def write(self) -> Iterator[Session]:
         """A fenced write transaction: it changes nothing unless this process still holds the
         lease it acquired (token and epoch), and renews it."""
-        with self.store.transaction() as session:
-            self.check_fence(session.connection())
+        with self.write_run() as (session, _):
             yield session
 
-    def check_fence(self, connection: Connection) -> None:
+    @contextmanager
+    def write_run(self) -> Iterator[tuple[Session, Any]]:
+        """`write`, with the run's row as the fence read it (renewed, in this transaction)."""
+        with self.store.transaction() as session:
+            connection = session.connection()
+            row = self.check_fence(connection)
+            yield session, row if row is not None else self.population(connection)
+
+    def check_fence(self, connection: Connection) -> Any:
+        """Stop (LeaseLost) unless this process still holds the run; renews the lease and
+        returns the run's row where the database can return it from the renewal."""
         if self.fence is None:
             raise RuntimeError("writing a run needs its lease")
         if isinstance(self.fence, EpochFence):
             self._check_epoch(connection, self.fence)
-            return
+            return None
+        returning = connection.dialect.update_returning
         renewed = connection.execute(
-            _FENCE,
+            _FENCE.returning(*_population.c) if returning else _FENCE,
             {
                 "p": self.population_id,
                 "token": self.fence.token,
@@ -313,12 +323,15 @@ class RunStorage:
                 "until": utcnow() + timedelta(seconds=LEASE_SECONDS),
             },
         )
-        if renewed.rowcount != 1:
+        row = renewed.one_or_none() if returning else None
+        held = row is not None if returning else renewed.rowcount == 1
+        if not held:
             raise self._lost(
                 connection.execute(
                     select(_population).where(_population.c.id == self.population_id)
                 ).one()
             )
+        return row
 
     def _check_epoch(self, connection: Connection, fence: EpochFence) -> None:
         """A worker's fence: the run's epoch is still the job's. The row stays share-locked to
@@ -487,9 +500,8 @@ class RunStorage:
         what it counted (run inside the transaction: it reads what the transaction reads); then
         its statistics row, the champion's report, the run's count and champion, the next stage
         or the outcome. None if the generation was recorded already."""
-        with self.write() as session:
+        with self.write_run() as (session, population):
             connection = session.connection()
-            population = self.population(connection)
             if population.stage != "tune" or population.generation != generation:
                 return None
             tuned = self.tuned(generation, connection)
@@ -547,9 +559,8 @@ class RunStorage:
         `plan(tuned agents, next serial)` gives (removed agent ids, offspring (serial, parent
         id), the next free serial); the removed agents die (their genotypes pruned unless
         retained), the offspring are planned. `on_stored` runs just before the commit."""
-        with self.write() as session:
+        with self.write_run() as (session, population):
             connection = session.connection()
-            population = self.population(connection)
             removed, offspring, next_serial = plan(
                 self.tuned(generation, connection), population.next_serial
             )
@@ -582,9 +593,8 @@ class RunStorage:
         """A stalled population starts again, in one transaction: every living agent dies and
         `make_seeds(next serial)`'s (serial, genotype) seed agents begin the next generation.
         Returns agent id -> (core id, genotype) of the seeds."""
-        with self.write() as session:
+        with self.write_run() as (session, population):
             connection = session.connection()
-            population = self.population(connection)
             living = [t.agent_id for t in self.tuned(generation, connection)]
             seeds = make_seeds(population.next_serial)
             next_serial = seeds[-1][0] + 1

@@ -14,7 +14,8 @@ independent), then the history and the derived columns.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections import Counter, deque
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -106,19 +107,28 @@ def plan_mutation(
 
 def write_mutations(connection: Connection, plans: Sequence[MutationPlan]) -> None:
     """Execute the plans' edits, history rows and derived columns."""
-    depth = max((len(plan.edits) for plan in plans), default=0)
-    for k in range(depth):  # edit k of every plan, one executemany per statement
-        batches: dict[object, list[dict]] = {}
-        for plan in plans:
-            if k < len(plan.edits):
-                statement, parameters = plan.edits[k]
-                batches.setdefault(statement, []).append(parameters)
-        for statement, rows in batches.items():
-            connection.execute(statement, rows)
+    for statement, rows in _batches([plan.edits for plan in plans]):
+        connection.execute(statement, rows)
     history = [row for plan in plans for row in plan.history]
     if history:
         connection.execute(_INSERT_HISTORY, history)
     write_topology(connection, [(plan.agent_id, plan.genome) for plan in plans])
+
+
+def _batches(edits: Sequence[Sequence[tuple[object, dict]]]) -> Iterator[tuple[object, list]]:
+    """Few executemany batches that keep each plan's edits in its own order: again and again the
+    statement heading the most plans' remaining edits, with each such plan's run of it. Plans
+    edit their own cores only, so edits of different plans commute."""
+    queues = [deque(plan) for plan in edits if plan]
+    while queues:
+        heads = Counter(queue[0][0] for queue in queues)
+        statement = max(heads, key=heads.__getitem__)  # ties: the first plan's
+        rows = []
+        for queue in queues:
+            while queue and queue[0][0] is statement:
+                rows.append(queue.popleft()[1])
+        yield statement, rows
+        queues = [queue for queue in queues if queue]
 
 
 def mutate_genome(
