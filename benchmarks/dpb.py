@@ -1,13 +1,16 @@
 """Double pole balancing, everything side by side in one run: the paper's rows, DXNN with the
 paper's tuning (rim) and with CMA-ES tuning, and the peers on the same simulator.
 
-    python benchmarks/dpb.py [--tasks dpb-v,dpb-nv,dpb-nv-damped] [--runs 100] [--workers 2]
-        [--neat-runs 20] [--db sqlite:///bench.sqlite]
+    python benchmarks/dpb.py [--tasks dpb-v,dpb-nv,dpb-nv-damped] [--runs 100] [--seed 1]
+        [--workers 2] [--neat-runs 20] [--db sqlite:///bench.sqlite]
 
 DXNN rows are batches of `dxnn bench dpb` (recorded in --db, so a second call reuses finished runs):
 - "rim (paper settings)": the scape's defaults (population 10, BaseMaxMistakes 10 / 20);
 - each entry of TUNED below: a documented configuration (the issue allows any population size and
-  BaseMaxMistakes) found by the measurements in docs/benchmarks.md.
+  BaseMaxMistakes) found by the measurements in docs/benchmarks.md;
+- "restart when stalled": the named options of docs/algorithm.md ("Restarting a stalled
+  population"), chosen on seeds 1001-1100 and reported on 2001-2100 (`--seed 2001`).
+Under each table: how many neurons the DXNN solutions have.
 Peers (benchmarks/peers.py): CMA-ES on a fixed minimal network (--runs runs), and neat-python
 (--neat-runs runs: slow, so fewer).
 """
@@ -18,6 +21,7 @@ import argparse
 import sys
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -51,6 +55,11 @@ TUNED = {
             "cmaes_sigma=2.0",
             "cmaes_popsize=6",
         ],
+        "restart when stalled (BMM 5; 5 generations, 5%)": [
+            "base_max_mistakes=5",
+            "stall_generations=5",
+            "stall_gain=0.05",
+        ],
     },
     "dpb-nv": {
         "rim, BaseMaxMistakes 20 (paper)": [],
@@ -66,6 +75,11 @@ TUNED = {
             "population_size=10",
             "base_max_mistakes=10",
             "cmaes_sigma=0.5",
+        ],
+        "restart when stalled (BMM 5; 5 generations, 5%)": [
+            "base_max_mistakes=5",
+            "stall_generations=5",
+            "stall_gain=0.05",
         ],
     },
     "dpb-nv-damped": {
@@ -88,20 +102,35 @@ TUNED = {
             "base_max_mistakes=20",
             "cmaes_sigma=0.5",
         ],
+        "restart when stalled (BMM 5; 5 generations, 5%), every test, 300 generations": [
+            "scape.champion_test=every",
+            "base_max_mistakes=5",
+            "stall_generations=5",
+            "stall_gain=0.05",
+            "max_generations=300",
+        ],
     },
 }
 
 
-def dxnn_rows(store, task: str, runs: int, workers: int) -> list[list[str]]:
-    rows = []
+def dxnn_rows(
+    store, task: str, seeds: tuple[int, ...], workers: int
+) -> tuple[list[list[str]], list[str]]:
+    """The table rows of the DXNN configurations, and a line each on their solutions' sizes."""
+    rows, sizes = [], []
     for label, sets in TUNED[task].items():
-        batch = Batch(task, resolve(task, sets=sets), tuple(range(1, runs + 1)))
+        batch = Batch(task, resolve(task, sets=sets), seeds)
         started = time.perf_counter()
         experiments.run(store, batch, workers)
         seconds = time.perf_counter() - started
         with store.read() as session:
-            summary = summarise(run_records(session, batch.names))
+            records = run_records(session, batch.names)
+            summary = summarise(records)
             spent = spending(session, batch.names)
+        neurons = Counter(r.neurons for r in records if r.solved and r.neurons is not None)
+        sizes.append(
+            f"  {label}: " + ", ".join(f"{n} neurons ×{neurons[n]}" for n in sorted(neurons))
+        )
         performed = max(spent.performed, 1)
         rows.append(
             [
@@ -112,10 +141,12 @@ def dxnn_rows(store, task: str, runs: int, workers: int) -> list[list[str]]:
                 f"{100 * spent.removed / performed:.0f}% on removed agents",
             ]
         )
-    return rows
+    return rows, sizes
 
 
-def peer_table_rows(task: str, runs: int, workers: int, neat_runs: int) -> list[list[str]]:
+def peer_table_rows(
+    task: str, seeds: tuple[int, ...], workers: int, neat_runs: int
+) -> list[list[str]]:
     if task not in peers.TASKS:
         return []
     methods = ("cmaes", "neat") if neat_runs else ("cmaes",)
@@ -132,7 +163,12 @@ def peer_table_rows(task: str, runs: int, workers: int, neat_runs: int) -> list[
             "",
         ]
         for row in peers.peer_rows(
-            task, runs=runs, workers=workers, methods=methods, neat_runs=neat_runs
+            task,
+            runs=len(seeds),
+            workers=workers,
+            methods=methods,
+            neat_runs=neat_runs,
+            first_seed=seeds[0],
         )
     ]
 
@@ -141,6 +177,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", default="dpb-v,dpb-nv,dpb-nv-damped")
     parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=1, help="seed of the first run")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument(
         "--neat-runs",
@@ -159,13 +196,16 @@ def main() -> None:
             for method, value in paper.double_pole_rows(scape_spec(task).paper)
         ]
         rows[-1][5] = paper.DXNN_NEURONS[scape_spec(task).paper]  # the paper's DXNN row
-        rows += dxnn_rows(store, task, args.runs, args.workers)
-        rows += peer_table_rows(task, args.runs, args.workers, args.neat_runs)
+        seeds = tuple(range(args.seed, args.seed + args.runs))
+        dxnn, sizes = dxnn_rows(store, task, seeds, args.workers)
+        rows += dxnn + peer_table_rows(task, seeds, args.workers, args.neat_runs)
         print(
-            f"\n{task} ({scape_spec(task).paper}), {args.runs} runs per row, seeds 1..{args.runs}, "
-            f"{args.workers} workers; evaluations of solved runs (lockstep rule for DXNN)"
+            f"\n{task} ({scape_spec(task).paper}), {args.runs} runs per row, seeds "
+            f"{seeds[0]}..{seeds[-1]}, {args.workers} workers; evaluations of solved runs "
+            "(lockstep rule for DXNN)"
         )
         print_table(header, rows, left=(0, 8))
+        print("neurons of the DXNN solutions:", *sizes, sep="\n")
 
 
 if __name__ == "__main__":

@@ -260,8 +260,10 @@ def peer_rows(
     sigma0: float = 1.0,
     popsize: int | None = None,
     max_evaluations: int = MAX_EVALUATIONS,
+    first_seed: int = 1,
 ) -> list[dict]:
-    """One summary row per method (see `summarise`); runs use seeds 1..runs, in a process pool.
+    """One summary row per method (see `summarise`); runs use seeds first_seed.. (runs of
+    them), in a process pool.
 
     neurons / recurrent / bias default to CMA_NETWORKS[task]; neat_runs defaults to runs.
     """
@@ -285,7 +287,7 @@ def peer_rows(
                 max_evaluations=max_evaluations,
             )
             started = time.perf_counter()
-            results = list(pool.map(run, range(1, runs + 1)))
+            results = list(pool.map(run, range(first_seed, first_seed + runs)))
             n_params = len(_params_of(task, k, rec, bia))
             setup = (
                 f"{k} tanh, {'recurrent' if rec else 'no recurrence'}, "
@@ -297,7 +299,7 @@ def peer_rows(
             count = neat_runs if neat_runs is not None else runs
             run = partial(neat_run, task, max_evaluations=max_evaluations)
             started = time.perf_counter()
-            results = list(pool.map(run, range(1, count + 1)))
+            results = list(pool.map(run, range(first_seed, first_seed + count)))
             rows.append(
                 summarise(
                     "neat",

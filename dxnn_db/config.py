@@ -143,7 +143,15 @@ class Config:
         max=MAX_POPULATION,
         sane=True,
     )
-    # Beyond the paper (docs/algorithm.md, "Restarting a stalled population"); 0 is the paper.
+    # Beyond the paper (docs/algorithm.md, "Beyond the paper: spending fewer evaluations");
+    # 0 is the paper.
+    early_give_up: int = _field(
+        0,
+        "a tuning phase that has found nothing better than its first evaluation gives up after "
+        "this MaxMistakes instead (at most the phase's own; 0: the paper)",
+        min=0,
+        max=1_000_000,
+    )
     stall_generations: int = _field(
         0,
         "re-seed the whole population when its best fitness gained at most stall_gain "

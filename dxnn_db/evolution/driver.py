@@ -271,8 +271,11 @@ class Driver:
     def _solution_report(self, champion: TunedAgent) -> dict[str, Any] | None:
         """What the scape measures of the run's final champion and not of every evaluation (e.g.
         the 625-start generalization); None if nothing."""
-        labels = {champion.agent_id: f"{self.name}/{champion.serial}"}
-        _, genome = self.storage.genotypes(labels)[champion.agent_id]
+        held = self._genomes.get(champion.agent_id)  # as tuned: written back by this process
+        if held is None:
+            labels = {champion.agent_id: f"{self.name}/{champion.serial}"}
+            held = self.storage.genotypes(labels)[champion.agent_id]
+        genome = held[1]
         net = compile_genotype(genome, self.config.weight_clamp).net
         return make_scape(self.scape, self.config.scape).solution_report(net) or None
 

@@ -349,9 +349,11 @@ class RunStorage:
 
     def check_holder(self, population: Any) -> None:
         """Raise LeaseLost if the population row (just read) shows another holder or epoch."""
-        if self.fence is not None and (
-            population.lease_token != self.fence.token or population.lease_epoch != self.fence.epoch
-        ):
+        fence = self.fence
+        if fence is None:
+            return
+        token = getattr(fence, "token", population.lease_token)  # a queue worker holds none
+        if population.lease_token != token or population.lease_epoch != fence.epoch:
             raise self._lost(population)
 
     def _lost(self, population: Any) -> LeaseLost:
@@ -496,16 +498,22 @@ class RunStorage:
     def finish_generation(
         self, generation: int, decide: Callable[[Any, list[TunedAgent]], Decision]
     ) -> tuple[dict[str, Any], Decision] | None:
-        """Record the generation in one transaction: `decide(population row, tuned agents)` says
-        what it counted (run inside the transaction: it reads what the transaction reads); then
-        its statistics row, the champion's report, the run's count and champion, the next stage
-        or the outcome. None if the generation was recorded already."""
+        """Record the generation: `decide(population row, tuned agents)` says what it counted
+        (the champion's solution report may take a while: it runs between the read and the
+        write, so no lock is held meanwhile, and only this lease holder writes these rows);
+        then, in one transaction, its statistics row, the champion's report, the run's count and
+        champion, the next stage or the outcome. None if the generation was recorded already."""
+        with self.read() as connection:
+            population = self.population(connection)
+            self.check_holder(population)  # taken over meanwhile: stop, as the write would
+            if population.stage != "tune" or population.generation != generation:
+                return None
+            tuned = self.tuned(generation, connection)
+        decision = decide(population, tuned)
         with self.write_run() as (session, population):
             connection = session.connection()
             if population.stage != "tune" or population.generation != generation:
                 return None
-            tuned = self.tuned(generation, connection)
-            decision = decide(population, tuned)
             fitness = [t.fitness for t in tuned]
             stat = {
                 "population_id": self.population_id,

@@ -9,11 +9,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import dxnn_db.evolution.tuning as tuning
 from dxnn_db.config import Config
 from dxnn_db.evolution.tuning import Episodes, TuningJob, TuningProblem, targeted_neurons
-from dxnn_db.evolution.tuning.rim import Rim
+from dxnn_db.evolution.tuning.rim import Rim, sample
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from dxnn_db.runtime.phenotype import Phenotype, compile_genotype
 from dxnn_db.sims.base import Evaluation, Scape
@@ -287,6 +289,20 @@ def test_no_improvement_uses_exactly_max_mistakes_evaluations(base, expected):
     assert tuner.best_fitness == 1.0
 
 
+@pytest.mark.parametrize("strategy", ["rim", "cmaes"])
+def test_early_give_up_ends_a_phase_that_found_nothing_and_only_such_a_phase(strategy):
+    if strategy == "cmaes":
+        pytest.importorskip("cma")
+    for script, expected in (([], 3), ([1.0, 2.0], 2 + 11)):  # MaxMistakes 12 once improved
+        scape = Scripted(script, after=0.5) if script else Constant()
+        problem = problem_for(
+            four_parameters(), tuning=strategy, base_max_mistakes=10, early_give_up=3
+        )
+        tuner = tuning.start(problem, np.random.default_rng(1))
+        tuning.tune(tuner, Episodes(four_parameters(), scape, episode_seed=99))
+        assert tuner.evaluations == scape.calls == expected
+
+
 def test_equal_fitness_is_not_an_improvement():
     scape = Scripted([2.0], after=2.0)
     assert tune(scape, base_max_mistakes=3).evaluations == 5
@@ -528,3 +544,18 @@ def test_run_is_deterministic_per_seed_generation_and_serial():
     assert not np.array_equal(first.params, other_generation.params)
     other_seed = tuning.run(job(serial=4, seed=8))
     assert not np.array_equal(first.params, other_seed.params)
+
+
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 60),
+    k=st.integers(1, 6),
+)
+def test_rim_samples_parameters_exactly_as_numpy_choice_does(seed, n, k):
+    """The same parameters, and the stream left where choice leaves it: stored runs stay
+    reproducible whichever draws the sample."""
+    k = min(k, n)
+    group = np.arange(7, 7 + n)
+    ours, numpy = np.random.default_rng(seed), np.random.default_rng(seed)
+    assert sample(ours, group, k).tolist() == numpy.choice(group, size=k, replace=False).tolist()
+    assert ours.random() == numpy.random()

@@ -101,7 +101,7 @@ class CmaEs(Tuner):
     def observe(self, fitness: float, improved: bool) -> None:
         self.mistakes = 0 if improved else self.mistakes + 1
         # As RIM's AttemptCounter, which starts at 1: the first evaluation counts as a mistake.
-        if self.mistakes >= self.problem.max_mistakes - 1:
+        if self.mistakes >= self.mistake_limit - 1:
             self.gave_up = True
         else:
             self._learn(-fitness)  # cma minimises

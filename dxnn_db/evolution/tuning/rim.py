@@ -36,10 +36,31 @@ def perturb(problem: TuningProblem, rng: np.random.Generator, params: np.ndarray
             params[picked] += rng.uniform(-spread, spread, size=len(picked))
             continue
         k = int(rng.integers(1, max(1, round_half_away(math.sqrt(len(group)))) + 1))
-        picked = rng.choice(group, size=k, replace=False)
+        picked = sample(rng, group, k)
         half = config.weight_limit / 2
         params[picked] += rng.uniform(-half, half, size=k)
     problem.clamp(params)
+
+
+def sample(rng: np.random.Generator, group: np.ndarray, k: int) -> np.ndarray:
+    """`rng.choice(group, size=k, replace=False)`, the same numbers from the same stream.
+
+    For the few parameters a neuron perturbs, numpy's set-up costs more than its draws (10 µs a
+    call, the largest part of a tuning step), so they are drawn as numpy draws them: Floyd's
+    algorithm, then a Fisher-Yates shuffle, each draw an `integers(0, j + 1)` (numpy's bounded
+    draw in both). A test holds it to `choice`.
+    """
+    n = len(group)
+    if k > 3 or n > 10_000:  # more draws than set-up, or numpy's other algorithm
+        return rng.choice(group, size=k, replace=False)
+    picked: list[int] = []
+    for j in range(n - k, n):
+        drawn = int(rng.integers(0, j + 1))
+        picked.append(j if drawn in picked else drawn)
+    for i in range(k - 1, 0, -1):
+        j = int(rng.integers(0, i + 1))
+        picked[i], picked[j] = picked[j], picked[i]
+    return group[picked]
 
 
 @strategy("rim")
@@ -58,7 +79,7 @@ class Rim(Tuner):
 
     def observe(self, fitness: float, improved: bool) -> None:
         self.attempt = 1 if improved else self.attempt + 1
-        self.gave_up = self.attempt >= self.problem.max_mistakes
+        self.gave_up = self.attempt >= self.mistake_limit
 
     def search_state(self) -> dict[str, Any]:
         return {"attempt": self.attempt}  # the rest is the Generator, in the common state

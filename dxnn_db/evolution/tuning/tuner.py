@@ -66,6 +66,15 @@ class Tuner:
             or self.evaluations >= self.problem.budget
         )
 
+    @property
+    def mistake_limit(self) -> int:
+        """MaxMistakes of the stopping rule now: the problem's, or the smaller early_give_up
+        while the phase has found nothing better than its first evaluation."""
+        early = self.problem.config.early_give_up
+        if early and self.best_evaluation <= 1:
+            return min(early, self.problem.max_mistakes)
+        return self.problem.max_mistakes
+
     def ask(self) -> np.ndarray:
         """The parameters to evaluate next (a copy, the caller's to keep). Asking again before
         telling returns the same candidate."""
