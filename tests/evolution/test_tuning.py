@@ -16,7 +16,9 @@ import dxnn_db.evolution.tuning as tuning
 from dxnn_db.config import Config
 from dxnn_db.evolution.tuning import Episodes, TuningJob, TuningProblem, targeted_neurons
 from dxnn_db.evolution.tuning.rim import Rim, sample
+from dxnn_db.evolution.tuning.rim import perturb as rim_perturb
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
+from dxnn_db.rng import round_half_away
 from dxnn_db.runtime.phenotype import Phenotype, compile_genotype
 from dxnn_db.sims.base import Evaluation, Scape
 from dxnn_db.sims.xor import Xor
@@ -558,4 +560,33 @@ def test_rim_samples_parameters_exactly_as_numpy_choice_does(seed, n, k):
     group = np.arange(7, 7 + n)
     ours, numpy = np.random.default_rng(seed), np.random.default_rng(seed)
     assert sample(ours, group, k).tolist() == numpy.choice(group, size=k, replace=False).tolist()
+    assert ours.random() == numpy.random()
+
+
+def _perturb_with_numpy_choice(problem, rng, params) -> None:
+    """rim.perturb as first written (spec §3 in numpy's own calls): the stream stored runs used."""
+    groups = problem.groups
+    chosen = np.flatnonzero(rng.random(len(groups)) < 1 / math.sqrt(len(groups))).tolist()
+    if not chosen:
+        chosen = [int(rng.integers(len(groups)))]
+    for i in chosen:
+        group = groups[i]
+        k = int(rng.integers(1, max(1, round_half_away(math.sqrt(len(group)))) + 1))
+        picked = rng.choice(group, size=k, replace=False)
+        half = problem.config.weight_limit / 2
+        params[picked] += rng.uniform(-half, half, size=k)
+    problem.clamp(params)
+
+
+@given(seed=st.integers(0, 2**32 - 1), sizes=st.lists(st.integers(1, 40), min_size=1, max_size=6))
+def test_rim_perturbs_exactly_as_with_numpy_choice(seed, sizes):
+    bounds = np.cumsum([0, *sizes])
+    groups = tuple(np.arange(a, b) for a, b in zip(bounds, bounds[1:], strict=False))
+    problem = replace(problem_for(four_parameters()), groups=groups, ages=(0,) * len(groups))
+    ours, numpy = np.random.default_rng(seed), np.random.default_rng(seed)
+    mine, theirs = np.zeros(bounds[-1]), np.zeros(bounds[-1])
+    for _ in range(4):
+        rim_perturb(problem, ours, mine)
+        _perturb_with_numpy_choice(problem, numpy, theirs)
+    np.testing.assert_array_equal(mine, theirs)
     assert ours.random() == numpy.random()

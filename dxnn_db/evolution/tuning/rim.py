@@ -24,7 +24,8 @@ def perturb(problem: TuningProblem, rng: np.random.Generator, params: np.ndarray
     """
     groups = problem.groups
     # One uniform draw per neuron (the same numbers as drawing them one at a time).
-    chosen = np.flatnonzero(rng.random(len(groups)) < 1 / math.sqrt(len(groups))).tolist()
+    p = 1 / math.sqrt(len(groups))
+    chosen = [i for i, u in enumerate(rng.random(len(groups)).tolist()) if u < p]
     if not chosen:
         chosen = [int(rng.integers(len(groups)))]
     config = problem.config
@@ -36,9 +37,11 @@ def perturb(problem: TuningProblem, rng: np.random.Generator, params: np.ndarray
             params[picked] += rng.uniform(-spread, spread, size=len(picked))
             continue
         k = int(rng.integers(1, max(1, round_half_away(math.sqrt(len(group)))) + 1))
-        picked = sample(rng, group, k)
         half = config.weight_limit / 2
-        params[picked] += rng.uniform(-half, half, size=k)
+        if k == 1:  # sample's one draw, and a scalar uniform: the same numbers, faster
+            params[group[int(rng.integers(0, len(group)))]] += rng.uniform(-half, half)
+            continue
+        params[sample(rng, group, k)] += rng.uniform(-half, half, size=k)
     problem.clamp(params)
 
 
