@@ -151,15 +151,18 @@ def _dpb_run(store, name: str, sets: list[str], seed: int, timed: bool):
 def dpb_section(runs: int) -> None:
     store = open_store(_scratch())
     walls, baseline, scored = [], [], []
+    performed_ours, performed_theirs = [], []
     rim_overhead, rim_episode = [], []
     for seed in range(1, runs + 1):
-        wall, *_ = _dpb_run(store, f"cmaes-{seed}", CMAES_SETTING, seed, timed=False)
+        wall, performed, *_ = _dpb_run(store, f"cmaes-{seed}", CMAES_SETTING, seed, timed=False)
         walls.append(wall)
+        performed_ours.append(performed)
         wall, *_ = _dpb_run(store, f"cmaes-scored-{seed}", CMAES_SETTING[1:], seed, timed=False)
         scored.append(wall)
         started = time.perf_counter()
-        peers.cmaes_run("dpb-v", seed, 1, False, False, 1.0, None, peers.MAX_EVALUATIONS)
+        peer = peers.cmaes_run("dpb-v", seed, 1, False, False, 1.0, None, peers.MAX_EVALUATIONS)
         baseline.append(time.perf_counter() - started)
+        performed_theirs.append(peer.evaluations)
         wall, performed, inside, _ = _dpb_run(store, f"rim-{seed}", [NO_SCORE], seed, timed=True)
         rim_overhead.append((wall - inside) / performed)
         rim_episode.append(inside / performed)
@@ -168,7 +171,23 @@ def dpb_section(runs: int) -> None:
     us, them = statistics.median(walls), statistics.median(baseline)
     _row("cmaes tuning vs fixed-topology CMA-ES, run wall", us, them, "s", "<= 2x", us <= 2 * them)
     _row(
-        "  the same, with the champion's generalization",
+        "  evaluations performed per run (median)",
+        statistics.median(performed_ours),
+        statistics.median(performed_theirs),
+        "",
+        "-",
+        True,
+    )
+    _row(
+        "  wall per evaluation performed (median)",
+        1e6 * statistics.median(w / e for w, e in zip(walls, performed_ours, strict=True)),
+        1e6 * statistics.median(w / e for w, e in zip(baseline, performed_theirs, strict=True)),
+        "us",
+        "-",
+        True,
+    )
+    _row(
+        "  run wall with the champion's generalization",
         statistics.median(scored),
         them,
         "s",
