@@ -323,15 +323,16 @@ class RunStorage:
                 "until": utcnow() + timedelta(seconds=LEASE_SECONDS),
             },
         )
-        row = renewed.one_or_none() if returning else None
-        held = row is not None if returning else renewed.rowcount == 1
-        if not held:
-            raise self._lost(
-                connection.execute(
-                    select(_population).where(_population.c.id == self.population_id)
-                ).one()
-            )
-        return row
+        if returning:
+            if (row := renewed.one_or_none()) is not None:
+                return row
+        elif renewed.rowcount == 1:
+            return None
+        raise self._lost(
+            connection.execute(
+                select(_population).where(_population.c.id == self.population_id)
+            ).one()
+        )
 
     def _check_epoch(self, connection: Connection, fence: EpochFence) -> None:
         """A worker's fence: the run's epoch is still the job's. The row stays share-locked to
@@ -352,8 +353,10 @@ class RunStorage:
         fence = self.fence
         if fence is None:
             return
-        token = getattr(fence, "token", population.lease_token)  # a queue worker holds none
-        if population.lease_token != token or population.lease_epoch != fence.epoch:
+        held = population.lease_epoch == fence.epoch and (
+            isinstance(fence, EpochFence) or population.lease_token == fence.token
+        )
+        if not held:
             raise self._lost(population)
 
     def _lost(self, population: Any) -> LeaseLost:
