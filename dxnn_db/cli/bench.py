@@ -13,7 +13,14 @@ import click
 
 from ..analysis import paper
 from ..sims.registry import scape_names, scape_spec
-from .common import console, db_option, echo_json, format_option, opened, set_option
+from .common import (
+    batch_progress,
+    db_option,
+    echo_json,
+    format_option,
+    opened,
+    set_option,
+)
 
 # The scapes that reproduce one of the paper's tables (their spec names it).
 TASKS = click.Choice([name for name in scape_names() if scape_spec(name).paper])
@@ -54,14 +61,6 @@ def bench() -> None:
 
 def _run_batches(store, batches, workers: int, quiet: bool, executor: str = "local") -> float:
     """Run the batches with a progress bar; returns the wall time."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-    )
-
     from ..evolution import experiments
 
     if executor == "queue":
@@ -71,15 +70,7 @@ def _run_batches(store, batches, workers: int, quiet: bool, executor: str = "loc
     total = sum(len(b.seeds) for b in batches)
     started = time.perf_counter()
     solved = 0
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=console(),
-        disable=quiet,
-        transient=True,
-    ) as bar:
+    with batch_progress(quiet) as bar:
         task = bar.add_task("runs", total=total)
         done_before = total - sum(len(experiments.prepare(store, batch)) for batch in batches)
         bar.update(task, completed=done_before)

@@ -44,6 +44,23 @@ def console() -> Console:
     return Console(highlight=False)
 
 
+def batch_progress(quiet: bool, *, time_remaining: bool = False):
+    """A benchmark batch's progress bar: description, bar, done/total, time elapsed (and the
+    estimate of what remains); hidden by --quiet, gone when the batch is."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn()]
+    columns += [TimeElapsedColumn(), *([TimeRemainingColumn()] if time_remaining else [])]
+    return Progress(*columns, console=console(), disable=quiet, transient=True)
+
+
 def echo_json(value) -> None:
     click.echo(json.dumps(value, indent=1, default=str))
 

@@ -20,7 +20,14 @@ from pathlib import Path
 import click
 
 from ..errors import UserError
-from .common import console, db_option, echo_json, format_option, opened, set_option
+from .common import (
+    batch_progress,
+    db_option,
+    echo_json,
+    format_option,
+    opened,
+    set_option,
+)
 
 Decorator = Callable[[Callable], Callable]
 POLL_SECONDS = 2.0  # how often the progress bar reads the runs' evaluation counts
@@ -262,14 +269,6 @@ def _waiting(runs: dict, name: str, budget: int) -> str | None:
 def _run(store, batches, workers: int, quiet: bool, executor: str) -> float:
     """Run the batches' unfinished runs with a progress bar of evaluations (read from the runs'
     rows every few seconds: a run writes its count at each checkpoint) and of runs done."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
     from sqlalchemy import func, select
 
     from ..evolution import experiments
@@ -293,16 +292,7 @@ def _run(store, batches, workers: int, quiet: bool, executor: str) -> float:
                 )
             )
 
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=console(),
-        disable=quiet,
-        transient=True,
-    ) as bar:
+    with batch_progress(quiet, time_remaining=True) as bar:
         task = bar.add_task("evaluations", total=total)
         done = runs_total - sum(len(experiments.prepare(store, batch)) for batch in batches)
 

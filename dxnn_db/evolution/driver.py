@@ -40,7 +40,7 @@ from ..rng import Purpose, generator
 from ..runtime.phenotype import compile_genotype
 from ..sims.registry import make_scape, scape_spec
 from ..store import Store
-from .initialize import seed_genotype
+from .initialize import seed_genotype, seed_genotypes
 from .lease import Lease
 from .lockstep import AgentCount, count_generation
 from .processes import interrupts_ignored, stop
@@ -341,19 +341,8 @@ class Driver:
         size = self.config.population_size
 
         def seeds(first: int) -> list[tuple[int, Genotype]]:
-            return [
-                (
-                    serial,
-                    seed_genotype(
-                        spec,
-                        self.config,
-                        generator(self.seed, generation + 1, serial, Purpose.SEED_AGENT),
-                        f"{self.name}/{serial}",
-                        generation + 1,
-                    ),
-                )
-                for serial in range(first, first + size)
-            ]
+            serials = range(first, first + size)
+            return seed_genotypes(spec, self.config, self.seed, self.name, generation + 1, serials)
 
         self._genomes = self.storage.reseed(
             generation,
@@ -463,9 +452,6 @@ class _InlinePool:
 def _warm_up(scape: str, config: Config) -> None:
     """Load the compiled kernels in a new worker before its first job arrives."""
     import numpy as np
-
-    from ..sims.registry import scape_spec
-    from .initialize import seed_genotype
 
     genome = seed_genotype(scape_spec(scape), config, np.random.default_rng(0), "warm-up/0")
     make_scape(scape, config.scape).evaluate(compile_genotype(genome).net, 0)

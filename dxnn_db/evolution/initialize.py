@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 import secrets
+from collections.abc import Iterable
 
 import numpy as np
 from sqlalchemy import select
@@ -113,6 +114,26 @@ def seed_genotype(
     )
 
 
+def seed_genotypes(
+    spec: ScapeSpec, config: Config, seed: int, name: str, generation: int, serials: Iterable[int]
+) -> list[tuple[int, Genotype]]:
+    """(serial, genotype) of new seed agents of `generation` in population NAME, each from its
+    own stream (the run's seed, the generation, its serial)."""
+    return [
+        (
+            serial,
+            seed_genotype(
+                spec,
+                config,
+                generator(seed, generation, serial, Purpose.SEED_AGENT),
+                f"{name}/{serial}",
+                generation,
+            ),
+        )
+        for serial in serials
+    ]
+
+
 def check_population_name(name: str) -> None:
     if not _NAME.match(name):
         raise UserError(
@@ -139,20 +160,12 @@ def create_population(
     )
     session.add(population)
     session.flush()
+    seeds = seed_genotypes(spec, config, seed, name, 0, range(size * len(species)))
     insert_new_agents(
         session,
         population.id,
         0,
-        [
-            (
-                serial,
-                species[serial // size],
-                seed_genotype(
-                    spec, config, generator(seed, 0, serial, Purpose.SEED_AGENT), f"{name}/{serial}"
-                ),
-            )
-            for serial in range(size * len(species))
-        ],
+        [(serial, species[serial // size], genotype) for serial, genotype in seeds],
     )
     return population
 

@@ -92,6 +92,7 @@ _CORES = select(
     _core.c.agent_id, _core.c.id, _core.c.kind, _core.c.generation, _core.c.parameters
 ).where(_core.c.agent_id.in_(bindparam("agents", expanding=True)))
 _input = ActuatorInput.__table__
+_agent = Agent.__table__
 _INPUTS = (
     select(_input.c.core_id, _input.c.actuator_number, _input.c.neuron_number)
     .where(_input.c.core_id.in_(bindparam("cores", expanding=True)))
@@ -191,9 +192,9 @@ def insert_genotypes(session: Session, genotypes: Sequence[tuple[int, Genotype]]
     # Plain executemany and one SELECT: RETURNING in parameter order is row by row on SQLite.
     session.execute(insert(Core), core_rows)
     agents = [agent_id for agent_id, _ in genotypes]
-    core_of_agent = dict(
-        session.execute(select(Core.agent_id, Core.id).where(Core.agent_id.in_(agents))).all()
-    )
+    core_of_agent = {
+        row.agent_id: row.id for row in session.connection().execute(_CORES, {"agents": agents})
+    }
     cores = [core_of_agent[agent_id] for agent_id in agents]
     for gene_class, table, fields in _ELEMENTS:  # in foreign-key order
         rows = [
@@ -226,27 +227,54 @@ def insert_new_agents(
 ) -> list[tuple[int, int]]:
     """Parentless agents (serial, species, genotype) born in `born_generation`, in one
     executemany per table; returns their (agent id, core id), in order."""
-    rows = [
-        {
-            "population_id": population_id,
-            "serial": serial,
-            "born_generation": born_generation,
-            "species": species,
-        }
-        for serial, species, _ in agents
-    ]
-    session.execute(insert(Agent), rows)
-    serials = [serial for serial, _, _ in agents]
-    id_of = dict(
-        session.execute(
-            select(Agent.serial, Agent.id).where(
-                Agent.population_id == population_id, Agent.serial.in_(serials)
-            )
-        ).all()
+    ids = insert_agents(
+        session.connection(),
+        population_id,
+        born_generation,
+        [(serial, None, species) for serial, species, _ in agents],
     )
-    ids = [id_of[serial] for serial in serials]
-    cores = insert_genotypes(session, [(i, g) for i, (_, _, g) in zip(ids, agents, strict=True)])
-    return list(zip(ids, cores, strict=True))
+    ordered = [ids[serial] for serial, _, _ in agents]
+    genotypes = [(agent_id, g) for agent_id, (_, _, g) in zip(ordered, agents, strict=True)]
+    return list(zip(ordered, insert_genotypes(session, genotypes), strict=True))
+
+
+_INSERT_AGENT = insert(_agent).values(
+    **{
+        c: bindparam(c)
+        for c in ("population_id", "serial", "parent_id", "born_generation", "species")
+    }
+)
+_AGENT_IDS = select(_agent.c.serial, _agent.c.id).where(
+    _agent.c.population_id == bindparam("p"),
+    _agent.c.serial.in_(bindparam("serials", expanding=True)),
+)
+
+
+def insert_agents(
+    connection,
+    population_id: int,
+    born_generation: int,
+    agents: Sequence[tuple[int, int | None, str | None]],
+) -> dict[int, int]:
+    """New agent rows (serial, parent agent id or None, species), in one executemany; returns
+    serial -> agent id (one SELECT: RETURNING in parameter order is row by row on SQLite)."""
+    if not agents:
+        return {}
+    connection.execute(
+        _INSERT_AGENT,
+        [
+            {
+                "population_id": population_id,
+                "serial": serial,
+                "parent_id": parent,
+                "born_generation": born_generation,
+                "species": species,
+            }
+            for serial, parent, species in agents
+        ],
+    )
+    serials = [serial for serial, _, _ in agents]
+    return dict(connection.execute(_AGENT_IDS, {"p": population_id, "serials": serials}).all())
 
 
 def _genes(genotype: Genotype, gene_class) -> tuple:
@@ -259,8 +287,8 @@ def _genes(genotype: Genotype, gene_class) -> tuple:
 
 
 _SET_TOPOLOGY = (
-    Agent.__table__.update()
-    .where(Agent.__table__.c.id == bindparam("agent"))
+    _agent.update()
+    .where(_agent.c.id == bindparam("agent"))
     .values(neuron_count=bindparam("neurons"), fingerprint=bindparam("fingerprint"))
 )
 

@@ -16,20 +16,10 @@ from sqlalchemy.orm import Session
 
 from ..errors import UserError
 from ..models import GENOME_TABLES, Agent, Core
-from ..models.convert import core_of
+from ..models.convert import core_of, insert_agents
 
 _agent, _core = Agent.__table__, Core.__table__
 _new = bindparam("agents", expanding=True)
-_INSERT_AGENT = insert(_agent).values(
-    **{
-        c: bindparam(c)
-        for c in ("population_id", "serial", "parent_id", "born_generation", "species")
-    }
-)
-_AGENTS = select(_agent.c.serial, _agent.c.id).where(
-    _agent.c.population_id == bindparam("p"),
-    _agent.c.serial.in_(bindparam("serials", expanding=True)),
-)
 _parent_core = _core.alias("parent_core")
 _COPY_CORES = insert(_core).from_select(
     ["agent_id", "kind", "generation", "parameters"],
@@ -70,23 +60,11 @@ def clone_offspring(
     Their derived columns (neuron_count, fingerprint) are the mutation phase's to write."""
     if not offspring:
         return {}
-    connection.execute(
-        _INSERT_AGENT,
-        [
-            {
-                "population_id": population_id,
-                "serial": serial,
-                "parent_id": parent,
-                "born_generation": born_generation,
-                "species": species,
-            }
-            for serial, parent in offspring
-        ],
-    )
-    agents = dict(
-        connection.execute(
-            _AGENTS, {"p": population_id, "serials": [serial for serial, _ in offspring]}
-        ).all()
+    agents = insert_agents(
+        connection,
+        population_id,
+        born_generation,
+        [(serial, parent, species) for serial, parent in offspring],
     )
     ids = {"agents": list(agents.values())}
     connection.execute(_COPY_CORES, ids)

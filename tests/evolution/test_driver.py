@@ -215,6 +215,22 @@ def test_a_holder_suspended_past_its_lease_writes_nothing_after_a_take_over(stor
         assert population.lease_epoch == 2 and population.lease_token is None
 
 
+def test_without_update_returning_the_fence_reads_the_row_and_still_fences(
+    sqlite_store, monkeypatch
+):
+    """SQLite before 3.35 has no UPDATE … RETURNING: the fence then checks the renewal's row
+    count and reads the run's row after it; the run is the same, a stale holder still stops."""
+    _start(sqlite_store, "reference", seed=3)
+    Driver(sqlite_store, "reference").run()
+    monkeypatch.setattr(sqlite_store.engine.dialect, "update_returning", False)
+    _start(sqlite_store, "plain", seed=3)
+    Driver(sqlite_store, "plain").run()
+    _same_run(snapshot(sqlite_store, "reference"), snapshot(sqlite_store, "plain"))
+    _start(sqlite_store, "contested", seed=3)
+    _take_over_during(sqlite_store, "contested", "tuned", 3)
+    _same_run(snapshot(sqlite_store, "reference"), snapshot(sqlite_store, "contested"))
+
+
 def test_every_take_over_bumps_the_epoch(sqlite_store):
     _start(sqlite_store, "epochs", seed=2, sets=["population_size=3", "max_generations=2"])
     for expected in (1, 2, 3):
