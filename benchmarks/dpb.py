@@ -8,8 +8,8 @@ DXNN rows are batches of `dxnn bench dpb` (recorded in --db, so a second call re
 - "rim (paper settings)": the scape's defaults (population 10, BaseMaxMistakes 10 / 20);
 - each entry of TUNED below: a documented configuration (the issue allows any population size and
   BaseMaxMistakes) found by the measurements in docs/benchmarks.md;
-- "restart when stalled": the named options of docs/algorithm.md ("Restarting a stalled
-  population"), chosen on seeds 1001-1100 and reported on 2001-2100 (`--seed 2001`).
+- "restart when stalled": the named options of docs/algorithm.md ("Beyond the paper: spending
+  fewer evaluations"), chosen on seeds 1001-1100 and reported on 2001-2100 (`--seed 2001`).
 Under each table: how many neurons the DXNN solutions have.
 Peers (benchmarks/peers.py): CMA-ES on a fixed minimal network (--runs runs), and neat-python
 (--neat-runs runs: slow, so fewer).
@@ -39,6 +39,7 @@ from dxnn_db.store import open_store  # noqa: E402
 
 # Configurations beside the paper's defaults, per task (see docs/benchmarks.md for how they
 # were chosen).
+RESTART = ["base_max_mistakes=5", "stall_generations=5", "stall_gain=0.05"]
 TUNED = {
     "dpb-v": {
         "rim, BaseMaxMistakes 10 (paper)": [],
@@ -55,11 +56,7 @@ TUNED = {
             "cmaes_sigma=2.0",
             "cmaes_popsize=6",
         ],
-        "restart when stalled (BMM 5; 5 generations, 5%)": [
-            "base_max_mistakes=5",
-            "stall_generations=5",
-            "stall_gain=0.05",
-        ],
+        "restart when stalled (BMM 5; 5 generations, 5%)": RESTART,
     },
     "dpb-nv": {
         "rim, BaseMaxMistakes 20 (paper)": [],
@@ -76,11 +73,7 @@ TUNED = {
             "base_max_mistakes=10",
             "cmaes_sigma=0.5",
         ],
-        "restart when stalled (BMM 5; 5 generations, 5%)": [
-            "base_max_mistakes=5",
-            "stall_generations=5",
-            "stall_gain=0.05",
-        ],
+        "restart when stalled (BMM 5; 5 generations, 5%)": RESTART,
     },
     "dpb-nv-damped": {
         "rim, BaseMaxMistakes 20 (paper)": [],
@@ -103,10 +96,8 @@ TUNED = {
             "cmaes_sigma=0.5",
         ],
         "restart when stalled (BMM 5; 5 generations, 5%), every test, 300 generations": [
+            *RESTART,
             "scape.champion_test=every",
-            "base_max_mistakes=5",
-            "stall_generations=5",
-            "stall_gain=0.05",
             "max_generations=300",
         ],
     },

@@ -210,27 +210,36 @@ def _ceiling() -> float:
     return distributed.ceiling(6_000_000)
 
 
-def _batch_wall(url: str, runs: int, workers: int) -> float:
+def _batch_wall(url: str, runs: int, workers: int) -> tuple[float, int]:
+    """(wall, statements this process sent, BEGINs aside: psycopg sends them unseen)."""
+    from sqlalchemy import event
+
     store = open_store(url)
+    sent = [0]
+
+    def count(_connection, _cursor, statement, *_args) -> None:
+        sent[0] += not statement.startswith("BEGIN")
+
+    event.listen(store.engine, "before_cursor_execute", count)
     batch = experiments.Batch("dpb-nv", resolve("dpb-nv"), tuple(range(1, runs + 1)))
     started = time.perf_counter()
     experiments.run(store, batch, workers)
     wall = time.perf_counter() - started
     store.dispose()
-    return wall
+    return wall, sent[0]
 
 
-def workers_section(runs: int) -> float:
+def workers_section(runs: int) -> tuple[float, int]:
     ceiling = _ceiling()
-    one = _batch_wall(_scratch(), runs, 1)
-    two = _batch_wall(_scratch(), runs, 2)
+    one, statements = _batch_wall(_scratch(), runs, 1)
+    two, _ = _batch_wall(_scratch(), runs, 2)
     _header(f"3. dpb-nv batch of {runs} runs", "workers 1", "workers 2")
     _row("batch wall (speed-up = ratio)", one, two, "s", ">= 1.6x", one / two >= 1.6)
     print(f"  machine ceiling (2 CPU-bound loops at once vs one after the other): {ceiling:.2f}x")
-    return one
+    return one, statements
 
 
-def postgres_section(runs: int, admin_url: str, sqlite_wall: float | None) -> None:
+def postgres_section(runs: int, admin_url: str, sqlite: tuple[float, int] | None) -> None:
     from sqlalchemy import create_engine, text
     from sqlalchemy.engine import make_url
 
@@ -240,10 +249,13 @@ def postgres_section(runs: int, admin_url: str, sqlite_wall: float | None) -> No
     with admin.connect() as connection:
         connection.execute(text(f'CREATE DATABASE "{name}"'))
     try:
-        pg = _batch_wall(url.set(database=name).render_as_string(hide_password=False), runs, 1)
-        lite = sqlite_wall if sqlite_wall is not None else _batch_wall(_scratch(), runs, 1)
+        pg, pg_sent = _batch_wall(
+            url.set(database=name).render_as_string(hide_password=False), runs, 1
+        )
+        lite, lite_sent = sqlite if sqlite is not None else _batch_wall(_scratch(), runs, 1)
         _header(f"4. dpb-nv batch of {runs} runs, one worker", "PostgreSQL", "SQLite")
         _row("batch wall", pg, lite, "s", "<= 1.3x", pg <= 1.3 * lite)
+        _row("  statements per run (BEGINs aside)", pg_sent / runs, lite_sent / runs, "", "-", True)
     finally:
         with admin.connect() as connection:
             connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
@@ -282,9 +294,9 @@ def main() -> None:
         xor_section(args.runs)
     if "dpb" not in args.skip:
         dpb_section(args.runs)
-    sqlite_wall = workers_section(args.runs) if "workers" not in args.skip else None
+    sqlite = workers_section(args.runs) if "workers" not in args.skip else None
     if args.postgres and "postgres" not in args.skip:
-        postgres_section(args.runs, args.postgres, sqlite_wall)
+        postgres_section(args.runs, args.postgres, sqlite)
     if "list" not in args.skip:
         list_section()
 
