@@ -7,16 +7,20 @@ run killed at any moment resumes to exactly the result it would have had: the ra
 step is keyed by (seed, generation, serial, purpose), never by what happened before in this
 process.
 
-- tune: the living agents without a tuning row for this generation are loaded in one read,
-  compiled, tuned in memory (in a pool of worker processes started once per run, when asked) and
-  written back in batches. When all are done, the generation is counted (lockstep rule), the
-  champion chosen, its solution measured (e.g. the double pole generalization), and one
-  transaction records the generation and decides termination.
-- select: one transaction stores the Competition plan: removed agents die, offspring are planned
-  with their serials.
+- tune: the living agents without a tuning row for this generation (read by the mutate stage's
+  transaction that made them, or after a resume in a read of their own) are compiled, tuned in
+  memory (in a pool of worker processes started once per run, when asked) and written back in
+  batches; the last batch's transaction also reads what the generation's decision needs. The
+  decision counts the generation (lockstep rule), chooses the champion, measures a solution (e.g.
+  the double pole generalization) and plans the next selection; one transaction records it all.
+- select: the Competition plan (removed agents die, offspring are planned with their serials)
+  is stored with the generation's record; this stage of its own remains for a population that
+  starts again (stall_generations) and for runs resumed from older versions.
 - mutate: the offspring's topological mutation phases are planned in memory from their parents'
   genotypes, and one transaction clones every planned offspring and writes the phases' edits in
   a few batched statements; then the generation advances.
+
+A generation is three write transactions and no read (tests/evolution/test_driver.py).
 """
 
 from __future__ import annotations
@@ -33,7 +37,14 @@ from typing import Any
 
 from ..config import Config
 from ..genotype import Genotype
-from ..models.storage import Decision, RunStorage, TunedAgent, TuningWrite, stored_run
+from ..models.storage import (
+    Decision,
+    RunStorage,
+    Selection,
+    TunedAgent,
+    TuningWrite,
+    stored_run,
+)
 from ..mutators.clone import clone_offspring
 from ..mutators.phase import plan_mutation, write_mutations
 from ..rng import Purpose, generator
@@ -92,6 +103,9 @@ class Driver:
         # The genotypes of the living agents as this process last wrote them (agent id -> (core
         # id, genotype)): a stage reads from the database only what it does not hold already.
         self._genomes: dict[int, tuple[int, Genotype]] = {}
+        # What the mutate stage left for the next tune stage to start from, read in its write:
+        # (generation, the run's evaluations, pending (agent id, serial)).
+        self._ready: tuple[int, int, list[tuple[int, int]]] | None = None
         self._pause = float(os.environ.get(PAUSE_VARIABLE) or 0)
 
     def _emit(self, event: Event, *, in_transaction: bool = False) -> None:
@@ -128,12 +142,19 @@ class Driver:
     def tune(self, generation: int) -> tuple[str, int]:
         if self.executor == "queue":
             return self._tune_by_queue(generation)
-        with self.storage.read() as connection:
-            population = self.storage.population(connection)
-            self.storage.check_holder(population)  # after a take-over: stop before any work
-            budget = self.config.max_evaluations - population.evaluations
-            pending = self.storage.pending(generation, connection)
-            genomes = self._genotypes([a for a, _ in pending], connection)
+        ready, self._ready = self._ready, None
+        if ready is None or ready[0] != generation:  # not what this process's mutate left
+            with self.storage.read() as connection:
+                population = self.storage.population(connection)
+                self.storage.check_holder(population)  # after a take-over: stop before any work
+                ready = (
+                    generation,
+                    population.evaluations,
+                    self.storage.pending(generation, connection),
+                )
+        _, evaluations, pending = ready
+        budget = self.config.max_evaluations - evaluations
+        genomes = self._genotypes([a for a, _ in pending])
         jobs: dict[int, tuple[int, int, TuningJob]] = {}  # serial -> (agent, core, job)
         for agent_id, serial in pending:
             core_id, genome = genomes[agent_id]
@@ -152,14 +173,16 @@ class Driver:
         self._emit({"event": "tuning", "generation": generation, "agents": len(jobs)})
         batch: list[tuple[TuningResult, TuningWrite]] = []
         flushed = time.monotonic()
-        for result in self._pool.tune([job for _, _, job in jobs.values()]):
+        results = self._pool.tune([job for _, _, job in jobs.values()])
+        for done, result in enumerate(results, 1):
             agent_id, core_id, job = jobs[result.serial]
             batch.append((result, tuning_write(agent_id, core_id, job, result)))
-            if len(batch) >= BATCH_RESULTS or time.monotonic() - flushed >= BATCH_SECONDS:
+            full = len(batch) >= BATCH_RESULTS or time.monotonic() - flushed >= BATCH_SECONDS
+            if full and done < len(jobs):  # the last batch goes with the generation's read
                 self._write_back(generation, batch)
                 batch, flushed = [], time.monotonic()
-        self._write_back(generation, batch)
-        return self._finish_generation(generation)
+        read = self._write_back(generation, batch, last=True) if batch else None
+        return self._finish_generation(generation, read)
 
     def _tune_by_queue(self, generation: int) -> tuple[str, int]:
         """The agents go out as jobs; workers load, tune and write them (evolution/queue)."""
@@ -181,12 +204,13 @@ class Driver:
             )
         return self._finish_generation(generation)
 
-    def _genotypes(
-        self, agents: dict[int, int | None], connection
-    ) -> dict[int, tuple[int, Genotype]]:
-        """(core id, genotype) of the agents (id -> serial, if known), from what this process
-        holds, else read in bulk (labelled POPULATION/SERIAL)."""
+    def _genotypes(self, agents, connection=None) -> dict[int, tuple[int, Genotype]]:
+        """(core id, genotype) of the agents (ids), from what this process holds, else read in
+        bulk (labelled POPULATION/SERIAL), in `connection`'s transaction or a read of its own."""
         missing = [a for a in agents if a not in self._genomes]
+        if missing and connection is None:
+            with self.storage.read() as own:
+                return self._genotypes(agents, own)
         if missing:
             serials = self.storage.serials(missing, connection)
             self._genomes.update(
@@ -196,10 +220,15 @@ class Driver:
             )
         return {a: self._genomes[a] for a in agents}
 
-    def _write_back(self, generation: int, batch: list) -> None:
-        if not batch:
-            return
-        written = self.storage.write_tunings(generation, [write for _, write in batch])
+    def _write_back(self, generation: int, batch: list, *, last: bool = False):
+        """Write a batch of tuning results; the last returns what the generation's decision
+        reads (storage.write_last_tunings)."""
+        writes = [write for _, write in batch]
+        read = None
+        if last:
+            written, read = self.storage.write_last_tunings(generation, writes)
+        else:
+            written = self.storage.write_tunings(generation, writes)
         for write in written:  # the rows now hold the tuned values
             core_id, genome = self._genomes[write.agent_id]
             self._genomes[write.agent_id] = (
@@ -219,10 +248,12 @@ class Driver:
                     "goal": result.goal_evaluation is not None,
                 }
             )
+        return read
 
     def _decide(self, population, tuned: list[TunedAgent]) -> Decision:
         """Count the generation (lockstep rule), choose its champion, decide whether the run
-        ends; the champion of a run that ends here gets its solution report."""
+        ends; the champion of a run that ends here gets its solution report, a run that goes on
+        its next selection (unless the population starts again: the select stage decides)."""
         generation = population.generation
         counts = [AgentCount(t.serial, t.evaluations, t.goal_evaluation) for t in tuned]
         counted = count_generation(counts, self.config.max_evaluations - population.evaluations)
@@ -237,16 +268,26 @@ class Driver:
             outcome = "max_generations"
         else:
             outcome = None
+        best_fitness = max(t.fitness for t in tuned)
+        selects = outcome is None and not self._stalled(generation, best_fitness)
         return Decision(
             evaluations=population.evaluations + counted.evaluations,
             champion=champion,
             solved=counted.solver is not None,
             outcome=outcome,
             report=self._solution_report(champion) if outcome else None,
+            selection=self._selection(tuned, population.next_serial) if selects else None,
         )
 
-    def _finish_generation(self, generation: int) -> tuple[str, int]:
-        finished = self.storage.finish_generation(generation, self._decide)
+    def _finish_generation(self, generation: int, read=None) -> tuple[str, int]:
+        """Record the generation and, in the same transaction, the next selection."""
+        finished = self.storage.finish_generation(
+            generation,
+            self._decide,
+            read=read,
+            retain_genotypes=self.config.retain_dead_genotypes,
+            on_selected=lambda selection: self._selected(generation, selection),
+        )
         if finished is None:  # recorded already (by this run before a restart)
             population = self.storage.population()
             return population.stage, population.generation
@@ -266,7 +307,9 @@ class Driver:
                 "outcome": decision.outcome,
             }
         )
-        return ("done" if decision.outcome else "select"), generation
+        if decision.outcome:
+            return "done", generation
+        return ("mutate" if decision.selection else "select"), generation
 
     def _solution_report(self, champion: TunedAgent) -> dict[str, Any] | None:
         """What the scape measures of the run's final champion and not of every evaluation (e.g.
@@ -282,55 +325,58 @@ class Driver:
     # --- select --------------------------------------------------------------------------------
 
     def select(self, generation: int) -> tuple[str, int]:
+        """The select stage, where the generation's record did not store the selection: the
+        population starts again (stall_generations), or a run resumed from an older version."""
         if self._stalled(generation):
             return self._reseed(generation)
-        chosen = {}
-
-        def plan(tuned: list[TunedAgent], serial: int):
-            chosen["plan"] = competition(
-                [Candidate(t.serial, t.fitness, t.neurons) for t in tuned],
-                self.config.population_size,
-                self.config.survival_fraction,
-            )
-            agents = {t.serial: t.agent_id for t in tuned}
-            offspring = []
-            for parent, count in chosen["plan"].offspring:
-                for _ in range(count):
-                    offspring.append((serial, agents[parent]))
-                    serial += 1
-            removed = [agents[s] for s in chosen["plan"].removed]
-            for agent_id in removed:
-                self._genomes.pop(agent_id, None)
-            return removed, offspring, serial
-
-        def stored():
-            plan = chosen["plan"]
-            self._emit(
-                {
-                    "event": "selected",
-                    "generation": generation,
-                    "survivors": len(plan.survivors),
-                    "removed": len(plan.removed),
-                    "offspring": plan.offspring_total,
-                },
-                in_transaction=True,
-            )
-
         self.storage.select(
             generation,
-            plan,
+            self._selection,
             retain_genotypes=self.config.retain_dead_genotypes,
-            on_stored=stored,
+            on_stored=lambda selection: self._selected(generation, selection),
         )
         return "mutate", generation
 
-    def _stalled(self, generation: int) -> bool:
+    def _selection(self, tuned: list[TunedAgent], serial: int) -> Selection:
+        """The Competition (spec §5): who dies, and the offspring's serials and parents."""
+        plan = competition(
+            [Candidate(t.serial, t.fitness, t.neurons) for t in tuned],
+            self.config.population_size,
+            self.config.survival_fraction,
+        )
+        agents = {t.serial: t.agent_id for t in tuned}
+        offspring = []
+        for parent, count in plan.offspring:
+            for _ in range(count):
+                offspring.append((serial, agents[parent]))
+                serial += 1
+        removed = [agents[s] for s in plan.removed]
+        return Selection(removed, offspring, serial, survivors=len(plan.survivors))
+
+    def _selected(self, generation: int, selection: Selection) -> None:
+        """Just before the selection's commit."""
+        for agent_id in selection.removed:
+            self._genomes.pop(agent_id, None)
+        self._emit(
+            {
+                "event": "selected",
+                "generation": generation,
+                "survivors": selection.survivors,
+                "removed": len(selection.removed),
+                "offspring": len(selection.offspring),
+            },
+            in_transaction=True,
+        )
+
+    def _stalled(self, generation: int, best_fitness: float | None = None) -> bool:
         """Whether the population starts again from seeds after this generation
-        (stall_generations), decided from the recorded best fitness of every generation, so a
-        resumed run decides the same."""
+        (stall_generations), decided from the recorded best fitness of every generation (and
+        this one's, before it is recorded), so a resumed run decides the same."""
         if not self.config.stall_generations:
             return False
-        best = self.storage.best_fitness_history()[: generation + 1]
+        best = self.storage.best_fitness_history()[: generation + (best_fitness is None)]
+        if best_fitness is not None:
+            best.append(best_fitness)
         stalls = stalled_generations(best, self.config.stall_generations, self.config.stall_gain)
         return generation in stalls
 
@@ -358,7 +404,9 @@ class Driver:
     # --- mutate --------------------------------------------------------------------------------
 
     def mutate(self, generation: int) -> tuple[str, int]:
-        with self.storage.write() as session:  # the parents are read in it (usually held here)
+        # The parents are read in the transaction (usually held here already), and so are the
+        # agents the next generation tunes.
+        with self.storage.write_run() as (session, population):
             connection = session.connection()
             planned = self.storage.planned(generation, connection)
             parents = self._genotypes({p for _, p in planned}, connection)
@@ -383,6 +431,8 @@ class Driver:
                     in_transaction=True,
                 )
             self.storage.next_generation(connection, generation)
+            pending = self.storage.pending(generation + 1, connection)
+        self._ready = generation + 1, population.evaluations, pending
         return "tune", generation + 1
 
     # --- results -------------------------------------------------------------------------------

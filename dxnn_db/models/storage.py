@@ -68,6 +68,16 @@ class TunedAgent:
 
 
 @dataclass(frozen=True)
+class Selection:
+    """The Competition's plan for a generation (evolution/driver.py chooses it)."""
+
+    removed: list[int]  # agent ids
+    offspring: list[tuple[int, int]]  # (serial, parent agent id)
+    next_serial: int
+    survivors: int  # how many agents live on
+
+
+@dataclass(frozen=True)
 class Decision:
     """What a finished tuning stage counted (evolution/driver.py decides it)."""
 
@@ -76,6 +86,8 @@ class Decision:
     solved: bool
     outcome: str | None  # set when the run ends here
     report: dict[str, Any] | None = None  # the champion's solution report, when it ends
+    # The next generation's selection, stored with this record (None: the select stage decides).
+    selection: Selection | None = None
 
 
 @dataclass(frozen=True)
@@ -449,6 +461,17 @@ class RunStorage:
         with self.write() as session:
             return self.tunings_in(session.connection(), generation, results)
 
+    def write_last_tunings(
+        self, generation: int, results: Sequence[TuningWrite]
+    ) -> tuple[list[TuningWrite], tuple[Any, list[TunedAgent]]]:
+        """`write_tunings` for a stage's last batch, and in the same transaction what the
+        generation's decision reads (`finish_generation`'s `read`): the run's row and every tuned
+        agent."""
+        with self.write_run() as (session, population):
+            connection = session.connection()
+            written = self.tunings_in(connection, generation, results)
+            return written, (population, self.tuned(generation, connection))
+
     def tunings_in(
         self, connection: Connection, generation: int, results: Sequence[TuningWrite]
     ) -> list[TuningWrite]:
@@ -499,19 +522,29 @@ class RunStorage:
         return fresh
 
     def finish_generation(
-        self, generation: int, decide: Callable[[Any, list[TunedAgent]], Decision]
+        self,
+        generation: int,
+        decide: Callable[[Any, list[TunedAgent]], Decision],
+        *,
+        read: tuple[Any, list[TunedAgent]] | None = None,
+        retain_genotypes: bool = False,
+        on_selected: Callable[[Selection], None] = lambda selection: None,
     ) -> tuple[dict[str, Any], Decision] | None:
         """Record the generation: `decide(population row, tuned agents)` says what it counted
         (the champion's solution report may take a while: it runs between the read and the
         write, so no lock is held meanwhile, and only this lease holder writes these rows);
         then, in one transaction, its statistics row, the champion's report, the run's count and
-        champion, the next stage or the outcome. None if the generation was recorded already."""
-        with self.read() as connection:
-            population = self.population(connection)
-            self.check_holder(population)  # taken over meanwhile: stop, as the write would
-            if population.stage != "tune" or population.generation != generation:
-                return None
-            tuned = self.tuned(generation, connection)
+        champion, and the outcome — or the decision's selection (as `select` stores it) and the
+        mutate stage, or else the select stage. `read`: (row, tuned agents) as a transaction of
+        this holder read them already. None if the generation was recorded already."""
+        if read is None:
+            with self.read() as connection:
+                population = self.population(connection)
+                self.check_holder(population)  # taken over meanwhile: stop, as the write would
+                read = population, self.tuned(generation, connection)
+        population, tuned = read
+        if population.stage != "tune" or population.generation != generation:
+            return None
         decision = decide(population, tuned)
         with self.write_run() as (session, population):
             connection = session.connection()
@@ -549,49 +582,66 @@ class RunStorage:
                         "test": {**(stored or {}), **decision.report},
                     },
                 )
-            self._advance(
-                connection,
-                evaluations=decision.evaluations,
-                champion_serial=decision.champion.serial,
-                outcome=decision.outcome,
-                stage="done" if decision.outcome else "select",
-            )
+            values = {"evaluations": decision.evaluations, "outcome": decision.outcome}
+            values["champion_serial"] = decision.champion.serial
+            if decision.outcome:
+                values["stage"] = "done"
+            elif decision.selection is not None:
+                values |= self._store_selection(
+                    connection, population, generation, decision.selection, retain_genotypes
+                )
+                on_selected(decision.selection)
+            else:
+                values["stage"] = "select"
+            self._advance(connection, **values)
             return stat, decision
 
     def select(
         self,
         generation: int,
-        plan: Callable[[list[TunedAgent], int], tuple[list[int], list[tuple[int, int]], int]],
+        plan: Callable[[list[TunedAgent], int], Selection],
         *,
         retain_genotypes: bool,
-        on_stored: Callable[[], None] = lambda: None,
+        on_stored: Callable[[Selection], None] = lambda selection: None,
     ) -> None:
-        """The Competition's plan, in one transaction, before any offspring is made:
-        `plan(tuned agents, next serial)` gives (removed agent ids, offspring (serial, parent
-        id), the next free serial); the removed agents die (their genotypes pruned unless
-        retained), the offspring are planned. `on_stored` runs just before the commit."""
+        """The select stage: the Competition's plan, in one transaction, before any offspring is
+        made: `plan(tuned agents, next serial)` chooses it; the removed agents die (their
+        genotypes pruned unless retained), the offspring are planned. `on_stored` runs just
+        before the commit."""
         with self.write_run() as (session, population):
             connection = session.connection()
-            removed, offspring, next_serial = plan(
-                self.tuned(generation, connection), population.next_serial
+            selection = plan(self.tuned(generation, connection), population.next_serial)
+            values = self._store_selection(
+                connection, population, generation, selection, retain_genotypes
             )
-            _check_serials(population, next_serial)
-            self._kill(connection, generation, removed, retain_genotypes)
-            if offspring:
-                connection.execute(
-                    insert(_plan),
-                    [
-                        {
-                            "population_id": self.population_id,
-                            "generation": generation,
-                            "serial": serial,
-                            "parent_id": parent,
-                        }
-                        for serial, parent in offspring
-                    ],
-                )
-            self._advance(connection, next_serial=next_serial, stage="mutate")
-            on_stored()
+            self._advance(connection, **values)
+            on_stored(selection)
+
+    def _store_selection(
+        self,
+        connection: Connection,
+        population: Any,
+        generation: int,
+        selection: Selection,
+        retain_genotypes: bool,
+    ) -> dict[str, Any]:
+        """Kill the removed, plan the offspring; returns the run's row values that follow."""
+        _check_serials(population, selection.next_serial)
+        self._kill(connection, generation, selection.removed, retain_genotypes)
+        if selection.offspring:
+            connection.execute(
+                insert(_plan),
+                [
+                    {
+                        "population_id": self.population_id,
+                        "generation": generation,
+                        "serial": serial,
+                        "parent_id": parent,
+                    }
+                    for serial, parent in selection.offspring
+                ],
+            )
+        return {"next_serial": selection.next_serial, "stage": "mutate"}
 
     def reseed(
         self,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 from run_snapshot import snapshot
-from sqlalchemy import func, select
+from sqlalchemy import event, func, select
 
 from dxnn_db.analysis.check import check
 from dxnn_db.config import resolve
@@ -52,6 +52,31 @@ def test_same_seed_same_run_different_seed_different_run(store):
         Driver(store, name).run()
     _same_run(snapshot(store, "one"), snapshot(store, "two"))
     assert snapshot(store, "one")["stats"] != snapshot(store, "three")["stats"]
+
+
+def test_a_generation_is_three_write_transactions_and_no_read(store):
+    """From one generation's record to the next: the offspring (which also reads the agents
+    the next tuning starts from), the tuning write-back (which also reads what the decision
+    needs) and the record with the next selection."""
+    _start(store, "count", seed=7)
+    transactions = 0
+    counted: list[int] = []
+
+    def began(connection) -> None:
+        nonlocal transactions
+        transactions += 1
+
+    def on_event(e) -> None:
+        if e["event"] == "generation":
+            counted.append(transactions)
+
+    event.listen(store.engine, "begin", began)
+    try:
+        Driver(store, "count", on_event=on_event).run()
+    finally:
+        event.remove(store.engine, "begin", began)
+    assert len(counted) >= 3, "the run ended before a whole generation could be counted"
+    assert [b - a for a, b in zip(counted, counted[1:], strict=False)] == [3] * (len(counted) - 1)
 
 
 def test_the_number_of_workers_does_not_change_the_run(sqlite_store):
