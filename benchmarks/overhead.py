@@ -10,8 +10,11 @@ runs interleaved so that the machine's noise falls on both sides alike; medians 
    Target: DXNN <= 1.5x neat-python's.
 2. dpb-v: DXNN with CMA-ES tuning (the docs/benchmarks.md setting: population 2, BMM 100, sigma 2,
    popsize 6) beside the fixed-topology CMA-ES baseline of benchmarks/peers.py: run wall. Target
-   <= 2x. And DXNN's paper settings (rim): the loop's own cost per evaluation (wall minus the
-   time inside the scape's `evaluate`) against the mean episode. Target <= 0.5x. Both without
+   <= 2x; beside it, the evaluations each side performs and counts (DXNN: the lockstep rule),
+   and the wall per evaluation inside and outside the episodes (both run the same compiled
+   network and physics). And DXNN's paper settings (rim): the loop's own cost per evaluation
+   (wall minus the time inside the scape's `evaluate`) against the mean episode. Target <= 0.5x.
+   Both without
    the 625-start generalization score of the champion (option generalization = "none"), which
    the baseline does not compute; the run wall with it is shown too.
 3. workers: a dpb-nv batch with --workers 2 against --workers 1, beside the machine's ceiling
@@ -30,7 +33,7 @@ import sys
 import tempfile
 import time
 import uuid
-from contextlib import redirect_stdout
+from contextlib import contextmanager, redirect_stdout
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -63,7 +66,9 @@ def _scratch() -> str:
     return f"sqlite:///{Path(tempfile.mkdtemp()) / 'overhead.sqlite'}"
 
 
-def _row(label: str, ours: float, theirs: float, unit: str, target: str, ok: bool) -> None:
+def _row(
+    label: str, ours: float, theirs: float, unit: str = "", target: str = "-", ok: bool = True
+) -> None:
     ratio = ours / theirs if theirs else float("nan")
     print(
         f"  {label:<44}{ours:>12.4g}{theirs:>12.4g} {unit:<8}{ratio:>8.2f}x  target {target:<8}"
@@ -111,12 +116,11 @@ def xor_section(runs: int) -> None:
     )
 
 
-def _dpb_run(store, name: str, sets: list[str], seed: int, timed: bool):
-    """One DXNN run in this process, on the section's open store as a batch's runs share theirs:
-    (wall, evaluations performed, seconds inside evaluate)."""
+@contextmanager
+def _episodes_timed():
+    """Seconds inside the double pole's `evaluate` (the episodes), on both sides alike."""
     from dxnn_db.sims.dpb.scape import DoublePole
 
-    name, _ = new_population(store, "dpb-v", resolve("dpb-v", sets=sets), name=name, seed=seed)
     inside = [0.0]
     original = DoublePole.evaluate
 
@@ -127,14 +131,21 @@ def _dpb_run(store, name: str, sets: list[str], seed: int, timed: bool):
         finally:
             inside[0] += time.perf_counter() - started
 
-    if timed:
-        DoublePole.evaluate = evaluate
+    DoublePole.evaluate = evaluate
     try:
+        yield inside
+    finally:
+        DoublePole.evaluate = original
+
+
+def _dpb_run(store, name: str, sets: list[str], seed: int):
+    """One DXNN run in this process, on the section's open store as a batch's runs share theirs:
+    (wall, evaluations performed, seconds inside the episodes, evaluations counted)."""
+    name, _ = new_population(store, "dpb-v", resolve("dpb-v", sets=sets), name=name, seed=seed)
+    with _episodes_timed() as inside:
         started = time.perf_counter()
         summary = Driver(store, name).run()
         wall = time.perf_counter() - started
-    finally:
-        DoublePole.evaluate = original
     with store.read() as session:
         from sqlalchemy import text
 
@@ -148,53 +159,56 @@ def _dpb_run(store, name: str, sets: list[str], seed: int, timed: bool):
     return wall, performed, inside[0], summary.evaluations
 
 
-def dpb_section(runs: int) -> None:
-    store = open_store(_scratch())
-    walls, baseline, scored = [], [], []
-    performed_ours, performed_theirs = [], []
-    rim_overhead, rim_episode = [], []
-    for seed in range(1, runs + 1):
-        wall, performed, *_ = _dpb_run(store, f"cmaes-{seed}", CMAES_SETTING, seed, timed=False)
-        walls.append(wall)
-        performed_ours.append(performed)
-        wall, *_ = _dpb_run(store, f"cmaes-scored-{seed}", CMAES_SETTING[1:], seed, timed=False)
-        scored.append(wall)
+def _peer_run(seed: int) -> tuple[float, int, float]:
+    """The fixed-topology CMA-ES baseline: (wall, evaluations, seconds inside the episodes)."""
+    with _episodes_timed() as inside:
         started = time.perf_counter()
         peer = peers.cmaes_run("dpb-v", seed, 1, False, False, 1.0, None, peers.MAX_EVALUATIONS)
-        baseline.append(time.perf_counter() - started)
-        performed_theirs.append(peer.evaluations)
-        wall, performed, inside, _ = _dpb_run(store, f"rim-{seed}", [NO_SCORE], seed, timed=True)
-        rim_overhead.append((wall - inside) / performed)
-        rim_episode.append(inside / performed)
+        wall = time.perf_counter() - started
+    return wall, peer.evaluations, inside[0]
+
+
+def dpb_section(runs: int) -> None:
+    store = open_store(_scratch())
+    ours, theirs, scored, rim = [], [], [], []
+    for seed in range(1, runs + 1):
+        ours.append(_dpb_run(store, f"cmaes-{seed}", CMAES_SETTING, seed))
+        scored.append(_dpb_run(store, f"cmaes-scored-{seed}", CMAES_SETTING[1:], seed)[0])
+        theirs.append(_peer_run(seed))
+        rim.append(_dpb_run(store, f"rim-{seed}", [NO_SCORE], seed))
     store.dispose()
+
+    def median(rows, f):
+        return statistics.median(f(*row) for row in rows)
+
     _header(f"2. dpb-v, {runs} runs each (one process)", "DXNN", "baseline")
-    us, them = statistics.median(walls), statistics.median(baseline)
+    us, them = median(ours, lambda w, *_: w), median(theirs, lambda w, *_: w)
     _row("cmaes tuning vs fixed-topology CMA-ES, run wall", us, them, "s", "<= 2x", us <= 2 * them)
     _row(
         "  evaluations performed per run (median)",
-        statistics.median(performed_ours),
-        statistics.median(performed_theirs),
-        "",
-        "-",
-        True,
+        median(ours, lambda w, performed, *_: performed),
+        median(theirs, lambda w, evaluations, _: evaluations),
+    )
+    _row(
+        "  evaluations counted per run (median)",
+        median(ours, lambda *row: row[3]),
+        median(theirs, lambda w, evaluations, _: evaluations),
     )
     _row(
         "  wall per evaluation performed (median)",
-        1e6 * statistics.median(w / e for w, e in zip(walls, performed_ours, strict=True)),
-        1e6 * statistics.median(w / e for w, e in zip(baseline, performed_theirs, strict=True)),
+        median(ours, lambda w, performed, *_: 1e6 * w / performed),
+        median(theirs, lambda w, evaluations, _: 1e6 * w / evaluations),
         "us",
-        "-",
-        True,
     )
     _row(
-        "  run wall with the champion's generalization",
-        statistics.median(scored),
-        them,
-        "s",
-        "-",
-        True,
+        "    of which outside the episodes",
+        median(ours, lambda w, performed, inside, _: 1e6 * (w - inside) / performed),
+        median(theirs, lambda w, evaluations, inside: 1e6 * (w - inside) / evaluations),
+        "us",
     )
-    over, episode = statistics.median(rim_overhead), statistics.median(rim_episode)
+    _row("  run wall with the champion's generalization", statistics.median(scored), them, "s")
+    over = median(rim, lambda w, performed, inside, _: (w - inside) / performed)
+    episode = median(rim, lambda w, performed, inside, _: inside / performed)
     _row(
         "rim: loop cost vs mean episode, per evaluation",
         1e6 * over,

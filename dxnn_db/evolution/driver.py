@@ -252,8 +252,7 @@ class Driver:
 
     def _decide(self, population, tuned: list[TunedAgent]) -> Decision:
         """Count the generation (lockstep rule), choose its champion, decide whether the run
-        ends; the champion of a run that ends here gets its solution report, a run that goes on
-        its next selection (unless the population starts again: the select stage decides)."""
+        ends; the champion of a run that ends here gets its solution report."""
         generation = population.generation
         counts = [AgentCount(t.serial, t.evaluations, t.goal_evaluation) for t in tuned]
         counted = count_generation(counts, self.config.max_evaluations - population.evaluations)
@@ -268,22 +267,28 @@ class Driver:
             outcome = "max_generations"
         else:
             outcome = None
-        best_fitness = max(t.fitness for t in tuned)
-        selects = outcome is None and not self._stalled(generation, best_fitness)
         return Decision(
             evaluations=population.evaluations + counted.evaluations,
             champion=champion,
             solved=counted.solver is not None,
             outcome=outcome,
             report=self._solution_report(champion) if outcome else None,
-            selection=self._selection(tuned, population.next_serial) if selects else None,
         )
+
+    def _decide_and_select(self, population, tuned: list[TunedAgent]) -> Decision:
+        """`_decide`, and for a run that goes on its next selection, stored with the
+        generation's record (unless the population starts again: the select stage decides)."""
+        decision = self._decide(population, tuned)
+        best_fitness = max(t.fitness for t in tuned)
+        if decision.outcome or self._stalled(population.generation, best_fitness):
+            return decision
+        return replace(decision, selection=self._selection(tuned, population.next_serial))
 
     def _finish_generation(self, generation: int, read=None) -> tuple[str, int]:
         """Record the generation and, in the same transaction, the next selection."""
         finished = self.storage.finish_generation(
             generation,
-            self._decide,
+            self._decide_and_select,
             read=read,
             retain_genotypes=self.config.retain_dead_genotypes,
             on_selected=lambda selection: self._selected(generation, selection),
