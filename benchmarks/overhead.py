@@ -19,8 +19,8 @@ runs interleaved so that the machine's noise falls on both sides alike; medians 
    the baseline does not compute; the run wall with it is shown too.
 3. workers: a dpb-nv batch with --workers 2 against --workers 1, beside the machine's ceiling
    (two copies of a CPU-bound loop at once against one after the other). Target >= 1.6x.
-4. postgresql (with --postgres): the same dpb-nv batch on PostgreSQL against SQLite, one worker.
-   Target <= 1.3x.
+4. postgres (with --postgres): the same dpb-nv runs on PostgreSQL and on SQLite, one worker, one
+   run at a time on each in turn (which goes first alternates). Target <= 1.3x.
 5. list: `dxnn list` on a database of 500 populations, in process. Target <= 0.5 s.
 """
 
@@ -224,37 +224,28 @@ def _ceiling() -> float:
     return distributed.ceiling(6_000_000)
 
 
-def _batch_wall(url: str, runs: int, workers: int) -> tuple[float, int]:
-    """(wall, statements this process sent, BEGINs aside: psycopg sends them unseen)."""
-    from sqlalchemy import event
-
+def _batch_wall(url: str, runs: int, workers: int) -> float:
     store = open_store(url)
-    sent = [0]
-
-    def count(_connection, _cursor, statement, *_args) -> None:
-        sent[0] += not statement.startswith("BEGIN")
-
-    event.listen(store.engine, "before_cursor_execute", count)
     batch = experiments.Batch("dpb-nv", resolve("dpb-nv"), tuple(range(1, runs + 1)))
     started = time.perf_counter()
     experiments.run(store, batch, workers)
     wall = time.perf_counter() - started
     store.dispose()
-    return wall, sent[0]
+    return wall
 
 
-def workers_section(runs: int) -> tuple[float, int]:
+def workers_section(runs: int) -> None:
     ceiling = _ceiling()
-    one, statements = _batch_wall(_scratch(), runs, 1)
-    two, _ = _batch_wall(_scratch(), runs, 2)
+    one = _batch_wall(_scratch(), runs, 1)
+    two = _batch_wall(_scratch(), runs, 2)
     _header(f"3. dpb-nv batch of {runs} runs", "workers 1", "workers 2")
     _row("batch wall (speed-up = ratio)", one, two, "s", ">= 1.6x", one / two >= 1.6)
     print(f"  machine ceiling (2 CPU-bound loops at once vs one after the other): {ceiling:.2f}x")
-    return one, statements
 
 
-def postgres_section(runs: int, admin_url: str, sqlite: tuple[float, int] | None) -> None:
-    from sqlalchemy import create_engine, text
+def postgres_section(runs: int, admin_url: str) -> None:
+    """The same runs on both back ends, one run at a time, alternating which goes first."""
+    from sqlalchemy import create_engine, event, text
     from sqlalchemy.engine import make_url
 
     url = make_url(admin_url).set(drivername="postgresql+psycopg")
@@ -262,15 +253,32 @@ def postgres_section(runs: int, admin_url: str, sqlite: tuple[float, int] | None
     name = f"dxnn_overhead_{uuid.uuid4().hex[:8]}"
     with admin.connect() as connection:
         connection.execute(text(f'CREATE DATABASE "{name}"'))
+    stores = {
+        "postgresql": open_store(url.set(database=name).render_as_string(hide_password=False)),
+        "sqlite": open_store(_scratch()),
+    }
+    walls = {backend: 0.0 for backend in stores}
+    sent = {backend: 0 for backend in stores}
+    for backend, store in stores.items():
+
+        def count(_connection, _cursor, statement, *_args, backend=backend) -> None:
+            sent[backend] += not statement.startswith("BEGIN")  # psycopg's BEGINs go unseen
+
+        event.listen(store.engine, "before_cursor_execute", count)
     try:
-        pg, pg_sent = _batch_wall(
-            url.set(database=name).render_as_string(hide_password=False), runs, 1
-        )
-        lite, lite_sent = sqlite if sqlite is not None else _batch_wall(_scratch(), runs, 1)
-        _header(f"4. dpb-nv batch of {runs} runs, one worker", "PostgreSQL", "SQLite")
-        _row("batch wall", pg, lite, "s", "<= 1.3x", pg <= 1.3 * lite)
-        _row("  statements per run (BEGINs aside)", pg_sent / runs, lite_sent / runs, "", "-", True)
+        for seed in range(1, runs + 1):
+            for backend in sorted(stores, reverse=seed % 2 == 0):
+                batch = experiments.Batch("dpb-nv", resolve("dpb-nv"), (seed,))
+                started = time.perf_counter()
+                experiments.run(stores[backend], batch, 1)
+                walls[backend] += time.perf_counter() - started
+        pg, lite = walls["postgresql"], walls["sqlite"]
+        _header(f"4. dpb-nv, {runs} runs on each back end, alternating", "PostgreSQL", "SQLite")
+        _row("wall of all runs", pg, lite, "s", "<= 1.3x", pg <= 1.3 * lite)
+        _row("  statements per run", sent["postgresql"] / runs, sent["sqlite"] / runs)
     finally:
+        for store in stores.values():
+            store.dispose()
         with admin.connect() as connection:
             connection.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
         admin.dispose()
@@ -308,9 +316,10 @@ def main() -> None:
         xor_section(args.runs)
     if "dpb" not in args.skip:
         dpb_section(args.runs)
-    sqlite = workers_section(args.runs) if "workers" not in args.skip else None
+    if "workers" not in args.skip:
+        workers_section(args.runs)
     if args.postgres and "postgres" not in args.skip:
-        postgres_section(args.runs, args.postgres, sqlite)
+        postgres_section(args.runs, args.postgres)
     if "list" not in args.skip:
         list_section()
 

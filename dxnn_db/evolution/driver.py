@@ -10,9 +10,10 @@ process.
 - tune: the living agents without a tuning row for this generation (read by the mutate stage's
   transaction that made them, or after a resume in a read of their own) are compiled, tuned in
   memory (in a pool of worker processes started once per run, when asked) and written back in
-  batches; the last batch's transaction also reads what the generation's decision needs. The
-  decision counts the generation (lockstep rule), chooses the champion, measures a solution (e.g.
-  the double pole generalization) and plans the next selection; one transaction records it all.
+  batches. The decision counts the generation (lockstep rule), chooses the champion and plans the
+  next selection; it is recorded in the transaction of the last batch — or, when the run ends
+  and the champion's solution is measured first (e.g. the double pole generalization), in a
+  transaction of its own after it, outside any lock.
 - select: the Competition plan (removed agents die, offspring are planned with their serials)
   is stored with the generation's record; this stage of its own remains for a population that
   starts again (stall_generations) and for runs resumed from older versions.
@@ -20,7 +21,7 @@ process.
   genotypes, and one transaction clones every planned offspring and writes the phases' edits in
   a few batched statements; then the generation advances.
 
-A generation is three write transactions and no read (tests/evolution/test_driver.py).
+A generation is two write transactions and no read (tests/evolution/test_driver.py).
 """
 
 from __future__ import annotations
@@ -181,8 +182,9 @@ class Driver:
             if full and done < len(jobs):  # the last batch goes with the generation's read
                 self._write_back(generation, batch)
                 batch, flushed = [], time.monotonic()
-        read = self._write_back(generation, batch, last=True) if batch else None
-        return self._finish_generation(generation, read)
+        if not batch:  # nothing was left to tune (a resumed run)
+            return self._finish_generation(generation)
+        return self._finish_generation(generation, *self._write_last(generation, batch))
 
     def _tune_by_queue(self, generation: int) -> tuple[str, int]:
         """The agents go out as jobs; workers load, tune and write them (evolution/queue)."""
@@ -220,16 +222,27 @@ class Driver:
             )
         return {a: self._genomes[a] for a in agents}
 
-    def _write_back(self, generation: int, batch: list, *, last: bool = False):
-        """Write a batch of tuning results; the last returns what the generation's decision
-        reads (storage.write_last_tunings)."""
-        writes = [write for _, write in batch]
-        read = None
-        if last:
-            written, read = self.storage.write_last_tunings(generation, writes)
-        else:
-            written = self.storage.write_tunings(generation, writes)
-        for write in written:  # the rows now hold the tuned values
+    def _write_back(self, generation: int, batch: list) -> None:
+        self._written(self.storage.write_tunings(generation, [write for _, write in batch]))
+        self._tuned(generation, batch)
+
+    def _write_last(self, generation: int, batch: list):
+        """The stage's last batch, with the generation's record when it can be decided at once;
+        returns (recorded, read) as storage.write_last_tunings. Its "tuned" events follow the
+        commit, as every batch's do (so they come after the "selected" event of that record)."""
+        finished = self.storage.write_last_tunings(
+            generation,
+            [write for _, write in batch],
+            self._decide_now,
+            on_written=self._written,
+            retain_genotypes=self.config.retain_dead_genotypes,
+            on_selected=lambda selection: self._selected(generation, selection),
+        )
+        self._tuned(generation, batch)
+        return finished
+
+    def _written(self, writes: list[TuningWrite]) -> None:
+        for write in writes:  # the rows now hold the tuned values
             core_id, genome = self._genomes[write.agent_id]
             self._genomes[write.agent_id] = (
                 core_id,
@@ -237,6 +250,8 @@ class Driver:
                     write.synapse_weights, write.neuron_bias, write.neuron_parameters
                 ),
             )
+
+    def _tuned(self, generation: int, batch: list) -> None:
         for result, _ in batch:
             self._emit(
                 {
@@ -248,11 +263,17 @@ class Driver:
                     "goal": result.goal_evaluation is not None,
                 }
             )
-        return read
 
     def _decide(self, population, tuned: list[TunedAgent]) -> Decision:
         """Count the generation (lockstep rule), choose its champion, decide whether the run
         ends; the champion of a run that ends here gets its solution report."""
+        decision = self._count(population, tuned)
+        if decision.outcome:
+            return replace(decision, report=self._solution_report(decision.champion))
+        return decision
+
+    def _count(self, population, tuned: list[TunedAgent]) -> Decision:
+        """`_decide` without the solution report (what can be decided inside a transaction)."""
         generation = population.generation
         counts = [AgentCount(t.serial, t.evaluations, t.goal_evaluation) for t in tuned]
         counted = count_generation(counts, self.config.max_evaluations - population.evaluations)
@@ -272,21 +293,31 @@ class Driver:
             champion=champion,
             solved=counted.solver is not None,
             outcome=outcome,
-            report=self._solution_report(champion) if outcome else None,
         )
 
+    def _decide_now(self, population, tuned: list[TunedAgent]) -> Decision | None:
+        """The decision of a run that goes on, with its next selection (stored with the
+        generation's record, in the transaction of the last tuning results); None for a run that
+        ends here: its champion's report is measured outside any transaction."""
+        decision = self._count(population, tuned)
+        return None if decision.outcome else self._and_selection(decision, population, tuned)
+
     def _decide_and_select(self, population, tuned: list[TunedAgent]) -> Decision:
-        """`_decide`, and for a run that goes on its next selection, stored with the
-        generation's record (unless the population starts again: the select stage decides)."""
+        """`_decide`, and for a run that goes on its next selection."""
         decision = self._decide(population, tuned)
-        best_fitness = max(t.fitness for t in tuned)
-        if decision.outcome or self._stalled(population.generation, best_fitness):
+        return decision if decision.outcome else self._and_selection(decision, population, tuned)
+
+    def _and_selection(self, decision: Decision, population, tuned: list[TunedAgent]) -> Decision:
+        """With the next selection, unless the population starts again (the select stage does
+        that)."""
+        if self._stalled(population.generation, max(t.fitness for t in tuned)):
             return decision
         return replace(decision, selection=self._selection(tuned, population.next_serial))
 
-    def _finish_generation(self, generation: int, read=None) -> tuple[str, int]:
-        """Record the generation and, in the same transaction, the next selection."""
-        finished = self.storage.finish_generation(
+    def _finish_generation(self, generation: int, recorded=None, read=None) -> tuple[str, int]:
+        """Record the generation (with the next selection), unless the last tuning results'
+        transaction did (`recorded`); `read`: what that transaction read."""
+        finished = recorded or self.storage.finish_generation(
             generation,
             self._decide_and_select,
             read=read,

@@ -462,15 +462,33 @@ class RunStorage:
             return self.tunings_in(session.connection(), generation, results)
 
     def write_last_tunings(
-        self, generation: int, results: Sequence[TuningWrite]
-    ) -> tuple[list[TuningWrite], tuple[Any, list[TunedAgent]]]:
-        """`write_tunings` for a stage's last batch, and in the same transaction what the
-        generation's decision reads (`finish_generation`'s `read`): the run's row and every tuned
-        agent."""
+        self,
+        generation: int,
+        results: Sequence[TuningWrite],
+        decide_now: Callable[[Any, list[TunedAgent]], Decision | None],
+        *,
+        on_written: Callable[[list[TuningWrite]], None],
+        retain_genotypes: bool = False,
+        on_selected: Callable[[Selection], None] = lambda selection: None,
+    ) -> tuple[tuple[dict[str, Any], Decision] | None, tuple[Any, list[TunedAgent]]]:
+        """`write_tunings` for a stage's last batch (`on_written(written)` follows it), and in
+        the same transaction what the generation's decision reads: the run's row and every tuned
+        agent. When `decide_now(row, tuned agents)` decides (None: it has something slow to
+        measure first, and `finish_generation` records it later, from this read), the generation
+        is recorded here too, as `finish_generation` records it. Returns ((stat, decision) if
+        recorded, the read)."""
         with self.write_run() as (session, population):
             connection = session.connection()
-            written = self.tunings_in(connection, generation, results)
-            return written, (population, self.tuned(generation, connection))
+            on_written(self.tunings_in(connection, generation, results))
+            tuned = self.tuned(generation, connection)
+            recorded = None
+            if population.stage == "tune" and population.generation == generation:
+                decision = decide_now(population, tuned)
+                if decision is not None:
+                    recorded = self._record(
+                        connection, population, tuned, decision, retain_genotypes, on_selected
+                    )
+            return recorded, (population, tuned)
 
     def tunings_in(
         self, connection: Connection, generation: int, results: Sequence[TuningWrite]
@@ -547,54 +565,68 @@ class RunStorage:
             return None
         decision = decide(population, tuned)
         with self.write_run() as (session, population):
-            connection = session.connection()
             if population.stage != "tune" or population.generation != generation:
                 return None
-            fitness = [t.fitness for t in tuned]
-            stat = {
-                "population_id": self.population_id,
-                "generation": generation,
-                "evaluations": decision.evaluations,
-                "population_size": len(tuned),
-                "best_fitness": max(fitness),
-                "mean_fitness": statistics.fmean(fitness),
-                "min_fitness": min(fitness),
-                "mean_neurons": statistics.fmean(t.neurons for t in tuned),
-                "diversity": len({t.fingerprint for t in tuned}),
-                "champion_serial": decision.champion.serial,
-                "solved": decision.solved,
-                "wall_time": sum(t.wall_time for t in tuned),
-                "created_at": utcnow(),
-            }
-            connection.execute(insert(_stat), stat)
-            if decision.report is not None:
-                stored = connection.execute(
-                    select(_tuning.c.champion_test).where(
-                        _tuning.c.agent_id == decision.champion.agent_id,
-                        _tuning.c.generation == generation,
-                    )
-                ).scalar_one()
-                connection.execute(
-                    _SET_TEST,
-                    {
-                        "agent": decision.champion.agent_id,
-                        "g": generation,
-                        "test": {**(stored or {}), **decision.report},
-                    },
+            return self._record(
+                session.connection(), population, tuned, decision, retain_genotypes, on_selected
+            )
+
+    def _record(
+        self,
+        connection: Connection,
+        population: Any,
+        tuned: list[TunedAgent],
+        decision: Decision,
+        retain_genotypes: bool,
+        on_selected: Callable[[Selection], None],
+    ) -> tuple[dict[str, Any], Decision]:
+        """The generation's record (see `finish_generation`), in the caller's transaction."""
+        generation = population.generation
+        fitness = [t.fitness for t in tuned]
+        stat = {
+            "population_id": self.population_id,
+            "generation": generation,
+            "evaluations": decision.evaluations,
+            "population_size": len(tuned),
+            "best_fitness": max(fitness),
+            "mean_fitness": statistics.fmean(fitness),
+            "min_fitness": min(fitness),
+            "mean_neurons": statistics.fmean(t.neurons for t in tuned),
+            "diversity": len({t.fingerprint for t in tuned}),
+            "champion_serial": decision.champion.serial,
+            "solved": decision.solved,
+            "wall_time": sum(t.wall_time for t in tuned),
+            "created_at": utcnow(),
+        }
+        connection.execute(insert(_stat), stat)
+        if decision.report is not None:
+            stored = connection.execute(
+                select(_tuning.c.champion_test).where(
+                    _tuning.c.agent_id == decision.champion.agent_id,
+                    _tuning.c.generation == generation,
                 )
-            values = {"evaluations": decision.evaluations, "outcome": decision.outcome}
-            values["champion_serial"] = decision.champion.serial
-            if decision.outcome:
-                values["stage"] = "done"
-            elif decision.selection is not None:
-                values |= self._store_selection(
-                    connection, population, generation, decision.selection, retain_genotypes
-                )
-                on_selected(decision.selection)
-            else:
-                values["stage"] = "select"
-            self._advance(connection, **values)
-            return stat, decision
+            ).scalar_one()
+            connection.execute(
+                _SET_TEST,
+                {
+                    "agent": decision.champion.agent_id,
+                    "g": generation,
+                    "test": {**(stored or {}), **decision.report},
+                },
+            )
+        values = {"evaluations": decision.evaluations, "outcome": decision.outcome}
+        values["champion_serial"] = decision.champion.serial
+        if decision.outcome:
+            values["stage"] = "done"
+        elif decision.selection is not None:
+            values |= self._store_selection(
+                connection, population, generation, decision.selection, retain_genotypes
+            )
+            on_selected(decision.selection)
+        else:
+            values["stage"] = "select"
+        self._advance(connection, **values)
+        return stat, decision
 
     def select(
         self,

@@ -54,10 +54,10 @@ def test_same_seed_same_run_different_seed_different_run(store):
     assert snapshot(store, "one")["stats"] != snapshot(store, "three")["stats"]
 
 
-def test_a_generation_is_three_write_transactions_and_no_read(store):
-    """From one generation's record to the next: the offspring (which also reads the agents
-    the next tuning starts from), the tuning write-back (which also reads what the decision
-    needs) and the record with the next selection."""
+def test_a_generation_is_two_write_transactions_and_no_read(store):
+    """From one generation's record to the next that goes on: the offspring (which also reads
+    the agents the next tuning starts from), and the tuning write-back, whose last batch also
+    records the generation with the next selection."""
     _start(store, "count", seed=7)
     transactions = 0
     counted: list[int] = []
@@ -76,7 +76,9 @@ def test_a_generation_is_three_write_transactions_and_no_read(store):
     finally:
         event.remove(store.engine, "begin", began)
     assert len(counted) >= 3, "the run ended before a whole generation could be counted"
-    assert [b - a for a, b in zip(counted, counted[1:], strict=False)] == [3] * (len(counted) - 1)
+    between = [b - a for a, b in zip(counted, counted[1:], strict=False)]
+    # The last generation's record is its own transaction: the run ends with a solution report.
+    assert between[:-1] == [2] * (len(between) - 1) and between[-1] == 3, between
 
 
 def test_the_number_of_workers_does_not_change_the_run(sqlite_store):
