@@ -42,6 +42,7 @@ from ..models.storage import (
     Decision,
     RunStorage,
     Selection,
+    StoredRun,
     TunedAgent,
     TuningWrite,
     stored_run,
@@ -88,6 +89,7 @@ class Driver:
         workers: int = 1,
         executor: str = "local",
         on_event: Callable[[Event], None] | None = None,
+        stored: StoredRun | None = None,
     ):
         self.store = store
         self.name = name
@@ -96,7 +98,7 @@ class Driver:
         # processes anywhere do, through the job queue in the database (evolution/queue).
         self.executor = executor
         self.on_event = on_event or (lambda event: None)
-        run = stored_run(store, name)
+        run = stored or stored_run(store, name)
         self.population_id, self.scape, self.seed = run.population_id, run.scape, run.seed
         self.config: Config = run.config
         self.lease = Lease(store, self.population_id, name)
@@ -126,7 +128,7 @@ class Driver:
             else:
                 pool = None
             with pool or _InlinePool() as self._pool:
-                population = self.storage.population()
+                population = self.lease.row or self.storage.population()
                 stage, generation = population.stage, population.generation
                 stages = {"tune": self.tune, "select": self.select, "mutate": self.mutate}
                 while stage != "done":  # each stage says where the run goes next
@@ -148,11 +150,9 @@ class Driver:
             with self.storage.read() as connection:
                 population = self.storage.population(connection)
                 self.storage.check_holder(population)  # after a take-over: stop before any work
-                ready = (
-                    generation,
-                    population.evaluations,
-                    self.storage.pending(generation, connection),
-                )
+                pending = self.storage.pending(generation, connection)
+                self._genotypes([a for a, _ in pending], connection)  # in this read
+                ready = generation, population.evaluations, pending
         _, evaluations, pending = ready
         budget = self.config.max_evaluations - evaluations
         genomes = self._genotypes([a for a, _ in pending])
@@ -474,8 +474,9 @@ class Driver:
     # --- results -------------------------------------------------------------------------------
 
     def summary(self) -> Summary:
-        population = self.storage.population()
-        champion = self.storage.champion_row()
+        with self.storage.read() as connection:
+            population = self.storage.population(connection)
+            champion = self.storage.champion_row(connection)
         return Summary(
             name=self.name,
             outcome=population.outcome or population.stage,

@@ -13,6 +13,7 @@ import os
 import secrets
 import socket
 import threading
+from typing import Any
 
 from sqlalchemy import select, update
 
@@ -60,6 +61,7 @@ class Lease:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.lost: LeaseLost | None = None
+        self.row: Any = None  # the run's row as `acquire` left it, where the database returns it
 
     def _row(self, connection):
         return connection.execute(
@@ -87,7 +89,9 @@ class Lease:
                     lease_epoch=self.fence.epoch,
                 )
             )
-            RunStorage(self.store, self.population_id, self.fence).check_fence(connection)
+            self.row = RunStorage(self.store, self.population_id, self.fence).check_fence(
+                connection
+            )
         self._thread = threading.Thread(target=self._beat, name="dxnn-lease", daemon=True)
         self._thread.start()
         return self.fence

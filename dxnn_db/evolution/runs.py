@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ..models.storage import find_population
+from ..models.storage import stored_run
 from ..sims.registry import scape_spec
 from ..store import Store
 
@@ -13,10 +13,9 @@ from ..store import Store
 def make_driver(
     store: Store, name: str, *, workers: int = 1, on_event: Callable[[dict], None] | None = None
 ):
-    with store.read() as session:
-        scape = find_population(session, name).scape
-    if scape_spec(scape).driver == "steady":
+    stored = stored_run(store, name)
+    if scape_spec(stored.scape).driver == "steady":
         from .steady import SteadyDriver as Driver
     else:
         from .driver import Driver
-    return Driver(store, name, workers=workers, on_event=on_event)
+    return Driver(store, name, workers=workers, on_event=on_event, stored=stored)

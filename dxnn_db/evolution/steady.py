@@ -39,7 +39,7 @@ import numpy as np
 from ..config import Config
 from ..genotype import Genotype
 from ..models.convert import fingerprint_of, load_genotypes
-from ..models.storage import TuningWrite, stored_run
+from ..models.storage import StoredRun, TuningWrite, stored_run
 from ..models.world_storage import WorldStorage
 from ..mutators.clone import clone_offspring
 from ..mutators.phase import plan_mutation, write_mutations
@@ -108,12 +108,13 @@ class SteadyDriver:
         workers: int = 1,
         on_event: Callable[[Event], None] | None = None,
         read_only: bool = False,
+        stored: StoredRun | None = None,
     ):
         self.store = store
         self.name = name
         self.read_only = read_only
         self.on_event = on_event or (lambda event: None)
-        run = stored_run(store, name)
+        run = stored or stored_run(store, name)
         self.population_id, self.scape, self.seed = run.population_id, run.scape, run.seed
         self.config: Config = run.config
         self.spec = scape_spec(self.scape)

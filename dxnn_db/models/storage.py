@@ -743,21 +743,17 @@ class RunStorage:
             .values(**values, updated_at=utcnow())
         )
 
-    def champion_row(self) -> Any:
-        """(serial, fitness, neuron_count) of the recorded champion, or None."""
-        with self.store.read() as session:
-            return (
-                session.connection()
-                .execute(
-                    select(_agent.c.id, _agent.c.serial, _agent.c.fitness, _agent.c.neuron_count)
-                    .join(_population, _population.c.id == _agent.c.population_id)
-                    .where(
-                        _population.c.id == self.population_id,
-                        _agent.c.serial == _population.c.champion_serial,
-                    )
-                )
-                .one_or_none()
+    def champion_row(self, connection: Connection | None = None) -> Any:
+        """(id, serial, fitness, neuron_count) of the recorded champion, or None."""
+        query = (
+            select(_agent.c.id, _agent.c.serial, _agent.c.fitness, _agent.c.neuron_count)
+            .join(_population, _population.c.id == _agent.c.population_id)
+            .where(
+                _population.c.id == bindparam("p"),
+                _agent.c.serial == _population.c.champion_serial,
             )
+        )
+        return next(iter(self._reading(connection, query, {"p": self.population_id})), None)
 
 
 def _check_serials(population: Any, next_serial: int) -> None:
