@@ -8,8 +8,9 @@ DXNN rows are batches of `dxnn bench dpb` (recorded in --db, so a second call re
 - "rim (paper settings)": the scape's defaults (population 10, BaseMaxMistakes 10 / 20);
 - each entry of TUNED below: a documented configuration (the issue allows any population size and
   BaseMaxMistakes) found by the measurements in docs/benchmarks.md;
-- "restart when stalled": the named options of docs/algorithm.md ("Beyond the paper: spending
-  fewer evaluations"), chosen on seeds 1001-1100 and reported on 2001-2100 (`--seed 2001`).
+- "restart when stalled" (and "the same, DXNN2's perturbation"): the named options of
+  docs/algorithm.md ("Beyond the paper: spending fewer evaluations"), chosen on seeds 1001-1100
+  and reported on 2001-2100 (`--seed 2001`).
 Under each table: how many neurons the DXNN solutions have.
 Peers (benchmarks/peers.py): CMA-ES on a fixed minimal network (--runs runs), and neat-python
 (--neat-runs runs: slow, so fewer).
@@ -74,6 +75,7 @@ TUNED = {
             "cmaes_sigma=0.5",
         ],
         "restart when stalled (BMM 5; 5 generations, 5%)": RESTART,
+        "the same, DXNN2's perturbation": [*RESTART, "perturbation=dxnn2"],
     },
     "dpb-nv-damped": {
         "rim, BaseMaxMistakes 20 (paper)": [],
@@ -99,6 +101,12 @@ TUNED = {
             *RESTART,
             "scape.champion_test=every",
             "max_generations=300",
+        ],
+        "the same, DXNN2's perturbation": [
+            *RESTART,
+            "scape.champion_test=every",
+            "max_generations=300",
+            "perturbation=dxnn2",
         ],
     },
 }

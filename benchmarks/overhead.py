@@ -266,6 +266,9 @@ def postgres_section(runs: int, admin_url: str) -> None:
 
         event.listen(store.engine, "before_cursor_execute", count)
     try:
+        # Untimed: the first run of a process loads the compiled kernels.
+        experiments.run(stores["sqlite"], experiments.Batch("dpb-nv", resolve("dpb-nv"), (0,)), 1)
+        sent["sqlite"] = 0
         for seed in range(1, runs + 1):
             for backend in sorted(stores, reverse=seed % 2 == 0):
                 batch = experiments.Batch("dpb-nv", resolve("dpb-nv"), (seed,))

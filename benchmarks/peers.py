@@ -1,6 +1,6 @@
 """Peers on dxnn_db's double-pole simulator: CMA-ES on a fixed network, and neat-python 2.0.
 
-    python benchmarks/peers.py --task dpb-v|dpb-nv [--runs 30] [--workers 2]
+    python benchmarks/peers.py --task dpb-v|dpb-nv [--runs 30] [--seed 1] [--workers 2]
         [--method cmaes|neat|all] [--neat-runs N] [--format table|json]
         [--neurons K] [--recurrent yes|no] [--bias yes|no] [--sigma0 1.0] [--popsize N]
 
@@ -340,6 +340,7 @@ def main() -> None:
     yes_no = {"yes": True, "no": False}
     parser.add_argument("--task", choices=TASKS, required=True)
     parser.add_argument("--runs", type=int, default=30)
+    parser.add_argument("--seed", type=int, default=1, help="seed of the first run")
     parser.add_argument("--neat-runs", type=int, help="NEAT runs (default: --runs)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--method", choices=("cmaes", "neat", "all"), default="cmaes")
@@ -364,6 +365,7 @@ def main() -> None:
         sigma0=args.sigma0,
         popsize=args.popsize,
         max_evaluations=args.max_evaluations,
+        first_seed=args.seed,
     )
     if args.format == "json":
         print(json.dumps(rows, indent=2))

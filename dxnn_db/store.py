@@ -96,10 +96,10 @@ def make_engine(url: str, mode: str = CREATE) -> Engine:
             engine = create_engine(
                 parsed, connect_args={"options": "-c default_transaction_read_only=on"}
             )
-            _ping_when_idle(engine)
+            _configure_postgresql(engine, parsed)
         else:
             engine = create_engine(parsed)
-            _ping_when_idle(engine)
+            _configure_postgresql(engine, parsed)
     except NoSuchModuleError:
         raise UserError(f"no driver for {_masked(parsed)}: {_URL_HINT}") from None
     except ModuleNotFoundError as err:
@@ -107,6 +107,19 @@ def make_engine(url: str, mode: str = CREATE) -> Engine:
             f"the PostgreSQL driver is not installed ({err.name}): pip install 'dxnn_db[postgres]'"
         ) from None
     return engine
+
+
+def _configure_postgresql(engine: Engine, url: URL) -> None:
+    _ping_when_idle(engine)
+    if "prepare_threshold" in url.query:  # the user's choice (a psycopg connection parameter)
+        return
+
+    @event.listens_for(engine, "connect")
+    def _prepare_at_once(dbapi_connection, _record) -> None:
+        # The loop repeats a few hundred statements: planned once each on the server instead of
+        # from their sixth execution (psycopg's default), ~8% of a dpb-nv run's wall there.
+        dbapi_connection.prepare_threshold = 0
+        dbapi_connection.prepared_max = 500
 
 
 def _ping_when_idle(engine: Engine) -> None:

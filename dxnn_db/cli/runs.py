@@ -370,6 +370,12 @@ def resume(
 
         raise UserError("--recompute goes with new limits: --max-evaluations or --max-generations")
     elif stage == "done":
+        if progress == "jsonl":  # the event the run ended with: a jsonl reader sees only JSON
+            from ..evolution.runs import make_driver
+
+            summary = make_driver(store, name).summary()
+            click.echo(json.dumps({"population": name, "event": "done", **summary.__dict__}))
+            return
         click.echo(
             f"population {name} is finished ({outcome}); `dxnn status {name}{db}`; give it "
             f"more with `dxnn resume {name}{db} --max-evaluations N --max-generations G`"

@@ -58,7 +58,8 @@ def upgrade() -> None:
     bind.execute(sa.text(f"SELECT set_config('search_path', '{SCHEMA}', true)"))
     # The whole script in one call on the same connection and transaction; with no parameters
     # psycopg sends it as it is (its '%' are not placeholders).
-    bind.connection.driver_connection.execute(SchemaManager.get_schema())
+    # Several commands in one string: never a prepared statement (the store prepares at once).
+    bind.connection.driver_connection.execute(SchemaManager.get_schema(), prepare=False)
     bind.execute(sa.text("SELECT set_config('search_path', :p, true)"), {"p": previous})
 
 

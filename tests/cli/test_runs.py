@@ -50,6 +50,11 @@ def test_status_list_and_resume_of_a_finished_run(dxnn, sqlite_url):
     assert [r["name"] for r in rows] == ["mine"] and rows[0]["running"] is None
     resumed = dxnn("resume", "mine", "--db", sqlite_url)
     assert resumed.returncode == 0 and "is finished" in resumed.stdout
+    jsonl = dxnn("resume", "mine", "--progress", "jsonl", "--db", sqlite_url)
+    [line] = jsonl.stdout.splitlines()  # only JSON, for a jsonl reader: the run's final event
+    done = json.loads(line)
+    assert done["event"] == "done" and done["population"] == "mine"
+    assert done["outcome"] == rows[0]["outcome"] and done["evaluations"] == rows[0]["evaluations"]
     table = dxnn("status", "mine", "--db", sqlite_url)
     assert table.returncode == 0 and "configuration: population_size=6" in table.stdout
 
