@@ -79,6 +79,10 @@ def main(argv: list[str] | None = None) -> int:
             code = cli.invoke(context)
     except click.exceptions.Exit as exit_:  # --help, --version, ctx.exit(N)
         return exit_.exit_code
+    except SystemExit as exit_:  # a run that said how it was interrupted (cli/runs.py)
+        if isinstance(exit_.code, int) and exit_.code > 128:
+            _interrupt_handled()
+        raise
     except BrokenPipeError:  # `dxnn sql … | head`: the reader left; nothing more to say
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # so the interpreter's final flush cannot fail
@@ -100,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
             f"interrupted{what}; nothing committed is lost: the same command again continues",
             err=True,
         )
+        _interrupt_handled()
         return status
     except Exception as err:
         fault = _fault(err)
@@ -107,6 +112,14 @@ def main(argv: list[str] | None = None) -> int:
             raise
         return _error(fault, 3)
     return code if isinstance(code, int) else 0
+
+
+def _interrupt_handled() -> None:
+    """Make the interpreter forget the interrupt we handled. CPython remembers a
+    KeyboardInterrupt that left code run by exec() of a string (SQLAlchemy, dataclasses and numba
+    generate code that way) and, at exit, kills the process with SIGINT instead of exiting with
+    our status; the next exec() of a string clears that memory."""
+    exec("pass")  # noqa: S102 - a constant string: see above
 
 
 def _error(err: Exception, status: int) -> int:

@@ -20,6 +20,7 @@ import signal
 import sqlite3
 import subprocess
 import sys
+import textwrap
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -578,6 +579,42 @@ def test_ctrl_c_at_a_terminal_reaches_the_helpers_too_and_is_one_line(
         pytest.fail(f"the run ended before the interrupt: {result.stderr}")
     _one_line(result, 130, "interrupted")
     _resumed_as_uninterrupted(dxnn_inprocess, sqlite_url, reference)
+
+
+# What the commands raise when interrupted inside code that exec() made from a string.
+_INTERRUPTED_IN_EXEC = {
+    "command": 'exec("raise KeyboardInterrupt")',  # main() says it, exit 130
+    "run": (  # cli/runs.py says it and raises SystemExit(130)
+        'try:\n    exec("raise KeyboardInterrupt")\nexcept KeyboardInterrupt:\n'
+        "    raise SystemExit(130)"
+    ),
+}
+
+
+@pytest.mark.parametrize("where", sorted(_INTERRUPTED_IN_EXEC))
+def test_an_interrupt_handled_after_generated_code_still_exits_130(tmp_path, where):
+    """CPython kills a `python -m` process with SIGINT at exit (status -2) when a
+    KeyboardInterrupt left code run by exec() of a string, even once handled; SQLAlchemy,
+    dataclasses and numba generate code that way, so a Ctrl-C landing there (the test above,
+    under load, 1 run in 4) lost the 130."""
+    body = textwrap.indent(_INTERRUPTED_IN_EXEC[where], "    ")
+    (tmp_path / "interrupted").mkdir()
+    (tmp_path / "interrupted" / "__main__.py").write_text(
+        "\n".join(
+            [
+                "import sys",
+                "from dxnn_db.cli import main as m",
+                f"def invoke(context):\n{body}",
+                "m.cli.invoke = invoke",
+                'sys.exit(m.main(["list"]))',
+            ]
+        )
+    )
+    result = subprocess.run(
+        [sys.executable, "-m", "interrupted"], cwd=tmp_path, capture_output=True, text=True
+    )
+    assert result.returncode == 130, result
+    assert "Traceback" not in result.stderr
 
 
 BENCH = ["bench", "dpb", "--task", "dpb-nv", "--runs", "2", "--seed", "4"]
