@@ -92,14 +92,12 @@ def make_engine(url: str, mode: str = CREATE) -> Engine:
             else:
                 engine = create_engine(parsed)
             _configure_sqlite(engine, read_only=mode == READ)
-        elif mode == READ:  # the server refuses any write a reading command might attempt
-            engine = create_engine(
-                parsed, connect_args={"options": "-c default_transaction_read_only=on"}
-            )
-            _configure_postgresql(engine, parsed)
         else:
-            engine = create_engine(parsed)
-            _configure_postgresql(engine, parsed)
+            parsed, threshold = _prepare_threshold(parsed)
+            # READ: the server refuses any write a reading command might attempt.
+            read_only = {"options": "-c default_transaction_read_only=on"} if mode == READ else {}
+            engine = create_engine(parsed, connect_args=read_only)
+            _configure_postgresql(engine, threshold)
     except NoSuchModuleError:
         raise UserError(f"no driver for {_masked(parsed)}: {_URL_HINT}") from None
     except ModuleNotFoundError as err:
@@ -109,16 +107,33 @@ def make_engine(url: str, mode: str = CREATE) -> Engine:
     return engine
 
 
-def _configure_postgresql(engine: Engine, url: URL) -> None:
+def _prepare_threshold(url: URL) -> tuple[URL, int | None]:
+    """The URL without its `prepare_threshold` query parameter, and the value: psycopg prepares a
+    statement at this execution (0: at once, the default here; `none`: never, e.g. behind a
+    pooler that cannot keep prepared statements)."""
+    given = url.query.get("prepare_threshold")
+    if given is None:
+        return url, 0
+    url = url.difference_update_query(["prepare_threshold"])
+    value = given[-1] if isinstance(given, tuple) else given
+    if value.lower() == "none":
+        return url, None
+    if not value.isdigit():
+        raise UserError(
+            f"prepare_threshold={value!r} in the database URL: give a count of executions "
+            "(0 prepares every statement at once) or none"
+        )
+    return url, int(value)
+
+
+def _configure_postgresql(engine: Engine, threshold: int | None) -> None:
     _ping_when_idle(engine)
-    if "prepare_threshold" in url.query:  # the user's choice (a psycopg connection parameter)
-        return
 
     @event.listens_for(engine, "connect")
-    def _prepare_at_once(dbapi_connection, _record) -> None:
+    def _prepare(dbapi_connection, _record) -> None:
         # The loop repeats a few hundred statements: planned once each on the server instead of
-        # from their sixth execution (psycopg's default), ~8% of a dpb-nv run's wall there.
-        dbapi_connection.prepare_threshold = 0
+        # from their sixth execution (psycopg's default); about 8% of a dpb-nv batch's wall.
+        dbapi_connection.prepare_threshold = threshold
         dbapi_connection.prepared_max = 500
 
 

@@ -410,9 +410,8 @@ class Driver:
         this one's, before it is recorded), so a resumed run decides the same."""
         if not self.config.stall_generations:
             return False
-        best = self.storage.best_fitness_history()[: generation + (best_fitness is None)]
-        if best_fitness is not None:
-            best.append(best_fitness)
+        stored = self.storage.best_fitness_history()
+        best = stored[:generation] + [stored[generation] if best_fitness is None else best_fitness]
         stalls = stalled_generations(best, self.config.stall_generations, self.config.stall_gain)
         return generation in stalls
 

@@ -482,7 +482,7 @@ class RunStorage:
             on_written(self.tunings_in(connection, generation, results))
             tuned = self.tuned(generation, connection)
             recorded = None
-            if population.stage == "tune" and population.generation == generation:
+            if _at_tune_stage(population, generation):
                 decision = decide_now(population, tuned)
                 if decision is not None:
                     recorded = self._record(
@@ -561,11 +561,11 @@ class RunStorage:
                 self.check_holder(population)  # taken over meanwhile: stop, as the write would
                 read = population, self.tuned(generation, connection)
         population, tuned = read
-        if population.stage != "tune" or population.generation != generation:
+        if not _at_tune_stage(population, generation):
             return None
         decision = decide(population, tuned)
         with self.write_run() as (session, population):
-            if population.stage != "tune" or population.generation != generation:
+            if not _at_tune_stage(population, generation):
                 return None
             return self._record(
                 session.connection(), population, tuned, decision, retain_genotypes, on_selected
@@ -754,6 +754,11 @@ class RunStorage:
             )
         )
         return next(iter(self._reading(connection, query, {"p": self.population_id})), None)
+
+
+def _at_tune_stage(population: Any, generation: int) -> bool:
+    """Whether the run's row shows `generation` still at its tune stage (not recorded yet)."""
+    return population.stage == "tune" and population.generation == generation
 
 
 def _check_serials(population: Any, next_serial: int) -> None:

@@ -148,3 +148,26 @@ def test_a_pooled_server_connection_is_tested_only_after_sitting_idle(
                 session.execute(text("SELECT 1"))
     finally:
         store.dispose()
+
+
+@pytest.mark.parametrize(
+    "query, threshold", [("", 0), ("prepare_threshold=5", 5), ("prepare_threshold=none", None)]
+)
+def test_statements_are_prepared_at_once_unless_the_url_says_otherwise(
+    postgres_url, query, threshold
+):
+    separator = "&" if "?" in postgres_url else "?"
+    store = open_store(postgres_url + (separator + query if query else ""))
+    try:
+        with store.read() as session:
+            for _ in range(6):  # beyond psycopg's own default of 5: the setting is the one used
+                session.execute(text("SELECT 1")).scalar_one()
+            assert session.connection().connection.driver_connection.prepare_threshold == threshold
+    finally:
+        store.dispose()
+
+
+def test_a_bad_prepare_threshold_in_the_url_is_one_line(postgres_url):
+    separator = "&" if "?" in postgres_url else "?"
+    with pytest.raises(UserError, match="prepare_threshold='often' in the database URL"):
+        open_store(postgres_url + separator + "prepare_threshold=often")
