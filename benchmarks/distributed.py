@@ -429,7 +429,11 @@ def main() -> None:
     if args.small:
         args.runs, args.population, args.generations, args.stress_jobs = 4, 12, 2, 400
     batch_sets = ["max_generations=4", "population_size=6"] if args.small else []
-    pop_sets = [f"population_size={args.population}", f"max_generations={args.generations}"]
+    pop_sets = [
+        f"population_size={args.population}",
+        f"max_generations={args.generations}",
+        "lockstep_group=1",  # an agent's tuning phase is one job
+    ]
     databases = Databases(args.postgres)
     try:
         print(f"dxnn_db {__version__}, {os.cpu_count()} cores")

@@ -143,6 +143,13 @@ class Config:
         max=MAX_POPULATION,
         sane=True,
     )
+    lockstep_group: int = _field(
+        10,
+        "agents tuned in lockstep, all stopping at the tick one reaches the goal; the unit of "
+        "parallel tuning work (1: every phase runs to its own end)",
+        min=1,
+        max=MAX_POPULATION,
+    )
     # Beyond the paper (docs/algorithm.md, "Beyond the paper: spending fewer evaluations");
     # 0 is the paper.
     early_give_up: int = _field(

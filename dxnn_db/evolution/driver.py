@@ -9,8 +9,9 @@ process.
 
 - tune: the living agents without a tuning row for this generation (read by the mutate stage's
   transaction that made them, or after a resume in a read of their own) are compiled, tuned in
-  memory (in a pool of worker processes started once per run, when asked) and written back in
-  batches. The decision counts the generation (lockstep rule), chooses the champion and plans the
+  memory in lockstep groups (all of a group stop at the tick one of them reaches the goal; in a
+  pool of worker processes started once per run, when asked) and written back in batches of
+  whole groups. The decision counts the generation (lockstep rule), chooses the champion and plans the
   next selection; it is recorded in the transaction of the last batch — or, when the run ends
   and the champion's solution is measured first (e.g. the double pole generalization), in a
   transaction of its own after it, outside any lock.
@@ -58,8 +59,7 @@ from .lease import Lease
 from .lockstep import AgentCount, count_generation
 from .processes import interrupts_ignored, stop
 from .selection import Candidate, competition, rank
-from .tuning import TuningJob, TuningResult
-from .tuning import run as run_tuning
+from .tuning import TuningJob, TuningResult, lockstep_groups, run_group
 
 Event = dict[str, Any]
 PAUSE_VARIABLE = "DXNN_EVENT_PAUSE"  # test hook: seconds to sleep after in-transaction events
@@ -122,7 +122,9 @@ class Driver:
             if self.executor == "queue":
                 from .queue.coordinator import QueueTuning
 
-                pool = QueueTuning(self.store, self.name, self.population_id, self.lease)
+                pool = QueueTuning(
+                    self.store, self.name, self.population_id, self.lease, self.config.lockstep_group
+                )
             elif self.workers > 1:
                 pool = _ProcessPool(self.workers, self.scape, self.config)
             else:
@@ -173,11 +175,13 @@ class Driver:
             jobs[serial] = (agent_id, core_id, job)
         self._emit({"event": "tuning", "generation": generation, "agents": len(jobs)})
         batch: list[tuple[TuningResult, TuningWrite]] = []
-        flushed = time.monotonic()
-        results = self._pool.tune([job for _, _, job in jobs.values()])
-        for done, result in enumerate(results, 1):
-            agent_id, core_id, job = jobs[result.serial]
-            batch.append((result, tuning_write(agent_id, core_id, job, result)))
+        flushed, done = time.monotonic(), 0
+        ordered = [job for _, _, job in sorted(jobs.values(), key=lambda j: j[2].serial)]
+        for group in self._pool.tune(lockstep_groups(ordered, self.config.lockstep_group)):
+            for result in group:  # a group's results go in one batch (lockstep_groups)
+                agent_id, core_id, job = jobs[result.serial]
+                batch.append((result, tuning_write(agent_id, core_id, job, result)))
+            done += len(group)
             full = len(batch) >= BATCH_RESULTS or time.monotonic() - flushed >= BATCH_SECONDS
             if full and done < len(jobs):  # the last batch goes with the generation's read
                 self._write_back(generation, batch)
@@ -522,7 +526,7 @@ def stalled_generations(best: Sequence[float], window: int, gain: float) -> list
 
 
 class _InlinePool:
-    """The tuning 'pool' of a single worker: this process, in serial order."""
+    """The tuning 'pool' of a single worker: this process, group by group in serial order."""
 
     def __enter__(self):
         return self
@@ -530,9 +534,9 @@ class _InlinePool:
     def __exit__(self, *exc) -> None:
         return None
 
-    def tune(self, jobs: list[TuningJob]) -> Iterator[TuningResult]:
-        for job in jobs:
-            yield run_tuning(job)
+    def tune(self, groups: list[Sequence[TuningJob]]) -> Iterator[list[TuningResult]]:
+        for group in groups:
+            yield run_group(group)
 
 
 def _warm_up(scape: str, config: Config) -> None:
@@ -543,15 +547,15 @@ def _warm_up(scape: str, config: Config) -> None:
     make_scape(scape, config.scape).evaluate(compile_genotype(genome).net, 0)
 
 
-def _tune_chunk(jobs: list[TuningJob]) -> list[TuningResult]:
-    return [run_tuning(job) for job in jobs]
+def _tune_chunk(groups: list[Sequence[TuningJob]]) -> list[list[TuningResult]]:
+    return [run_group(group) for group in groups]
 
 
 class _ProcessPool:
     """Tuning in worker processes, started once per run (spawned: no inherited engine or numba
     state) and warmed up while the parent loads the first generation; this process is one of the
-    workers too. Jobs go in chunks, a few per worker; results are written back as they arrive —
-    their order does not change the run."""
+    workers too. Lockstep groups go in chunks, a few per worker; results are written back as
+    they arrive — their order does not change the run."""
 
     def __init__(self, workers: int, scape: str, config: Config):
         self.workers = workers
@@ -577,9 +581,10 @@ class _ProcessPool:
         self.executor.shutdown(wait=False, cancel_futures=True)
         stop(processes)
 
-    def tune(self, jobs: list[TuningJob]) -> Iterator[TuningResult]:
-        size = max(1, math.ceil(len(jobs) / (2 * self.workers)))
-        chunks = deque(jobs[i : i + size] for i in range(0, len(jobs), size))
+    def tune(self, groups: list[Sequence[TuningJob]]) -> Iterator[list[TuningResult]]:
+        """The groups' results, group by group, in the order they arrive."""
+        size = max(1, math.ceil(len(groups) / (2 * self.workers)))
+        chunks = deque(groups[i : i + size] for i in range(0, len(groups), size))
         running: set = set()
         while chunks or running:
             while chunks and len(running) < 2 * (self.workers - 1):

@@ -22,7 +22,8 @@ from dxnn_db.store import open_store
 
 pytestmark = [pytest.mark.postgres, pytest.mark.slow]
 
-SETS = ["population_size=5", "max_generations=4"]
+# One agent per lockstep group, so each agent is a job of its own.
+SETS = ["population_size=5", "max_generations=4", "lockstep_group=1"]
 RUN = ["--seed", "5", *[a for s in SETS for a in ("--set", s)]]
 JOBS = "dxnn_queue.procrastinate_jobs"
 

@@ -1,6 +1,6 @@
 """Exactly once, same result: a seeded run through the job queue leaves the database row for row
 as the local pool does, with one `dxnn worker` process and with four, one agent per job or
-several."""
+several, in lockstep groups of one agent or more."""
 
 from __future__ import annotations
 
@@ -17,10 +17,12 @@ from dxnn_db.store import open_store
 
 pytestmark = [pytest.mark.postgres, pytest.mark.slow]
 
-# (scape, settings, agents per job)
+# (scape, settings, agents per job): one agent per job; jobs of two lockstep groups of two;
+# a solved run whose generation is one lockstep group (and one job).
 CASES = [
-    ("xor", ["population_size=6", "max_generations=5"], 1),
-    ("dpb-nv", ["population_size=5", "max_generations=3"], 2),
+    ("xor", ["population_size=6", "max_generations=5", "lockstep_group=1"], 1),
+    ("dpb-nv", ["population_size=5", "max_generations=3", "lockstep_group=2"], 3),
+    ("xor", ["population_size=6", "max_generations=30"], 1),
 ]
 SEED = 11
 

@@ -81,12 +81,47 @@ def test_a_generation_is_two_write_transactions_and_no_read(store):
     assert between[:-1] == [2] * (len(between) - 1) and between[-1] == 3, between
 
 
-def test_the_number_of_workers_does_not_change_the_run(sqlite_store):
-    _start(sqlite_store, "serial", seed=21, sets=["population_size=4", "max_generations=3"])
-    _start(sqlite_store, "parallel", seed=21, sets=["population_size=4", "max_generations=3"])
+@pytest.mark.parametrize("group", [1, 2, 10])
+def test_the_number_of_workers_does_not_change_the_run(sqlite_store, group):
+    sets = ["population_size=4", "max_generations=3", f"lockstep_group={group}"]
+    _start(sqlite_store, "serial", seed=21, sets=sets)
+    _start(sqlite_store, "parallel", seed=21, sets=sets)
     Driver(sqlite_store, "serial").run()
     Driver(sqlite_store, "parallel", workers=2).run()
     _same_run(snapshot(sqlite_store, "serial"), snapshot(sqlite_store, "parallel"))
+
+
+def _tunings(store, name: str) -> dict[int, dict[int, tuple[int, int | None]]]:
+    """generation -> serial -> (evaluations, goal evaluation) of a run's tuning rows."""
+    rows: dict[int, dict[int, tuple[int, int | None]]] = {}
+    for serial, generation, _, evaluations, goal, *_ in snapshot(store, name)["tunings"]:
+        rows.setdefault(generation, {})[serial] = (evaluations, goal)
+    return rows
+
+
+def test_a_lockstep_group_stops_at_the_first_goal_and_counts_the_same(sqlite_store):
+    """One group (the default's 10 >= 6 agents) against groups of one (every phase to its own
+    end): the same count, champion and generations; the solving generation's phases cut at the
+    solver's goal tick, so the run performs no more than it counts."""
+    for name, group in (("alone", 1), ("together", 10)):
+        sets = ["population_size=6", "max_generations=30", f"lockstep_group={group}"]
+        _start(sqlite_store, name, seed=11, sets=sets)
+    alone = Driver(sqlite_store, "alone").run()
+    together = Driver(sqlite_store, "together").run()
+    assert alone.outcome == "solved"
+    assert (together.evaluations, together.champion_serial, together.generation) == (
+        alone.evaluations,
+        alone.champion_serial,
+        alone.generation,
+    )
+    full, cut = _tunings(sqlite_store, "alone"), _tunings(sqlite_store, "together")
+    last = alone.generation
+    assert {g: full[g] for g in range(last)} == {g: cut[g] for g in range(last)}
+    tick = min(goal for _, goal in full[last].values() if goal is not None)
+    assert any(e > tick for e, _ in full[last].values()), "nothing to cut: pick another seed"
+    for serial, (evaluations, goal) in full[last].items():
+        kept_goal = goal if goal is not None and goal <= tick else None
+        assert cut[last][serial] == (min(evaluations, tick), kept_goal)
 
 
 class _Stop(Exception):

@@ -590,3 +590,59 @@ def test_rim_perturbs_exactly_as_with_numpy_choice(seed, sizes):
         _perturb_with_numpy_choice(problem, numpy, theirs)
     np.testing.assert_array_equal(mine, theirs)
     assert ours.random() == numpy.random()
+
+
+# --- lockstep groups ----------------------------------------------------------------------------
+
+
+def dpb_jobs(seed: int, agents: int = 6) -> list[TuningJob]:
+    """Generation 0 of a dpb-v run (seed agents 0 … agents-1), each with the paper's budget."""
+    from dxnn_db.config import resolve
+    from dxnn_db.evolution.initialize import seed_genotypes
+    from dxnn_db.sims.registry import scape_spec
+
+    config = resolve("dpb-v", sets=["scape.generalization=none"])
+    genomes = seed_genotypes(scape_spec("dpb-v"), config, seed, "t", 0, range(agents))
+    return [
+        TuningJob(serial, 0, seed, compile_genotype(g), "dpb-v", config.scape, config, 50_000)
+        for serial, g in genomes
+    ]
+
+
+def outcome(result: tuning.TuningResult) -> tuple:
+    """A result without its wall time."""
+    return (
+        result.serial,
+        result.params.tolist(),
+        result.fitness,
+        result.evaluations,
+        result.goal_evaluation,
+        result.best_evaluation,
+        result.max_mistakes,
+        result.champion_test,
+    )
+
+
+@pytest.mark.parametrize("seed", [11, 1])  # a seed agent reaches the goal at 24; none does
+def test_a_lockstep_group_is_every_phase_cut_at_the_first_goal(seed):
+    """Each agent's result in a group is its phase alone run to the group's first goal tick,
+    i.e. its phase given that many evaluations as budget; without a goal, its whole phase."""
+    jobs = dpb_jobs(seed)
+    alone = [tuning.run(job) for job in jobs]
+    goals = [r.goal_evaluation for r in alone if r.goal_evaluation is not None]
+    tick = min(goals, default=None)
+    assert (tick is not None) == (seed == 11)
+    together = tuning.run_group(jobs)
+    expected = [
+        tuning.run(replace(job, budget=tick)) if tick and full.evaluations > tick else full
+        for job, full in zip(jobs, alone, strict=True)
+    ]
+    assert [outcome(r) for r in together] == [outcome(r) for r in expected]
+    if tick:
+        assert max(r.evaluations for r in together) == tick < max(r.evaluations for r in alone)
+
+
+def test_lockstep_groups_are_consecutive_slices_in_order():
+    assert tuning.lockstep_groups(list(range(7)), 3) == [[0, 1, 2], [3, 4, 5], [6]]
+    assert tuning.lockstep_groups(list(range(7)), 10) == [list(range(7))]
+    assert tuning.lockstep_groups([], 2) == []

@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import datetime as dt
 import json
+import math
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -329,7 +330,7 @@ class QueueTuning(_Coordinator):
     """The generational driver's tuning stage through the queue (driver.Driver, executor
     'queue'): a generation's agents go out as jobs; their results come back as rows."""
 
-    def __init__(self, store: Store, name: str, population_id: int, lease: Lease):
+    def __init__(self, store: Store, name: str, population_id: int, lease: Lease, group: int):
         super().__init__(
             store,
             f"fix it, then continue with `dxnn resume {name} --executor queue` "
@@ -340,6 +341,7 @@ class QueueTuning(_Coordinator):
         self.name = name
         self.population_id = population_id
         self.lease = lease
+        self.group = group  # the run's lockstep_group: a job takes whole groups
         self.storage = RunStorage(store, population_id)
 
     def tune_generation(
@@ -369,7 +371,7 @@ class QueueTuning(_Coordinator):
 
     def _chunks(self, generation: int, epoch: int, to_tune: set[int]) -> list[_Tracked]:
         living = self.storage.living_serials()
-        size = self.settings.agents_per_job
+        size = self.group * math.ceil(self.settings.agents_per_job / self.group)
         chunks = [living[i : i + size] for i in range(0, len(living), size)]
         return [
             _Tracked(

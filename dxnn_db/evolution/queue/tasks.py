@@ -3,7 +3,7 @@
 A tuning job names a population, a generation, a chunk of agent serials and the lease epoch of the
 coordinator that deferred it. The worker reads what it needs itself (the run's configuration, the
 chunk's agents still without a tuning row, their genotypes, in bulk), compiles and tunes them with
-`tuning.run` — whose randomness comes from (seed, generation, serial) alone, so the result is the
+`tuning.run_group`, in the run's lockstep groups — whose randomness comes from (seed, generation, serial) alone, so the result is the
 one the local pool would get — and writes every result in one transaction through RunStorage,
 fenced by the job's epoch (`EpochFence`). That write does nothing for an agent whose tuning row
 exists (another attempt of the job wrote it) and nothing at all if the epoch moved (a new
@@ -98,12 +98,13 @@ def tune_agents(
             log.info("job %s: %s generation %s %s: %s", job, name, generation, serials, jobs)
             return jobs
         from ..driver import tuning_write
-        from ..tuning import run as run_tuning
+        from ..tuning import lockstep_groups, run_group
 
         writes = []
-        for agent_id, core_id, tuning_job in jobs:
-            result = run_tuning(tuning_job)
-            writes.append(tuning_write(agent_id, core_id, tuning_job, result))
+        for group in lockstep_groups(jobs, jobs[0][2].config.lockstep_group):
+            results = run_group([tuning_job for _, _, tuning_job in group])
+            for (agent_id, core_id, tuning_job), result in zip(group, results, strict=True):
+                writes.append(tuning_write(agent_id, core_id, tuning_job, result))
         pause = float(os.environ.get(PAUSE_VARIABLE) or 0)
         if pause:
             time.sleep(pause)

@@ -16,9 +16,9 @@ import importlib
 import json
 import pkgutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -31,6 +31,7 @@ from ...sims.registry import make_scape
 from .problem import TuningProblem, targeted_neurons
 from .tuner import Tuner
 
+T = TypeVar("T")
 _STRATEGIES: dict[str, type[Tuner]] = {}
 _NOT_STRATEGIES = ("problem", "tuner")  # the modules of this package that register nothing
 _loaded: list[bool] = []  # whether every strategy module has been imported
@@ -146,27 +147,72 @@ def _scape(name: str, options: dict[str, Any]) -> Scape:
     return _scapes[key]
 
 
+class _Phase:
+    """One agent's tuning phase, advanced one evaluation at a time (its own time measured)."""
+
+    def __init__(self, job: TuningJob) -> None:
+        started = time.perf_counter()
+        self.job = job
+        episode_seed = int(
+            generator(job.seed, job.generation, job.serial, Purpose.EPISODE).integers(2**63 - 1)
+        )
+        self.episodes = Episodes(job.phenotype, _scape(job.scape, job.scape_options), episode_seed)
+        self.problem = TuningProblem.of(job.phenotype, job.config, job.budget)
+        self.tuner = start(
+            self.problem, generator(job.seed, job.generation, job.serial, Purpose.TUNING)
+        )
+        self.wall_time = time.perf_counter() - started
+
+    def step(self) -> None:
+        started = time.perf_counter()
+        params = self.tuner.ask()
+        fitness, goal = self.episodes.evaluate(params, self.tuner.best_fitness)
+        self.tuner.tell(fitness, goal)
+        self.wall_time += time.perf_counter() - started
+
+    def result(self) -> TuningResult:
+        tuner = self.tuner
+        return TuningResult(
+            serial=self.job.serial,
+            params=tuner.best_params,
+            fitness=tuner.best_fitness,
+            evaluations=tuner.evaluations,
+            goal_evaluation=tuner.goal_evaluation,
+            best_evaluation=tuner.best_evaluation,
+            max_mistakes=self.problem.max_mistakes,
+            champion_test=self.episodes.champion_test,
+            wall_time=self.wall_time,
+        )
+
+
+def run_group(jobs: Sequence[TuningJob]) -> list[TuningResult]:
+    """The tuning phases of a lockstep group (config.lockstep_group agents), in memory, no
+    database access (a top-level function, for process pools). The paper's agents tune
+    concurrently and the population stops at the first solution: here, at each tick every agent
+    still tuning performs its next evaluation, and at the tick where one reaches the goal the
+    others stop too. An agent's phase is its own (its randomness is keyed by its serial), so
+    each result is that phase cut at the group's goal tick, the same in any process."""
+    phases = [_Phase(job) for job in jobs]
+    tuning = [phase for phase in phases if not phase.tuner.done]
+    while tuning:
+        for phase in tuning:
+            phase.step()
+        if any(phase.tuner.goal_evaluation is not None for phase in tuning):
+            break
+        tuning = [phase for phase in tuning if not phase.tuner.done]
+    return [phase.result() for phase in phases]
+
+
 def run(job: TuningJob) -> TuningResult:
-    """One tuning phase, in memory: no database access (a top-level function, for process pools)."""
-    started = time.perf_counter()
-    episode_seed = int(
-        generator(job.seed, job.generation, job.serial, Purpose.EPISODE).integers(2**63 - 1)
-    )
-    episodes = Episodes(job.phenotype, _scape(job.scape, job.scape_options), episode_seed)
-    problem = TuningProblem.of(job.phenotype, job.config, job.budget)
-    tuner = start(problem, generator(job.seed, job.generation, job.serial, Purpose.TUNING))
-    tune(tuner, episodes)
-    return TuningResult(
-        serial=job.serial,
-        params=tuner.best_params,
-        fitness=tuner.best_fitness,
-        evaluations=tuner.evaluations,
-        goal_evaluation=tuner.goal_evaluation,
-        best_evaluation=tuner.best_evaluation,
-        max_mistakes=problem.max_mistakes,
-        champion_test=episodes.champion_test,
-        wall_time=time.perf_counter() - started,
-    )
+    """One agent's whole tuning phase (a group of one)."""
+    return run_group([job])[0]
+
+
+def lockstep_groups(items: Sequence[T], size: int) -> list[Sequence[T]]:
+    """`items` (a generation's agents in serial order) cut into lockstep groups of `size`. A
+    group's results are written together, so the agents still to tune after a resume are whole
+    groups and cut the same way again."""
+    return [items[i : i + size] for i in range(0, len(items), size)]
 
 
 __all__ = [
@@ -175,8 +221,10 @@ __all__ = [
     "TuningJob",
     "TuningProblem",
     "TuningResult",
+    "lockstep_groups",
     "restore",
     "run",
+    "run_group",
     "start",
     "strategies",
     "strategy",
