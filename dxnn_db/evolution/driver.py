@@ -11,10 +11,10 @@ process.
   transaction that made them, or after a resume in a read of their own) are compiled, tuned in
   memory in lockstep groups (all of a group stop at the tick one of them reaches the goal; in a
   pool of worker processes started once per run, when asked) and written back in batches of
-  whole groups. The decision counts the generation (lockstep rule), chooses the champion and plans the
-  next selection; it is recorded in the transaction of the last batch — or, when the run ends
-  and the champion's solution is measured first (e.g. the double pole generalization), in a
-  transaction of its own after it, outside any lock.
+  whole groups. The decision counts the generation (lockstep rule), chooses the champion and
+  plans the next selection; it is recorded in the transaction of the last batch — or, when the
+  run ends and the champion's solution is measured first (e.g. the double pole
+  generalization), in a transaction of its own after it, outside any lock.
 - select: the Competition plan (removed agents die, offspring are planned with their serials)
   is stored with the generation's record; this stage of its own remains for a population that
   starts again (stall_generations) and for runs resumed from older versions.
@@ -122,9 +122,8 @@ class Driver:
             if self.executor == "queue":
                 from .queue.coordinator import QueueTuning
 
-                pool = QueueTuning(
-                    self.store, self.name, self.population_id, self.lease, self.config.lockstep_group
-                )
+                group = self.config.lockstep_group
+                pool = QueueTuning(self.store, self.name, self.population_id, self.lease, group)
             elif self.workers > 1:
                 pool = _ProcessPool(self.workers, self.scape, self.config)
             else:

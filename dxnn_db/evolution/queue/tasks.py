@@ -2,13 +2,13 @@
 
 A tuning job names a population, a generation, a chunk of agent serials and the lease epoch of the
 coordinator that deferred it. The worker reads what it needs itself (the run's configuration, the
-chunk's agents still without a tuning row, their genotypes, in bulk), compiles and tunes them with
-`tuning.run_group`, in the run's lockstep groups — whose randomness comes from (seed, generation, serial) alone, so the result is the
-one the local pool would get — and writes every result in one transaction through RunStorage,
-fenced by the job's epoch (`EpochFence`). That write does nothing for an agent whose tuning row
-exists (another attempt of the job wrote it) and nothing at all if the epoch moved (a new
-coordinator took the run over and deferred its own jobs). Running a job twice is therefore
-harmless: it is only wasted work.
+chunk's agents still without a tuning row, their genotypes, in bulk), compiles and tunes them in
+the run's lockstep groups with `tuning.run_group` — whose randomness comes from (seed, generation,
+serial) alone, so the result is the one the local pool would get — and writes every result in
+one transaction through RunStorage, fenced by the job's epoch (`EpochFence`). That write does
+nothing for an agent whose tuning row exists (another attempt of the job wrote it) and nothing
+at all if the epoch moved (a new coordinator took the run over and deferred its own jobs).
+Running a job twice is therefore harmless: it is only wasted work.
 
 A job deferred by another dxnn_db version is refused, one line in the worker's log: the job fails
 without retry and the coordinator stops with the same line (the versions must agree, or results
