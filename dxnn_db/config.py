@@ -127,6 +127,9 @@ class Config:
     seed_actuators: tuple[str, ...] = _field(
         (), "actuators seed agents start connected to (empty: all)", tags="actuator"
     )
+    seed_recurrent: bool = _field(
+        False, "seed agents' output neurons start with a recurrent link to themselves"
+    )
     tuning: str = _field("rim", "tuning strategy (evolution/tuning/)", strategy=True)
     cmaes_sigma: float = _field(
         1.0,

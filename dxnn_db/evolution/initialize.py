@@ -88,6 +88,10 @@ def seed_genotype(
             for a in first
         ]
         outputs = [n.number for n in second]
+    if config.seed_recurrent:  # drawn last: without it, every seed is as before
+        links += [
+            dict(to_neuron=n, link_type="neuron", from_neuron=n, length=1) for n in outputs
+        ]
     by_number = {n.number: n for n in neurons}
     synapses = []
     for number, link in enumerate(links):

@@ -18,7 +18,8 @@ from dxnn_db.sims.registry import Port, ScapeSpec, scape_spec
 
 
 def _seed(scape: str, seed: int = 1, serial: int = 0, **config):
-    cfg = resolve(scape, sets=[f"{k}={v!r}".replace("'", '"') for k, v in config.items()])
+    toml = {k: str(v).lower() if isinstance(v, bool) else repr(v) for k, v in config.items()}
+    cfg = resolve(scape, sets=[f"{k}={v}".replace("'", '"') for k, v in toml.items()])
     return seed_genotype(
         scape_spec(scape), cfg, generator(seed, 0, serial, Purpose.SEED_AGENT), "t/0"
     )
@@ -53,6 +54,19 @@ def test_seeds_are_deterministic_per_seed_and_serial():
 def test_initial_weight_range_is_configurable():
     genotype = _seed("dpb-v", init_weight_range=0.5)
     assert all(-0.5 <= w <= 0.5 for w in genotype.synapses[0].weights)
+
+
+def test_seed_recurrent_adds_a_self_link_to_each_output_neuron_and_changes_nothing_else():
+    plain = _seed("dpb-nv", seed=5, serial=3)
+    looped = _seed("dpb-nv", seed=5, serial=3, seed_recurrent=True)
+    extra = looped.synapses[len(plain.synapses) :]
+    assert looped.synapses[: len(plain.synapses)] == plain.synapses
+    assert looped.neurons == plain.neurons
+    outputs = [n for a in plain.actuators for n in a.inputs]
+    assert [(s.link_type, s.from_neuron, s.to_neuron) for s in extra] == [
+        ("neuron", n, n) for n in outputs
+    ]
+    assert all(len(s.weights) == 1 and abs(s.weights[0]) <= math.pi / 2 for s in extra)
 
 
 def test_several_sensors_and_actuators_give_two_fully_connected_layers():
