@@ -89,9 +89,7 @@ def seed_genotype(
         ]
         outputs = [n.number for n in second]
     if config.seed_recurrent:  # drawn last: without it, every seed is as before
-        links += [
-            dict(to_neuron=n, link_type="neuron", from_neuron=n, length=1) for n in outputs
-        ]
+        links += [dict(to_neuron=n, link_type="neuron", from_neuron=n, length=1) for n in outputs]
     by_number = {n.number: n for n in neurons}
     synapses = []
     for number, link in enumerate(links):
