@@ -8,9 +8,9 @@ DXNN rows are batches of `dxnn bench dpb` (recorded in --db, so a second call re
 - "rim (paper settings)": the scape's defaults (population 10, BaseMaxMistakes 10 / 20);
 - each entry of TUNED below: a documented configuration (the issue allows any population size and
   BaseMaxMistakes) found by the measurements in docs/benchmarks.md;
-- "restart when stalled" (and "the same, DXNN2's perturbation"): the named options of
-  docs/algorithm.md ("Beyond the paper: spending fewer evaluations"), chosen on seeds 1001-1100
-  and reported on 2001-2100 (`--seed 2001`).
+- "restart when stalled" (and "the same, DXNN2's perturbation"), "recurrent seed": the named
+  options of docs/algorithm.md ("Beyond the paper"), chosen on seeds 1001-1100 (the recurrent
+  seed: 1001-1200) and reported on 2001-2100 (`--seed 2001`) and 3001-3100.
 Under each table: how many neurons the DXNN solutions have.
 Peers (benchmarks/peers.py): CMA-ES on a fixed minimal network (--runs runs), and neat-python
 (--neat-runs runs: slow, so fewer).
@@ -41,6 +41,8 @@ from dxnn_db.store import open_store  # noqa: E402
 # Configurations beside the paper's defaults, per task (see docs/benchmarks.md for how they
 # were chosen).
 RESTART = ["base_max_mistakes=5", "stall_generations=5", "stall_gain=0.05"]
+# A recurrent seed (output neurons linked to themselves) with DXNN2's perturbation.
+RECURRENT = ["seed_recurrent=true", "perturbation=dxnn2"]
 TUNED = {
     "dpb-v": {
         "rim, BaseMaxMistakes 10 (paper)": [],
@@ -76,6 +78,12 @@ TUNED = {
         ],
         "restart when stalled (BMM 5; 5 generations, 5%)": RESTART,
         "the same, DXNN2's perturbation": [*RESTART, "perturbation=dxnn2"],
+        "recurrent seed, DXNN2's perturbation": RECURRENT,
+        "the same, restart when stalled (BMM 5), population 5": [
+            *RECURRENT,
+            *RESTART,
+            "population_size=5",
+        ],
     },
     "dpb-nv-damped": {
         "rim, BaseMaxMistakes 20 (paper)": [],
@@ -107,6 +115,12 @@ TUNED = {
             "scape.champion_test=every",
             "max_generations=300",
             "perturbation=dxnn2",
+        ],
+        "the same, recurrent seed": [
+            *RESTART,
+            "scape.champion_test=every",
+            "max_generations=300",
+            *RECURRENT,
         ],
     },
 }
