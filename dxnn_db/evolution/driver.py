@@ -109,6 +109,7 @@ class Driver:
         # What the mutate stage left for the next tune stage to start from, read in its write:
         # (generation, the run's evaluations, pending (agent id, serial)).
         self._ready: tuple[int, int, list[tuple[int, int]]] | None = None
+        self._ended: Summary | None = None  # the summary of the run, once it ended here
         self._pause = float(os.environ.get(PAUSE_VARIABLE) or 0)
 
     def _emit(self, event: Event, *, in_transaction: bool = False) -> None:
@@ -137,7 +138,7 @@ class Driver:
                     stage, generation = stages[stage](generation)
         finally:
             self.lease.release()
-        summary = self.summary()
+        summary = self._ended or self.summary()  # a run this process ended needs no read
         self._emit({"event": "done", **summary.__dict__})
         return summary
 
@@ -347,6 +348,16 @@ class Driver:
             }
         )
         if decision.outcome:
+            champion = decision.champion
+            self._ended = Summary(
+                self.name,
+                decision.outcome,
+                generation,
+                decision.evaluations,
+                champion.serial,
+                champion.fitness,
+                champion.neurons,
+            )
             return "done", generation
         return ("mutate" if decision.selection else "select"), generation
 
