@@ -109,7 +109,6 @@ class Driver:
         # What the mutate stage left for the next tune stage to start from, read in its write:
         # (generation, the run's evaluations, pending (agent id, serial)).
         self._ready: tuple[int, int, list[tuple[int, int]]] | None = None
-        self._ended: Summary | None = None  # the summary of the run, once it ended here
         self._pause = float(os.environ.get(PAUSE_VARIABLE) or 0)
 
     def _emit(self, event: Event, *, in_transaction: bool = False) -> None:
@@ -138,7 +137,7 @@ class Driver:
                     stage, generation = stages[stage](generation)
         finally:
             self.lease.release()
-        summary = self._ended or self.summary()  # a run this process ended needs no read
+        summary = self.summary()
         self._emit({"event": "done", **summary.__dict__})
         return summary
 
@@ -176,7 +175,7 @@ class Driver:
         self._emit({"event": "tuning", "generation": generation, "agents": len(jobs)})
         batch: list[tuple[TuningResult, TuningWrite]] = []
         flushed, done = time.monotonic(), 0
-        ordered = [job for _, _, job in sorted(jobs.values(), key=lambda j: j[2].serial)]
+        ordered = [job for _, _, job in jobs.values()]  # in serial order, as `pending` reads
         for group in self._pool.tune(lockstep_groups(ordered, self.config.lockstep_group)):
             for result in group:  # a group's results go in one batch (lockstep_groups)
                 agent_id, core_id, job = jobs[result.serial]
@@ -348,16 +347,6 @@ class Driver:
             }
         )
         if decision.outcome:
-            champion = decision.champion
-            self._ended = Summary(
-                self.name,
-                decision.outcome,
-                generation,
-                decision.evaluations,
-                champion.serial,
-                champion.fitness,
-                champion.neurons,
-            )
             return "done", generation
         return ("mutate" if decision.selection else "select"), generation
 

@@ -403,7 +403,8 @@ class RunStorage:
     def pending(
         self, generation: int, connection: Connection | None = None
     ) -> list[tuple[int, int]]:
-        """(agent id, serial) of every living agent without a tuning row for `generation`."""
+        """(agent id, serial) of every living agent without a tuning row for `generation`, in
+        serial order (the tune stage cuts them into lockstep groups)."""
         rows = self._reading(connection, _PENDING, {"p": self.population_id, "g": generation})
         return [(row.id, row.serial) for row in rows]
 

@@ -31,7 +31,6 @@ def test_a_run_records_every_generation_and_keeps_the_store_consistent(store):
     _start(store, "xor-a")
     events = []
     summary = Driver(store, "xor-a", on_event=events.append).run()
-    assert summary == Driver(store, "xor-a").summary()  # what it said is what was stored
     with store.read() as session:
         stats = session.scalars(select(GenerationStat).order_by(GenerationStat.generation)).all()
         assert [s.generation for s in stats] == list(range(summary.generation + 1))

@@ -101,12 +101,17 @@ class Episodes:
         return result.fitness, goal
 
 
+def step(tuner: Tuner, episodes: Episodes) -> None:
+    """One evaluation of a tuning phase: ask, evaluate, tell."""
+    params = tuner.ask()
+    fitness, goal = episodes.evaluate(params, tuner.best_fitness)
+    tuner.tell(fitness, goal)
+
+
 def tune(tuner: Tuner, episodes: Episodes) -> None:
-    """A whole tuning phase: ask, evaluate, tell, until the tuner is done."""
+    """A whole tuning phase: one step after another, until the tuner is done."""
     while not tuner.done:
-        params = tuner.ask()
-        fitness, goal = episodes.evaluate(params, tuner.best_fitness)
-        tuner.tell(fitness, goal)
+        step(tuner, episodes)
 
 
 @dataclass(frozen=True)
@@ -165,9 +170,7 @@ class _Phase:
 
     def step(self) -> None:
         started = time.perf_counter()
-        params = self.tuner.ask()
-        fitness, goal = self.episodes.evaluate(params, self.tuner.best_fitness)
-        self.tuner.tell(fitness, goal)
+        step(self.tuner, self.episodes)
         self.wall_time += time.perf_counter() - started
 
     def result(self) -> TuningResult:

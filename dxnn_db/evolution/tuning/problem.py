@@ -61,12 +61,6 @@ class TuningProblem:
             raise ValueError(f"a tuning phase needs a budget of at least 1, not {self.budget}")
 
     @cached_property
-    def most_perturbed(self) -> tuple[int, ...]:
-        """The paper's RIM: a perturbation changes at most max(1, round(sqrt(n))) of a group's
-        n parameters."""
-        return tuple(max(1, round_half_away(math.sqrt(len(group)))) for group in self.groups)
-
-    @cached_property
     def targeted(self) -> np.ndarray:
         """Every targeted parameter index, in NGN order."""
         return np.concatenate(self.groups) if self.groups else np.zeros(0, np.int64)

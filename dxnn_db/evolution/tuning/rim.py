@@ -7,12 +7,10 @@ from typing import Any
 
 import numpy as np
 
+from ...rng import round_half_away
 from . import strategy
 from .problem import TuningProblem
 from .tuner import Tuner
-
-# Above this many parameters numpy's choice samples by another algorithm.
-MANY = 10_000
 
 
 def perturb(problem: TuningProblem, rng: np.random.Generator, params: np.ndarray) -> None:
@@ -25,14 +23,11 @@ def perturb(problem: TuningProblem, rng: np.random.Generator, params: np.ndarray
     age = generations since the neuron was last created or touched — old neurons move less.
     """
     groups = problem.groups
-    if len(groups) == 1:  # chosen with probability 1; its draw is made all the same
-        rng.random()
-        chosen = [0]
-    else:  # one uniform draw per neuron (the same numbers as drawing them one at a time)
-        p = 1 / math.sqrt(len(groups))
-        chosen = [i for i, u in enumerate(rng.random(len(groups)).tolist()) if u < p]
-        if not chosen:
-            chosen = [int(rng.integers(len(groups)))]
+    # One uniform draw per neuron (the same numbers as drawing them one at a time).
+    p = 1 / math.sqrt(len(groups))
+    chosen = [i for i, u in enumerate(rng.random(len(groups)).tolist()) if u < p]
+    if not chosen:
+        chosen = [int(rng.integers(len(groups)))]
     config = problem.config
     for i in chosen:
         group = groups[i]
@@ -41,17 +36,12 @@ def perturb(problem: TuningProblem, rng: np.random.Generator, params: np.ndarray
             picked = group[rng.random(len(group)) < 1 / math.sqrt(len(group))]
             params[picked] += rng.uniform(-spread, spread, size=len(picked))
             continue
-        k = int(rng.integers(1, problem.most_perturbed[i] + 1))
+        k = int(rng.integers(1, max(1, round_half_away(math.sqrt(len(group)))) + 1))
         half = config.weight_limit / 2
         if k == 1:  # sample's one draw, and a scalar uniform: the same numbers, faster
             params[group[int(rng.integers(0, len(group)))]] += rng.uniform(-half, half)
-        elif k <= 3 and len(group) <= MANY:  # sample's draws; one scalar add per distinct index
-            positions = _positions(rng, len(group), k)
-            steps = rng.uniform(-half, half, size=k).tolist()
-            for position, step in zip(positions, steps, strict=True):
-                params[group[position]] += step
-        else:
-            params[sample(rng, group, k)] += rng.uniform(-half, half, size=k)
+            continue
+        params[sample(rng, group, k)] += rng.uniform(-half, half, size=k)
     problem.clamp(params)
 
 
@@ -64,13 +54,8 @@ def sample(rng: np.random.Generator, group: np.ndarray, k: int) -> np.ndarray:
     draw in both). A test holds it to `choice`.
     """
     n = len(group)
-    if k > 3 or n > MANY:  # more draws than set-up, or numpy's other algorithm
+    if k > 3 or n > 10_000:  # more draws than set-up, or numpy's other algorithm
         return rng.choice(group, size=k, replace=False)
-    return group[_positions(rng, n, k)]
-
-
-def _positions(rng: np.random.Generator, n: int, k: int) -> list[int]:
-    """The positions among n that `sample` picks (k <= 3, n <= MANY)."""
     picked: list[int] = []
     for j in range(n - k, n):
         drawn = int(rng.integers(0, j + 1))
@@ -78,7 +63,7 @@ def _positions(rng: np.random.Generator, n: int, k: int) -> list[int]:
     for i in range(k - 1, 0, -1):
         j = int(rng.integers(0, i + 1))
         picked[i], picked[j] = picked[j], picked[i]
-    return picked
+    return group[picked]
 
 
 @strategy("rim")
