@@ -571,6 +571,11 @@ def _perturb_with_numpy_choice(problem, rng, params) -> None:
         chosen = [int(rng.integers(len(groups)))]
     for i in chosen:
         group = groups[i]
+        if problem.config.perturbation == "dxnn2":
+            spread = problem.config.weight_limit * problem.config.annealing ** problem.ages[i]
+            picked = group[rng.random(len(group)) < 1 / math.sqrt(len(group))]
+            params[picked] += rng.uniform(-spread, spread, size=len(picked))
+            continue
         k = int(rng.integers(1, max(1, round_half_away(math.sqrt(len(group)))) + 1))
         picked = rng.choice(group, size=k, replace=False)
         half = problem.config.weight_limit / 2
@@ -578,13 +583,24 @@ def _perturb_with_numpy_choice(problem, rng, params) -> None:
     problem.clamp(params)
 
 
-@given(seed=st.integers(0, 2**32 - 1), sizes=st.lists(st.integers(1, 40), min_size=1, max_size=6))
-def test_rim_perturbs_exactly_as_with_numpy_choice(seed, sizes):
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    sizes=st.lists(st.integers(1, 40), min_size=1, max_size=6),
+    start=st.sampled_from([0.0, 0.9, 3.0]),
+    perturbation=st.sampled_from(["paper", "dxnn2"]),
+)
+def test_rim_perturbs_exactly_as_with_numpy_choice(seed, sizes, start, perturbation):
+    """With a clamp of 1 the perturbations reach it; parameters starting at ±0.9 are within it,
+    at ±3 outside it (the whole array is clamped after a perturbation)."""
     bounds = np.cumsum([0, *sizes])
     groups = tuple(np.arange(a, b) for a, b in zip(bounds, bounds[1:], strict=False))
-    problem = replace(problem_for(four_parameters()), groups=groups, ages=(0,) * len(groups))
+    problem = problem_for(four_parameters())
+    params = start * np.where(np.arange(bounds[-1]) % 2, 1.0, -1.0)
+    config = replace(problem.config, weight_clamp=1.0, perturbation=perturbation)
+    ages = tuple(range(len(groups)))
+    problem = replace(problem, params=params, groups=groups, ages=ages, config=config)
     ours, numpy = np.random.default_rng(seed), np.random.default_rng(seed)
-    mine, theirs = np.zeros(bounds[-1]), np.zeros(bounds[-1])
+    mine, theirs = params.copy(), params.copy()
     for _ in range(4):
         rim_perturb(problem, ours, mine)
         _perturb_with_numpy_choice(problem, numpy, theirs)

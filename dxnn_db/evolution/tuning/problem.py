@@ -70,6 +70,18 @@ class TuningProblem:
         """BaseMaxMistakes + round(sqrt(targeted parameters)), biases and learning included."""
         return self.config.base_max_mistakes + round_half_away(math.sqrt(len(self.targeted)))
 
+    @cached_property
+    def spans(self) -> tuple[int, ...]:
+        """Per group, the most parameters the paper's perturbation changes at once:
+        max(1, round(sqrt(its count)))."""
+        return tuple(max(1, round_half_away(math.sqrt(len(g)))) for g in self.groups)
+
+    @cached_property
+    def within_clamp(self) -> bool:
+        """Whether the stored parameters are all within ±weight_clamp already, so that a
+        perturbation need clamp only what it changed."""
+        return bool(np.all(np.abs(self.params) <= self.config.weight_clamp))
+
     def clamp(self, params: np.ndarray) -> np.ndarray:
         """In place, to ±weight_clamp (spec §3: after every perturbation)."""
         return params.clip(-self.config.weight_clamp, self.config.weight_clamp, out=params)

@@ -7,7 +7,6 @@ from typing import Any
 
 import numpy as np
 
-from ...rng import round_half_away
 from . import strategy
 from .problem import TuningProblem
 from .tuner import Tuner
@@ -23,26 +22,37 @@ def perturb(problem: TuningProblem, rng: np.random.Generator, params: np.ndarray
     age = generations since the neuron was last created or touched — old neurons move less.
     """
     groups = problem.groups
-    # One uniform draw per neuron (the same numbers as drawing them one at a time).
-    p = 1 / math.sqrt(len(groups))
-    chosen = [i for i, u in enumerate(rng.random(len(groups)).tolist()) if u < p]
-    if not chosen:
-        chosen = [int(rng.integers(len(groups)))]
+    if len(groups) == 1:  # chosen with probability 1, but its draw is made all the same
+        rng.random()
+        chosen: list[int] = [0]
+    else:  # one uniform draw per neuron (the same numbers as drawing them one at a time)
+        p = 1 / math.sqrt(len(groups))
+        chosen = [i for i, u in enumerate(rng.random(len(groups)).tolist()) if u < p]
+        if not chosen:
+            chosen = [int(rng.integers(len(groups)))]
     config = problem.config
+    clamp = config.weight_clamp
     for i in chosen:
         group = groups[i]
         if config.perturbation == "dxnn2":
             spread = config.weight_limit * config.annealing ** problem.ages[i]
             picked = group[rng.random(len(group)) < 1 / math.sqrt(len(group))]
             params[picked] += rng.uniform(-spread, spread, size=len(picked))
-            continue
-        k = int(rng.integers(1, max(1, round_half_away(math.sqrt(len(group)))) + 1))
-        half = config.weight_limit / 2
-        if k == 1:  # sample's one draw, and a scalar uniform: the same numbers, faster
-            params[group[int(rng.integers(0, len(group)))]] += rng.uniform(-half, half)
-            continue
-        params[sample(rng, group, k)] += rng.uniform(-half, half, size=k)
-    problem.clamp(params)
+        else:
+            # integers(low, low + 1) draws nothing, so a draw with one outcome is left out.
+            span = problem.spans[i]
+            k = 1 if span == 1 else int(rng.integers(1, span + 1))
+            half = config.weight_limit / 2
+            if k == 1:  # numpy's uniform(-half, half) is -half + (half + half) * random()
+                j = group[0] if len(group) == 1 else group[int(rng.integers(0, len(group)))]
+                value = float(params[j]) + (-half + (half + half) * rng.random())
+                params[j] = min(max(value, -clamp), clamp)
+                continue
+            picked = sample(rng, group, k)
+            params[picked] += rng.uniform(-half, half, size=k)
+        params[picked] = params[picked].clip(-clamp, clamp)
+    if not problem.within_clamp:  # else only the perturbed parameters can be outside it
+        problem.clamp(params)
 
 
 def sample(rng: np.random.Generator, group: np.ndarray, k: int) -> np.ndarray:
