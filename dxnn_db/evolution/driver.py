@@ -152,7 +152,7 @@ class Driver:
                 population = self.storage.population(connection)
                 self.storage.check_holder(population)  # after a take-over: stop before any work
                 pending = self.storage.pending(generation, connection)
-                self._genotypes([a for a, _ in pending], connection)  # in this read
+                self._genotypes([a for a, _ in pending], connection, dict(pending))  # in this read
                 ready = generation, population.evaluations, pending
         _, evaluations, pending = ready
         budget = self.config.max_evaluations - evaluations
@@ -209,15 +209,16 @@ class Driver:
             )
         return self._finish_generation(generation)
 
-    def _genotypes(self, agents, connection=None) -> dict[int, tuple[int, Genotype]]:
+    def _genotypes(self, agents, connection=None, serials=None) -> dict[int, tuple[int, Genotype]]:
         """(core id, genotype) of the agents (ids), from what this process holds, else read in
-        bulk (labelled POPULATION/SERIAL), in `connection`'s transaction or a read of its own."""
+        bulk (labelled POPULATION/SERIAL, from `serials` where the caller has them), in
+        `connection`'s transaction or a read of its own."""
         missing = [a for a in agents if a not in self._genomes]
         if missing and connection is None:
             with self.storage.read() as own:
-                return self._genotypes(agents, own)
+                return self._genotypes(agents, own, serials)
         if missing:
-            serials = self.storage.serials(missing, connection)
+            serials = serials or self.storage.serials(missing, connection)
             self._genomes.update(
                 self.storage.genotypes(
                     {a: f"{self.name}/{serials[a]}" for a in missing}, connection

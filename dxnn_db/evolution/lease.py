@@ -13,14 +13,16 @@ import os
 import secrets
 import socket
 import threading
+import time
+from datetime import timedelta
 from typing import Any
 
-from sqlalchemy import select, update
+from sqlalchemy import bindparam, select, update
 
 from ..errors import LeaseLost, UserError
 from ..models import Population
 from ..models.base import utcnow
-from ..models.storage import Fence, RunStorage
+from ..models.storage import LEASE_SECONDS, RUN_COLUMNS, Fence, RunStorage
 from ..store import Store
 
 HEARTBEAT_SECONDS = 15
@@ -49,6 +51,56 @@ def lease_is_free(population, host: str) -> bool:
     return population.lease_expires_at is None or population.lease_expires_at <= utcnow()
 
 
+class _Heartbeat:
+    """One thread per process renews every lease the process holds, every HEARTBEAT_SECONDS
+    (a thread per lease would be started and joined by every run of a batch)."""
+
+    def __init__(self) -> None:
+        self._leases: set[Lease] = set()
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+
+    def add(self, lease: Lease) -> None:
+        with self._lock:
+            self._leases.add(lease)
+            if self._thread is None or not self._thread.is_alive():
+                self._thread = threading.Thread(target=self._beat, name="dxnn-lease", daemon=True)
+                self._thread.start()
+
+    def remove(self, lease: Lease) -> None:
+        with self._lock:
+            self._leases.discard(lease)
+
+    def _beat(self) -> None:
+        while True:
+            time.sleep(HEARTBEAT_SECONDS)
+            with self._lock:
+                leases = list(self._leases)
+            for lease in leases:
+                lease.beat()
+
+
+_heartbeat = _Heartbeat()
+_RUN_FOR_UPDATE = select(*RUN_COLUMNS).where(_population.c.id == bindparam("p")).with_for_update()
+_TAKE = (
+    update(_population)
+    .where(_population.c.id == bindparam("p"))
+    .values(
+        lease_host=bindparam("host"),
+        lease_pid=bindparam("pid"),
+        lease_token=bindparam("token"),
+        lease_epoch=bindparam("epoch"),
+        lease_expires_at=bindparam("until"),
+    )
+)
+_TAKE_RETURNING = _TAKE.returning(*RUN_COLUMNS)
+_RELEASE = (
+    update(_population)
+    .where(_population.c.id == bindparam("p"), _population.c.lease_token == bindparam("token"))
+    .values(lease_host=None, lease_pid=None, lease_token=None, lease_expires_at=None)
+)
+
+
 class Lease:
     def __init__(self, store: Store, population_id: int, name: str):
         self.store = store
@@ -58,42 +110,34 @@ class Lease:
         self.pid = os.getpid()
         self.token = secrets.token_hex(16)
         self.fence: Fence | None = None
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._renewing = threading.Lock()  # held by a renewal; release waits for it
         self.lost: LeaseLost | None = None
         self.row: Any = None  # the run's row as `acquire` left it, where the database returns it
 
-    def _row(self, connection):
-        return connection.execute(
-            select(_population).where(_population.c.id == self.population_id)
-        ).one()
-
     def acquire(self) -> Fence:
         """Take the run (a new epoch), or refuse at once if a live process holds it."""
-        with self.store.read() as session:  # refuse without waiting for a write lock
-            self._refuse_if_held(self._row(session.connection()))
+        storage = RunStorage(self.store, self.population_id)
+        with storage.read() as connection:  # refuse without waiting for a write lock
+            self._refuse_if_held(storage.population(connection))
         with self.store.transaction() as session:
             connection = session.connection()
-            row = connection.execute(
-                select(_population).where(_population.c.id == self.population_id).with_for_update()
-            ).one()
+            row = connection.execute(_RUN_FOR_UPDATE, {"p": self.population_id}).one()
             self._refuse_if_held(row)
             self.fence = Fence(self.population_id, self.name, self.token, row.lease_epoch + 1)
-            connection.execute(
-                update(_population)
-                .where(_population.c.id == self.population_id)
-                .values(
-                    lease_host=self.host,
-                    lease_pid=self.pid,
-                    lease_token=self.token,
-                    lease_epoch=self.fence.epoch,
-                )
+            returning = connection.dialect.update_returning
+            taken = connection.execute(
+                _TAKE_RETURNING if returning else _TAKE,
+                {
+                    "p": self.population_id,
+                    "host": self.host,
+                    "pid": self.pid,
+                    "token": self.token,
+                    "epoch": self.fence.epoch,
+                    "until": utcnow() + timedelta(seconds=LEASE_SECONDS),
+                },
             )
-            self.row = RunStorage(self.store, self.population_id, self.fence).check_fence(
-                connection
-            )
-        self._thread = threading.Thread(target=self._beat, name="dxnn-lease", daemon=True)
-        self._thread.start()
+            self.row = taken.one() if returning else None
+        _heartbeat.add(self)
         return self.fence
 
     def _refuse_if_held(self, row) -> None:
@@ -117,25 +161,17 @@ class Lease:
         if self.lost is not None:
             raise self.lost
 
-    def _beat(self) -> None:
-        while not self._stop.wait(HEARTBEAT_SECONDS):
+    def beat(self) -> None:
+        """The heartbeat's renewal: a lost lease is reported at the run's next check."""
+        with self._renewing:
             try:
                 self.renew()
             except LeaseLost:
-                return
+                _heartbeat.remove(self)
             except Exception:  # noqa: BLE001 - a busy database: try again at the next beat
-                continue
+                pass
 
     def release(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5)
-        with self.store.transaction() as session:
-            session.connection().execute(
-                update(_population)
-                .where(
-                    _population.c.id == self.population_id,
-                    _population.c.lease_token == self.token,
-                )
-                .values(lease_host=None, lease_pid=None, lease_token=None, lease_expires_at=None)
-            )
+        _heartbeat.remove(self)
+        with self._renewing, self.store.transaction() as session:  # after a renewal under way
+            session.connection().execute(_RELEASE, {"p": self.population_id, "token": self.token})

@@ -9,6 +9,7 @@ its rows. The finders (population by name, agent by reference, champion) live he
 
 from __future__ import annotations
 
+import functools
 import statistics
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -190,6 +191,28 @@ def champion(session: Session, population: Population) -> Agent | None:
 
 # --- the loop's statements, built once ------------------------------------------------------------
 
+# The run's row as the loop reads it: its state and its lease (not the configuration, which a
+# driver reads once).
+RUN_COLUMNS = [
+    _population.c[name]
+    for name in (
+        "id",
+        "name",
+        "generation",
+        "stage",
+        "outcome",
+        "evaluations",
+        "next_serial",
+        "champion_serial",
+        "lease_host",
+        "lease_pid",
+        "lease_token",
+        "lease_epoch",
+        "lease_expires_at",
+    )
+]
+_RUN = select(*RUN_COLUMNS).where(_population.c.id == bindparam("p"))
+_RUN_FULL = select(_population).where(_population.c.id == bindparam("p"))
 _FENCE = (
     update(_population)
     .where(
@@ -199,6 +222,7 @@ _FENCE = (
     )
     .values(lease_expires_at=bindparam("until"))
 )
+_FENCE_RETURNING = _FENCE.returning(*RUN_COLUMNS)
 _PENDING = (
     select(_agent.c.id, _agent.c.serial)
     .where(
@@ -286,6 +310,9 @@ _PLANNED = (
     )
     .order_by(_plan.c.serial)
 )
+_SERIALS = select(_agent.c.id, _agent.c.serial).where(
+    _agent.c.id.in_(bindparam("agents", expanding=True))
+)
 _CORE_OF = select(_core.c.agent_id, _core.c.id).where(
     _core.c.agent_id.in_(bindparam("agents", expanding=True))
 )
@@ -306,7 +333,8 @@ class RunStorage:
     def write(self) -> Iterator[Session]:
         """A fenced write transaction: it changes nothing unless this process still holds the
         lease it acquired (token and epoch), and renews it."""
-        with self.write_run() as (session, _):
+        with self.store.transaction() as session:
+            self.check_fence(session.connection(), returning=False)
             yield session
 
     @contextmanager
@@ -317,17 +345,17 @@ class RunStorage:
             row = self.check_fence(connection)
             yield session, row if row is not None else self.population(connection)
 
-    def check_fence(self, connection: Connection) -> Any:
-        """Stop (LeaseLost) unless this process still holds the run; renews the lease and
-        returns the run's row where the database can return it from the renewal."""
+    def check_fence(self, connection: Connection, returning: bool = True) -> Any:
+        """Stop (LeaseLost) unless this process still holds the run; renews the lease and, if
+        `returning`, returns the run's row where the database can return it from the renewal."""
         if self.fence is None:
             raise RuntimeError("writing a run needs its lease")
         if isinstance(self.fence, EpochFence):
             self._check_epoch(connection, self.fence)
             return None
-        returning = connection.dialect.update_returning
+        returning = returning and connection.dialect.update_returning
         renewed = connection.execute(
-            _FENCE.returning(*_population.c) if returning else _FENCE,
+            _FENCE_RETURNING if returning else _FENCE,
             {
                 "p": self.population_id,
                 "token": self.fence.token,
@@ -340,11 +368,7 @@ class RunStorage:
                 return row
         elif renewed.rowcount == 1:
             return None
-        raise self._lost(
-            connection.execute(
-                select(_population).where(_population.c.id == self.population_id)
-            ).one()
-        )
+        raise self._lost(self.population(connection))
 
     def _check_epoch(self, connection: Connection, fence: EpochFence) -> None:
         """A worker's fence: the run's epoch is still the job's. The row stays share-locked to
@@ -395,9 +419,10 @@ class RunStorage:
         with self.read() as own:
             return own.execute(query, parameters).all()
 
-    def population(self, connection: Connection | None = None) -> Any:
-        """The run's row: stage, generation, evaluations, next_serial, champion_serial …"""
-        query = select(_population).where(_population.c.id == bindparam("p"))
+    def population(self, connection: Connection | None = None, *, full: bool = False) -> Any:
+        """The run's row (RUN_COLUMNS): stage, generation, evaluations, next_serial, lease …;
+        `full`: every column (the scape, seed and configuration too)."""
+        query = _RUN_FULL if full else _RUN
         return next(iter(self._reading(connection, query, {"p": self.population_id})))
 
     def pending(
@@ -433,13 +458,7 @@ class RunStorage:
 
     def serials(self, agents: Sequence[int], connection: Connection) -> dict[int, int]:
         """agent id -> serial."""
-        rows = connection.execute(
-            select(_agent.c.id, _agent.c.serial).where(
-                _agent.c.id.in_(bindparam("agents", expanding=True))
-            ),
-            {"agents": list(agents)},
-        )
-        return dict(rows.all())
+        return dict(connection.execute(_SERIALS, {"agents": list(agents)}).all())
 
     def tuned(self, generation: int, connection: Connection | None = None) -> list[TunedAgent]:
         """The living agents' tuning results of `generation`, by serial."""
@@ -738,10 +757,10 @@ class RunStorage:
         self._advance(connection, generation=generation + 1, stage="tune")
 
     def _advance(self, connection: Connection, **values: Any) -> None:
+        parameters = {f"new_{key}": value for key, value in values.items()}
         connection.execute(
-            update(_population)
-            .where(_population.c.id == self.population_id)
-            .values(**values, updated_at=utcnow())
+            _advance_statement(tuple(sorted(values))),
+            {"p": self.population_id, "now": utcnow(), **parameters},
         )
 
     def champion_row(self, connection: Connection | None = None) -> Any:
@@ -755,6 +774,17 @@ class RunStorage:
             )
         )
         return next(iter(self._reading(connection, query, {"p": self.population_id})), None)
+
+
+@functools.cache
+def _advance_statement(columns: tuple[str, ...]) -> Any:
+    """UPDATE of the run's row setting these columns (bound as new_COLUMN), built once each."""
+    return (
+        update(_population)
+        .where(_population.c.id == bindparam("p"))
+        .values({column: bindparam(f"new_{column}") for column in columns})
+        .values(updated_at=bindparam("now"))
+    )
 
 
 def _at_tune_stage(population: Any, generation: int) -> bool:

@@ -140,7 +140,7 @@ def _tuning_jobs(
 
     storage = RunStorage(store, population)
     with storage.read() as connection:
-        row = storage.population(connection)
+        row = storage.population(connection, full=True)
         if row.lease_epoch != epoch:
             return (
                 f"nothing written: the run was taken over (epoch {row.lease_epoch}, job's {epoch})"
