@@ -91,6 +91,8 @@ _core = Core.__table__
 _CORES = select(
     _core.c.agent_id, _core.c.id, _core.c.kind, _core.c.generation, _core.c.parameters
 ).where(_core.c.agent_id.in_(bindparam("agents", expanding=True)))
+_INSERT_CORE = insert(_core)
+_INSERT_CORE_RETURNING = _INSERT_CORE.returning(_core.c.agent_id, _core.c.id)
 _input = ActuatorInput.__table__
 _agent = Agent.__table__
 _INPUTS = (
@@ -170,6 +172,19 @@ def load_genotypes(connection, labels: dict[int, str]) -> dict[int, tuple[int, G
     }
 
 
+def returned_ids(connection, insert, rows, returning, select, keys) -> dict:
+    """Run `insert` (rows: a list, or one statement's parameters) and return {key: id} rows:
+    from `returning` (the insert returning them) where the database can, else `insert` and then
+    `select` (keys: its parameters). Each returned row names its key (a serial, an agent id), so
+    their order does not matter (in parameter order, SQLite returns them one INSERT at a time)."""
+    many = isinstance(rows, list)
+    dialect = connection.dialect
+    if dialect.insert_executemany_returning if many else dialect.insert_returning:
+        return dict(connection.execute(returning, rows).all())
+    connection.execute(insert, rows)
+    return dict(connection.execute(select, keys).all())
+
+
 def insert_genotype(session: Session, agent_id: int, genotype: Genotype) -> int:
     """Write `genotype` as the agent's core and elements; returns the core id."""
     return insert_genotypes(session, [(agent_id, genotype)])[0]
@@ -189,12 +204,15 @@ def insert_genotypes(session: Session, genotypes: Sequence[tuple[int, Genotype]]
         }
         for agent_id, genotype in genotypes
     ]
-    # Plain executemany and one SELECT: RETURNING in parameter order is row by row on SQLite.
-    session.execute(insert(Core), core_rows)
     agents = [agent_id for agent_id, _ in genotypes]
-    core_of_agent = {
-        row.agent_id: row.id for row in session.connection().execute(_CORES, {"agents": agents})
-    }
+    core_of_agent = returned_ids(
+        session.connection(),
+        _INSERT_CORE,
+        core_rows,
+        _INSERT_CORE_RETURNING,
+        _CORES,
+        {"agents": agents},
+    )
     cores = [core_of_agent[agent_id] for agent_id in agents]
     for gene_class, table, fields in _ELEMENTS:  # in foreign-key order
         rows = [
@@ -244,6 +262,7 @@ _INSERT_AGENT = insert(_agent).values(
         for c in ("population_id", "serial", "parent_id", "born_generation", "species")
     }
 )
+_INSERT_AGENT_RETURNING = _INSERT_AGENT.returning(_agent.c.serial, _agent.c.id)
 _AGENT_IDS = select(_agent.c.serial, _agent.c.id).where(
     _agent.c.population_id == bindparam("p"),
     _agent.c.serial.in_(bindparam("serials", expanding=True)),
@@ -257,24 +276,28 @@ def insert_agents(
     agents: Sequence[tuple[int, int | None, str | None]],
 ) -> dict[int, int]:
     """New agent rows (serial, parent agent id or None, species), in one executemany; returns
-    serial -> agent id (one SELECT: RETURNING in parameter order is row by row on SQLite)."""
+    serial -> agent id."""
     if not agents:
         return {}
-    connection.execute(
-        _INSERT_AGENT,
-        [
-            {
-                "population_id": population_id,
-                "serial": serial,
-                "parent_id": parent,
-                "born_generation": born_generation,
-                "species": species,
-            }
-            for serial, parent, species in agents
-        ],
-    )
+    rows = [
+        {
+            "population_id": population_id,
+            "serial": serial,
+            "parent_id": parent,
+            "born_generation": born_generation,
+            "species": species,
+        }
+        for serial, parent, species in agents
+    ]
     serials = [serial for serial, _, _ in agents]
-    return dict(connection.execute(_AGENT_IDS, {"p": population_id, "serials": serials}).all())
+    return returned_ids(
+        connection,
+        _INSERT_AGENT,
+        rows,
+        _INSERT_AGENT_RETURNING,
+        _AGENT_IDS,
+        {"p": population_id, "serials": serials},
+    )
 
 
 def _genes(genotype: Genotype, gene_class) -> tuple:

@@ -475,9 +475,8 @@ class RunStorage:
     # --- writing --------------------------------------------------------------------------------
 
     def write_tunings(self, generation: int, results: Sequence[TuningWrite]) -> list[TuningWrite]:
-        """Write a batch of tuning phases in one transaction: weights, tuning rows, agents. A
-        phase whose row exists already is skipped (its work was kept before); returns those
-        written."""
+        """Write a batch of tuning phases in one transaction: weights, tuning rows, agents;
+        returns those written."""
         with self.write() as session:
             return self.tunings_in(session.connection(), generation, results)
 
@@ -511,15 +510,25 @@ class RunStorage:
             return recorded, (population, tuned)
 
     def tunings_in(
-        self, connection: Connection, generation: int, results: Sequence[TuningWrite]
+        self,
+        connection: Connection,
+        generation: int,
+        results: Sequence[TuningWrite],
+        *,
+        skip_written: bool = False,
     ) -> list[TuningWrite]:
-        """`write_tunings` inside the caller's (fenced) transaction."""
-        done = set(
-            connection.execute(
-                _ALREADY_TUNED, {"g": generation, "agents": [r.agent_id for r in results]}
-            ).scalars()
-        )
-        fresh = [r for r in results if r.agent_id not in done]
+        """`write_tunings` inside the caller's (fenced) transaction. `skip_written`: leave out
+        the phases whose row exists already (a queue job's second attempt); a driver writes only
+        what it read as pending under its lease, so a row there is a bug, and the unique
+        (agent, generation) refuses it."""
+        fresh = list(results)
+        if skip_written:
+            done = set(
+                connection.execute(
+                    _ALREADY_TUNED, {"g": generation, "agents": [r.agent_id for r in results]}
+                ).scalars()
+            )
+            fresh = [r for r in results if r.agent_id not in done]
         if not fresh:
             return []
         for statement, key, field in (

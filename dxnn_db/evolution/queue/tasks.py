@@ -184,7 +184,7 @@ def _write(
     try:
         with storage.write() as session:
             connection = session.connection()
-            written = storage.tunings_in(connection, generation, writes)
+            written = storage.tunings_in(connection, generation, writes, skip_written=True)
             _notify(connection, message(population=population, generation=generation, job=job))
     except LeaseLost as lost:
         return f"nothing written: {lost}"
