@@ -7,22 +7,24 @@ run killed at any moment resumes to exactly the result it would have had: the ra
 step is keyed by (seed, generation, serial, purpose), never by what happened before in this
 process.
 
-- tune: the living agents without a tuning row for this generation (read by the mutate stage's
-  transaction that made them, or after a resume in a read of their own) are compiled, tuned in
-  memory in lockstep groups (all of a group stop at the tick one of them reaches the goal; in a
-  pool of worker processes started once per run, when asked) and written back in batches of
-  whole groups. The decision counts the generation (lockstep rule), chooses the champion and
-  plans the next selection; it is recorded in the transaction of the last batch — or, when the
-  run ends and the champion's solution is measured first (e.g. the double pole
-  generalization), in a transaction of its own after it, outside any lock.
+- tune: the living agents without a tuning row for this generation (read by the transaction
+  that made them, or after a resume in a read of their own) are compiled, tuned in memory in
+  lockstep groups (all of a group stop at the tick one of them reaches the goal; in a pool of
+  worker processes started once per run, when asked) and written back in batches of whole
+  groups. The decision counts the generation (lockstep rule), chooses the champion and plans
+  the next selection; the transaction of the last batch records it and makes the next
+  generation's offspring (the mutate stage's work) — or, when the run ends and the champion's
+  solution is measured first (e.g. the double pole generalization), the record is a
+  transaction of its own after it, outside any lock.
 - select: the Competition plan (removed agents die, offspring are planned with their serials)
   is stored with the generation's record; this stage of its own remains for a population that
   starts again (stall_generations) and for runs resumed from older versions.
 - mutate: the offspring's topological mutation phases are planned in memory from their parents'
   genotypes, and one transaction clones every planned offspring and writes the phases' edits in
-  a few batched statements; then the generation advances.
+  a few batched statements; then the generation advances. A stage of its own after the select
+  stage, a queue's tune stage, or a resume between a record and its offspring.
 
-A generation is two write transactions and no read (tests/evolution/test_driver.py).
+A generation is one write transaction and no read (tests/evolution/test_driver.py).
 """
 
 from __future__ import annotations
@@ -231,9 +233,11 @@ class Driver:
         self._tuned(generation, batch)
 
     def _write_last(self, generation: int, batch: list):
-        """The stage's last batch, with the generation's record when it can be decided at once;
-        returns (recorded, read) as storage.write_last_tunings. Its "tuned" events follow the
-        commit, as every batch's do (so they come after the "selected" event of that record)."""
+        """The stage's last batch, with the generation's record when it can be decided at once,
+        and then the next generation's offspring (one transaction); returns (recorded, read) as
+        storage.write_last_tunings. Its "tuned" events follow the commit, as every batch's do
+        (so they come after the "selected" and "offspring" events of that transaction)."""
+        bred: list[list[tuple[int, int]]] = []
         finished = self.storage.write_last_tunings(
             generation,
             [write for _, write in batch],
@@ -241,7 +245,13 @@ class Driver:
             on_written=self._written,
             retain_genotypes=self.config.retain_dead_genotypes,
             on_selected=lambda selection: self._selected(generation, selection),
+            breed=lambda connection, selection: bred.append(
+                self._breed(connection, generation, selection.offspring)
+            ),
         )
+        if bred:  # committed: the next tune stage starts from what this one left
+            (_, decision), _ = finished
+            self._ready = generation + 1, decision.evaluations, bred[0]
         self._tuned(generation, batch)
         return finished
 
@@ -349,6 +359,8 @@ class Driver:
         )
         if decision.outcome:
             return "done", generation
+        if self._ready is not None and self._ready[0] == generation + 1:
+            return "tune", generation + 1  # its offspring were made with the record
         return ("mutate" if decision.selection else "select"), generation
 
     def _solution_report(self, champion: TunedAgent) -> dict[str, Any] | None:
@@ -443,36 +455,44 @@ class Driver:
     # --- mutate --------------------------------------------------------------------------------
 
     def mutate(self, generation: int) -> tuple[str, int]:
-        # The parents are read in the transaction (usually held here already), and so are the
-        # agents the next generation tunes.
+        """The mutate stage, where the generation's record did not make the offspring: after
+        the select stage, after a queue's tune stage, or resumed between record and offspring."""
         with self.storage.write_run() as (session, population):
             connection = session.connection()
             planned = self.storage.planned(generation, connection)
-            parents = self._genotypes({p for _, p in planned}, connection)
-            made = clone_offspring(connection, self.population_id, planned, generation + 1)
-            plans = []
-            for serial, parent_id in planned:
-                child, core = made[serial]
-                rng = generator(self.seed, generation, serial, Purpose.MUTATION)
-                plans.append(plan_mutation(child, core, parents[parent_id][1], self.config, rng))
-            write_mutations(connection, plans)
-            for (serial, _), plan in zip(planned, plans, strict=True):
-                label = f"{self.name}/{serial}"
-                self._genomes[plan.agent_id] = plan.core_id, replace(plan.genome, label=label)
-            for (serial, _), plan in zip(planned, plans, strict=True):
-                self._emit(
-                    {
-                        "event": "offspring",
-                        "generation": generation,
-                        "serial": serial,
-                        "operators": plan.operators,
-                    },
-                    in_transaction=True,
-                )
+            pending = self._breed(connection, generation, planned)
             self.storage.next_generation(connection, generation)
-            pending = self.storage.pending(generation + 1, connection)
         self._ready = generation + 1, population.evaluations, pending
         return "tune", generation + 1
+
+    def _breed(
+        self, connection, generation: int, planned: Sequence[tuple[int, int]]
+    ) -> list[tuple[int, int]]:
+        """The planned offspring (serial, parent agent id), each a clone of its parent with its
+        mutation phase, in the caller's transaction; returns what the next generation tunes
+        (pending). The parents are usually held here already."""
+        parents = self._genotypes({p for _, p in planned}, connection)
+        made = clone_offspring(connection, self.population_id, planned, generation + 1)
+        plans = []
+        for serial, parent_id in planned:
+            child, core = made[serial]
+            rng = generator(self.seed, generation, serial, Purpose.MUTATION)
+            plans.append(plan_mutation(child, core, parents[parent_id][1], self.config, rng))
+        write_mutations(connection, plans)
+        for (serial, _), plan in zip(planned, plans, strict=True):
+            label = f"{self.name}/{serial}"
+            self._genomes[plan.agent_id] = plan.core_id, replace(plan.genome, label=label)
+        for (serial, _), plan in zip(planned, plans, strict=True):
+            self._emit(
+                {
+                    "event": "offspring",
+                    "generation": generation,
+                    "serial": serial,
+                    "operators": plan.operators,
+                },
+                in_transaction=True,
+            )
+        return self.storage.pending(generation + 1, connection)
 
     # --- results -------------------------------------------------------------------------------
 

@@ -489,12 +489,15 @@ class RunStorage:
         on_written: Callable[[list[TuningWrite]], None],
         retain_genotypes: bool = False,
         on_selected: Callable[[Selection], None] = lambda selection: None,
+        breed: Callable[[Connection, Selection], None] | None = None,
     ) -> tuple[tuple[dict[str, Any], Decision] | None, tuple[Any, list[TunedAgent]]]:
         """`write_tunings` for a stage's last batch (`on_written(written)` follows it), and in
         the same transaction what the generation's decision reads: the run's row and every tuned
         agent. When `decide_now(row, tuned agents)` decides (None: it has something slow to
         measure first, and `finish_generation` records it later, from this read), the generation
-        is recorded here too, as `finish_generation` records it. Returns ((stat, decision) if
+        is recorded here too, as `finish_generation` records it — and with a selection, `breed
+        (connection, selection)` makes its offspring in this transaction as well, so that the
+        next generation's tune stage begins at its commit. Returns ((stat, decision) if
         recorded, the read)."""
         with self.write_run() as (session, population):
             connection = session.connection()
@@ -505,7 +508,13 @@ class RunStorage:
                 decision = decide_now(population, tuned)
                 if decision is not None:
                     recorded = self._record(
-                        connection, population, tuned, decision, retain_genotypes, on_selected
+                        connection,
+                        population,
+                        tuned,
+                        decision,
+                        retain_genotypes,
+                        on_selected,
+                        breed,
                     )
             return recorded, (population, tuned)
 
@@ -608,8 +617,10 @@ class RunStorage:
         decision: Decision,
         retain_genotypes: bool,
         on_selected: Callable[[Selection], None],
+        breed: Callable[[Connection, Selection], None] | None = None,
     ) -> tuple[dict[str, Any], Decision]:
-        """The generation's record (see `finish_generation`), in the caller's transaction."""
+        """The generation's record (see `finish_generation`), in the caller's transaction; with
+        `breed`, the selection's offspring too (see `write_last_tunings`)."""
         generation = population.generation
         fitness = [t.fitness for t in tuned]
         stat = {
@@ -652,6 +663,9 @@ class RunStorage:
                 connection, population, generation, decision.selection, retain_genotypes
             )
             on_selected(decision.selection)
+            if breed is not None:
+                breed(connection, decision.selection)
+                values |= {"generation": generation + 1, "stage": "tune"}
         else:
             values["stage"] = "select"
         self._advance(connection, **values)

@@ -54,10 +54,10 @@ def test_same_seed_same_run_different_seed_different_run(store):
     assert snapshot(store, "one")["stats"] != snapshot(store, "three")["stats"]
 
 
-def test_a_generation_is_two_write_transactions_and_no_read(store):
-    """From one generation's record to the next that goes on: the offspring (which also reads
-    the agents the next tuning starts from), and the tuning write-back, whose last batch also
-    records the generation with the next selection."""
+def test_a_generation_is_one_write_transaction_and_no_read(store):
+    """From one generation's record to the next that goes on: the tuning write-back, whose last
+    batch also records the generation with the next selection and makes its offspring (which
+    also reads the agents the next tuning starts from)."""
     _start(store, "count", seed=7)
     transactions = 0
     counted: list[int] = []
@@ -78,7 +78,7 @@ def test_a_generation_is_two_write_transactions_and_no_read(store):
     assert len(counted) >= 3, "the run ended before a whole generation could be counted"
     between = [b - a for a, b in zip(counted, counted[1:], strict=False)]
     # The last generation's record is its own transaction: the run ends with a solution report.
-    assert between[:-1] == [2] * (len(between) - 1) and between[-1] == 3, between
+    assert between[:-1] == [1] * (len(between) - 1) and between[-1] == 2, between
 
 
 @pytest.mark.parametrize("group", [1, 2, 10])
@@ -175,24 +175,21 @@ def test_interrupted_anywhere_resumes_to_the_same_result(store, kind, nth):
     _same_run(snapshot(store, "reference"), snapshot(store, "interrupted"))
 
 
-def test_selection_plan_is_stored_before_any_offspring_is_made(sqlite_store):
+def test_offspring_are_made_in_the_transaction_that_records_the_generation(sqlite_store):
     _start(sqlite_store, "plan", seed=2)
     assert _interrupt_at(sqlite_store, "plan", "offspring", 1)
-    with sqlite_store.read() as session:
+    with sqlite_store.read() as session:  # rolled back whole: the last batch, record, plan
         population = session.scalars(select(Population)).one()
-        assert population.stage == "mutate"
-        planned = session.scalars(select(OffspringPlan.serial)).all()
-        made = session.scalars(select(Agent.serial).where(Agent.serial.in_(planned))).all()
-        assert planned and made == []  # the first offspring's transaction was rolled back
-        dead = session.scalar(select(func.count()).where(Agent.status == "dead"))
-        assert dead > 0
-        alive_tuned = session.scalar(
-            select(func.count())
-            .select_from(Tuning)
-            .join(Agent, Agent.id == Tuning.agent_id)
-            .where(Agent.status == "alive")
-        )
-        assert alive_tuned > 0
+        assert (population.stage, population.generation) == ("tune", 0)
+        assert session.scalar(select(func.count()).select_from(GenerationStat)) == 0
+        assert session.scalar(select(func.count()).select_from(OffspringPlan)) == 0
+        assert session.scalar(select(func.count()).where(Agent.status == "dead")) == 0
+        assert session.scalar(select(func.count()).select_from(Agent)) == 6  # SMALL_XOR
+        assert session.scalar(select(func.count()).select_from(Tuning)) == 0  # one batch
+    Driver(sqlite_store, "plan").run()
+    _start(sqlite_store, "reference", seed=2)
+    Driver(sqlite_store, "reference").run()
+    _same_run(snapshot(sqlite_store, "reference"), snapshot(sqlite_store, "plan"))
 
 
 def test_a_second_driver_on_a_running_population_is_refused(sqlite_store):
