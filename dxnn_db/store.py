@@ -131,10 +131,17 @@ def _configure_postgresql(engine: Engine, threshold: int | None) -> None:
 
     @event.listens_for(engine, "connect")
     def _prepare(dbapi_connection, _record) -> None:
-        # The loop repeats a few hundred statements: planned once each on the server instead of
+        # The loop repeats a few hundred statements: prepared once each on the server instead of
         # from their sixth execution (psycopg's default); about 8% of a dpb-nv batch's wall.
         dbapi_connection.prepare_threshold = threshold
         dbapi_connection.prepared_max = 500
+        if threshold is not None:
+            # And planned once: the loop's statements look rows up by key, so the plan does not
+            # depend on the values; the server's default plans each of the first five executions
+            # again (5-7% of a dpb-nv batch's wall).
+            autocommit, dbapi_connection.autocommit = dbapi_connection.autocommit, True
+            dbapi_connection.execute("SET plan_cache_mode = force_generic_plan")
+            dbapi_connection.autocommit = autocommit
 
 
 def _ping_when_idle(engine: Engine) -> None:

@@ -163,6 +163,8 @@ def test_statements_are_prepared_at_once_unless_the_url_says_otherwise(
             for _ in range(6):  # beyond psycopg's own default of 5: the setting is the one used
                 session.execute(text("SELECT 1")).scalar_one()
             assert session.connection().connection.driver_connection.prepare_threshold == threshold
+            mode = session.execute(text("SHOW plan_cache_mode")).scalar_one()
+            assert mode == ("auto" if threshold is None else "force_generic_plan")
     finally:
         store.dispose()
 
