@@ -81,6 +81,8 @@ class _Heartbeat:
 
 
 _heartbeat = _Heartbeat()
+# A forked child holds none of its parent's leases (and has none of its threads).
+os.register_at_fork(after_in_child=_heartbeat.__init__)
 _RUN_FOR_UPDATE = select(*RUN_COLUMNS).where(_population.c.id == bindparam("p")).with_for_update()
 _TAKE = (
     update(_population)

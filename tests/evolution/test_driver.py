@@ -232,6 +232,38 @@ def test_a_lease_left_by_a_dead_process_on_this_host_is_free_at_once(sqlite_stor
     Driver(sqlite_store, "remote").run()
 
 
+def test_one_heartbeat_renews_each_held_lease_and_a_forked_child_holds_none(sqlite_store):
+    import os
+    from datetime import timedelta
+
+    from dxnn_db.evolution import lease as leases
+    from dxnn_db.models.base import utcnow
+
+    _start(sqlite_store, "beating", seed=4)
+    with sqlite_store.read() as session:
+        population_id = session.scalars(select(Population.id)).one()
+    lease = leases.Lease(sqlite_store, population_id, "beating")
+    lease.acquire()
+    try:
+        assert lease in leases._heartbeat._leases
+        with sqlite_store.transaction() as session:  # almost expired
+            session.get(Population, population_id).lease_expires_at = utcnow()
+        lease.beat()
+        with sqlite_store.read() as session:
+            until = session.get(Population, population_id).lease_expires_at
+        assert until > utcnow() + timedelta(seconds=60)
+        read, write = os.pipe()
+        child = os.fork()
+        if child == 0:  # pragma: no cover - the child reports and leaves at once
+            os.write(write, str(len(leases._heartbeat._leases)).encode())
+            os._exit(0)
+        os.waitpid(child, 0)
+        assert os.read(read, 16) == b"0"
+    finally:
+        lease.release()
+    assert lease not in leases._heartbeat._leases
+
+
 def _take_over_during(store, name: str, kind: str, nth: int) -> list:
     """Run `name` as a holder that, at its nth `kind` event (outside any transaction), is
     'suspended' past its lease: its lease is expired and another driver takes the run over and
