@@ -81,6 +81,25 @@ def test_a_generation_is_one_write_transaction_and_no_read(store):
     assert between[:-1] == [1] * (len(between) - 1) and between[-1] == 2, between
 
 
+def test_a_database_that_cannot_return_rows_from_writes_gives_the_same_run(sqlite_store):
+    """Ids and the run's row are read back where INSERT or UPDATE cannot return them (SQLite
+    before 3.35)."""
+    dialect = sqlite_store.engine.dialect
+    flags = ("insert_returning", "insert_executemany_returning", "update_returning")
+    _start(sqlite_store, "returning", seed=9)
+    Driver(sqlite_store, "returning").run()
+    saved = {flag: getattr(dialect, flag) for flag in flags}
+    try:
+        for flag in flags:
+            setattr(dialect, flag, False)
+        _start(sqlite_store, "reading", seed=9)
+        Driver(sqlite_store, "reading").run()
+    finally:
+        for flag, value in saved.items():
+            setattr(dialect, flag, value)
+    _same_run(snapshot(sqlite_store, "returning"), snapshot(sqlite_store, "reading"))
+
+
 @pytest.mark.parametrize("group", [1, 2, 10])
 def test_the_number_of_workers_does_not_change_the_run(sqlite_store, group):
     sets = ["population_size=4", "max_generations=3", f"lockstep_group={group}"]
