@@ -93,7 +93,7 @@ _CORES = select(
 ).where(_core.c.agent_id.in_(bindparam("agents", expanding=True)))
 _INSERT_CORE = insert(_core)
 _INSERT_CORE_RETURNING = _INSERT_CORE.returning(_core.c.agent_id, _core.c.id)
-_CORE_IDS = select(_core.c.agent_id, _core.c.id).where(
+CORE_IDS = select(_core.c.agent_id, _core.c.id).where(  # agent id -> core id
     _core.c.agent_id.in_(bindparam("agents", expanding=True))
 )
 _input = ActuatorInput.__table__
@@ -213,7 +213,7 @@ def insert_genotypes(session: Session, genotypes: Sequence[tuple[int, Genotype]]
         _INSERT_CORE,
         core_rows,
         _INSERT_CORE_RETURNING,
-        _CORE_IDS,
+        CORE_IDS,
         {"agents": agents},
     )
     cores = [core_of_agent[agent_id] for agent_id in agents]

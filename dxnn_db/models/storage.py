@@ -25,7 +25,7 @@ from ..config import INT32_MAX, Config, from_stored
 from ..errors import LeaseLost, UserError
 from ..genotype import Genotype
 from .base import utcnow
-from .convert import insert_new_agents, load_genotypes
+from .convert import CORE_IDS, insert_new_agents, load_genotypes
 from .genome import GENOME_TABLES, Core, Neuron, Synapse
 from .history import GenerationStat, OffspringPlan, Tuning
 from .population import Agent, Population
@@ -312,9 +312,6 @@ _PLANNED = (
 )
 _SERIALS = select(_agent.c.id, _agent.c.serial).where(
     _agent.c.id.in_(bindparam("agents", expanding=True))
-)
-_CORE_OF = select(_core.c.agent_id, _core.c.id).where(
-    _core.c.agent_id.in_(bindparam("agents", expanding=True))
 )
 
 
@@ -765,14 +762,14 @@ class RunStorage:
     @staticmethod
     def delete_genotypes(connection: Connection, agents: Sequence[int]) -> None:
         """Remove the agents' cores and elements; their agent, mutation and tuning rows stay."""
-        cores = [row.id for row in connection.execute(_CORE_OF, {"agents": list(agents)})]
+        cores = [row.id for row in connection.execute(CORE_IDS, {"agents": list(agents)})]
         for table in reversed(GENOME_TABLES):
             connection.execute(delete(table.__table__).where(table.__table__.c.core_id.in_(cores)))
         connection.execute(delete(_core).where(_core.c.id.in_(cores)))
 
     def cores_of(self, connection: Connection, agents: Sequence[int]) -> dict[int, int]:
         return {
-            row.agent_id: row.id for row in connection.execute(_CORE_OF, {"agents": list(agents)})
+            row.agent_id: row.id for row in connection.execute(CORE_IDS, {"agents": list(agents)})
         }
 
     def next_generation(self, connection: Connection, generation: int) -> None:

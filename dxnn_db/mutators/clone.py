@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 
 from ..errors import UserError
 from ..models import GENOME_TABLES, Agent, Core
-from ..models.convert import core_of, insert_agents, returned_ids
+from ..models.convert import CORE_IDS, core_of, insert_agents, returned_ids
 
 _agent, _core = Agent.__table__, Core.__table__
 _new = bindparam("agents", expanding=True)
@@ -28,7 +28,6 @@ _COPY_CORES = insert(_core).from_select(
     .where(_agent.c.id.in_(_new)),
 )
 _COPY_CORES_RETURNING = _COPY_CORES.returning(_core.c.agent_id, _core.c.id)
-_CORES = select(_core.c.agent_id, _core.c.id).where(_core.c.agent_id.in_(_new))
 
 
 def _copy_elements(table):
@@ -68,7 +67,7 @@ def clone_offspring(
         [(serial, parent, species) for serial, parent in offspring],
     )
     ids = {"agents": list(agents.values())}
-    cores = returned_ids(connection, _COPY_CORES, ids, _COPY_CORES_RETURNING, _CORES, ids)
+    cores = returned_ids(connection, _COPY_CORES, ids, _COPY_CORES_RETURNING, CORE_IDS, ids)
     for statement in _COPY_ELEMENTS:
         connection.execute(statement, ids)
     return {serial: (agent, cores[agent]) for serial, agent in agents.items()}
