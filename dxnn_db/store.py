@@ -492,6 +492,30 @@ _SQLITE_FULL, _SQLITE_READONLY, _SQLITE_IOERR, _SQLITE_BUSY = 13, 8, 10, 5
 _DISK_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO}
 
 
+@contextmanager
+def pipelined(connection: Connection) -> Iterator[None]:
+    """Writes whose results nobody reads (no RETURNING, no SELECT inside), sent without waiting
+    for each answer: on PostgreSQL in psycopg's pipeline mode, one round trip for the block
+    instead of one a statement; elsewhere one after the other, as always. A statement that fails
+    raises at the end of the block, as the SQLAlchemy error its own execution would have raised
+    (the server gone invalidates the connection)."""
+    if connection.dialect.name != "postgresql":
+        yield
+        return
+    raw = connection.connection.driver_connection
+    dbapi = connection.dialect.loaded_dbapi
+    try:
+        with raw.pipeline():
+            yield
+    except dbapi.Error as err:
+        gone = connection.dialect.is_disconnect(err, raw, None)
+        if gone:
+            connection.invalidate(err)
+        raise DBAPIError.instance(
+            None, None, err, dbapi.Error, connection_invalidated=gone, dialect=connection.dialect
+        ) from err
+
+
 def fault_of(
     error: BaseException, store: Store | None = None, again: str = "give the same command again"
 ) -> FaultError | None:

@@ -24,6 +24,7 @@ from sqlalchemy.orm import Session
 from ..config import INT32_MAX, Config, from_stored
 from ..errors import LeaseLost, UserError
 from ..genotype import Genotype
+from ..store import pipelined
 from .base import utcnow
 from .convert import CORE_IDS, insert_new_agents, load_genotypes
 from .genome import GENOME_TABLES, Core, Neuron, Synapse
@@ -279,6 +280,7 @@ _SET_PARAMETERS = (
     .where(_neuron.c.core_id == bindparam("core"), _neuron.c.number == bindparam("n"))
     .values(parameters=bindparam("lp"))
 )
+_INSERT_TUNING = insert(_tuning).inline()  # returns nothing (not the new id): pipelined
 _SET_AGENT = (
     update(_agent)
     .where(_agent.c.id == bindparam("agent"))
@@ -537,6 +539,12 @@ class RunStorage:
             fresh = [r for r in results if r.agent_id not in done]
         if not fresh:
             return []
+        with pipelined(connection):  # writes only: one round trip on PostgreSQL
+            self._write_tunings(connection, generation, fresh)
+        return fresh
+
+    @staticmethod
+    def _write_tunings(connection: Connection, generation: int, fresh: list[TuningWrite]) -> None:
         for statement, key, field in (
             (_SET_WEIGHTS, "w", "synapse_weights"),
             (_SET_BIAS, "b", "neuron_bias"),
@@ -551,7 +559,7 @@ class RunStorage:
                 connection.execute(statement, rows)
         now = utcnow()
         connection.execute(
-            insert(_tuning),
+            _INSERT_TUNING,
             [
                 {
                     "agent_id": r.agent_id,
@@ -572,7 +580,6 @@ class RunStorage:
             _SET_AGENT,
             [{"agent": r.agent_id, "f": r.fitness, "e": r.evaluations} for r in fresh],
         )
-        return fresh
 
     def finish_generation(
         self,

@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session
 from ..errors import UserError
 from ..models import GENOME_TABLES, Agent, Core
 from ..models.convert import CORE_IDS, core_of, insert_agents, returned_ids
+from ..store import pipelined
 
 _agent, _core = Agent.__table__, Core.__table__
 _new = bindparam("agents", expanding=True)
@@ -68,8 +69,9 @@ def clone_offspring(
     )
     ids = {"agents": list(agents.values())}
     cores = returned_ids(connection, _COPY_CORES, ids, _COPY_CORES_RETURNING, CORE_IDS, ids)
-    for statement in _COPY_ELEMENTS:
-        connection.execute(statement, ids)
+    with pipelined(connection):  # writes only: one round trip on PostgreSQL
+        for statement in _COPY_ELEMENTS:
+            connection.execute(statement, ids)
     return {serial: (agent, cores[agent]) for serial, agent in agents.items()}
 
 

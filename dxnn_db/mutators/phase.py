@@ -28,6 +28,7 @@ from ..genotype import Genotype
 from ..models import Core, Mutation
 from ..models.convert import core_of, load_genotype, write_topology
 from ..rng import round_half_away
+from ..store import pipelined
 from .genes import choose
 from .operators import OPERATORS, TAG_OPERATORS, Edit, MutationContext, NothingToDo
 
@@ -36,7 +37,7 @@ _CORE = Core.__table__
 _SET_GENERATION = (
     update(_CORE).where(_CORE.c.id == bindparam("core")).values(generation=bindparam("g"))
 )
-_INSERT_HISTORY = insert(Mutation.__table__)
+_INSERT_HISTORY = insert(Mutation.__table__).inline()  # returns nothing: pipelined
 
 
 @dataclass(frozen=True)
@@ -106,13 +107,15 @@ def plan_mutation(
 
 
 def write_mutations(connection: Connection, plans: Sequence[MutationPlan]) -> None:
-    """Execute the plans' edits, history rows and derived columns."""
-    for statement, rows in _batches([plan.edits for plan in plans]):
-        connection.execute(statement, rows)
-    history = [row for plan in plans for row in plan.history]
-    if history:
-        connection.execute(_INSERT_HISTORY, history)
-    write_topology(connection, [(plan.agent_id, plan.genome) for plan in plans])
+    """Execute the plans' edits, history rows and derived columns (writes only: one round trip
+    on PostgreSQL)."""
+    with pipelined(connection):
+        for statement, rows in _batches([plan.edits for plan in plans]):
+            connection.execute(statement, rows)
+        history = [row for plan in plans for row in plan.history]
+        if history:
+            connection.execute(_INSERT_HISTORY, history)
+        write_topology(connection, [(plan.agent_id, plan.genome) for plan in plans])
 
 
 def _batches(edits: Sequence[Sequence[tuple[object, dict]]]) -> Iterator[tuple[object, list]]:

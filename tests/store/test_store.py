@@ -173,3 +173,52 @@ def test_a_bad_prepare_threshold_in_the_url_is_one_line(postgres_url):
     separator = "&" if "?" in postgres_url else "?"
     with pytest.raises(UserError, match="prepare_threshold='often' in the database URL"):
         open_store(postgres_url + separator + "prepare_threshold=often")
+
+
+def _write_twice_in_a_pipeline(store: Store, before_second=lambda connection: None) -> None:
+    """Two populations of the same name, written in one pipelined block: the second fails."""
+    from sqlalchemy import insert
+
+    from dxnn_db.store import pipelined
+
+    row = {"name": "twice", "scape": "xor", "config": {}, "seed": 1}
+    with store.transaction() as session:
+        connection = session.connection()
+        with pipelined(connection):
+            connection.execute(insert(Population.__table__).inline(), row)
+            before_second(connection)
+            connection.execute(insert(Population.__table__).inline(), row)
+
+
+def test_a_write_that_fails_in_a_pipeline_raises_as_its_own_execution_would(store):
+    from sqlalchemy.exc import IntegrityError
+
+    with pytest.raises(IntegrityError):
+        _write_twice_in_a_pipeline(store)
+    with store.read() as session:  # rolled back whole, and the connection serves again
+        assert session.scalar(text("SELECT count(*) FROM population")) == 0
+
+
+@pytest.mark.postgres
+def test_the_server_gone_inside_a_pipeline_is_a_fault_and_the_pool_connects_anew(
+    postgres_url, postgres_admin
+):
+    from dxnn_db.store import fault_of
+
+    store = open_store(postgres_url)
+
+    def terminate(connection) -> None:
+        pid = connection.connection.driver_connection.info.backend_pid
+        with postgres_admin.connect() as admin:
+            admin.execute(text("SELECT pg_terminate_backend(:pid)"), {"pid": pid})
+
+    try:
+        with pytest.raises(DBAPIError) as raised:
+            _write_twice_in_a_pipeline(store, terminate)
+        assert raised.value.connection_invalidated
+        fault = fault_of(raised.value, store)
+        assert isinstance(fault, FaultError)
+        with store.read() as session:
+            assert session.scalar(text("SELECT count(*) FROM population")) == 0
+    finally:
+        store.dispose()
