@@ -30,29 +30,37 @@ _NEURON, _SYNAPSE, _INPUT = Neuron.__table__, Synapse.__table__, ActuatorInput._
 # The edits, prepared once: building a statement costs several times executing it. The INSERTs
 # are inline: they return nothing (not even the new row's id, which nobody reads), so that they
 # can be sent in a pipeline (store.pipelined).
-_INSERT_NEURON = insert(_NEURON).inline().values(
-    core_id=bindparam("core"),
-    **{c: bindparam(c) for c in ("number", "layer", "activation", "learning", "generation")},
-    bias=bindparam("bias"),
-    parameters=bindparam("parameters"),
+_INSERT_NEURON = (
+    insert(_NEURON)
+    .inline()
+    .values(
+        core_id=bindparam("core"),
+        **{c: bindparam(c) for c in ("number", "layer", "activation", "learning", "generation")},
+        bias=bindparam("bias"),
+        parameters=bindparam("parameters"),
+    )
 )
-_INSERT_SYNAPSE = insert(_SYNAPSE).inline().values(
-    core_id=bindparam("core"),
-    **{
-        c: bindparam(c)
-        for c in (
-            "number",
-            "to_neuron",
-            "link_type",
-            "from_neuron",
-            "from_sensor",
-            "sensor_list",
-            "sensor_index",
-            "vector_length",
-            "weights",
-            "modulatory",
-        )
-    },
+_INSERT_SYNAPSE = (
+    insert(_SYNAPSE)
+    .inline()
+    .values(
+        core_id=bindparam("core"),
+        **{
+            c: bindparam(c)
+            for c in (
+                "number",
+                "to_neuron",
+                "link_type",
+                "from_neuron",
+                "from_sensor",
+                "sensor_list",
+                "sensor_index",
+                "vector_length",
+                "weights",
+                "modulatory",
+            )
+        },
+    )
 )
 _DELETE_SYNAPSE = _SYNAPSE.delete().where(
     _SYNAPSE.c.core_id == bindparam("core"), _SYNAPSE.c.number == bindparam("n")
@@ -69,11 +77,15 @@ _CLEAR_MODULATORY = (
     .where(_SYNAPSE.c.core_id == bindparam("core"), _SYNAPSE.c.to_neuron == bindparam("n"))
     .values(modulatory=False)
 )
-_INSERT_INPUT = insert(_INPUT).inline().values(
-    core_id=bindparam("core"),
-    actuator_number=bindparam("a"),
-    position=bindparam("at"),
-    neuron_number=bindparam("neuron"),
+_INSERT_INPUT = (
+    insert(_INPUT)
+    .inline()
+    .values(
+        core_id=bindparam("core"),
+        actuator_number=bindparam("a"),
+        position=bindparam("at"),
+        neuron_number=bindparam("neuron"),
+    )
 )
 _SET_INPUT = (
     update(_INPUT)
