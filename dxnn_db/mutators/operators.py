@@ -27,40 +27,40 @@ from .genes import choose, new_learning_parameters, new_modulatory_flag, new_wei
 
 SENSOR_LAYER, ACTUATOR_LAYER = -1.0, 1.0
 _NEURON, _SYNAPSE, _INPUT = Neuron.__table__, Synapse.__table__, ActuatorInput.__table__
-# The edits, prepared once: building a statement costs several times executing it. The INSERTs
-# are inline: they return nothing (not even the new row's id, which nobody reads), so that they
-# can be sent in a pipeline (store.pipelined).
-_INSERT_NEURON = (
-    insert(_NEURON)
-    .inline()
-    .values(
-        core_id=bindparam("core"),
-        **{c: bindparam(c) for c in ("number", "layer", "activation", "learning", "generation")},
-        bias=bindparam("bias"),
-        parameters=bindparam("parameters"),
-    )
+
+
+def _insert(table, **values):
+    """An INSERT that returns nothing (not even the new row's id, which nobody reads), so that
+    it can be sent in a pipeline (store.pipelined)."""
+    return insert(table).inline().values(**values)
+
+
+# The edits, prepared once: building a statement costs several times executing it.
+_INSERT_NEURON = _insert(
+    _NEURON,
+    core_id=bindparam("core"),
+    **{c: bindparam(c) for c in ("number", "layer", "activation", "learning", "generation")},
+    bias=bindparam("bias"),
+    parameters=bindparam("parameters"),
 )
-_INSERT_SYNAPSE = (
-    insert(_SYNAPSE)
-    .inline()
-    .values(
-        core_id=bindparam("core"),
-        **{
-            c: bindparam(c)
-            for c in (
-                "number",
-                "to_neuron",
-                "link_type",
-                "from_neuron",
-                "from_sensor",
-                "sensor_list",
-                "sensor_index",
-                "vector_length",
-                "weights",
-                "modulatory",
-            )
-        },
-    )
+_INSERT_SYNAPSE = _insert(
+    _SYNAPSE,
+    core_id=bindparam("core"),
+    **{
+        c: bindparam(c)
+        for c in (
+            "number",
+            "to_neuron",
+            "link_type",
+            "from_neuron",
+            "from_sensor",
+            "sensor_list",
+            "sensor_index",
+            "vector_length",
+            "weights",
+            "modulatory",
+        )
+    },
 )
 _DELETE_SYNAPSE = _SYNAPSE.delete().where(
     _SYNAPSE.c.core_id == bindparam("core"), _SYNAPSE.c.number == bindparam("n")
@@ -77,15 +77,12 @@ _CLEAR_MODULATORY = (
     .where(_SYNAPSE.c.core_id == bindparam("core"), _SYNAPSE.c.to_neuron == bindparam("n"))
     .values(modulatory=False)
 )
-_INSERT_INPUT = (
-    insert(_INPUT)
-    .inline()
-    .values(
-        core_id=bindparam("core"),
-        actuator_number=bindparam("a"),
-        position=bindparam("at"),
-        neuron_number=bindparam("neuron"),
-    )
+_INSERT_INPUT = _insert(
+    _INPUT,
+    core_id=bindparam("core"),
+    actuator_number=bindparam("a"),
+    position=bindparam("at"),
+    neuron_number=bindparam("neuron"),
 )
 _SET_INPUT = (
     update(_INPUT)
