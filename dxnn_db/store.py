@@ -22,7 +22,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from sqlalchemy import Engine, create_engine, event, inspect, select, text
+from sqlalchemy import Engine, Insert, Table, create_engine, event, insert, inspect, select, text
 from sqlalchemy.engine import Connection, make_url
 from sqlalchemy.engine.url import URL
 from sqlalchemy.exc import ArgumentError, DBAPIError, DisconnectionError, NoSuchModuleError
@@ -492,11 +492,19 @@ _SQLITE_FULL, _SQLITE_READONLY, _SQLITE_IOERR, _SQLITE_BUSY = 13, 8, 10, 5
 _DISK_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO}
 
 
+def pipelined_insert(table: Table) -> Insert:
+    """An INSERT that returns nothing, not even the new row's id (which SQLAlchemy otherwise asks
+    PostgreSQL for, and there is no answer to read inside a pipeline): the kind `pipelined`
+    blocks hold."""
+    return insert(table).inline()
+
+
 @contextmanager
 def pipelined(connection: Connection) -> Iterator[None]:
-    """Writes whose results nobody reads (no RETURNING, no SELECT inside), sent without waiting
-    for each answer: on PostgreSQL in psycopg's pipeline mode, one round trip for the block
-    instead of one a statement; elsewhere one after the other, as always. A statement that fails
+    """Writes whose results nobody reads (no RETURNING, no SELECT inside; INSERTs made by
+    `pipelined_insert`), sent without waiting for each answer: on PostgreSQL in psycopg's
+    pipeline mode, one round trip for the block instead of one a statement; elsewhere one after
+    the other, as always. A statement that fails
     raises at the end of the block, as the SQLAlchemy error its own execution would have raised
     (the server gone invalidates the connection)."""
     if connection.dialect.name != "postgresql":

@@ -24,7 +24,7 @@ from sqlalchemy.orm import Session
 from ..config import INT32_MAX, Config, from_stored
 from ..errors import LeaseLost, UserError
 from ..genotype import Genotype
-from ..store import pipelined
+from ..store import pipelined, pipelined_insert
 from .base import utcnow
 from .convert import CORE_IDS, insert_new_agents, load_genotypes
 from .genome import GENOME_TABLES, Core, Neuron, Synapse
@@ -280,7 +280,7 @@ _SET_PARAMETERS = (
     .where(_neuron.c.core_id == bindparam("core"), _neuron.c.number == bindparam("n"))
     .values(parameters=bindparam("lp"))
 )
-_INSERT_TUNING = insert(_tuning).inline()  # returns nothing (not the new id): pipelined
+_INSERT_TUNING = pipelined_insert(_tuning)
 _SET_AGENT = (
     update(_agent)
     .where(_agent.c.id == bindparam("agent"))
@@ -773,11 +773,6 @@ class RunStorage:
         for table in reversed(GENOME_TABLES):
             connection.execute(delete(table.__table__).where(table.__table__.c.core_id.in_(cores)))
         connection.execute(delete(_core).where(_core.c.id.in_(cores)))
-
-    def cores_of(self, connection: Connection, agents: Sequence[int]) -> dict[int, int]:
-        return {
-            row.agent_id: row.id for row in connection.execute(CORE_IDS, {"agents": list(agents)})
-        }
 
     def next_generation(self, connection: Connection, generation: int) -> None:
         """Inside the transaction that made the generation's offspring: the next one begins."""

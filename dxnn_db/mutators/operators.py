@@ -17,34 +17,26 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from sqlalchemy import bindparam, insert, update
+from sqlalchemy import bindparam, update
 
 from ..catalog import modulated
 from ..config import Config
 from ..genotype import Genotype, NeuronGene, SynapseGene
 from ..models import ActuatorInput, Neuron, Synapse
+from ..store import pipelined_insert
 from .genes import choose, new_learning_parameters, new_modulatory_flag, new_weights
 
 SENSOR_LAYER, ACTUATOR_LAYER = -1.0, 1.0
 _NEURON, _SYNAPSE, _INPUT = Neuron.__table__, Synapse.__table__, ActuatorInput.__table__
-
-
-def _insert(table, **values):
-    """An INSERT that returns nothing (not even the new row's id, which nobody reads), so that
-    it can be sent in a pipeline (store.pipelined)."""
-    return insert(table).inline().values(**values)
-
-
-# The edits, prepared once: building a statement costs several times executing it.
-_INSERT_NEURON = _insert(
-    _NEURON,
+# The edits, prepared once: building a statement costs several times executing it; the INSERTs
+# return nothing, so that the edits can go in a pipeline (store.pipelined).
+_INSERT_NEURON = pipelined_insert(_NEURON).values(
     core_id=bindparam("core"),
     **{c: bindparam(c) for c in ("number", "layer", "activation", "learning", "generation")},
     bias=bindparam("bias"),
     parameters=bindparam("parameters"),
 )
-_INSERT_SYNAPSE = _insert(
-    _SYNAPSE,
+_INSERT_SYNAPSE = pipelined_insert(_SYNAPSE).values(
     core_id=bindparam("core"),
     **{
         c: bindparam(c)
@@ -77,8 +69,7 @@ _CLEAR_MODULATORY = (
     .where(_SYNAPSE.c.core_id == bindparam("core"), _SYNAPSE.c.to_neuron == bindparam("n"))
     .values(modulatory=False)
 )
-_INSERT_INPUT = _insert(
-    _INPUT,
+_INSERT_INPUT = pipelined_insert(_INPUT).values(
     core_id=bindparam("core"),
     actuator_number=bindparam("a"),
     position=bindparam("at"),

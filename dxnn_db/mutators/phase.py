@@ -19,7 +19,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-from sqlalchemy import bindparam, insert, update
+from sqlalchemy import bindparam, update
 from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session
 
@@ -28,7 +28,7 @@ from ..genotype import Genotype
 from ..models import Core, Mutation
 from ..models.convert import core_of, load_genotype, write_topology
 from ..rng import round_half_away
-from ..store import pipelined
+from ..store import pipelined, pipelined_insert
 from .genes import choose
 from .operators import OPERATORS, TAG_OPERATORS, Edit, MutationContext, NothingToDo
 
@@ -37,7 +37,7 @@ _CORE = Core.__table__
 _SET_GENERATION = (
     update(_CORE).where(_CORE.c.id == bindparam("core")).values(generation=bindparam("g"))
 )
-_INSERT_HISTORY = insert(Mutation.__table__).inline()  # returns nothing: pipelined
+_INSERT_HISTORY = pipelined_insert(Mutation.__table__)
 
 
 @dataclass(frozen=True)

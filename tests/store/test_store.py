@@ -177,17 +177,15 @@ def test_a_bad_prepare_threshold_in_the_url_is_one_line(postgres_url):
 
 def _write_twice_in_a_pipeline(store: Store, before_second=lambda connection: None) -> None:
     """Two populations of the same name, written in one pipelined block: the second fails."""
-    from sqlalchemy import insert
-
-    from dxnn_db.store import pipelined
+    from dxnn_db.store import pipelined, pipelined_insert
 
     row = {"name": "twice", "scape": "xor", "config": {}, "seed": 1}
     with store.transaction() as session:
         connection = session.connection()
         with pipelined(connection):
-            connection.execute(insert(Population.__table__).inline(), row)
+            connection.execute(pipelined_insert(Population.__table__), row)
             before_second(connection)
-            connection.execute(insert(Population.__table__).inline(), row)
+            connection.execute(pipelined_insert(Population.__table__), row)
 
 
 def test_a_write_that_fails_in_a_pipeline_raises_as_its_own_execution_would(store):
