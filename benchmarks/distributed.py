@@ -43,7 +43,7 @@ from sqlalchemy.engine import make_url
 from dxnn_db import __version__
 from dxnn_db.config import resolve
 from dxnn_db.evolution import experiments
-from dxnn_db.evolution.driver import Driver
+from dxnn_db.evolution.generational import GenerationalDriver
 from dxnn_db.evolution.initialize import new_population
 from dxnn_db.store import open_store
 
@@ -162,10 +162,10 @@ def population_wall(
         if executor == "queue":
             with workers(url, processes):
                 started = time.perf_counter()
-                Driver(store, name, executor="queue").run()
+                GenerationalDriver(store, name, executor="queue").run()
         else:
             started = time.perf_counter()
-            Driver(store, name, workers=processes).run()
+            GenerationalDriver(store, name, workers=processes).run()
         wall = time.perf_counter() - started
     finally:
         os.environ.pop("DXNN_QUEUE_AGENTS_PER_JOB")
@@ -191,7 +191,7 @@ def _finished_population(url: str) -> tuple[int, str, int]:
     name, _ = new_population(
         store, "xor", resolve("xor", sets=["max_generations=1"]), name="empty", seed=1
     )
-    Driver(store, name).run()
+    GenerationalDriver(store, name).run()
     with store.engine.connect() as connection:
         row = connection.execute(
             text("SELECT id, lease_epoch FROM population WHERE name = 'empty'")

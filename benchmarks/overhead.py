@@ -45,7 +45,7 @@ import xor as xor_bench  # noqa: E402 - benchmarks/xor.py
 
 from dxnn_db.config import resolve  # noqa: E402
 from dxnn_db.evolution import experiments  # noqa: E402
-from dxnn_db.evolution.driver import Driver  # noqa: E402
+from dxnn_db.evolution.generational import GenerationalDriver  # noqa: E402
 from dxnn_db.evolution.initialize import new_population  # noqa: E402
 from dxnn_db.store import open_store  # noqa: E402
 
@@ -87,7 +87,7 @@ def xor_section(runs: int) -> None:
     for seed in range(1, runs + 1):  # interleaved: one DXNN run, one neat-python run
         name, _ = new_population(store, "xor", resolve("xor"), name=f"xor-{seed}", seed=seed)
         started = time.perf_counter()
-        summary = Driver(store, name).run()
+        summary = GenerationalDriver(store, name).run()
         ours.append((time.perf_counter() - started, summary.evaluations))
         started = time.perf_counter()
         _, evaluations, _ = xor_bench.neat_run(seed)
@@ -144,7 +144,7 @@ def _dpb_run(store, name: str, sets: list[str], seed: int):
     name, _ = new_population(store, "dpb-v", resolve("dpb-v", sets=sets), name=name, seed=seed)
     with _episodes_timed() as inside:
         started = time.perf_counter()
-        summary = Driver(store, name).run()
+        summary = GenerationalDriver(store, name).run()
         wall = time.perf_counter() - started
     with store.read() as session:
         from sqlalchemy import text

@@ -26,7 +26,7 @@ HERE = Path(__file__).resolve().parent
 
 def dxnn_run(url: str, seed: int, sets: list[str]) -> tuple[bool, int, int]:
     from dxnn_db.config import resolve
-    from dxnn_db.evolution.driver import Driver
+    from dxnn_db.evolution.generational import GenerationalDriver
     from dxnn_db.evolution.initialize import create_population
     from dxnn_db.store import open_store
 
@@ -36,7 +36,7 @@ def dxnn_run(url: str, seed: int, sets: list[str]) -> tuple[bool, int, int]:
         create_population(
             session, name=name, scape="xor", config=resolve("xor", sets=sets), seed=seed
         )
-    summary = Driver(store, name).run()
+    summary = GenerationalDriver(store, name).run()
     store.dispose()
     return summary.outcome == "solved", summary.evaluations, summary.champion_neurons or 0
 

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import UserError
+from .events import Event
 from .runtime.network import Network
 
 
@@ -49,7 +50,7 @@ def evolve(
     seed: int | None = None,
     config: str | Path | Mapping[str, Any] | None = None,
     workers: int = 1,
-    on_event: Callable[[dict], None] | None = None,
+    on_event: Callable[[Event], None] | None = None,
     **overrides: Any,
 ) -> Result:
     """Evolve a population on `problem` until solved or out of budget; resume it if `name` exists.
@@ -59,13 +60,9 @@ def evolve(
     with `sensors=` and `actuators=` vector lengths (an int or a list). `config` is a TOML file or
     a mapping of configuration keys; keyword arguments override single keys (docs/configuration.md).
     """
-    from sqlalchemy import select
-
-    from .analysis.queries import find_population
-    from .config import from_stored, validate
-    from .evolution.initialize import new_population
-    from .evolution.runs import make_driver
-    from .models import Population
+    from .config import validate
+    from .evolution.runs import make_driver, start_or_resume
+    from .models.populations import stored_run
     from .store import open_store
 
     scape, scape_options = _scape_of(problem, overrides)
@@ -81,23 +78,13 @@ def evolve(
     if overrides:
         layers.append(("evolve() argument", overrides))
     resolved = validate(scape, layers)
+    given = {key for _, layer in layers for key in layer if key != "scape"}
+    given |= {f"scape.{key}" for _, layer in layers for key in layer.get("scape", {})}
     store = open_store(db)
     try:
-        with store.read() as session:
-            existing = (
-                session.scalars(select(Population).where(Population.name == name)).one_or_none()
-                if name
-                else None
-            )
-            if existing is not None:
-                _check_resumable(existing, scape, seed, layers, from_stored, resolved)
-        if existing is None:
-            name, _ = new_population(store, scape, resolved, name=name, seed=seed)
+        name, seed = start_or_resume(store, scape, resolved, name=name, seed=seed, given=given)
         summary = make_driver(store, name, workers=workers, on_event=on_event).run()
-        with store.read() as session:
-            population = find_population(session, name)
-            seed = population.seed
-            weight_clamp = population.config.get("weight_clamp")
+        weight_clamp = stored_run(store, name).config.weight_clamp
         champion = None
         if summary.champion_serial is not None:
             reference = f"{name}/{summary.champion_serial}"
@@ -178,30 +165,3 @@ def _scape_of(problem, overrides: dict[str, Any]) -> tuple[str, dict[str, Any]]:
     raise UserError(
         f"problem must be a scape name, a Scape subclass or a fitness function, got {problem!r}"
     )
-
-
-def _check_resumable(population, scape, seed, layers, from_stored, resolved) -> None:
-    if population.scape != scape:
-        raise UserError(
-            f"population {population.name!r} runs {population.scape!r}, not {scape!r}: "
-            "choose another name"
-        )
-    if seed is not None and seed != population.seed:
-        raise UserError(
-            f"population {population.name!r} has seed {population.seed}, not {seed}: omit "
-            "seed= to resume it, or choose another name"
-        )
-    stored, wanted = from_stored(scape, population.config).to_dict(), resolved.to_dict()
-    given = {key for _, layer in layers for key in layer if key != "scape"}
-    given |= {f"scape.{key}" for _, layer in layers for key in layer.get("scape", {})}
-    differ = sorted(
-        key
-        for key in given
-        if (stored["scape"].get(key[6:]) if key.startswith("scape.") else stored.get(key))
-        != (wanted["scape"].get(key[6:]) if key.startswith("scape.") else wanted.get(key))
-    )
-    if differ:
-        raise UserError(
-            f"population {population.name!r} exists with another {', '.join(differ)}: omit "
-            "them to resume it (`dxnn status` shows its configuration), or choose another name"
-        )

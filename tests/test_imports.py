@@ -111,7 +111,13 @@ def test_the_cycle_finder_finds_a_cycle():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
-HEAVY = ("numba", "matplotlib", "alembic", "dxnn_db.evolution.driver", "dxnn_db.runtime.kernels")
+HEAVY = (
+    "numba",
+    "matplotlib",
+    "alembic",
+    "dxnn_db.evolution.generational",
+    "dxnn_db.runtime.kernels",
+)
 _PROBE = """
 import json, sys
 from dxnn_db.cli.main import main
@@ -169,13 +175,13 @@ def test_tuning_and_runs_leave_numpys_global_state_untouched(sqlite_store):
     import numpy as np
 
     from dxnn_db.config import resolve
-    from dxnn_db.evolution.driver import Driver
+    from dxnn_db.evolution.generational import GenerationalDriver
     from dxnn_db.evolution.initialize import new_population
 
     np.random.seed(2024)
     before = np.random.get_state()
     for scape, sets in (("xor", []), ("dpb-v", ["tuning=cmaes", "max_generations=3"])):
         name, _ = new_population(sqlite_store, scape, resolve(scape, sets=sets), seed=1)
-        Driver(sqlite_store, name).run()
+        GenerationalDriver(sqlite_store, name).run()
     after = np.random.get_state()
     assert before[0] == after[0] and (before[1] == after[1]).all() and before[2:] == after[2:]

@@ -7,7 +7,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from ..models import Agent, Mutation, Tuning
-from ..models.storage import champion, find_agent, find_population
+from ..models.populations import champion, find_agent, find_population
 
 __all__ = ["champion", "find_agent", "find_population", "history", "lineage", "tunings"]
 

@@ -10,8 +10,8 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, aliased
 
-from ..evolution.lease import holder_description, lease_is_free
 from ..models import Agent, GenerationStat, Population, Tuning
+from ..models.leases import holder_description, lease_is_free
 
 
 def population_rows(session: Session, name: str | None = None) -> list[dict[str, Any]]:

@@ -13,6 +13,7 @@ import click
 
 from ..analysis import paper
 from ..sims.registry import scape_names, scape_spec
+from .common import batch_executor_option as executor_option
 from .common import (
     batch_progress,
     db_option,
@@ -21,6 +22,8 @@ from .common import (
     opened,
     set_option,
 )
+from .common import batch_seed_option as seed_option
+from .common import batch_workers_option as workers_option
 
 # The scapes that reproduce one of the paper's tables (their spec names it).
 TASKS = click.Choice([name for name in scape_names() if scape_spec(name).paper])
@@ -28,28 +31,6 @@ TASKS = click.Choice([name for name in scape_names() if scape_spec(name).paper])
 MAX_RUNS = 100_000
 runs_option = click.option(
     "--runs", type=click.IntRange(1, MAX_RUNS), default=100, show_default=True
-)
-workers_option = click.option(
-    "--workers",
-    type=click.IntRange(1, 256),
-    default=2,
-    show_default=True,
-    help="Runs in parallel (one process each).",
-)
-seed_option = click.option(
-    "--seed",
-    type=click.IntRange(0),
-    default=1,
-    show_default=True,
-    help="Seed of the first run; run i uses seed + i.",
-)
-executor_option = click.option(
-    "--executor",
-    type=click.Choice(["local", "queue"]),
-    default="local",
-    show_default=True,
-    help="local: runs in this machine's processes (--workers); queue: one job per run for "
-    "`dxnn worker` processes on any machine (PostgreSQL only; --workers is then unused).",
 )
 SUMMARY_HEADER = ["solved", "mean ev", "median", "std", "neurons (min-max)", "generalization"]
 
@@ -329,6 +310,6 @@ def diversity(runs, sizes, workers, executor, seed, png, sets, db_url) -> None:
 
 
 # The Flatland experiments (paper §8) live in their own module; it gets the shared options.
-from .flatland_bench import flatland_command  # noqa: E402 - after the options it is given
+from .flatland_bench import flatland_command  # noqa: E402 - after the group it joins
 
-bench.add_command(flatland_command(workers_option, executor_option, seed_option))
+bench.add_command(flatland_command())

@@ -32,6 +32,50 @@ config_option = click.option(
 set_option = click.option(
     "--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override one configuration key."
 )
+# The options of the commands that run populations (run, init, resume) and of the benchmark
+# batches (bench …), each declared once.
+name_option = click.option("--name", help="Population name (default: the next free SCAPE-N).")
+seed_option = click.option(
+    "--seed", type=int, help="Seed of every random stream (default: random, stored)."
+)
+workers_option = click.option(
+    "--workers",
+    type=click.IntRange(1, 256),
+    default=1,
+    show_default=True,
+    help="Processes tuning agents in parallel (the result does not depend on it).",
+)
+executor_option = click.option(
+    "--executor",
+    type=click.Choice(["local", "queue"]),
+    default="local",
+    show_default=True,
+    help="local: tune in this machine's processes (--workers); queue: defer the tuning to "
+    "`dxnn worker` processes on any machine through the job queue in the database (PostgreSQL "
+    "only; --workers is then unused). The result is the same.",
+)
+batch_seed_option = click.option(
+    "--seed",
+    type=click.IntRange(0),
+    default=1,
+    show_default=True,
+    help="Seed of the first run; run i uses seed + i.",
+)
+batch_workers_option = click.option(
+    "--workers",
+    type=click.IntRange(1, 256),
+    default=2,
+    show_default=True,
+    help="Runs in parallel (one process each).",
+)
+batch_executor_option = click.option(
+    "--executor",
+    type=click.Choice(["local", "queue"]),
+    default="local",
+    show_default=True,
+    help="local: runs in this machine's processes (--workers); queue: one job per run for "
+    "`dxnn worker` processes on any machine (PostgreSQL only; --workers is then unused).",
+)
 format_option = click.option(
     "--format", "output", type=click.Choice(["table", "json"]), default="table", show_default=True
 )

@@ -21,7 +21,10 @@ import click
 
 from ..errors import UserError
 from .common import (
+    batch_executor_option,
     batch_progress,
+    batch_seed_option,
+    batch_workers_option,
     db_option,
     echo_json,
     format_option,
@@ -35,10 +38,8 @@ POLL_SECONDS = 2.0  # how often the progress bar reads the runs' evaluation coun
 VERSION_KEYS = (("population_size",), ("scape", "sensors"))
 
 
-def flatland_command(
-    workers_option: Decorator, executor_option: Decorator, seed_option: Decorator
-) -> click.Command:
-    """The `flatland` subcommand of `dxnn bench`, with bench.py's shared options."""
+def flatland_command() -> click.Command:
+    """The `flatland` subcommand of `dxnn bench`."""
 
     @click.command("flatland")
     @click.option(
@@ -61,9 +62,9 @@ def flatland_command(
         help="A subset of the versions, e.g. p10-range+color,p10-range (default: all; food and "
         "poison: p10-range+color, p10-range, p20-range+color, p20-range; predprey: the p10 two).",
     )
-    @seed_option
-    @workers_option
-    @executor_option
+    @batch_seed_option
+    @batch_workers_option
+    @batch_executor_option
     @set_option
     @db_option
     @click.option(
@@ -269,10 +270,8 @@ def _waiting(runs: dict, name: str, budget: int) -> str | None:
 def _run(store, batches, workers: int, quiet: bool, executor: str) -> float:
     """Run the batches' unfinished runs with a progress bar of evaluations (read from the runs'
     rows every few seconds: a run writes its count at each checkpoint) and of runs done."""
-    from sqlalchemy import func, select
-
     from ..evolution import experiments
-    from ..models import Population
+    from ..models.populations import evaluations_of
 
     if executor == "queue":
         from ..evolution.queue import require_queue
@@ -285,12 +284,7 @@ def _run(store, batches, workers: int, quiet: bool, executor: str) -> float:
     stop = threading.Event()
 
     def evaluations() -> int:
-        with store.read() as session:
-            return session.scalar(
-                select(func.coalesce(func.sum(Population.evaluations), 0)).where(
-                    Population.name.in_(names)
-                )
-            )
+        return evaluations_of(store, names)
 
     with batch_progress(quiet, time_remaining=True) as bar:
         task = bar.add_task("evaluations", total=total)

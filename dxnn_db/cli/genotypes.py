@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from .common import config_option, db_hint, db_option, opened, set_option
+from .common import config_option, db_hint, db_option, name_option, opened, seed_option, set_option
 
 
 def _warn_if_broken(session, agent_id: int, label: str, done: str) -> None:
@@ -27,8 +27,8 @@ def _warn_if_broken(session, agent_id: int, label: str, done: str) -> None:
 
 @click.command()
 @click.argument("scape")
-@click.option("--name", help="Population name (default: the next free SCAPE-N).")
-@click.option("--seed", type=int, help="Seed of every random stream (default: random, stored).")
+@name_option
+@seed_option
 @config_option
 @set_option
 @db_option

@@ -13,9 +13,13 @@ from .common import (
     db_hint,
     db_option,
     echo_json,
+    executor_option,
     format_option,
+    name_option,
     opened,
+    seed_option,
     set_option,
+    workers_option,
 )
 
 progress_option = click.option(
@@ -24,22 +28,6 @@ progress_option = click.option(
     default="auto",
     show_default=True,
     help="Live view on a terminal, else a line per generation; jsonl: a JSON event per line.",
-)
-workers_option = click.option(
-    "--workers",
-    type=click.IntRange(1, 256),
-    default=1,
-    show_default=True,
-    help="Processes tuning agents in parallel (the result does not depend on it).",
-)
-executor_option = click.option(
-    "--executor",
-    type=click.Choice(["local", "queue"]),
-    default="local",
-    show_default=True,
-    help="local: tune in this machine's processes (--workers); queue: defer the tuning to "
-    "`dxnn worker` processes on any machine through the job queue in the database (PostgreSQL "
-    "only; --workers is then unused). The result is the same.",
 )
 
 
@@ -71,12 +59,14 @@ class _Progress:
         if self.live is not None:
             self.live.__exit__(*exc)
 
-    def __call__(self, event: dict) -> None:
+    def __call__(self, event) -> None:
         if self.mode == "jsonl":
-            click.echo(json.dumps(event, default=str), nl=True)
+            from ..events import to_dict
+
+            click.echo(json.dumps(to_dict(event), default=str), nl=True)
             sys.stdout.flush()
             return
-        kind = event["event"]
+        kind = event.kind
         if kind == "tuning":
             self.agents, self.tuned = event["agents"], 0
         elif kind == "tuned":
@@ -155,8 +145,8 @@ def _run(
     again = f"dxnn resume {name}{db}" + (" --executor queue" if executor == "queue" else "")
     with _Progress(progress, config.max_evaluations, config.max_generations) as show:
         try:
-            driver = make_driver(store, name, workers=workers, on_event=show)
-            summary = driver.run() if executor == "local" else _through_queue(driver)
+            driver = make_driver(store, name, workers=workers, executor=executor, on_event=show)
+            summary = driver.run()
         except KeyboardInterrupt as err:  # Ctrl-C, SIGTERM or SIGHUP (cli/main.py)
             what = f" ({err.name})" if isinstance(err, Interrupted) else ""
             after_caret = "\n" if sys.stderr.isatty() else ""  # a terminal shows ^C first
@@ -171,7 +161,7 @@ def _run(
                 raise
             raise fault from None
     if progress != "jsonl":
-        _print_summary(store, summary, steady=type(driver).__name__ == "SteadyDriver", db=db)
+        _print_summary(store, summary, steady=driver.kind == "steady", db=db)
 
 
 def _resumable(session, name: str):
@@ -188,24 +178,6 @@ def _resumable(session, name: str):
             "starting, before its seed agents were stored) leaves nothing to resume: give that "
             "`dxnn run` command again (the same --seed gives the same run)"
         ) from None
-
-
-def _through_queue(driver):
-    """The run with its work fanned out through the queue: a generational run's agents go out as
-    jobs; a steady-state (Flatland) run shares one world, so it is one sequential job."""
-    from ..evolution.driver import Driver
-
-    if type(driver) is Driver:
-        return Driver(driver.store, driver.name, executor="queue", on_event=driver.on_event).run()
-    from ..evolution.queue.coordinator import run_batch
-
-    click.echo(
-        f"{driver.name} runs as one job (its world is one process): a `dxnn worker` takes it",
-        err=True,
-    )
-    for _ in run_batch(driver.store, [driver.name]):
-        pass
-    return driver.summary()
 
 
 def _require_executor(store, executor: str) -> None:
@@ -256,8 +228,8 @@ def _report_text(test: dict | None) -> str:
 
 @click.command()
 @click.argument("scape")
-@click.option("--name", help="Population name (default: the next free SCAPE-N).")
-@click.option("--seed", type=int, help="Seed of every random stream (default: random, stored).")
+@name_option
+@seed_option
 @config_option
 @set_option
 @click.option("--max-evaluations", type=click.IntRange(1), help="Stop after N evaluations.")
@@ -371,10 +343,11 @@ def resume(
         raise UserError("--recompute goes with new limits: --max-evaluations or --max-generations")
     elif stage == "done":
         if progress == "jsonl":  # the event the run ended with: a jsonl reader sees only JSON
+            from ..events import Done, to_dict
             from ..evolution.runs import make_driver
 
             summary = make_driver(store, name).summary()
-            click.echo(json.dumps({"population": name, "event": "done", **summary.__dict__}))
+            click.echo(json.dumps(to_dict(Done(population=name, **summary.__dict__))))
             return
         click.echo(
             f"population {name} is finished ({outcome}); `dxnn status {name}{db}`; give it "

@@ -17,14 +17,12 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing import get_context
-
-from sqlalchemy import select
-from sqlalchemy.orm import Session
+from typing import Any
 
 from ..config import Config, from_stored, resolve
-from ..models import Population
+from ..models.populations import populations_named, populations_starting
+from ..records import Summary
 from ..store import Store, open_store
-from .driver import Summary
 from .initialize import create_population
 from .processes import interrupts_ignored, stop
 from .runs import make_driver
@@ -56,13 +54,13 @@ def label(scape: str, config: Config) -> str:
     return " ".join(changed) or "defaults"
 
 
-def recorded_batches(session: Session, scape: str, exclude: str) -> list[tuple[str, list[str]]]:
+def recorded_batches(session, scape: str, exclude: str) -> list[tuple[str, list[str]]]:
     """(label, run names) of every other finished batch of `scape` in this database."""
     prefix = f"bench-{scape}-"
     # KEY-SEED exactly: dpb-nv's prefix also starts every dpb-nv-damped name.
     name = re.compile(rf"{re.escape(prefix)}([0-9a-f]{{8}})-\d+")
-    groups: dict[str, list[Population]] = {}
-    for population in session.scalars(select(Population).where(Population.name.like(f"{prefix}%"))):
+    groups: dict[str, list[Any]] = {}
+    for population in populations_starting(session, prefix):
         match = name.fullmatch(population.name)
         if match and match[1] != exclude:
             groups.setdefault(match[1], []).append(population)
@@ -76,10 +74,7 @@ def recorded_batches(session: Session, scape: str, exclude: str) -> list[tuple[s
 def prepare(store: Store, batch: Batch) -> list[str]:
     """Create the batch's missing populations; returns the names of the unfinished runs."""
     with store.transaction() as session:
-        existing = {
-            p.name: p
-            for p in session.scalars(select(Population).where(Population.name.in_(batch.names)))
-        }
+        existing = populations_named(session, batch.names)
         for seed in batch.seeds:
             if batch.name(seed) not in existing:
                 create_population(

@@ -30,18 +30,22 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
-from types import SimpleNamespace
+from dataclasses import dataclass, replace
 from typing import Any
-
-from sqlalchemy import select
 
 from ..config import Config, check_new_values, from_stored, resolve
 from ..errors import UserError
-from ..models import Agent, GenerationStat, Population, Tuning
 from ..models.base import utcnow
-from ..models.storage import find_population
+from ..models.populations import (
+    find_population,
+    population_by_id,
+    serials_tuned_at_least,
+    stat_row,
+    tuning_row,
+)
 from ..sims.registry import scape_spec
+from .decision import decide
+from .generational import solution_report
 
 
 @dataclass(frozen=True)
@@ -118,7 +122,7 @@ def extend(
 
         storage = RunStorage(store, population_id, fence)
         with storage.write() as session:
-            population = session.get(Population, population_id)
+            population = population_by_id(session, population_id)
             outcome_before = population.outcome
             # again with what the run holds now, under the lease
             old = from_stored(population.scape, population.config)
@@ -145,7 +149,7 @@ def extend(
     return result
 
 
-def _start_again(session, population: Population, new: Config) -> Population:
+def _start_again(session, population: Any, new: Config) -> Any:
     """The run from its seed under the new limits, in the caller's transaction: every row of
     the old one deleted, the population made again as `dxnn run` makes it (a new id)."""
     from ..models.housekeeping import delete_rows
@@ -170,12 +174,7 @@ def _previous_evaluations(session, population: Any) -> int:
     """The run's count before the current generation (E of the generation before it)."""
     if population.generation == 0:
         return 0
-    return session.scalar(
-        select(GenerationStat.evaluations).where(
-            GenerationStat.population_id == population.id,
-            GenerationStat.generation == population.generation - 1,
-        )
-    )
+    return stat_row(session, population.id, population.generation - 1).evaluations
 
 
 def _check(
@@ -227,16 +226,7 @@ def _check(
     # The phases of the current (or final) generation ran with the budget the old limit left.
     before = _previous_evaluations(session, population) if done else evaluations
     budget = min(old.max_evaluations, new.max_evaluations) - before
-    cut = session.scalars(
-        select(Agent.serial)
-        .join(Tuning, Tuning.agent_id == Agent.id)
-        .where(
-            Agent.population_id == population.id,
-            Tuning.generation == generation,
-            Tuning.evaluations >= budget,
-        )
-        .order_by(Agent.serial)
-    ).all()
+    cut = serials_tuned_at_least(session, population.id, generation, budget)
     if not cut:
         return None
     if recompute:
@@ -256,33 +246,28 @@ def _decide_again(store, session, population: Any, new: Config) -> None:
     """The final generation's decision under the new limits, from its stored tuning phases:
     the generation's count, champion and solved flag, the champion's solution report (removed
     from the old champion's tuning row when the run now goes on), the run's count, champion,
-    stage and outcome — the driver's own decision rule (`Driver._decide`)."""
-    from .driver import Driver
+    stage and outcome — by the generational driver's own rule (evolution/decision.py)."""
+    from ..models.storage import RunStorage
 
     generation = population.generation
-    driver = Driver(store, population.name)
-    driver.config = new  # the same rule, under the new limits
-    tuned = driver.storage.tuned(generation, session.connection())
-    before = SimpleNamespace(
-        generation=generation, evaluations=_previous_evaluations(session, population)
-    )
+    storage = RunStorage(store, population.id)
+    connection = session.connection()
+    tuned = storage.tuned(generation, connection)
     old_champion = population.champion_serial
     # The old report is what the driver merged into the old champion's tuning row.
-    old_report = _report_of(driver, tuned, old_champion) if population.outcome is not None else None
-    decision = driver._decide(before, tuned)
-    stat = session.scalars(
-        select(GenerationStat).where(
-            GenerationStat.population_id == population.id,
-            GenerationStat.generation == generation,
-        )
-    ).one()
+    reports = _Reports(storage, connection, population, new)
+    old_report = reports.of(tuned, old_champion) if population.outcome is not None else None
+    decision = decide(generation, _previous_evaluations(session, population), tuned, new)
+    if decision.outcome:
+        decision = replace(decision, report=reports.of(tuned, decision.champion.serial))
+    stat = stat_row(session, population.id, generation)
     stat.evaluations = decision.evaluations
     stat.champion_serial = decision.champion.serial
     stat.solved = decision.solved
     same_end = decision.outcome is not None and decision.champion.serial == old_champion
     if not same_end:
         if old_report:
-            _unmerge(session, driver, tuned, old_champion, generation, old_report)
+            _unmerge(session, reports, tuned, old_champion, generation, old_report)
         if decision.report is not None:
             row = _tuning_row(session, decision.champion.agent_id, generation)
             row.champion_test = {**(row.champion_test or {}), **decision.report}
@@ -292,31 +277,43 @@ def _decide_again(store, session, population: Any, new: Config) -> None:
     population.stage = "done" if decision.outcome else "select"
 
 
-def _tuning_row(session, agent_id: int, generation: int) -> Tuning:
-    return session.scalars(
-        select(Tuning).where(Tuning.agent_id == agent_id, Tuning.generation == generation)
-    ).one()
+class _Reports:
+    """The scape's measures of a run's agents, from their stored genotypes."""
+
+    def __init__(self, storage, connection, population: Any, config: Config) -> None:
+        self.storage, self.connection = storage, connection
+        self.name, self.scape, self.config = population.name, population.scape, config
+
+    def genome(self, agent) -> Any:
+        labels = {agent.agent_id: f"{self.name}/{agent.serial}"}
+        return self.storage.genotypes(labels, self.connection)[agent.agent_id][1]
+
+    def of(self, tuned, serial: int | None) -> dict[str, Any] | None:
+        """The solution report of the agent with this serial (None if it is not among them)."""
+        agent = next((t for t in tuned if t.serial == serial), None)
+        if agent is None:
+            return None
+        return solution_report(self.scape, self.config, self.genome(agent))
+
+    def description(self, agent) -> dict[str, Any]:
+        """What a tuning phase that reached the goal measured of it (e.g. generalization)."""
+        from ..runtime.phenotype import compile_genotype
+        from ..sims.registry import make_scape
+
+        net = compile_genotype(self.genome(agent), self.config.weight_clamp).net
+        return make_scape(self.scape, self.config.scape).describe_solution(net) or {}
 
 
-def _report_of(driver, tuned, serial: int | None) -> dict[str, Any] | None:
-    agent = next((t for t in tuned if t.serial == serial), None)
-    return None if agent is None else driver._solution_report(agent)
+def _tuning_row(session, agent_id: int, generation: int):
+    return tuning_row(session, agent_id, generation)
 
 
-def _unmerge(session, driver, tuned, serial: int, generation: int, report: dict) -> None:
+def _unmerge(session, reports: _Reports, tuned, serial: int, generation: int, report: dict) -> None:
     """The old champion's tuning row as its tuning phase wrote it: without the solution report's
     keys, except those the phase itself measured (a goal's description, e.g. generalization =
     'every')."""
-    from ..runtime.phenotype import compile_genotype
-    from ..sims.registry import make_scape
-
     agent = next(t for t in tuned if t.serial == serial)
     row = _tuning_row(session, agent.agent_id, generation)
-    kept: dict[str, Any] = {}
-    if row.goal_evaluation is not None:
-        labels = {agent.agent_id: f"{driver.name}/{serial}"}
-        _, genome = driver.storage.genotypes(labels, session.connection())[agent.agent_id]
-        net = compile_genotype(genome, driver.config.weight_clamp).net
-        kept = make_scape(driver.scape, driver.config.scape).describe_solution(net) or {}
+    kept = reports.description(agent) if row.goal_evaluation is not None else {}
     test = {k: v for k, v in (row.champion_test or {}).items() if k not in report or k in kept}
     row.champion_test = test or None

@@ -14,20 +14,17 @@ import secrets
 from collections.abc import Iterable
 
 import numpy as np
-from sqlalchemy import select
-from sqlalchemy.orm import Session
 
 from ..config import Config
 from ..errors import UserError
 from ..genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from ..models import Population
 from ..models.convert import insert_new_agents
+from ..models.populations import add_population, check_population_name, names_starting
 from ..mutators.genes import choose, new_learning_parameters, new_modulatory_flag, new_weights
 from ..rng import Purpose, generator
 from ..sims.registry import ScapeSpec, scape_spec
 from ..store import Store
-
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:+-]{0,99}$")
 
 
 def seed_genotype(
@@ -136,32 +133,23 @@ def seed_genotypes(
     ]
 
 
-def check_population_name(name: str) -> None:
-    if not _NAME.match(name):
-        raise UserError(
-            f"invalid population name {name!r}: use up to 100 letters, digits and _ . : + - "
-            "(no spaces or slashes), starting with a letter or digit"
-        )
-
-
-def create_population(
-    session: Session, *, name: str, scape: str, config: Config, seed: int
-) -> Population:
+def create_population(session, *, name: str, scape: str, config: Config, seed: int) -> Population:
     """A new population at generation 0, stage "tune", with `population_size` seed agents (of
     each species, serials in species order, for a world scape's co-evolving species)."""
     check_population_name(name)
-    if session.scalar(select(Population.id).where(Population.name == name)) is not None:
-        raise UserError(f"population {name!r} already exists: choose another --name, or resume it")
     if not 0 <= seed < 2**63:
         raise UserError(f"seed must be in 0 … 2**63 - 1, got {seed}")
     spec = scape_spec(scape)
     species = spec.species or (None,)
     size = config.population_size
-    population = Population(
-        name=name, scape=scape, config=config.to_dict(), seed=seed, next_serial=size * len(species)
+    population = add_population(
+        session,
+        name=name,
+        scape=scape,
+        config=config.to_dict(),
+        seed=seed,
+        next_serial=size * len(species),
     )
-    session.add(population)
-    session.flush()
     seeds = seed_genotypes(spec, config, seed, name, 0, range(size * len(species)))
     insert_new_agents(
         session,
@@ -172,10 +160,10 @@ def create_population(
     return population
 
 
-def next_free_name(session: Session, scape: str) -> str:
+def next_free_name(session, scape: str) -> str:
     """SCAPE-N with the smallest N not yet taken."""
     prefix = re.sub(r"[^A-Za-z0-9_.:+-]", "_", scape)
-    taken = set(session.scalars(select(Population.name).where(Population.name.like(f"{prefix}-%"))))
+    taken = names_starting(session, f"{prefix}-")
     n = 1
     while f"{prefix}-{n}" in taken:
         n += 1

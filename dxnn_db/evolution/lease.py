@@ -14,41 +14,15 @@ import secrets
 import socket
 import threading
 import time
-from datetime import timedelta
 from typing import Any
 
-from sqlalchemy import bindparam, select, update
-
 from ..errors import LeaseLost, UserError
-from ..models import Population
-from ..models.base import utcnow
-from ..models.storage import LEASE_SECONDS, RUN_COLUMNS, Fence, RunStorage
+from ..models import leases
+from ..models.leases import holder_description, lease_is_free
+from ..models.storage import Fence, RunStorage
 from ..store import Store
 
 HEARTBEAT_SECONDS = 15
-_population = Population.__table__
-
-
-def _process_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # it exists, owned by someone else
-        return True
-    return True
-
-
-def holder_description(population) -> str:
-    return f"pid {population.lease_pid} on {population.lease_host}"
-
-
-def lease_is_free(population, host: str) -> bool:
-    if population.lease_token is None:
-        return True
-    if population.lease_host == host and not _process_alive(population.lease_pid or -1):
-        return True
-    return population.lease_expires_at is None or population.lease_expires_at <= utcnow()
 
 
 class _Heartbeat:
@@ -83,24 +57,6 @@ class _Heartbeat:
 _heartbeat = _Heartbeat()
 # A forked child holds none of its parent's leases (and has none of its threads).
 os.register_at_fork(after_in_child=_heartbeat.__init__)
-_RUN_FOR_UPDATE = select(*RUN_COLUMNS).where(_population.c.id == bindparam("p")).with_for_update()
-_TAKE = (
-    update(_population)
-    .where(_population.c.id == bindparam("p"))
-    .values(
-        lease_host=bindparam("host"),
-        lease_pid=bindparam("pid"),
-        lease_token=bindparam("token"),
-        lease_epoch=bindparam("epoch"),
-        lease_expires_at=bindparam("until"),
-    )
-)
-_TAKE_RETURNING = _TAKE.returning(*RUN_COLUMNS)
-_RELEASE = (
-    update(_population)
-    .where(_population.c.id == bindparam("p"), _population.c.lease_token == bindparam("token"))
-    .values(lease_host=None, lease_pid=None, lease_token=None, lease_expires_at=None)
-)
 
 
 class Lease:
@@ -118,27 +74,17 @@ class Lease:
 
     def acquire(self) -> Fence:
         """Take the run (a new epoch), or refuse at once if a live process holds it."""
-        storage = RunStorage(self.store, self.population_id)
-        with storage.read() as connection:  # refuse without waiting for a write lock
-            self._refuse_if_held(storage.population(connection))
-        with self.store.transaction() as session:
-            connection = session.connection()
-            row = connection.execute(_RUN_FOR_UPDATE, {"p": self.population_id}).one()
-            self._refuse_if_held(row)
-            self.fence = Fence(self.population_id, self.name, self.token, row.lease_epoch + 1)
-            returning = connection.dialect.update_returning
-            taken = connection.execute(
-                _TAKE_RETURNING if returning else _TAKE,
-                {
-                    "p": self.population_id,
-                    "host": self.host,
-                    "pid": self.pid,
-                    "token": self.token,
-                    "epoch": self.fence.epoch,
-                    "until": utcnow() + timedelta(seconds=LEASE_SECONDS),
-                },
-            )
-            self.row = taken.one() if returning else None
+        # refuse without waiting for a write lock
+        self._refuse_if_held(leases.row(self.store, self.population_id))
+        self.fence, self.row = leases.take(
+            self.store,
+            self.population_id,
+            self.name,
+            self.host,
+            self.pid,
+            self.token,
+            self._refuse_if_held,
+        )
         _heartbeat.add(self)
         return self.fence
 
@@ -175,5 +121,5 @@ class Lease:
 
     def release(self) -> None:
         _heartbeat.remove(self)
-        with self._renewing, self.store.transaction() as session:  # after a renewal under way
-            session.connection().execute(_RELEASE, {"p": self.population_id, "token": self.token})
+        with self._renewing:  # after a renewal under way
+            leases.give_back(self.store, self.population_id, self.token)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..errors import UserError
-from ..models.storage import find_population
+from ..models.populations import find_population
 from ..sims.flatland.world import StepReport, World
 from ..sims.registry import scape_spec
 from ..store import Store

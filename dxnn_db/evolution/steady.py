@@ -27,40 +27,37 @@ stay in memory.
 
 from __future__ import annotations
 
-import os
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from ..config import Config
+from ..events import Checkpoint, Period, Replacement
 from ..genotype import Genotype
-from ..models.convert import fingerprint_of, load_genotypes
-from ..models.storage import StoredRun, TuningWrite, stored_run
-from ..models.world_storage import WorldStorage
+from ..models.convert import fingerprint_of
+from ..models.world_storage import WorldStorage, WorldTransaction
 from ..mutators.clone import clone_offspring
 from ..mutators.phase import plan_mutation, write_mutations
+from ..records import Summary, TuningWrite
 from ..rng import Purpose, generator
 from ..runtime.phenotype import Phenotype, compile_genotype
 from ..sims.flatland.world import StepReport, World
 from ..sims.registry import scape_spec
-from ..store import Store
+from .decision import generation_stat
 from .initialize import seed_genotype
-from .lease import Lease
 from .selection import Candidate, draw_parent, pool_keep, rank
-from .tuning import Tuner, TuningProblem, restore, start
+from .shell import RunDriver
+from .tuning import Tuner, TuningProblem, TuningResult, restore, start, tuning_write
 
-Event = dict[str, Any]
 STAT_EVERY = 500  # evaluations between statistics rows (paper §8)
 # Evaluations between checkpoints (a crash loses at most this much work). The checkpoints at
 # multiples of STAT_EVERY are kept (a replay can start from any of them), others only until the
 # next one.
 CHECKPOINT_EVERY = 100
 REENTRY = 0.1  # the chance that a drawn parent re-enters itself (paper §8.1)
-PAUSE_VARIABLE = "DXNN_EVENT_PAUSE"  # test hook: seconds to sleep after in-transaction events
 SPECIES_KEY = {"prey": 0, "predator": 1}  # part of the replacement streams' keys
 
 
@@ -99,29 +96,15 @@ class Member:
         return Candidate(self.serial, self.fitness, len(self.genome.neurons))
 
 
-class SteadyDriver:
-    def __init__(
-        self,
-        store: Store,
-        name: str,
-        *,
-        workers: int = 1,
-        on_event: Callable[[Event], None] | None = None,
-        read_only: bool = False,
-        stored: StoredRun | None = None,
-    ):
-        self.store = store
-        self.name = name
+class SteadyDriver(RunDriver):
+    kind: ClassVar[str] = "steady"
+    storage_class = WorldStorage
+
+    def __init__(self, *args, read_only: bool = False, **kwargs):
+        super().__init__(*args, **kwargs)
         self.read_only = read_only
-        self.on_event = on_event or (lambda event: None)
-        run = stored or stored_run(store, name)
-        self.population_id, self.scape, self.seed = run.population_id, run.scape, run.seed
-        self.config: Config = run.config
         self.spec = scape_spec(self.scape)
         self.simulation = self.spec.make(self.config.scape)
-        self.lease = Lease(store, self.population_id, name)
-        self.storage = WorldStorage(store, self.population_id)
-        self._pause = float(os.environ.get(PAUSE_VARIABLE) or 0)
         self.living: dict[int, Living] = {}  # serial -> agent
         self.pools: dict[str, list[Member]] = {s: [] for s in self.spec.species}
         self.evaluations = 0
@@ -133,47 +116,42 @@ class SteadyDriver:
         self._phases: dict[int, int] = {}  # serial -> its latest tuning phase, after re-entries
         self._cores: dict[int, int] = {}  # agent id -> core id
         self._prunable: int | None = None  # the last checkpoint, when the next one replaces it
+        self._running = False
         self.world: World
-
-    def _emit(self, event: Event, *, in_transaction: bool = False) -> None:
-        self.on_event({"population": self.name, **event})
-        if in_transaction and self._pause:
-            time.sleep(self._pause)
 
     # --- the run --------------------------------------------------------------------------------
 
-    def run(self):
+    def run(self) -> Summary:
         if self.read_only:
             raise RuntimeError("a read-only driver replays (evolution/replay.py); it cannot run")
-        self.storage.fence = self.lease.acquire()
-        try:
-            population = self.storage.population()
-            if population.stage != "done":
-                self._restore()
-                while self.evaluations < self.config.max_evaluations:
-                    self.lease.check()
-                    self.step()
-                self._finish()
-        finally:
-            self.lease.release()
-        summary = self.summary()
-        self._emit({"event": "done", **summary.__dict__})
-        return summary
+        if self.executor == "queue":
+            return self._run_as_job()
+        return super().run()
 
-    def summary(self):
-        from .driver import Summary
+    def _run_as_job(self) -> Summary:
+        """Through the queue, a steady-state run is one job (its world is one process): a
+        `dxnn worker` takes it; this process waits for it."""
+        from .queue.coordinator import run_batch, say
 
-        population = self.storage.population()
-        champion = self.storage.champion_row()
-        return Summary(
-            name=self.name,
-            outcome=population.outcome or population.stage,
-            generation=0,
-            evaluations=population.evaluations,
-            champion_serial=population.champion_serial,
-            champion_fitness=champion.fitness if champion else None,
-            champion_neurons=champion.neuron_count if champion else None,
-        )
+        say(f"{self.name} runs as one job (its world is one process): a `dxnn worker` takes it")
+        for _ in run_batch(self.store, [self.name]):
+            pass
+        return self.summary()
+
+    def _begin(self) -> None:
+        self._running = self.storage.population().stage != "done"
+        if self._running:
+            self._restore()
+
+    def _finished(self) -> bool:
+        return not self._running or self.evaluations >= self.config.max_evaluations
+
+    def _step(self) -> None:
+        self.step()
+
+    def _end(self) -> None:
+        if self._running:
+            self._finish()
 
     def step(self) -> StepReport:
         """One world step and what it ends: lives, retirements and their replacements, the
@@ -250,52 +228,43 @@ class SteadyDriver:
         )
         parent = by_serial[draw_parent([m.candidate for m in pool], rng).serial]
         reenters = rng.random() < REENTRY
-        with self._retirement() as connection:
+        with self._retirement() as tx:
             # Read-only: the run wrote this retirement (a newborn's rows are checked in _mutant).
-            written = self.read_only or self.storage.phase_done(
-                connection, agent.agent_id, agent.phase
-            )
+            written = self.read_only or tx.phase_done(agent.agent_id, agent.phase)
             if not written:
-                self.storage.tunings_in(
-                    connection, agent.phase, [_tuning_write(agent, self.config)]
-                )
-                self.storage.retire(connection, agent.agent_id, self.evaluations)
-                self.storage.enter_pool(
-                    connection, agent.agent_id, agent.species, member.fitness, self.evaluations
-                )
+                tx.write_tunings([_tuning_write(agent)], generation=agent.phase)
+                tx.retire(agent.agent_id, self.evaluations)
+                tx.enter_pool(agent.agent_id, agent.species, member.fitness, self.evaluations)
                 for candidate in dropped:
                     gone = by_serial[candidate.serial]
-                    self.storage.leave_pool(connection, gone.agent_id, self.evaluations, "dropped")
+                    tx.leave_pool(gone.agent_id, self.evaluations, "dropped")
             if reenters:
                 pool.remove(parent)
                 if not written:
-                    self.storage.revive(connection, parent.agent_id, self.evaluations)
+                    tx.revive(parent.agent_id, self.evaluations)
                 newcomer = self._reentry(parent, agent.species)
             else:
-                newcomer = self._mutant(connection, parent, agent.species, written)
-            self._emit(
-                {
-                    "event": "replacement",
-                    "evaluations": self.evaluations,
-                    "died": agent.serial,
-                    "fitness": member.fitness,
-                    "parent": parent.serial,
-                    "serial": newcomer.serial,
-                    "reentry": reenters,
-                },
-                in_transaction=True,
+                newcomer = self._mutant(tx, parent, agent.species, written)
+            self.event(
+                Replacement,
+                evaluations=self.evaluations,
+                died=agent.serial,
+                fitness=member.fitness,
+                parent=parent.serial,
+                serial=newcomer.serial,
+                reentry=reenters,
             )
         self._enter(newcomer, step)
 
     @contextmanager
-    def _retirement(self) -> Iterator[Any]:
+    def _retirement(self) -> Iterator[WorldTransaction]:
         """A retirement's fenced write transaction; a read-only driver's reads in its place."""
         if self.read_only:
-            with self.storage.read() as connection:
-                yield connection
+            with self.storage.reading() as tx:
+                yield tx
         else:
-            with self.storage.write() as session:
-                yield session.connection()
+            with self.storage.transaction() as tx:
+                yield tx
 
     def _reentry(self, parent: Member, species: str) -> Living:
         phases = self._phases.get(parent.serial, 0) + 1
@@ -303,15 +272,15 @@ class SteadyDriver:
         core_id = self._cores[parent.agent_id]
         return self._living(parent.agent_id, core_id, parent.serial, species, phases, parent.genome)
 
-    def _mutant(self, connection, parent: Member, species: str, written: bool) -> Living:
+    def _mutant(self, tx: WorldTransaction, parent: Member, species: str, written: bool) -> Living:
         serial = self.next_serial
         self.next_serial += 1
-        existing = self.storage.agent_of_serial(connection, serial) if written else None
+        existing = tx.agent_of_serial(serial) if written else None
         if existing is None and self.read_only:
             raise NotStoredYet(f"{self.name} has not made its agent {serial} yet")
         if existing is None:
             made = clone_offspring(
-                connection,
+                tx.connection,
                 self.population_id,
                 [(serial, parent.agent_id)],
                 self.evaluations,
@@ -323,7 +292,7 @@ class SteadyDriver:
         rng = generator(self.seed, 0, serial, Purpose.MUTATION)
         plan = plan_mutation(agent_id, core_id, parent.genome, self.config, rng)
         if existing is None:
-            write_mutations(connection, [plan])
+            write_mutations(tx.connection, [plan])
         self._cores[agent_id] = core_id
         genome = replace(plan.genome, label=f"{self.name}/{serial}")
         return self._living(agent_id, core_id, serial, species, 0, genome)
@@ -346,6 +315,9 @@ class SteadyDriver:
                 a.tuner.best_fitness for a in living if a.tuner.evaluations
             ]
             genomes = [m.genome for m in pool] + [a.genome for a in living]
+            stat = generation_stat(
+                fitness, [len(g.neurons) for g in genomes], [fingerprint_of(g) for g in genomes]
+            )
             lives = self.period[species]
             row = {
                 "species": species,
@@ -353,17 +325,17 @@ class SteadyDriver:
                 "step": step,
                 "living": len(living),
                 "pool_size": len(pool),
-                "mean_fitness": sum(fitness) / len(fitness) if fitness else 0.0,
-                "max_fitness": max(fitness, default=0.0),
+                "mean_fitness": stat.mean,
+                "max_fitness": stat.best,
                 "pool_best": max((m.fitness for m in pool), default=None),
-                "mean_neurons": sum(len(g.neurons) for g in genomes) / len(genomes),
-                "diversity": len({fingerprint_of(g) for g in genomes}),
+                "mean_neurons": stat.mean_neurons,
+                "diversity": stat.diversity,
                 "mean_life_fitness": sum(lives) / len(lives) if lives else None,
                 "wall_time": now - self._period_started,
             }
             self.stats.append(row)
             lives.clear()
-            self._emit({"event": "period", **row})
+            self.event(Period, **row)
         self._period_started = now
 
     def _state(self) -> dict[str, Any]:
@@ -429,19 +401,16 @@ class SteadyDriver:
             self.evaluations, step, self._state(), self.lives, self.stats, self._progress(), drop
         )
         self.lives, self.stats = [], []
-        self._emit({"event": "checkpoint", "evaluations": self.evaluations, "step": step})
+        self.event(Checkpoint, evaluations=self.evaluations, step=step)
 
     def _finish(self) -> None:
         """The budget is spent: the lives and statistics since the last checkpoint, the living
         agents' best parameters so far (a tuning row each, still alive), and the outcome."""
-        with self.storage.write() as session:
-            connection = session.connection()
+        with self.storage.transaction() as tx:
             ongoing = [a for a in self.living.values() if a.tuner.evaluations]
             for agent in ongoing:
-                if not self.storage.phase_done(connection, agent.agent_id, agent.phase):
-                    self.storage.tunings_in(
-                        connection, agent.phase, [_tuning_write(agent, self.config)]
-                    )
+                if not tx.phase_done(agent.agent_id, agent.phase):
+                    tx.write_tunings([_tuning_write(agent)], generation=agent.phase)
         step = self.world.step_count
         if self.evaluations % STAT_EVERY:
             self._record_period(step)
@@ -477,9 +446,9 @@ class SteadyDriver:
         self.period = {s: list(v) for s, v in state["period"].items()}
         serials = [entry["serial"] for entry in state["living"]]
         serials += [serial for members in state["pools"].values() for serial, _ in members]
-        with self.storage.read() as connection:
-            ids = self.storage.agents_of_serials(connection, serials)
-            stored = load_genotypes(connection, {ids[s]: f"{self.name}/{s}" for s in serials})
+        with self.storage.reading() as tx:
+            ids = tx.agents_of_serials(serials)
+            stored = tx.genotypes({ids[s]: f"{self.name}/{s}" for s in serials})
         self._cores = {agent: core for agent, (core, _) in stored.items()}
         genomes, phenotypes = {}, {}
         values = state.get("values", {})  # absent in checkpoints written before it was kept
@@ -529,11 +498,11 @@ class SteadyDriver:
         else:
             self.next_serial = self.storage.population().next_serial
         seeds = range(self.next_serial)
-        with self.storage.read() as connection:
-            ids = self.storage.agents_of_serials(connection, seeds)
-            genomes = load_genotypes(connection, {ids[s]: f"{self.name}/{s}" for s in seeds})
+        with self.storage.reading() as tx:
+            ids = tx.agents_of_serials(seeds)
+            genomes = tx.genotypes({ids[s]: f"{self.name}/{s}" for s in seeds})
             for serial in seeds:
-                if self.storage.phase_done(connection, ids[serial], 0):
+                if tx.phase_done(ids[serial], 0):
                     # It retired since: its rows hold its best parameters, not those it was
                     # born with. Those come from the seed, as create_population made them.
                     rng = generator(self.seed, 0, serial, Purpose.SEED_AGENT)
@@ -558,12 +527,12 @@ def _changes(phenotype: Phenotype, params):
     return changes.synapse_weights, changes.neuron_bias, changes.neuron_parameters
 
 
-def _tuning_write(agent: Living, config: Config) -> TuningWrite:
+def _tuning_write(agent: Living) -> TuningWrite:
+    """The agent's tuning phase so far (its best parameters), as the rows to write."""
     tuner = agent.tuner
-    weights, biases, learning = _changes(agent.phenotype, tuner.best_params)
-    return TuningWrite(
-        agent_id=agent.agent_id,
-        core_id=agent.core_id,
+    result = TuningResult(
+        serial=agent.serial,
+        params=tuner.best_params,
         fitness=tuner.best_fitness,
         evaluations=tuner.evaluations,
         goal_evaluation=None,
@@ -571,7 +540,5 @@ def _tuning_write(agent: Living, config: Config) -> TuningWrite:
         max_mistakes=tuner.problem.max_mistakes,
         champion_test=None,
         wall_time=0.0,  # lives interleave in one world: no phase has a wall time of its own
-        synapse_weights=weights,
-        neuron_bias=biases,
-        neuron_parameters=learning,
     )
+    return tuning_write(agent.agent_id, agent.core_id, agent.phenotype, result)

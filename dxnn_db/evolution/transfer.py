@@ -8,14 +8,19 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from sqlalchemy import func, insert, select
-from sqlalchemy.orm import Session
-
 from ..analysis.queries import history
 from ..config import from_stored, resolve
 from ..errors import GenotypeError, UserError
-from ..models import Agent, Mutation, Population
+from ..models import Agent, Population
 from ..models.convert import insert_genotype, load_genotype
+from ..models.populations import (
+    add_agent,
+    add_history,
+    add_population,
+    check_population_name,
+    last_serial,
+    population_named,
+)
 from ..portable import (
     document,
     evolved_under,
@@ -25,10 +30,9 @@ from ..portable import (
     weight_problem,
 )
 from ..sims.registry import scape_spec
-from .initialize import check_population_name
 
 
-def export_agent(session: Session, population: Population, agent: Agent) -> dict[str, Any]:
+def export_agent(session, population: Population, agent: Agent) -> dict[str, Any]:
     genotype = load_genotype(session, agent.id, f"{population.name}/{agent.serial}")
     return document(
         genotype,
@@ -54,20 +58,20 @@ def export_agent(session: Session, population: Population, agent: Agent) -> dict
 
 
 def import_agent(
-    session: Session, file: dict[str, Any], origin: str, population_name: str | None = None
+    session, file: dict[str, Any], origin: str, population_name: str | None = None
 ) -> tuple[Population, Agent]:
     """Add the file's genotype as a living agent of a population (made if it does not exist)."""
     scape = scape_of(file, origin)
     spec = scape_spec(scape)
     name = population_name or "imported"
     check_population_name(name)
-    population = session.scalars(select(Population).where(Population.name == name)).one_or_none()
+    population = population_named(session, name)
     if population is None:
         # A new population takes what the file was evolved under (so its own weights fit).
         config = resolve(scape, first=[(origin, evolved_under(file, origin))])
-        population = Population(name=name, scape=scape, config=config.to_dict(), seed=0)
-        session.add(population)
-        session.flush()
+        population = add_population(
+            session, name=name, scape=scape, config=config.to_dict(), seed=0, next_serial=0
+        )
     elif population.scape != scape:
         raise UserError(
             f"{origin} is a genotype for scape {scape!r}; population {name!r} runs "
@@ -78,16 +82,7 @@ def import_agent(
             f"population {name!r} is between tuning and the next generation (stage "
             f"{population.stage}): resume it to the next generation first, or import elsewhere"
         )
-    serial = max(
-        population.next_serial,
-        (
-            session.scalar(
-                select(func.max(Agent.serial)).where(Agent.population_id == population.id)
-            )
-            or -1
-        )
-        + 1,
-    )
+    serial = max(population.next_serial, last_serial(session, population.id) + 1)
     genotype = genotype_from_dict(file, f"{name}/{serial}", origin)
     bound = from_stored(scape, population.config).weight_bound
     if problem := weight_problem(genotype, bound):
@@ -109,15 +104,8 @@ def import_agent(
         raise GenotypeError(
             f"{origin}: its sensors and actuators {ports} do not match scape {scape!r} {expected}"
         )
-    agent = Agent(population_id=population.id, serial=serial, born_generation=population.generation)
-    session.add(agent)
-    session.flush()
+    agent = add_agent(session, population.id, serial, population.generation)
     insert_genotype(session, agent.id, genotype)
-    rows = [
-        dict(agent_id=agent.id, seq=seq, **entry)
-        for seq, entry in enumerate(history_of(file, origin))
-    ]
-    if rows:
-        session.execute(insert(Mutation), rows)
+    add_history(session, agent.id, history_of(file, origin))
     population.next_serial = serial + 1
     return population, agent

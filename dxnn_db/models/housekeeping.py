@@ -58,7 +58,7 @@ def _locked_population(connection: Connection, name: str):
 
 
 def _refuse_if_running(row, what: str) -> None:
-    from ..evolution.lease import holder_description, lease_is_free
+    from .leases import holder_description, lease_is_free
 
     if not lease_is_free(row, socket.gethostname()):
         until = row.lease_expires_at.isoformat(timespec="seconds")
@@ -69,7 +69,7 @@ def _refuse_if_running(row, what: str) -> None:
 
 
 def _queue_keys(connection: Connection, population_id: int) -> dict[str, str] | None:
-    from ..evolution.queue import queue_installed, run_key, tune_prefix
+    from .jobs import queue_installed, run_key, tune_prefix
 
     if not queue_installed(connection):
         return None
@@ -90,7 +90,7 @@ def delete_population(store, name: str) -> Deleted:
 def delete_rows(connection: Connection, population_id: int, name: str) -> dict[str, int]:
     """Inside the caller's transaction: delete every row of the population (the population row
     last); table -> rows deleted. Refused while `dxnn worker` processes run its queue jobs."""
-    from ..evolution.queue import SCHEMA
+    from .jobs import SCHEMA
 
     rows: dict[str, int] = {}
     keys = _queue_keys(connection, population_id)
@@ -153,7 +153,7 @@ def delete_rows(connection: Connection, population_id: int, name: str) -> dict[s
 
 def population_size_of(store, name: str) -> dict[str, int]:
     """What `delete_population` would delete, in brief: agents, generations, evaluations."""
-    from .storage import find_population
+    from .populations import find_population
 
     with store.read() as session:
         population = find_population(session, name)
@@ -170,7 +170,7 @@ def population_size_of(store, name: str) -> dict[str, int]:
 def rename_population(store, old: str, new: str) -> None:
     """Rename population `old` to `new` in one transaction; refused (UserError, nothing changed)
     when `new` is taken or not a valid name, or while a live process runs `old`."""
-    from ..evolution.initialize import check_population_name
+    from .populations import check_population_name
 
     check_population_name(new)
     with store.transaction() as session:

@@ -9,9 +9,9 @@ its rows. The finders (population by name, agent by reference, champion) live he
 
 from __future__ import annotations
 
+import dataclasses
 import functools
-import statistics
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import timedelta
@@ -21,9 +21,10 @@ from sqlalchemy import bindparam, delete, insert, select, update
 from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session
 
-from ..config import INT32_MAX, Config, from_stored
+from ..config import INT32_MAX
 from ..errors import LeaseLost, UserError
 from ..genotype import Genotype
+from ..records import Decision, GenerationStatistics, Selection, TunedAgent, TuningWrite
 from ..store import pipelined, pipelined_insert
 from .base import utcnow
 from .convert import CORE_IDS, insert_new_agents, load_genotypes
@@ -55,139 +56,6 @@ class EpochFence:
     population_id: int
     name: str
     epoch: int
-
-
-@dataclass(frozen=True)
-class TunedAgent:
-    agent_id: int
-    serial: int
-    fitness: float
-    evaluations: int
-    goal_evaluation: int | None
-    neurons: int
-    fingerprint: str | None
-    wall_time: float
-
-
-@dataclass(frozen=True)
-class Selection:
-    """The Competition's plan for a generation (evolution/driver.py chooses it)."""
-
-    removed: list[int]  # agent ids
-    offspring: list[tuple[int, int]]  # (serial, parent agent id)
-    next_serial: int
-    survivors: int  # how many agents live on
-
-
-@dataclass(frozen=True)
-class Decision:
-    """What a finished tuning stage counted (evolution/driver.py decides it)."""
-
-    evaluations: int  # the run's count through this generation
-    champion: TunedAgent
-    solved: bool
-    outcome: str | None  # set when the run ends here
-    report: dict[str, Any] | None = None  # the champion's solution report, when it ends
-    # The next generation's selection, stored with this record (None: the select stage decides).
-    selection: Selection | None = None
-
-
-@dataclass(frozen=True)
-class TuningWrite:
-    """One tuning phase's result, as the database stores it."""
-
-    agent_id: int
-    core_id: int
-    fitness: float
-    evaluations: int
-    goal_evaluation: int | None
-    best_evaluation: int
-    max_mistakes: int
-    champion_test: dict[str, Any] | None
-    wall_time: float
-    synapse_weights: dict[int, list[float]]  # changed synapses: number -> all its weights
-    neuron_bias: dict[int, float]
-    neuron_parameters: dict[int, list[float]]
-
-
-# --- finders ------------------------------------------------------------------------------------
-
-
-def find_population(session: Session, name: str) -> Population:
-    population = session.scalars(select(Population).where(Population.name == name)).one_or_none()
-    if population is None:
-        names = session.scalars(select(Population.name).order_by(Population.id)).all()
-        hint = f" (populations: {', '.join(names[-10:])})" if names else " (the database is empty)"
-        raise UserError(f"no population named {name!r}{hint}; `dxnn list` (same --db) shows them")
-    return population
-
-
-@dataclass(frozen=True)
-class StoredRun:
-    """What a driver needs to know of its population before it starts."""
-
-    population_id: int
-    scape: str
-    seed: int
-    config: Config  # validated again by the rules of a new run's (config.from_stored)
-
-
-def stored_run(store, name: str) -> StoredRun:
-    with store.read() as session:
-        population = find_population(session, name)
-        return StoredRun(
-            population.id,
-            population.scape,
-            population.seed,
-            from_stored(population.scape, population.config),
-        )
-
-
-def find_agent(session: Session, reference: str) -> tuple[Population, Agent]:
-    """'POPULATION/SERIAL', or 'POPULATION' for its champion (or else its best agent)."""
-    name, slash, serial_text = reference.rpartition("/")
-    if not slash:
-        population = find_population(session, reference)
-        agent = champion(session, population)
-        if agent is None:
-            raise UserError(f"population {reference!r} has no agents")
-        return population, agent
-    if not (serial_text.isascii() and serial_text.isdigit()):
-        raise UserError(
-            f"agent reference {reference!r} must look like POPULATION/SERIAL, e.g. xor-1/7"
-        )
-    population = find_population(session, name)
-    if int(serial_text) > 2**31 - 1:  # beyond the serial column (PostgreSQL: out of range)
-        raise UserError(f"population {name!r} has no agent with serial {serial_text}")
-    agent = session.scalars(
-        select(Agent).where(Agent.population_id == population.id, Agent.serial == int(serial_text))
-    ).one_or_none()
-    if agent is None:
-        raise UserError(f"population {name!r} has no agent with serial {serial_text}")
-    return population, agent
-
-
-def champion(session: Session, population: Population) -> Agent | None:
-    """The recorded champion, else the best agent by fitness (fewer neurons, then serial)."""
-    if population.champion_serial is not None:
-        agent = session.scalars(
-            select(Agent).where(
-                Agent.population_id == population.id, Agent.serial == population.champion_serial
-            )
-        ).one_or_none()
-        if agent is not None:
-            return agent
-    return session.scalars(
-        select(Agent)
-        .where(Agent.population_id == population.id)
-        .order_by(
-            (Agent.status == "alive").desc(),
-            Agent.fitness.desc().nulls_last(),
-            Agent.neuron_count,
-            Agent.serial,
-        )
-        .limit(1)
-    ).first()
 
 
 # --- the loop's statements, built once ------------------------------------------------------------
@@ -312,6 +180,14 @@ _PLANNED = (
     )
     .order_by(_plan.c.serial)
 )
+_CHAMPION = (
+    select(_agent.c.id, _agent.c.serial, _agent.c.fitness, _agent.c.neuron_count)
+    .join(_population, _population.c.id == _agent.c.population_id)
+    .where(
+        _population.c.id == bindparam("p"),
+        _agent.c.serial == _population.c.champion_serial,
+    )
+)
 _SERIALS = select(_agent.c.id, _agent.c.serial).where(
     _agent.c.id.in_(bindparam("agents", expanding=True))
 )
@@ -320,6 +196,8 @@ _SERIALS = select(_agent.c.id, _agent.c.serial).where(
 class RunStorage:
     """A run's rows, for the process that holds its lease (`fence`; None only to read), or for
     a queue worker writing a job's result (an `EpochFence`)."""
+
+    transaction_class: type[RunTransaction]  # what `transaction` yields (set below)
 
     def __init__(self, store, population_id: int, fence: Fence | EpochFence | None = None):
         self.store = store
@@ -473,298 +351,27 @@ class RunStorage:
 
     # --- writing --------------------------------------------------------------------------------
 
+    @contextmanager
+    def transaction(self) -> Iterator[RunTransaction]:
+        """One fenced write transaction (see `RunTransaction`): it changes nothing unless this
+        process still holds the run, and the run's row changes it gathers are written at its
+        end, in one UPDATE."""
+        with self.write_run() as (session, row):
+            tx = self.transaction_class(self, session, row)
+            yield tx
+            tx.flush()
+
+    @contextmanager
+    def generation(self, generation: int) -> Iterator[RunTransaction]:
+        """`transaction`, for the writes of one generation (`tx.generation`)."""
+        with self.transaction() as tx:
+            tx.generation = generation
+            yield tx
+
     def write_tunings(self, generation: int, results: Sequence[TuningWrite]) -> list[TuningWrite]:
-        """Write a batch of tuning phases in one transaction: weights, tuning rows, agents;
-        returns those written."""
-        with self.write() as session:
-            return self.tunings_in(session.connection(), generation, results)
-
-    def write_last_tunings(
-        self,
-        generation: int,
-        results: Sequence[TuningWrite],
-        decide_now: Callable[[Any, list[TunedAgent]], Decision | None],
-        *,
-        on_written: Callable[[list[TuningWrite]], None],
-        retain_genotypes: bool = False,
-        on_selected: Callable[[Selection], None] = lambda selection: None,
-        breed: Callable[[Connection, Selection], None] | None = None,
-    ) -> tuple[tuple[dict[str, Any], Decision] | None, tuple[Any, list[TunedAgent]]]:
-        """`write_tunings` for a stage's last batch (`on_written(written)` follows it), and in
-        the same transaction what the generation's decision reads: the run's row and every tuned
-        agent. When `decide_now(row, tuned agents)` decides (None: it has something slow to
-        measure first, and `finish_generation` records it later, from this read), the generation
-        is recorded here too, as `finish_generation` records it — and with a selection, `breed
-        (connection, selection)` makes its offspring in this transaction as well, so that the
-        next generation's tune stage begins at its commit. Returns ((stat, decision) if
-        recorded, the read)."""
-        with self.write_run() as (session, population):
-            connection = session.connection()
-            on_written(self.tunings_in(connection, generation, results))
-            tuned = self.tuned(generation, connection)
-            recorded = None
-            if _at_tune_stage(population, generation):
-                decision = decide_now(population, tuned)
-                if decision is not None:
-                    recorded = self._record(
-                        connection,
-                        population,
-                        tuned,
-                        decision,
-                        retain_genotypes,
-                        on_selected,
-                        breed,
-                    )
-            return recorded, (population, tuned)
-
-    def tunings_in(
-        self,
-        connection: Connection,
-        generation: int,
-        results: Sequence[TuningWrite],
-        *,
-        skip_written: bool = False,
-    ) -> list[TuningWrite]:
-        """`write_tunings` inside the caller's (fenced) transaction. `skip_written`: leave out
-        the phases whose row exists already (a queue job's second attempt); a driver writes only
-        what it read as pending under its lease, so a row there is a bug, and the unique
-        (agent, generation) refuses it."""
-        fresh = list(results)
-        if skip_written:
-            done = set(
-                connection.execute(
-                    _ALREADY_TUNED, {"g": generation, "agents": [r.agent_id for r in results]}
-                ).scalars()
-            )
-            fresh = [r for r in results if r.agent_id not in done]
-        if not fresh:
-            return []
-        with pipelined(connection):  # writes only: one round trip on PostgreSQL
-            self._write_tunings(connection, generation, fresh)
-        return fresh
-
-    @staticmethod
-    def _write_tunings(connection: Connection, generation: int, fresh: list[TuningWrite]) -> None:
-        for statement, key, field in (
-            (_SET_WEIGHTS, "w", "synapse_weights"),
-            (_SET_BIAS, "b", "neuron_bias"),
-            (_SET_PARAMETERS, "lp", "neuron_parameters"),
-        ):
-            rows = [
-                {"core": r.core_id, "n": number, key: value}
-                for r in fresh
-                for number, value in getattr(r, field).items()
-            ]
-            if rows:
-                connection.execute(statement, rows)
-        now = utcnow()
-        connection.execute(
-            _INSERT_TUNING,
-            [
-                {
-                    "agent_id": r.agent_id,
-                    "generation": generation,
-                    "fitness": r.fitness,
-                    "evaluations": r.evaluations,
-                    "goal_evaluation": r.goal_evaluation,
-                    "best_evaluation": r.best_evaluation,
-                    "max_mistakes": r.max_mistakes,
-                    "champion_test": r.champion_test,
-                    "wall_time": r.wall_time,
-                    "created_at": now,
-                }
-                for r in fresh
-            ],
-        )
-        connection.execute(
-            _SET_AGENT,
-            [{"agent": r.agent_id, "f": r.fitness, "e": r.evaluations} for r in fresh],
-        )
-
-    def finish_generation(
-        self,
-        generation: int,
-        decide: Callable[[Any, list[TunedAgent]], Decision],
-        *,
-        read: tuple[Any, list[TunedAgent]] | None = None,
-        retain_genotypes: bool = False,
-        on_selected: Callable[[Selection], None] = lambda selection: None,
-    ) -> tuple[dict[str, Any], Decision] | None:
-        """Record the generation: `decide(population row, tuned agents)` says what it counted
-        (the champion's solution report may take a while: it runs between the read and the
-        write, so no lock is held meanwhile, and only this lease holder writes these rows);
-        then, in one transaction, its statistics row, the champion's report, the run's count and
-        champion, and the outcome — or the decision's selection (as `select` stores it) and the
-        mutate stage, or else the select stage. `read`: (row, tuned agents) as a transaction of
-        this holder read them already. None if the generation was recorded already."""
-        if read is None:
-            with self.read() as connection:
-                population = self.population(connection)
-                self.check_holder(population)  # taken over meanwhile: stop, as the write would
-                read = population, self.tuned(generation, connection)
-        population, tuned = read
-        if not _at_tune_stage(population, generation):
-            return None
-        decision = decide(population, tuned)
-        with self.write_run() as (session, population):
-            if not _at_tune_stage(population, generation):
-                return None
-            return self._record(
-                session.connection(), population, tuned, decision, retain_genotypes, on_selected
-            )
-
-    def _record(
-        self,
-        connection: Connection,
-        population: Any,
-        tuned: list[TunedAgent],
-        decision: Decision,
-        retain_genotypes: bool,
-        on_selected: Callable[[Selection], None],
-        breed: Callable[[Connection, Selection], None] | None = None,
-    ) -> tuple[dict[str, Any], Decision]:
-        """The generation's record (see `finish_generation`), in the caller's transaction; with
-        `breed`, the selection's offspring too (see `write_last_tunings`)."""
-        generation = population.generation
-        fitness = [t.fitness for t in tuned]
-        stat = {
-            "population_id": self.population_id,
-            "generation": generation,
-            "evaluations": decision.evaluations,
-            "population_size": len(tuned),
-            "best_fitness": max(fitness),
-            "mean_fitness": statistics.fmean(fitness),
-            "min_fitness": min(fitness),
-            "mean_neurons": statistics.fmean(t.neurons for t in tuned),
-            "diversity": len({t.fingerprint for t in tuned}),
-            "champion_serial": decision.champion.serial,
-            "solved": decision.solved,
-            "wall_time": sum(t.wall_time for t in tuned),
-            "created_at": utcnow(),
-        }
-        connection.execute(insert(_stat), stat)
-        if decision.report is not None:
-            stored = connection.execute(
-                select(_tuning.c.champion_test).where(
-                    _tuning.c.agent_id == decision.champion.agent_id,
-                    _tuning.c.generation == generation,
-                )
-            ).scalar_one()
-            connection.execute(
-                _SET_TEST,
-                {
-                    "agent": decision.champion.agent_id,
-                    "g": generation,
-                    "test": {**(stored or {}), **decision.report},
-                },
-            )
-        values = {"evaluations": decision.evaluations, "outcome": decision.outcome}
-        values["champion_serial"] = decision.champion.serial
-        if decision.outcome:
-            values["stage"] = "done"
-        elif decision.selection is not None:
-            values |= self._store_selection(
-                connection, population, generation, decision.selection, retain_genotypes
-            )
-            on_selected(decision.selection)
-            if breed is not None:
-                breed(connection, decision.selection)
-                values |= {"generation": generation + 1, "stage": "tune"}
-        else:
-            values["stage"] = "select"
-        self._advance(connection, **values)
-        return stat, decision
-
-    def select(
-        self,
-        generation: int,
-        plan: Callable[[list[TunedAgent], int], Selection],
-        *,
-        retain_genotypes: bool,
-        on_stored: Callable[[Selection], None] = lambda selection: None,
-    ) -> None:
-        """The select stage: the Competition's plan, in one transaction, before any offspring is
-        made: `plan(tuned agents, next serial)` chooses it; the removed agents die (their
-        genotypes pruned unless retained), the offspring are planned. `on_stored` runs just
-        before the commit."""
-        with self.write_run() as (session, population):
-            connection = session.connection()
-            selection = plan(self.tuned(generation, connection), population.next_serial)
-            values = self._store_selection(
-                connection, population, generation, selection, retain_genotypes
-            )
-            self._advance(connection, **values)
-            on_stored(selection)
-
-    def _store_selection(
-        self,
-        connection: Connection,
-        population: Any,
-        generation: int,
-        selection: Selection,
-        retain_genotypes: bool,
-    ) -> dict[str, Any]:
-        """Kill the removed, plan the offspring; returns the run's row values that follow."""
-        _check_serials(population, selection.next_serial)
-        self._kill(connection, generation, selection.removed, retain_genotypes)
-        if selection.offspring:
-            connection.execute(
-                insert(_plan),
-                [
-                    {
-                        "population_id": self.population_id,
-                        "generation": generation,
-                        "serial": serial,
-                        "parent_id": parent,
-                    }
-                    for serial, parent in selection.offspring
-                ],
-            )
-        return {"next_serial": selection.next_serial, "stage": "mutate"}
-
-    def reseed(
-        self,
-        generation: int,
-        make_seeds: Callable[[int], list[tuple[int, Genotype]]],
-        *,
-        retain_genotypes: bool,
-        on_stored: Callable[[], None] = lambda: None,
-    ) -> dict[int, tuple[int, Genotype]]:
-        """A stalled population starts again, in one transaction: every living agent dies and
-        `make_seeds(next serial)`'s (serial, genotype) seed agents begin the next generation.
-        Returns agent id -> (core id, genotype) of the seeds."""
-        with self.write_run() as (session, population):
-            connection = session.connection()
-            living = [t.agent_id for t in self.tuned(generation, connection)]
-            seeds = make_seeds(population.next_serial)
-            next_serial = seeds[-1][0] + 1
-            _check_serials(population, next_serial)
-            self._kill(connection, generation, living, retain_genotypes)
-            born = insert_new_agents(
-                session, self.population_id, generation + 1, [(s, None, g) for s, g in seeds]
-            )
-            made = {
-                agent: (core, genotype)
-                for (agent, core), (_, genotype) in zip(born, seeds, strict=True)
-            }
-            self._advance(
-                connection, next_serial=next_serial, generation=generation + 1, stage="tune"
-            )
-            on_stored()
-            return made
-
-    def _kill(
-        self, connection: Connection, generation: int, agents: Sequence[int], retain: bool
-    ) -> None:
-        if agents:
-            connection.execute(_KILL, [{"agent": a, "g": generation} for a in agents])
-            if not retain:
-                self.delete_genotypes(connection, agents)
-
-    def best_fitness_history(self, connection: Connection | None = None) -> list[float]:
-        """The best fitness of every recorded generation, oldest first."""
-        rows = self._reading(connection, _BEST_HISTORY, {"p": self.population_id})
-        return [row.best_fitness for row in rows]
+        """A batch of tuning phases in a transaction of its own; returns those written."""
+        with self.generation(generation) as tx:
+            return tx.write_tunings(results)
 
     @staticmethod
     def delete_genotypes(connection: Connection, agents: Sequence[int]) -> None:
@@ -774,9 +381,14 @@ class RunStorage:
             connection.execute(delete(table.__table__).where(table.__table__.c.core_id.in_(cores)))
         connection.execute(delete(_core).where(_core.c.id.in_(cores)))
 
-    def next_generation(self, connection: Connection, generation: int) -> None:
-        """Inside the transaction that made the generation's offspring: the next one begins."""
-        self._advance(connection, generation=generation + 1, stage="tune")
+    def best_fitness_history(self, connection: Connection | None = None) -> list[float]:
+        """The best fitness of every recorded generation, oldest first."""
+        rows = self._reading(connection, _BEST_HISTORY, {"p": self.population_id})
+        return [row.best_fitness for row in rows]
+
+    def champion_row(self, connection: Connection | None = None) -> Any:
+        """(id, serial, fitness, neuron_count) of the recorded champion, or None."""
+        return next(iter(self._reading(connection, _CHAMPION, {"p": self.population_id})), None)
 
     def _advance(self, connection: Connection, **values: Any) -> None:
         parameters = {f"new_{key}": value for key, value in values.items()}
@@ -785,17 +397,213 @@ class RunStorage:
             {"p": self.population_id, "now": utcnow(), **parameters},
         )
 
-    def champion_row(self, connection: Connection | None = None) -> Any:
-        """(id, serial, fitness, neuron_count) of the recorded champion, or None."""
-        query = (
-            select(_agent.c.id, _agent.c.serial, _agent.c.fitness, _agent.c.neuron_count)
-            .join(_population, _population.c.id == _agent.c.population_id)
-            .where(
-                _population.c.id == bindparam("p"),
-                _agent.c.serial == _population.c.champion_serial,
-            )
+
+class RunTransaction:
+    """A unit of work on a run's rows, inside one fenced write transaction (RunStorage.transaction
+    or .generation): the writes that compose are its methods, the caller decides between them.
+    `run` is the run's row as the fence read it; the changes to it (`advance`) are gathered and
+    written once, when the transaction ends. `connection` is for the SQL edits of mutators/."""
+
+    def __init__(self, storage: RunStorage, session: Session, run: Any) -> None:
+        self.storage = storage
+        self.session = session
+        self.connection = session.connection()
+        self.run = run  # None in a read-only transaction (models/world_storage.py)
+        self.generation: int = run.generation if run is not None else 0
+        self._changes: dict[str, Any] = {}
+
+    @property
+    def population_id(self) -> int:
+        return self.storage.population_id
+
+    def at_tune_stage(self) -> bool:
+        """Whether the run's row shows this generation still at its tune stage (not recorded)."""
+        return self.run.stage == "tune" and self.run.generation == self.generation
+
+    def advance(self, **values: Any) -> None:
+        """Set columns of the run's row (stage, generation, evaluations …) at the commit."""
+        self._changes.update(values)
+
+    def flush(self) -> None:
+        if self._changes:
+            self.storage._advance(self.connection, **self._changes)
+            self._changes = {}
+
+    # --- reads inside the transaction ----------------------------------------------------------
+
+    def tuned(self, generation: int | None = None) -> list[TunedAgent]:
+        return self.storage.tuned(
+            self.generation if generation is None else generation, self.connection
         )
-        return next(iter(self._reading(connection, query, {"p": self.population_id})), None)
+
+    def pending(self, generation: int | None = None) -> list[tuple[int, int]]:
+        return self.storage.pending(
+            self.generation if generation is None else generation, self.connection
+        )
+
+    def planned(self) -> list[tuple[int, int]]:
+        return self.storage.planned(self.generation, self.connection)
+
+    def genotypes(self, labels: dict[int, str]) -> dict[int, tuple[int, Genotype]]:
+        return self.storage.genotypes(labels, self.connection)
+
+    def serials(self, agents: Sequence[int]) -> dict[int, int]:
+        return self.storage.serials(agents, self.connection)
+
+    # --- writes ---------------------------------------------------------------------------------
+
+    def write_tunings(
+        self,
+        results: Sequence[TuningWrite],
+        *,
+        skip_written: bool = False,
+        generation: int | None = None,
+    ) -> list[TuningWrite]:
+        """The tuning phases' weights, tuning rows and agents' fitness, as phases of this
+        generation (or `generation`: a steady-state agent's phase); returns those written.
+        `skip_written`: leave out the phases whose row exists already (a queue job's second
+        attempt); a driver writes only what it read as pending under its lease, so a row there
+        is a bug, and the unique (agent, generation) refuses it."""
+        generation = self.generation if generation is None else generation
+        fresh = list(results)
+        if skip_written:
+            done = set(
+                self.connection.execute(
+                    _ALREADY_TUNED, {"g": generation, "agents": [r.agent_id for r in results]}
+                ).scalars()
+            )
+            fresh = [r for r in results if r.agent_id not in done]
+        if fresh:
+            with pipelined(self.connection):  # writes only: one round trip on PostgreSQL
+                _write_tunings(self.connection, generation, fresh)
+        return fresh
+
+    def record(self, stat: GenerationStatistics, decision: Decision) -> None:
+        """The generation's record: its statistics row, the champion's solution report (merged
+        into its tuning row), the run's count and champion, and its outcome (stage done)."""
+        connection, generation = self.connection, self.generation
+        connection.execute(
+            insert(_stat),
+            {
+                "population_id": self.population_id,
+                **dataclasses.asdict(stat),
+                "created_at": utcnow(),
+            },
+        )
+        champion = decision.champion.agent_id
+        if decision.report is not None:
+            stored = connection.execute(
+                select(_tuning.c.champion_test).where(
+                    _tuning.c.agent_id == champion, _tuning.c.generation == generation
+                )
+            ).scalar_one()
+            connection.execute(
+                _SET_TEST,
+                {"agent": champion, "g": generation, "test": {**(stored or {}), **decision.report}},
+            )
+        self.advance(
+            evaluations=decision.evaluations,
+            outcome=decision.outcome,
+            champion_serial=decision.champion.serial,
+        )
+        if decision.outcome:
+            self.advance(stage="done")
+
+    def store_selection(self, selection: Selection, *, retain_genotypes: bool) -> None:
+        """The Competition's plan: the removed agents die (their genotypes pruned unless
+        retained), the offspring are planned; the run goes to its mutate stage."""
+        _check_serials(self.run, selection.next_serial)
+        self.kill(selection.removed, retain_genotypes)
+        if selection.offspring:
+            self.connection.execute(
+                insert(_plan),
+                [
+                    {
+                        "population_id": self.population_id,
+                        "generation": self.generation,
+                        "serial": serial,
+                        "parent_id": parent,
+                    }
+                    for serial, parent in selection.offspring
+                ],
+            )
+        self.advance(next_serial=selection.next_serial, stage="mutate")
+
+    def next_generation(self) -> None:
+        """The generation's offspring are made (in this transaction): the next one begins."""
+        self.advance(generation=self.generation + 1, stage="tune")
+
+    def reseed(
+        self, seeds: Sequence[tuple[int, Genotype]], *, retain_genotypes: bool
+    ) -> dict[int, tuple[int, Genotype]]:
+        """A stalled population starts again: every living agent dies and the (serial,
+        genotype) seed agents begin the next generation. Returns agent id -> (core id,
+        genotype) of the seeds."""
+        living = [t.agent_id for t in self.tuned()]
+        next_serial = seeds[-1][0] + 1
+        _check_serials(self.run, next_serial)
+        self.kill(living, retain_genotypes)
+        born = insert_new_agents(
+            self.session,
+            self.population_id,
+            self.generation + 1,
+            [(s, None, g) for s, g in seeds],
+        )
+        self.advance(next_serial=next_serial)
+        self.next_generation()
+        return {
+            agent: (core, genotype)
+            for (agent, core), (_, genotype) in zip(born, seeds, strict=True)
+        }
+
+    def kill(self, agents: Sequence[int], retain_genotypes: bool, at: int | None = None) -> None:
+        """The agents die (at this generation, or `at`); their genotypes go unless retained."""
+        if agents:
+            at = self.generation if at is None else at
+            self.connection.execute(_KILL, [{"agent": a, "g": at} for a in agents])
+            if not retain_genotypes:
+                self.storage.delete_genotypes(self.connection, agents)
+
+
+def _write_tunings(connection: Connection, generation: int, fresh: list[TuningWrite]) -> None:
+    for statement, key, field in (
+        (_SET_WEIGHTS, "w", "synapse_weights"),
+        (_SET_BIAS, "b", "neuron_bias"),
+        (_SET_PARAMETERS, "lp", "neuron_parameters"),
+    ):
+        rows = [
+            {"core": r.core_id, "n": number, key: value}
+            for r in fresh
+            for number, value in getattr(r, field).items()
+        ]
+        if rows:
+            connection.execute(statement, rows)
+    now = utcnow()
+    connection.execute(
+        _INSERT_TUNING,
+        [
+            {
+                "agent_id": r.agent_id,
+                "generation": generation,
+                "fitness": r.fitness,
+                "evaluations": r.evaluations,
+                "goal_evaluation": r.goal_evaluation,
+                "best_evaluation": r.best_evaluation,
+                "max_mistakes": r.max_mistakes,
+                "champion_test": r.champion_test,
+                "wall_time": r.wall_time,
+                "created_at": now,
+            }
+            for r in fresh
+        ],
+    )
+    connection.execute(
+        _SET_AGENT,
+        [{"agent": r.agent_id, "f": r.fitness, "e": r.evaluations} for r in fresh],
+    )
+
+
+RunStorage.transaction_class = RunTransaction
 
 
 @functools.cache
@@ -807,11 +615,6 @@ def _advance_statement(columns: tuple[str, ...]) -> Any:
         .values({column: bindparam(f"new_{column}") for column in columns})
         .values(updated_at=bindparam("now"))
     )
-
-
-def _at_tune_stage(population: Any, generation: int) -> bool:
-    """Whether the run's row shows `generation` still at its tune stage (not recorded yet)."""
-    return population.stage == "tune" and population.generation == generation
 
 
 def _check_serials(population: Any, next_serial: int) -> None:

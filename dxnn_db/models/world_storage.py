@@ -8,19 +8,20 @@ already is recognised and kept.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 from sqlalchemy import bindparam, insert, select, update
-from sqlalchemy.engine import Connection
 
 from .base import utcnow
+from .genome import Core
 from .history import Tuning
 from .population import Agent
-from .storage import RunStorage
+from .storage import RunStorage, RunTransaction
 from .world import Life, PoolEntry, WorldCheckpoint, WorldStat
 
-_agent, _tuning = Agent.__table__, Tuning.__table__
+_agent, _tuning, _core = Agent.__table__, Tuning.__table__, Core.__table__
 _life, _pool, _stat, _checkpoint = (
     Life.__table__,
     PoolEntry.__table__,
@@ -48,12 +49,14 @@ _LEAVE = (
 )
 
 
-class WorldStorage(RunStorage):
-    def phase_done(self, connection: Connection, agent_id: int, phase: int) -> bool:
+class WorldTransaction(RunTransaction):
+    """A steady-state run's unit of work: a retirement and its replacement, or the run's end."""
+
+    def phase_done(self, agent_id: int, phase: int) -> bool:
         """Whether this tuning phase's retirement was written already (by this run, before a
         restart)."""
         return (
-            connection.execute(
+            self.connection.execute(
                 select(_tuning.c.id).where(
                     _tuning.c.agent_id == agent_id, _tuning.c.generation == phase
                 )
@@ -61,18 +64,16 @@ class WorldStorage(RunStorage):
             is not None
         )
 
-    def retire(self, connection: Connection, agent_id: int, at: int) -> None:
-        connection.execute(_RETIRE, {"agent": agent_id, "at": at})
+    def retire(self, agent_id: int, at: int) -> None:
+        self.connection.execute(_RETIRE, {"agent": agent_id, "at": at})
 
-    def revive(self, connection: Connection, agent_id: int, at: int) -> None:
+    def revive(self, agent_id: int, at: int) -> None:
         """A dead agent re-enters the world: alive again, out of the dead pool."""
-        connection.execute(_REVIVE, {"agent": agent_id})
-        self.leave_pool(connection, agent_id, at, "reentered")
+        self.connection.execute(_REVIVE, {"agent": agent_id})
+        self.leave_pool(agent_id, at, "reentered")
 
-    def enter_pool(
-        self, connection: Connection, agent_id: int, species: str, fitness: float, at: int
-    ) -> None:
-        connection.execute(
+    def enter_pool(self, agent_id: int, species: str, fitness: float, at: int) -> None:
+        self.connection.execute(
             insert(_pool),
             {
                 "population_id": self.population_id,
@@ -83,14 +84,14 @@ class WorldStorage(RunStorage):
             },
         )
 
-    def leave_pool(self, connection: Connection, agent_id: int, at: int, why: str) -> None:
-        connection.execute(
+    def leave_pool(self, agent_id: int, at: int, why: str) -> None:
+        self.connection.execute(
             _LEAVE, {"p": self.population_id, "agent": agent_id, "at": at, "why": why}
         )
 
-    def agents_of_serials(self, connection: Connection, serials: Sequence[int]) -> dict[int, int]:
+    def agents_of_serials(self, serials: Sequence[int]) -> dict[int, int]:
         """serial -> agent id."""
-        rows = connection.execute(
+        rows = self.connection.execute(
             select(_agent.c.serial, _agent.c.id).where(
                 _agent.c.population_id == self.population_id,
                 _agent.c.serial.in_(bindparam("serials", expanding=True)),
@@ -99,16 +100,25 @@ class WorldStorage(RunStorage):
         )
         return dict(rows.all())
 
-    def agent_of_serial(self, connection: Connection, serial: int) -> tuple[int, int] | None:
+    def agent_of_serial(self, serial: int) -> tuple[int, int] | None:
         """(agent id, core id) of the agent with this serial, if it exists."""
-        from .genome import Core
-
-        row = connection.execute(
-            select(_agent.c.id, Core.__table__.c.id)
-            .join(Core.__table__, Core.__table__.c.agent_id == _agent.c.id)
+        row = self.connection.execute(
+            select(_agent.c.id, _core.c.id)
+            .join(_core, _core.c.agent_id == _agent.c.id)
             .where(_agent.c.population_id == self.population_id, _agent.c.serial == serial)
         ).first()
         return None if row is None else (row[0], row[1])
+
+
+class WorldStorage(RunStorage):
+    transaction_class = WorldTransaction
+
+    @contextmanager
+    def reading(self) -> Iterator[WorldTransaction]:
+        """A read transaction with the same reads as a `transaction` (a replay's, which writes
+        nothing)."""
+        with self.store.read() as session:
+            yield WorldTransaction(self, session, None)
 
     def checkpoint(
         self,

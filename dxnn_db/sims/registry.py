@@ -68,7 +68,7 @@ class ScapeSpec:
     paper: str | None = None  # the paper's table this scape reproduces (analysis/paper.py)
     # Families whose ports depend on the options (function scapes): options -> (sensors, actuators)
     ports: Callable[[Mapping[str, Any]], tuple[tuple[Port, ...], tuple[Port, ...]]] | None = None
-    # How a run of this scape evolves: "generational" (private scapes, evolution/driver.py) or
+    # How a run of this scape evolves: "generational" (private scapes, evolution/generational.py) or
     # "steady" (a public world many agents share, evolution/steady.py).
     driver: str = "generational"
     species: tuple[str, ...] = ()  # steady-state scapes: the species that co-evolve in the world

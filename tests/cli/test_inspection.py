@@ -10,7 +10,7 @@ from sqlalchemy import select
 
 from dxnn_db.analysis.queries import history, lineage
 from dxnn_db.config import resolve
-from dxnn_db.evolution.driver import Driver
+from dxnn_db.evolution.generational import GenerationalDriver
 from dxnn_db.evolution.initialize import new_population
 from dxnn_db.models import Agent, Mutation
 from dxnn_db.models.convert import load_genotype
@@ -24,7 +24,7 @@ def run(tmp_path_factory):
     url = f"sqlite:///{tmp_path_factory.mktemp('inspect') / 'x.sqlite'}"
     store = open_store(url)
     name, _ = new_population(store, "xor", resolve("xor"), seed=8)
-    Driver(store, name).run()
+    GenerationalDriver(store, name).run()
     with store.read() as session:
         agents = session.scalars(select(Agent)).all()
         deepest = max(agents, key=lambda a: (len(lineage(session, a.id)), -a.serial))

@@ -34,7 +34,7 @@ def test_sqlite_commands_never_import_procrastinate(sqlite_url):
     script = textwrap.dedent(
         f"""
         import sys
-        import dxnn_db, dxnn_db.evolution.driver, dxnn_db.evolution.experiments
+        import dxnn_db, dxnn_db.evolution.generational, dxnn_db.evolution.experiments
         import dxnn_db.evolution.queue, dxnn_db.evolution.queue.status
         from dxnn_db.cli.main import main
         assert main(["run", "xor", "--name", "x", "--max-generations", "2", "--progress", "none",

@@ -16,7 +16,7 @@ from run_snapshot import snapshot
 from sqlalchemy import text
 
 from dxnn_db.config import resolve
-from dxnn_db.evolution.driver import Driver
+from dxnn_db.evolution.generational import GenerationalDriver
 from dxnn_db.evolution.initialize import new_population
 from dxnn_db.store import open_store
 
@@ -30,7 +30,7 @@ JOBS = "dxnn_queue.procrastinate_jobs"
 
 def _reference(store, name: str = "whole") -> dict:
     new_population(store, "xor", resolve("xor", sets=SETS), name=name, seed=5)
-    Driver(store, name).run()
+    GenerationalDriver(store, name).run()
     return snapshot(store, name)
 
 
@@ -225,7 +225,7 @@ def test_a_worker_of_another_version_refuses_jobs_in_one_line(postgres_url, work
     assert "ready: dxnn_db 9.9.9" in group.text()
     new_population(store, "xor", resolve("xor", sets=SETS), name="other", seed=5)
     with pytest.raises(QueueError) as raised:
-        Driver(store, "other", executor="queue").run()
+        GenerationalDriver(store, "other", executor="queue").run()
     line = str(raised.value)
     refusal = (
         rf"refused job \d+: it was deferred by dxnn_db {re.escape(__version__)}, this worker "

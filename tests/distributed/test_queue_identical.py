@@ -11,7 +11,7 @@ from run_snapshot import snapshot
 from sqlalchemy import text
 
 from dxnn_db.config import resolve
-from dxnn_db.evolution.driver import Driver
+from dxnn_db.evolution.generational import GenerationalDriver
 from dxnn_db.evolution.initialize import new_population
 from dxnn_db.store import open_store
 
@@ -31,7 +31,7 @@ def _run(store, name: str, case: tuple, executor: str, monkeypatch) -> None:
     scape, sets, per_job = case
     monkeypatch.setenv("DXNN_QUEUE_AGENTS_PER_JOB", str(per_job))
     new_population(store, scape, resolve(scape, sets=sets), name=name, seed=SEED)
-    Driver(store, name, executor=executor).run()
+    GenerationalDriver(store, name, executor=executor).run()
 
 
 def test_local_pool_one_worker_and_four_workers_write_the_same_rows(

@@ -9,7 +9,7 @@ import pytest
 from run_snapshot import snapshot
 
 from dxnn_db.config import resolve
-from dxnn_db.evolution.driver import Driver
+from dxnn_db.evolution.generational import GenerationalDriver
 from dxnn_db.evolution.initialize import create_population
 from dxnn_db.evolution.tuning import Episodes, TuningJob, TuningProblem, run, tune
 from dxnn_db.evolution.tuning.cmaes import CmaEs
@@ -155,7 +155,7 @@ def _start(store, name: str, seed: int = 5) -> None:
 def test_a_cmaes_run_is_deterministic(sqlite_store):
     for name in ("a", "b"):
         _start(sqlite_store, name)
-        Driver(sqlite_store, name).run()
+        GenerationalDriver(sqlite_store, name).run()
     assert snapshot(sqlite_store, "a") == snapshot(sqlite_store, "b")
 
 
@@ -166,7 +166,7 @@ class _Stop(Exception):
 @pytest.mark.parametrize("kind, nth", [("tuned", 2), ("offspring", 1), ("generation", 1)])
 def test_a_cmaes_run_resumes_to_the_same_result(store, kind, nth):
     _start(store, "whole")
-    Driver(store, "whole").run()
+    GenerationalDriver(store, "whole").run()
     _start(store, "cut")
     seen = 0
 
@@ -177,7 +177,7 @@ def test_a_cmaes_run_resumes_to_the_same_result(store, kind, nth):
             raise _Stop
 
     with pytest.raises(_Stop):
-        Driver(store, "cut", on_event=stop).run()
-    Driver(store, "cut").run()
+        GenerationalDriver(store, "cut", on_event=stop).run()
+    GenerationalDriver(store, "cut").run()
     assert snapshot(store, "cut") == snapshot(store, "whole")
     assert not math.isnan(snapshot(store, "cut")["stats"][-1][3])

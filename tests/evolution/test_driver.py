@@ -9,7 +9,8 @@ from sqlalchemy import event, func, select
 from dxnn_db.analysis.check import check
 from dxnn_db.config import resolve
 from dxnn_db.errors import LeaseLost, UserError
-from dxnn_db.evolution.driver import Driver, stalled_generations
+from dxnn_db.evolution.decision import stalled_generations
+from dxnn_db.evolution.generational import GenerationalDriver
 from dxnn_db.evolution.initialize import create_population
 from dxnn_db.models import Agent, GenerationStat, OffspringPlan, Population, Tuning
 
@@ -30,7 +31,7 @@ def _same_run(a: dict, b: dict) -> None:
 def test_a_run_records_every_generation_and_keeps_the_store_consistent(store):
     _start(store, "xor-a")
     events = []
-    summary = Driver(store, "xor-a", on_event=events.append).run()
+    summary = GenerationalDriver(store, "xor-a", on_event=events.append).run()
     with store.read() as session:
         stats = session.scalars(select(GenerationStat).order_by(GenerationStat.generation)).all()
         assert [s.generation for s in stats] == list(range(summary.generation + 1))
@@ -49,7 +50,7 @@ def test_a_run_records_every_generation_and_keeps_the_store_consistent(store):
 def test_same_seed_same_run_different_seed_different_run(store):
     for name, seed in (("one", 5), ("two", 5), ("three", 6)):
         _start(store, name, seed=seed)
-        Driver(store, name).run()
+        GenerationalDriver(store, name).run()
     _same_run(snapshot(store, "one"), snapshot(store, "two"))
     assert snapshot(store, "one")["stats"] != snapshot(store, "three")["stats"]
 
@@ -72,7 +73,7 @@ def test_a_generation_is_one_write_transaction_and_no_read(store):
 
     event.listen(store.engine, "begin", began)
     try:
-        Driver(store, "count", on_event=on_event).run()
+        GenerationalDriver(store, "count", on_event=on_event).run()
     finally:
         event.remove(store.engine, "begin", began)
     assert len(counted) >= 3, "the run ended before a whole generation could be counted"
@@ -87,13 +88,13 @@ def test_a_database_that_cannot_return_rows_from_writes_gives_the_same_run(sqlit
     dialect = sqlite_store.engine.dialect
     flags = ("insert_returning", "insert_executemany_returning", "update_returning")
     _start(sqlite_store, "returning", seed=9)
-    Driver(sqlite_store, "returning").run()
+    GenerationalDriver(sqlite_store, "returning").run()
     saved = {flag: getattr(dialect, flag) for flag in flags}
     try:
         for flag in flags:
             setattr(dialect, flag, False)
         _start(sqlite_store, "reading", seed=9)
-        Driver(sqlite_store, "reading").run()
+        GenerationalDriver(sqlite_store, "reading").run()
     finally:
         for flag, value in saved.items():
             setattr(dialect, flag, value)
@@ -105,8 +106,8 @@ def test_the_number_of_workers_does_not_change_the_run(sqlite_store, group):
     sets = ["population_size=4", "max_generations=3", f"lockstep_group={group}"]
     _start(sqlite_store, "serial", seed=21, sets=sets)
     _start(sqlite_store, "parallel", seed=21, sets=sets)
-    Driver(sqlite_store, "serial").run()
-    Driver(sqlite_store, "parallel", workers=2).run()
+    GenerationalDriver(sqlite_store, "serial").run()
+    GenerationalDriver(sqlite_store, "parallel", workers=2).run()
     _same_run(snapshot(sqlite_store, "serial"), snapshot(sqlite_store, "parallel"))
 
 
@@ -125,8 +126,8 @@ def test_a_lockstep_group_stops_at_the_first_goal_and_counts_the_same(sqlite_sto
     for name, group in (("alone", 1), ("together", 10)):
         sets = ["population_size=6", "max_generations=30", f"lockstep_group={group}"]
         _start(sqlite_store, name, seed=11, sets=sets)
-    alone = Driver(sqlite_store, "alone").run()
-    together = Driver(sqlite_store, "together").run()
+    alone = GenerationalDriver(sqlite_store, "alone").run()
+    together = GenerationalDriver(sqlite_store, "together").run()
     assert alone.outcome == "solved"
     assert (together.evaluations, together.champion_serial, together.generation) == (
         alone.evaluations,
@@ -159,7 +160,7 @@ def _interrupt_at(store, name: str, kind: str, nth: int) -> bool:
                 raise _Stop
 
     try:
-        Driver(store, name, on_event=on_event).run()
+        GenerationalDriver(store, name, on_event=on_event).run()
     except _Stop:
         return True
     return False
@@ -179,7 +180,7 @@ def _interrupt_at(store, name: str, kind: str, nth: int) -> bool:
 )
 def test_interrupted_anywhere_resumes_to_the_same_result(store, kind, nth):
     _start(store, "reference", seed=3)
-    Driver(store, "reference").run()
+    GenerationalDriver(store, "reference").run()
     _start(store, "interrupted", seed=3)
     assert _interrupt_at(store, "interrupted", kind, nth), "the run ended before the interruption"
     with store.read() as session:
@@ -190,7 +191,7 @@ def test_interrupted_anywhere_resumes_to_the_same_result(store, kind, nth):
         assert population.lease_token is None  # released on the way out
         if kind in ("selected", "offspring"):  # raised inside the transaction: rolled back
             assert session.scalar(select(func.count()).select_from(OffspringPlan)) >= 0
-    Driver(store, "interrupted").run()
+    GenerationalDriver(store, "interrupted").run()
     _same_run(snapshot(store, "reference"), snapshot(store, "interrupted"))
 
 
@@ -205,22 +206,22 @@ def test_offspring_are_made_in_the_transaction_that_records_the_generation(sqlit
         assert session.scalar(select(func.count()).where(Agent.status == "dead")) == 0
         assert session.scalar(select(func.count()).select_from(Agent)) == 6  # SMALL_XOR
         assert session.scalar(select(func.count()).select_from(Tuning)) == 0  # one batch
-    Driver(sqlite_store, "plan").run()
+    GenerationalDriver(sqlite_store, "plan").run()
     _start(sqlite_store, "reference", seed=2)
-    Driver(sqlite_store, "reference").run()
+    GenerationalDriver(sqlite_store, "reference").run()
     _same_run(snapshot(sqlite_store, "reference"), snapshot(sqlite_store, "plan"))
 
 
 def test_a_second_driver_on_a_running_population_is_refused(sqlite_store):
     _start(sqlite_store, "busy", seed=4)
-    first = Driver(sqlite_store, "busy")
+    first = GenerationalDriver(sqlite_store, "busy")
     first.lease.acquire()
     try:
         with pytest.raises(UserError, match=r"'busy' is already running \(pid \d+ on"):
-            Driver(sqlite_store, "busy").run()
+            GenerationalDriver(sqlite_store, "busy").run()
     finally:
         first.lease.release()
-    Driver(sqlite_store, "busy").run()  # free again
+    GenerationalDriver(sqlite_store, "busy").run()  # free again
 
 
 def test_a_lease_left_by_a_dead_process_on_this_host_is_free_at_once(sqlite_store):
@@ -235,7 +236,7 @@ def test_a_lease_left_by_a_dead_process_on_this_host_is_free_at_once(sqlite_stor
         population.lease_host, population.lease_pid = socket.gethostname(), 2**22 + 12345
         population.lease_token = "dead"
         population.lease_expires_at = utcnow() + timedelta(hours=1)
-    Driver(sqlite_store, "orphan").run()
+    GenerationalDriver(sqlite_store, "orphan").run()
     _start(sqlite_store, "remote", seed=4)
     with sqlite_store.transaction() as session:  # another host's unexpired lease is respected
         population = session.scalars(select(Population).where(Population.name == "remote")).one()
@@ -243,12 +244,12 @@ def test_a_lease_left_by_a_dead_process_on_this_host_is_free_at_once(sqlite_stor
         population.lease_token = "remote"
         population.lease_expires_at = utcnow() + timedelta(hours=1)
     with pytest.raises(UserError, match="already running"):
-        Driver(sqlite_store, "remote").run()
+        GenerationalDriver(sqlite_store, "remote").run()
     with sqlite_store.transaction() as session:  # ... until it expires
         session.scalars(
             select(Population).where(Population.name == "remote")
         ).one().lease_expires_at = utcnow() - timedelta(seconds=1)
-    Driver(sqlite_store, "remote").run()
+    GenerationalDriver(sqlite_store, "remote").run()
 
 
 def test_one_heartbeat_renews_each_held_lease_and_a_forked_child_holds_none(sqlite_store):
@@ -301,10 +302,10 @@ def _take_over_during(store, name: str, kind: str, nth: int) -> list:
                     select(Population).where(Population.name == name)
                 ).one()
                 population.lease_expires_at = utcnow() - timedelta(seconds=1)
-            Driver(store, name).run()  # the new holder: a new epoch, the whole run
+            GenerationalDriver(store, name).run()  # the new holder: a new epoch, the whole run
 
     with pytest.raises(LeaseLost, match=rf"lost the lease on {name}.*nothing it did after"):
-        Driver(store, name, on_event=on_event).run()
+        GenerationalDriver(store, name, on_event=on_event).run()
     return seen
 
 
@@ -315,7 +316,7 @@ def test_a_holder_suspended_past_its_lease_writes_nothing_after_a_take_over(stor
     transaction a suspended holder cannot be overtaken: its write lock, or on PostgreSQL its lock
     on the population row, makes the taker wait.)"""
     _start(store, "reference", seed=3)
-    Driver(store, "reference").run()
+    GenerationalDriver(store, "reference").run()
     _start(store, "contested", seed=3)
     _take_over_during(store, "contested", kind, nth)
     _same_run(snapshot(store, "reference"), snapshot(store, "contested"))
@@ -331,10 +332,10 @@ def test_without_update_returning_the_fence_reads_the_row_and_still_fences(
     """SQLite before 3.35 has no UPDATE … RETURNING: the fence then checks the renewal's row
     count and reads the run's row after it; the run is the same, a stale holder still stops."""
     _start(sqlite_store, "reference", seed=3)
-    Driver(sqlite_store, "reference").run()
+    GenerationalDriver(sqlite_store, "reference").run()
     monkeypatch.setattr(sqlite_store.engine.dialect, "update_returning", False)
     _start(sqlite_store, "plain", seed=3)
-    Driver(sqlite_store, "plain").run()
+    GenerationalDriver(sqlite_store, "plain").run()
     _same_run(snapshot(sqlite_store, "reference"), snapshot(sqlite_store, "plain"))
     _start(sqlite_store, "contested", seed=3)
     _take_over_during(sqlite_store, "contested", "tuned", 3)
@@ -344,7 +345,7 @@ def test_without_update_returning_the_fence_reads_the_row_and_still_fences(
 def test_every_take_over_bumps_the_epoch(sqlite_store):
     _start(sqlite_store, "epochs", seed=2, sets=["population_size=3", "max_generations=2"])
     for expected in (1, 2, 3):
-        Driver(sqlite_store, "epochs").run()
+        GenerationalDriver(sqlite_store, "epochs").run()
         with sqlite_store.read() as session:
             assert session.scalars(select(Population.lease_epoch)).one() == expected
 
@@ -364,7 +365,7 @@ def test_stalled_generations_are_counted_from_the_last_restart():
 def test_a_stalled_population_starts_again_from_new_seed_agents(store):
     _start(store, "stall", seed=4, sets=STALLING_XOR)
     events = []
-    Driver(store, "stall", on_event=events.append).run()
+    GenerationalDriver(store, "stall", on_event=events.append).run()
     restarts = [e["generation"] for e in events if e["event"] == "reseeded"]
     assert restarts, "the settings should make this run stall"
     with store.read() as session:
@@ -388,8 +389,8 @@ def test_a_stalled_population_starts_again_from_new_seed_agents(store):
 @pytest.mark.parametrize("kind, nth", [("reseeded", 1), ("tuned", 16), ("generation", 3)])
 def test_a_restart_interrupted_anywhere_resumes_to_the_same_result(store, kind, nth):
     _start(store, "reference", seed=4, sets=STALLING_XOR)
-    Driver(store, "reference").run()
+    GenerationalDriver(store, "reference").run()
     _start(store, "interrupted", seed=4, sets=STALLING_XOR)
     assert _interrupt_at(store, "interrupted", kind, nth), "the run ended before the interruption"
-    Driver(store, "interrupted").run()
+    GenerationalDriver(store, "interrupted").run()
     _same_run(snapshot(store, "reference"), snapshot(store, "interrupted"))

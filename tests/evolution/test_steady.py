@@ -3,13 +3,9 @@ Competition, co-evolution, statistics every 500 evaluations, and exact resume af
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import signal
-import subprocess
-import sys
 
+import interrupting
 import numpy as np
 import pytest
 from run_snapshot import world_snapshot
@@ -202,32 +198,12 @@ RUN = ["--seed", "5", "--set", "max_evaluations=2200"] + [
 def _killed(arguments: list[str], nth: int) -> bool:
     """Start `dxnn …`; after its first checkpoint, SIGKILL it at its nth replacement (inside
     that transaction: the test hook pauses there). True if killed before the end."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "dxnn_db", *arguments, "--progress", "jsonl"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "DXNN_EVENT_PAUSE": "0.02"},
-    )
-    seen, started = 0, False
-    try:
-        for line in process.stdout:
-            event = json.loads(line)
-            started = started or event["event"] == "checkpoint"
-            if started and event["event"] == "replacement":
-                seen += 1
-                if seen == nth:
-                    os.kill(process.pid, signal.SIGKILL)
-                    process.wait(timeout=30)
-                    return True
-        process.wait(timeout=300)
-        assert process.returncode == 0, process.stderr.read()
-        return False
-    finally:
-        if process.poll() is None:
-            process.kill()
-        process.stdout.close()
-        process.stderr.close()
+    process = interrupting.start(arguments, pause="0.02")
+    at = interrupting.nth("replacement", nth, after="checkpoint")
+    watched = interrupting.watch(process, interrupting.kill(process), at=at)
+    if not watched.killed:
+        assert watched.returncode == 0, watched.stderr
+    return watched.killed
 
 
 def test_ten_sigkills_resume_to_the_uninterrupted_run_row_for_row(db_url, dxnn):

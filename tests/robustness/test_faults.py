@@ -25,6 +25,7 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import interrupting
 import pytest
 from distributed.conftest import PrivateServer
 from run_snapshot import snapshot
@@ -179,63 +180,28 @@ def server_url(server) -> Iterator[str]:
 
 
 def _start_run(url: str, *options: str) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "dxnn_db", "run", "xor", "--name", "x", *RUN, *options]
-        + ["--progress", "jsonl", "--db", url],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "DXNN_EVENT_PAUSE": PAUSE},
-        start_new_session=True,  # its own process group: a watchdog can end it with its helpers
+    return interrupting.start(
+        ["run", "xor", "--name", "x", *RUN, *options, "--db", url], pause=PAUSE
     )
 
 
 def _at_event(process: subprocess.Popen, kind: str | Callable[[], bool], then: Callable[[], None]):
     """Call `then` at the run's first `kind` event of generation >= 1 (or, for a function, once
-    it returns true); the finished process's CompletedProcess (the rest of stdout read, so the
-    run is never blocked on its pipe). None of the process group may outlive it."""
-    import threading
-
-    def end_group() -> None:  # a hung run (or a helper holding its pipes) fails, never hangs
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(process.pid, signal.SIGKILL)
-
-    watchdog = threading.Timer(WATCHDOG_SECONDS, end_group)
-    watchdog.start()
-    fired = threading.Event()
-
-    def poll() -> None:
-        while process.poll() is None and not fired.is_set():
-            if kind():
-                then()
-                fired.set()
-            time.sleep(0.05)
-
-    poller = threading.Thread(target=poll, daemon=True) if callable(kind) else None
-    if poller is not None:
-        poller.start()
-    try:
-        for line in process.stdout:
-            if poller is not None or fired.is_set():
-                continue
-            event = json.loads(line)
-            if event["event"] == kind and event.get("generation", 0) >= 1:
-                then()
-                fired.set()
-        stderr = process.stderr.read()
-        process.wait()
-        time.sleep(0.5)  # a helper ended with the run has gone by now
-        left = [pid for pid in _group(process.pid) if pid != process.pid]
-    finally:
-        watchdog.cancel()
-        end_group()  # whatever of the group is left
-        process.wait()
-        process.stdout.close()
-        process.stderr.close()
-    assert fired.is_set(), f"the run ended before its first {kind!r} event: {stderr}"
-    assert process.returncode != -signal.SIGKILL, f"the watchdog ended a hung run: {stderr}"
+    it returns true); the finished process's CompletedProcess. None of the process group may
+    outlive it."""
+    if callable(kind):
+        watched = interrupting.watch(process, then, poll=kind, watchdog=WATCHDOG_SECONDS)
+    else:
+        at = lambda e: e["event"] == kind and e.get("generation", 0) >= 1  # noqa: E731
+        watched = interrupting.watch(process, then, at=at, watchdog=WATCHDOG_SECONDS)
+    time.sleep(0.5)  # a helper ended with the run has gone by now
+    left = [pid for pid in _group(process.pid) if pid != process.pid]
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, signal.SIGKILL)  # whatever of the group is left
+    assert watched.fired, f"the run ended before its first {kind!r} event: {watched.stderr}"
+    assert not watched.killed, f"the watchdog ended a hung run: {watched.stderr}"
     assert left == [], f"processes of the run outlived it: {left}"
-    return subprocess.CompletedProcess(process.args, process.returncode, "", stderr)
+    return subprocess.CompletedProcess(process.args, watched.returncode, "", watched.stderr)
 
 
 def _group(group: int) -> list[int]:

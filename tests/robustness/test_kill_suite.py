@@ -10,13 +10,7 @@ test, start-up, a commit)."""
 
 from __future__ import annotations
 
-import json
-import os
-import signal
-import subprocess
-import sys
-import threading
-
+import interrupting
 import numpy as np
 from run_snapshot import snapshot
 
@@ -42,38 +36,12 @@ def _moments(count: int) -> list[tuple[str, float]]:
 
 def _run_until(arguments: list[str], kind: str, amount: float) -> bool:
     """Start `dxnn …` and SIGKILL it at the moment; True if it was killed before finishing."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "dxnn_db", *arguments, "--progress", "jsonl"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-        env={**os.environ, "DXNN_EVENT_PAUSE": PAUSE},
-    )
-    timer = None
-    seen = 0
-    try:
-        for line in process.stdout:
-            event = json.loads(line)
-            if kind == "delay":
-                if timer is None:
-                    timer = threading.Timer(amount, process.send_signal, (signal.SIGKILL,))
-                    timer.start()
-            elif event["event"] == kind:
-                seen += 1
-                if seen == amount:
-                    process.send_signal(signal.SIGKILL)
-                    break
-            if event["event"] == "done":
-                break
-        process.wait(timeout=300)
-        return process.returncode == -signal.SIGKILL
-    finally:
-        if timer is not None:
-            timer.cancel()
-        if process.poll() is None:
-            process.kill()
-            process.wait()
-        process.stdout.close()
+    process = interrupting.start(arguments, pause=PAUSE)
+    if kind == "delay":
+        moment = {"after_seconds": amount}
+    else:
+        moment = {"at": interrupting.nth(kind, int(amount))}
+    return interrupting.watch(process, interrupting.kill(process), **moment).killed
 
 
 def test_thirty_kills_alternating_backends_end_as_the_uninterrupted_run(

@@ -8,7 +8,7 @@ import pytest
 from sqlalchemy import select
 
 from dxnn_db.config import resolve
-from dxnn_db.evolution.driver import Driver
+from dxnn_db.evolution.generational import GenerationalDriver
 from dxnn_db.evolution.initialize import create_population
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from dxnn_db.models import Agent, Population, Tuning
@@ -99,7 +99,7 @@ def test_a_damped_solution_passes_the_champion_test_it_stored(sqlite_store):
     config = resolve("dpb-nv-damped", sets=["tuning=cmaes", "max_evaluations=5000"])
     with sqlite_store.transaction() as session:
         create_population(session, name="damped", scape="dpb-nv-damped", config=config, seed=77)
-    summary = Driver(sqlite_store, "damped").run()
+    summary = GenerationalDriver(sqlite_store, "damped").run()
     assert summary.outcome == "solved"
     with sqlite_store.read() as session:
         population = session.scalar(select(Population).where(Population.name == "damped"))

@@ -7,7 +7,7 @@ import pytest
 
 from dxnn_db.config import resolve
 from dxnn_db.errors import UserError
-from dxnn_db.evolution.driver import Driver
+from dxnn_db.evolution.generational import GenerationalDriver
 from dxnn_db.evolution.initialize import create_population, seed_genotype
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from dxnn_db.runtime.phenotype import compile_genotype
@@ -58,7 +58,7 @@ def test_cartpole_reaches_its_reward_threshold_in_four_of_five_seeds(sqlite_stor
         name = f"cartpole-{seed}"
         with sqlite_store.transaction() as session:
             create_population(session, name=name, scape="gym:CartPole-v1", config=config, seed=seed)
-        summary = Driver(sqlite_store, name).run()
+        summary = GenerationalDriver(sqlite_store, name).run()
         if summary.outcome == "solved":
             assert summary.champion_fitness >= 475 and summary.evaluations <= CARTPOLE_BUDGET
             solved += 1
@@ -106,7 +106,7 @@ def test_double_pole_runs_through_the_gym_path(sqlite_store):
     )
     with sqlite_store.transaction() as session:
         create_population(session, name=name, scape="gym:dxnn/DoublePole-v0", config=config, seed=3)
-    summary = Driver(sqlite_store, name).run()
+    summary = GenerationalDriver(sqlite_store, name).run()
     assert summary.outcome in ("solved", "max_evaluations")
     assert 60 <= summary.evaluations <= 64
     seed = seed_genotype(

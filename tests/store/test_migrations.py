@@ -128,13 +128,13 @@ def test_a_database_with_data_written_at_0001_upgrades_to_head_row_for_row(db_ur
 
     from dxnn_db.analysis.check import check
     from dxnn_db.config import resolve
-    from dxnn_db.evolution.driver import Driver
+    from dxnn_db.evolution.generational import GenerationalDriver
     from dxnn_db.evolution.initialize import new_population
     from dxnn_db.models.convert import load_genotype
 
     source = open_store(f"sqlite:///{tmp_path / 'source.sqlite'}")
     name, _ = new_population(source, "xor", resolve("xor", sets=["max_generations=6"]), seed=4)
-    Driver(source, name).run()
+    GenerationalDriver(source, name).run()
 
     target = open_store(db_url)
     target.downgrade("0001")
@@ -180,7 +180,7 @@ def test_a_database_with_data_written_at_0001_upgrades_to_head_row_for_row(db_ur
         assert check(session) == []
         assert len(load_genotype(session, 1).neurons) >= 1
     after, _ = new_population(store, "xor", resolve("xor", sets=["max_generations=2"]), seed=5)
-    assert Driver(store, after).run().outcome in ("solved", "max_generations")
+    assert GenerationalDriver(store, after).run().outcome in ("solved", "max_generations")
     store.dispose()
     target.dispose()
     source.dispose()

@@ -24,28 +24,19 @@ from ...errors import UserError
 if TYPE_CHECKING:
     from ...store import Store
 
-SCHEMA = "dxnn_queue"  # the PostgreSQL schema of procrastinate's tables (migration 0007)
-QUEUE = "dxnn"  # the procrastinate queue every dxnn job goes to
+from ...models.jobs import (  # the job keys and schema, beside the rows that name them
+    QUEUE,
+    RUN_PREFIX,
+    SCHEMA,
+    queue_installed,
+    run_key,
+    tune_key,
+    tune_prefix,
+)
+
+__all__ = ["QUEUE", "RUN_PREFIX", "SCHEMA", "queue_installed", "run_key", "tune_key", "tune_prefix"]
 # Seconds a worker sleeps after tuning, before writing (test hook: a kill lands "mid-job").
 PAUSE_VARIABLE = "DXNN_QUEUE_JOB_PAUSE"
-
-
-def tune_key(population: int, epoch: int, generation: int, first_serial: int) -> str:
-    """A tuning job's key (its procrastinate lock and queueing lock): one chunk of one
-    generation, for the coordinator of one epoch."""
-    return f"{tune_prefix(population)}{epoch}:{generation}:{first_serial}"
-
-
-def tune_prefix(population: int) -> str:
-    return f"dxnn:tune:{population}:"
-
-
-RUN_PREFIX = "dxnn:run:"
-
-
-def run_key(population: int) -> str:
-    """A run job's key: one per population."""
-    return f"{RUN_PREFIX}{population}"
 
 
 @dataclass(frozen=True)
@@ -78,16 +69,6 @@ def settings() -> Settings:
         heartbeat_seconds=number("DXNN_QUEUE_HEARTBEAT_SECONDS", 10.0, 0.1),
         agents_per_job=int(number("DXNN_QUEUE_AGENTS_PER_JOB", 1, 1)),
     )
-
-
-def queue_installed(connection) -> bool:
-    """Whether the database has the queue's schema (PostgreSQL at migration 0007 or later)."""
-    if connection.dialect.name != "postgresql":
-        return False
-    from sqlalchemy import text
-
-    found = connection.execute(text(f"SELECT to_regclass('{SCHEMA}.procrastinate_jobs')"))
-    return found.scalar() is not None
 
 
 def require_queue(store: Store, asked_by: str = "--executor queue") -> None:

@@ -59,7 +59,7 @@ from .app import (
 if TYPE_CHECKING:
     import psycopg
 
-    from ...models.storage import TunedAgent
+    from ...records import TunedAgent
     from ...store import Store
     from ..lease import Lease
 

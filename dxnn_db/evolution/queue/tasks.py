@@ -97,14 +97,13 @@ def tune_agents(
         if isinstance(jobs, str):  # nothing to do, and why
             log.info("job %s: %s generation %s %s: %s", job, name, generation, serials, jobs)
             return jobs
-        from ..driver import tuning_write
-        from ..tuning import lockstep_groups, run_group
+        from ..tuning import lockstep_groups, run_group, tuning_write
 
         writes = []
         for group in lockstep_groups(jobs, jobs[0][2].config.lockstep_group):
             results = run_group([tuning_job for _, _, tuning_job in group])
             for (agent_id, core_id, tuning_job), result in zip(group, results, strict=True):
-                writes.append(tuning_write(agent_id, core_id, tuning_job, result))
+                writes.append(tuning_write(agent_id, core_id, tuning_job.phenotype, result))
         pause = float(os.environ.get(PAUSE_VARIABLE) or 0)
         if pause:
             time.sleep(pause)
@@ -182,10 +181,9 @@ def _write(
 
     storage = RunStorage(store, population, EpochFence(population, name, epoch))
     try:
-        with storage.write() as session:
-            connection = session.connection()
-            written = storage.tunings_in(connection, generation, writes, skip_written=True)
-            _notify(connection, message(population=population, generation=generation, job=job))
+        with storage.generation(generation) as tx:
+            written = tx.write_tunings(writes, skip_written=True)
+            _notify(tx.connection, message(population=population, generation=generation, job=job))
     except LeaseLost as lost:
         return f"nothing written: {lost}"
     except sqlalchemy.exc.IntegrityError:
@@ -238,8 +236,8 @@ def _run_state(store: Store, population: int) -> str:
     """'done' or 'free'; RunBusy if a live process holds the run."""
     import socket
 
+    from ...models.leases import lease_is_free
     from ...models.storage import RunStorage
-    from ..lease import lease_is_free
 
     row = RunStorage(store, population).population()
     if row.stage == "done":

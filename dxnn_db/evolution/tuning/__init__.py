@@ -24,6 +24,7 @@ import numpy as np
 
 from ... import catalog
 from ...config import Config
+from ...records import TuningWrite
 from ...rng import Purpose, generator
 from ...runtime.phenotype import Phenotype
 from ...sims.base import Scape
@@ -211,6 +212,27 @@ def run(job: TuningJob) -> TuningResult:
     return run_group([job])[0]
 
 
+def tuning_write(
+    agent_id: int, core_id: int, phenotype: Phenotype, result: TuningResult
+) -> TuningWrite:
+    """A tuning phase's result as the rows to write (both drivers and the queue's workers)."""
+    changes = phenotype.changes(result.params)
+    return TuningWrite(
+        agent_id=agent_id,
+        core_id=core_id,
+        fitness=result.fitness,
+        evaluations=result.evaluations,
+        goal_evaluation=result.goal_evaluation,
+        best_evaluation=result.best_evaluation,
+        max_mistakes=result.max_mistakes,
+        champion_test=result.champion_test,
+        wall_time=result.wall_time,
+        synapse_weights=changes.synapse_weights,
+        neuron_bias=changes.neuron_bias,
+        neuron_parameters=changes.neuron_parameters,
+    )
+
+
 def lockstep_groups(items: Sequence[T], size: int) -> list[Sequence[T]]:
     """`items` (a generation's agents in serial order) cut into lockstep groups of `size`. A
     group's results are written together, so the agents still to tune after a resume are whole
@@ -233,4 +255,5 @@ __all__ = [
     "strategy",
     "targeted_neurons",
     "tune",
+    "tuning_write",
 ]

@@ -1,0 +1,98 @@
+"""A run's lease in its row: who holds it, whether it is free, taking and giving it back.
+
+The rules (evolution/lease.py keeps the holder's side: the heartbeat, renewal, checks): a lease
+is free when nobody holds it, when its holder ran on this host and its process is gone, or when
+it expired. Taking it bumps the epoch that every write of the run carries (models/storage.py).
+"""
+
+from __future__ import annotations
+
+import os
+from datetime import timedelta
+from typing import Any
+
+from sqlalchemy import bindparam, select, update
+
+from .base import utcnow
+from .population import Population
+from .storage import LEASE_SECONDS, RUN_COLUMNS, Fence
+
+_population = Population.__table__
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, owned by someone else
+        return True
+    return True
+
+
+def holder_description(population) -> str:
+    return f"pid {population.lease_pid} on {population.lease_host}"
+
+
+def lease_is_free(population, host: str) -> bool:
+    if population.lease_token is None:
+        return True
+    if population.lease_host == host and not _process_alive(population.lease_pid or -1):
+        return True
+    return population.lease_expires_at is None or population.lease_expires_at <= utcnow()
+
+
+_RUN_FOR_UPDATE = select(*RUN_COLUMNS).where(_population.c.id == bindparam("p")).with_for_update()
+_TAKE = (
+    update(_population)
+    .where(_population.c.id == bindparam("p"))
+    .values(
+        lease_host=bindparam("host"),
+        lease_pid=bindparam("pid"),
+        lease_token=bindparam("token"),
+        lease_epoch=bindparam("epoch"),
+        lease_expires_at=bindparam("until"),
+    )
+)
+_TAKE_RETURNING = _TAKE.returning(*RUN_COLUMNS)
+_RELEASE = (
+    update(_population)
+    .where(_population.c.id == bindparam("p"), _population.c.lease_token == bindparam("token"))
+    .values(lease_host=None, lease_pid=None, lease_token=None, lease_expires_at=None)
+)
+
+
+def take(store, population_id: int, name: str, host: str, pid: int, token: str, refuse) -> tuple:
+    """Take the run in one transaction (its row locked): `refuse(row)` raises if it is held;
+    returns (the fence with the new epoch, the run's row after the take where the database
+    returns it, else None)."""
+    with store.transaction() as session:
+        connection = session.connection()
+        row = connection.execute(_RUN_FOR_UPDATE, {"p": population_id}).one()
+        refuse(row)
+        fence = Fence(population_id, name, token, row.lease_epoch + 1)
+        returning = connection.dialect.update_returning
+        taken = connection.execute(
+            _TAKE_RETURNING if returning else _TAKE,
+            {
+                "p": population_id,
+                "host": host,
+                "pid": pid,
+                "token": token,
+                "epoch": fence.epoch,
+                "until": utcnow() + timedelta(seconds=LEASE_SECONDS),
+            },
+        )
+        return fence, taken.one() if returning else None
+
+
+def give_back(store, population_id: int, token: str) -> None:
+    """Release the lease this token holds (nothing if another holds it now)."""
+    with store.transaction() as session:
+        session.connection().execute(_RELEASE, {"p": population_id, "token": token})
+
+
+def row(store, population_id: int) -> Any:
+    from .storage import RunStorage
+
+    return RunStorage(store, population_id).population()
