@@ -153,13 +153,14 @@ def _command() -> str:
     return path[0] if path else ""
 
 
-def opened(db_url: str | None) -> Store:
+def opened(db_url: str | None, *, read_only: bool = False) -> Store:
     """The store, checked and at the current schema (created at head when new, by the commands
-    that may create one); its connections are closed when the command ends."""
-    from ..store import Store
+    that may create one); its connections are closed when the command ends. `read_only`: opened
+    for reading whatever the command (e.g. `bench flatland --report-only`)."""
+    from ..store import READ, Store
 
     command = _command()
-    store = _closing(Store(db_url, database_mode(command)))
+    store = _closing(Store(db_url, READ if read_only else database_mode(command)))
     if command in POSTGRESQL_ONLY and store.backend == "sqlite":
         return store  # unopened: the command refuses SQLite in its own words
     store.check_connection()

@@ -6,15 +6,13 @@ Each version is an ordinary batch (evolution/experiments.py), its runs named
 `--report-only` reports what is finished without creating or running anything (a batch another
 process is running can be looked at while it runs).
 
-bench.py registers this command and hands it its --workers, --executor and --seed options: they
-are passed in, not imported, because importing bench.py from here would be an import cycle.
+bench.py registers this command; the batch options are cli/common.py's, as bench.py's are.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import click
@@ -32,7 +30,6 @@ from .common import (
     set_option,
 )
 
-Decorator = Callable[[Callable], Callable]
 POLL_SECONDS = 2.0  # how often the progress bar reads the runs' evaluation counts
 # The keys each version sets: a --set of one of them would make two versions the same runs.
 VERSION_KEYS = (("population_size",), ("scape", "sensors"))
@@ -124,7 +121,7 @@ def flatland_command() -> click.Command:
             raise UserError(
                 f"cannot make the plots' directory {directory}: {err.strerror} (choose -o DIR)"
             ) from None
-        store = _reading(db_url) if report_only else opened(db_url)
+        store = opened(db_url, read_only=report_only)
         seconds = 0.0
         if not report_only:
             seconds = _run(
@@ -199,18 +196,6 @@ def flatland_command() -> click.Command:
         click.echo(f"plots (mean over finished runs, band {fl.BAND}): {', '.join(map(str, plots))}")
 
     return flatland
-
-
-def _reading(db_url: str | None):
-    """The store opened for reading only (--report-only writes nothing: SQLite opens the file
-    read-only, PostgreSQL allows only read-only transactions, no database is created)."""
-    from ..store import READ, Store
-
-    store = Store(db_url, READ)
-    click.get_current_context().call_on_close(store.dispose)
-    store.check_connection()
-    store.ensure_schema()
-    return store
 
 
 def _refuse_version_keys(parse_set, assignment: str) -> None:
