@@ -29,8 +29,9 @@ from ..models import Core, Mutation
 from ..models.convert import core_of, load_genotype, write_topology
 from ..rng import round_half_away
 from ..store import pipelined, pipelined_insert
+from .context import Edit, MutationContext, NothingToDo
 from .genes import choose
-from .operators import OPERATORS, TAG_OPERATORS, Edit, MutationContext, NothingToDo
+from .operators import OPERATORS, TAG_OPERATORS
 
 MAX_DRAWS = 1000  # add_neuron always applies, so this is reached only by a broken genotype
 _CORE = Core.__table__

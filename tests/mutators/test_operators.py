@@ -35,7 +35,7 @@ from dxnn_db.models.convert import core_of, fingerprint_of, insert_genotype, loa
 from dxnn_db.mutators import operators as ops
 from dxnn_db.mutators import phase
 from dxnn_db.mutators.clone import clone_agent, delete_genotype
-from dxnn_db.mutators.operators import MutationContext, NothingToDo
+from dxnn_db.mutators.context import Applied, MutationContext, NothingToDo
 from dxnn_db.mutators.phase import MAX_DRAWS, mutate, mutate_genome
 from dxnn_db.rng import Purpose, generator
 from dxnn_db.runtime.network import Network
@@ -209,7 +209,7 @@ def apply(session, operator, genome, config, seed):
         core_id, genome.generation + 1, config, np.random.default_rng(seed), before
     )
     applied = operator(ctx, before)
-    assert isinstance(applied, ops.Applied) and applied.element
+    assert isinstance(applied, Applied) and applied.element
     for statement, parameters in ctx.edits:  # the operator's SQL, as the phase executes it
         session.connection().execute(statement, parameters)
     after = load_genotype(session, agent_id, "hand/0")
