@@ -25,9 +25,9 @@ _LAZY = {
     "Champion": "api",
     "Network": "runtime.network",
     "Scape": "sims.base",
-    "Port": "sims.registry",
+    "Port": "sims.ports",
     "Evaluation": "sims.base",
-    "Option": "sims.registry",
+    "Option": "sims.ports",
 }
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
-from .registry import Option, Port
+from .ports import Option, Port
 
 if TYPE_CHECKING:
     from ..runtime.phenotype import Net
