@@ -11,11 +11,11 @@ from typing import Any
 from sqlalchemy import func, insert, select
 from sqlalchemy.orm import Session
 
-from ..analysis.queries import history
 from ..config import from_stored, resolve
 from ..errors import GenotypeError, UserError
 from ..models import Agent, Mutation, Population
 from ..models.convert import insert_genotype, load_genotype
+from ..models.lineage import history
 from ..portable import (
     document,
     evolved_under,
