@@ -295,11 +295,20 @@ def current_revision(connection: Connection) -> str | None:
     return connection.execute(text(f"SELECT version_num FROM {VERSION_TABLE}")).scalar()
 
 
-def _our_tables_exist(connection: Connection) -> bool:
-    from .models import Base
+# The ORM's tables (tests/store/test_migrations.py checks them against models.Base), named here so
+# that the bottom floor need not import the models above it.
+SCHEMA_TABLES = frozenset(
+    {
+        "actuator", "actuator_input", "agent", "core", "dead_pool", "generation_stat", "life",
+        "mutation", "neuron", "offspring_plan", "population", "sensor", "synapse", "tuning",
+        "world_checkpoint", "world_stat",
+    }
+)  # fmt: skip
 
+
+def _our_tables_exist(connection: Connection) -> bool:
     names = set(inspect(connection).get_table_names())
-    return bool(names & set(Base.metadata.tables))
+    return bool(names & SCHEMA_TABLES)
 
 
 class Store:

@@ -11,7 +11,14 @@ from sqlalchemy import inspect, text
 
 from dxnn_db.errors import SchemaError
 from dxnn_db.models import Base
-from dxnn_db.store import SCHEMA_HEAD, VERSION_TABLE, Store, alembic_config, open_store
+from dxnn_db.store import (
+    SCHEMA_HEAD,
+    SCHEMA_TABLES,
+    VERSION_TABLE,
+    Store,
+    alembic_config,
+    open_store,
+)
 
 
 def _set_revision(store: Store, revision: str) -> None:
@@ -23,6 +30,11 @@ def test_schema_head_constant_is_the_newest_migration():
     from alembic.script import ScriptDirectory
 
     assert ScriptDirectory.from_config(alembic_config()).get_current_head() == SCHEMA_HEAD
+
+
+def test_the_stores_table_names_are_the_models_tables():
+    """store.py names the tables itself (it sits below the models): a new table is named there."""
+    assert set(Base.metadata.tables) == SCHEMA_TABLES
 
 
 def test_new_database_is_created_at_head(store):
