@@ -206,7 +206,7 @@ def cycles(root: Path) -> Violations:
             if len(component) > 1:
                 members = sorted(component)
                 found[f"cycle {', '.join(members)}"] = [
-                    f"{where}: {a} imports {b}"
+                    f"{where}: {a} imports {b}: a cycle of {', '.join(members)}"
                     for a in members
                     for b, where in graph[a].items()
                     if b in members
@@ -222,26 +222,31 @@ def _report(violations: Violations, known: set[str] = KNOWN) -> list[str]:
     return [line for key, lines in sorted(violations.items()) if key not in known for line in lines]
 
 
+def _assert_none(problems: list[str]) -> None:
+    assert not problems, "\n" + "\n".join(problems)  # every one, file:line first
+
+
 def test_every_module_has_a_floor():
-    assert _report(unplaced_modules(PACKAGE)) == []
+    _assert_none(_report(unplaced_modules(PACKAGE)))
 
 
 def test_no_import_climbs_a_floor():
-    assert _report(floor_climbs(PACKAGE)) == []
+    _assert_none(_report(floor_climbs(PACKAGE)))
 
 
 def test_sql_only_behind_the_door():
-    assert _report(sql_outside_the_door(PACKAGE)) == []
+    _assert_none(_report(sql_outside_the_door(PACKAGE)))
 
 
 def test_no_import_cycle_type_only_ones_included():
-    assert _report(cycles(PACKAGE)) == []
+    _assert_none(_report(cycles(PACKAGE)))
 
 
 def test_every_known_violation_still_occurs():
     """Remove an entry from KNOWN once its violation is gone."""
     seen = {**floor_climbs(PACKAGE), **sql_outside_the_door(PACKAGE), **cycles(PACKAGE)}
-    assert sorted(KNOWN - set(seen)) == []
+    gone = sorted(KNOWN - set(seen))
+    _assert_none([f"KNOWN lists {key!r}, which no longer occurs: remove it" for key in gone])
 
 
 # --- the checker itself, on a package made for it -----------------------------------------------
@@ -284,8 +289,8 @@ def test_the_checker_finds_every_kind_of_violation(tmp_path):
     }
     assert cycles(root) == {
         "cycle pkg.high, pkg.low": [
-            "pkg/high.py:2: pkg.high imports pkg.low",
-            "pkg/low.py:3: pkg.low imports pkg.high",
+            "pkg/high.py:2: pkg.high imports pkg.low: a cycle of pkg.high, pkg.low",
+            "pkg/low.py:3: pkg.low imports pkg.high: a cycle of pkg.high, pkg.low",
         ]
     }
     assert sorted(unplaced_modules(root, floors, planned=set())) == [
