@@ -8,11 +8,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from ..analysis.queries import history
 from ..config import from_stored, resolve
 from ..errors import GenotypeError, UserError
 from ..models import Agent, Population
 from ..models.convert import insert_genotype, load_genotype
+from ..models.lineage import history
 from ..models.populations import (
     add_agent,
     add_history,
