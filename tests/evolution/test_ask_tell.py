@@ -1,12 +1,23 @@
 """Tuners ask and tell one evaluation at a time and checkpoint to JSON: a rebuilt tuner makes
 the same asks as the original; and the generational path's results are pinned, so a change of
-any random stream fails here loudly."""
+any random stream fails here loudly.
+
+What is pinned is what docs/network.md promises: RIM's parameters to the last bit (elementwise
+numpy, no BLAS); CMA-ES's counts exactly and its parameters and fitness to 1e-9 relative, since
+cma's covariance arithmetic goes through BLAS and OpenBLAS picks its kernel per CPU (the last
+bits differ between e.g. the Haswell and SkylakeX kernels). The pins are checked under several
+`OPENBLAS_CORETYPE` kernels in subprocesses (`test_cmaes_pins_hold_under_every_blas_kernel`)."""
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import platform
+import subprocess
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -189,12 +200,34 @@ def test_the_generational_results_are_pinned(monkeypatch, name):
         result.best_evaluation,
         result.max_mistakes,
     )
-    assert got == pinned(name)
+    assert_as_pinned(name, got)
 
 
 def pinned(name: str) -> tuple:
     params, rest = PINNED[name]
     return ([float(word) for word in params.split()], *rest)
+
+
+# CMA-ES's floats may differ in the last bits between BLAS kernels (observed: up to 5e-13
+# absolute on parameters of size 1-7); this is the promise of docs/network.md, with a margin.
+BLAS_RELATIVE = 1e-9
+
+
+def blas_dependent(name: str) -> bool:
+    return "tuning=cmaes" in JOBS[name][2]
+
+
+def assert_as_pinned(name: str, got: tuple) -> None:
+    """`got` (params, fitness, counts …) is the pinned result: bit for bit where no BLAS is
+    involved; for CMA-ES the counts exactly and the floats to BLAS_RELATIVE."""
+    expected = pinned(name)
+    if not blas_dependent(name):
+        assert got == expected
+        return
+    (params, fitness, *counts), (want_params, want_fitness, *want_counts) = got, expected
+    assert counts == want_counts
+    assert fitness == pytest.approx(want_fitness, rel=BLAS_RELATIVE, abs=0)
+    assert params == pytest.approx(want_params, rel=BLAS_RELATIVE, abs=1e-12)
 
 
 def resumed_run(name: str, every: int) -> tuple:
@@ -227,7 +260,76 @@ def resumed_run(name: str, every: int) -> tuple:
 
 @pytest.mark.parametrize("name", list(JOBS))
 def test_a_phase_rebuilt_from_checkpoints_ends_as_the_generational_one(name):
-    assert resumed_run(name, every=5) == pinned(name)
+    assert_as_pinned(name, resumed_run(name, every=5))
+
+
+# --- the pins under several BLAS kernels --------------------------------------------------------
+
+# OpenBLAS kernels (OPENBLAS_CORETYPE) and the CPU flags each needs.
+KERNELS = {
+    "Sandybridge": {"avx"},
+    "Haswell": {"avx2", "fma"},
+    "SkylakeX": {"avx512f", "avx512bw", "avx512vl", "avx512dq"},
+}
+
+_UNDER_KERNEL = """
+import ctypes, glob, json, os, sys
+import numpy
+sys.path[:0] = sys.argv[1:3]
+import test_ask_tell as t
+import dxnn_db.evolution.tuning as tuning
+
+libs = glob.glob(os.path.join(os.path.dirname(numpy.__file__), os.pardir, "numpy.libs", "*openblas*"))
+corename = ctypes.CDLL(libs[0]).gotoblas_corename
+corename.restype = ctypes.c_char_p
+results = {}
+for name in [n for n in t.JOBS if t.blas_dependent(n)]:
+    job = t.job(name)
+    tuning._scape = lambda scape, options, name=name, job=job: t.scape_of(name, job)
+    r = tuning.run(job)
+    results[name] = [r.params.tolist(), r.fitness, r.evaluations, r.goal_evaluation,
+                     r.best_evaluation, r.max_mistakes]
+print(json.dumps({"kernel": corename().decode(), "results": results}))
+"""
+
+
+def _cpu_flags() -> set[str]:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return set()
+    line = next((ln for ln in text.splitlines() if ln.startswith("flags")), "")
+    return set(line.partition(":")[2].split())
+
+
+def _numpy_openblas() -> bool:
+    libs = Path(np.__file__).parent.parent / "numpy.libs"
+    return any("openblas" in p.name for p in libs.glob("*")) if libs.is_dir() else False
+
+
+def test_cmaes_pins_hold_under_every_blas_kernel():
+    """Each kernel this CPU can run (at least two) gives the pinned CMA-ES results within the
+    promise; the kernel really is the one asked for (OpenBLAS reports it)."""
+    if platform.machine() not in ("x86_64", "AMD64") or not _numpy_openblas():
+        pytest.skip("OPENBLAS_CORETYPE names x86-64 kernels of numpy's bundled OpenBLAS")
+    flags = _cpu_flags()
+    kernels = [kernel for kernel, needs in KERNELS.items() if needs <= flags]
+    assert len(kernels) >= 2, f"this x86-64 CPU runs fewer than two of {list(KERNELS)}"
+    here = Path(__file__).resolve().parent
+    for kernel in kernels:
+        env = {**os.environ, "OPENBLAS_CORETYPE": kernel}
+        done = subprocess.run(
+            [sys.executable, "-c", _UNDER_KERNEL, str(here), str(here.parent)],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert done.returncode == 0, done.stderr
+        report = json.loads(done.stdout.splitlines()[-1])
+        assert report["kernel"] == kernel
+        for name, got in report["results"].items():
+            assert_as_pinned(name, tuple(got))
 
 
 # --- checkpoints of random tuners ---------------------------------------------------------------
