@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import sys
+
 import click
 
 from .common import connected, db_option, opened
 
 
-def _migrating(store, direction: str, revision: str):
-    """Run store.upgrade/downgrade to `revision`; Alembic's refusal of a revision (unknown, or
-    on the wrong side of the current one) becomes one line naming the revisions there are.
-    The migration runs in one transaction, so a refused one changes nothing."""
+def _migrating(store, direction: str, revision: str, call=None):
+    """Run store.upgrade/downgrade to `revision` (or `call(store, revision)`, a dry run of it);
+    Alembic's refusal of a revision (unknown, or on the wrong side of the current one) becomes
+    one line naming the revisions there are. The migration runs in one transaction, so a refused
+    one changes nothing."""
     from alembic.util import CommandError
 
     from ..errors import UserError
@@ -20,6 +23,8 @@ def _migrating(store, direction: str, revision: str):
     if not revision.strip():  # Alembic asserts on it
         raise UserError(f"name a revision to {direction} to: one of {revisions}")
     try:
+        if call is not None:
+            return call(store, revision)
         return getattr(store, direction)(revision)
     except CommandError as err:
         current = store.revision() or "base"
@@ -28,6 +33,10 @@ def _migrating(store, direction: str, revision: str):
             f"cannot {direction} to revision {revision!r}: {detail} (the revisions: "
             f"{revisions}; this database is at {current})"
         ) from None
+
+
+def _on_a_terminal() -> bool:
+    return sys.stdin.isatty()
 
 
 @click.group()
@@ -74,11 +83,43 @@ def upgrade(db_url: str | None, revision: str) -> None:
 @db.command()
 @db_option
 @click.argument("revision")
-def downgrade(db_url: str | None, revision: str) -> None:
-    """Migrate the schema back to REVISION ('base' drops every dxnn table: data is lost)."""
+@click.option("--yes", "-y", is_flag=True, help="Do not ask before dropping data.")
+def downgrade(db_url: str | None, revision: str, yes: bool) -> None:
+    """Migrate the schema back to REVISION ('base' drops every dxnn table). When that drops
+    rows, it says how many of each table and asks first (--yes skips it; without a terminal
+    --yes is needed); declined: exit status 1, nothing changed."""
+    from ..analysis.downgrade import downgrade_loss
+    from ..errors import UserError
+    from ..store import SCHEMA_HEAD
+
     store = connected(db_url)
+    loss = _migrating(store, "downgrade", revision, downgrade_loss)
+    if loss.before == loss.after:
+        click.echo(f"{store.display_url}: already at revision {loss.after or 'base'}")
+        return
+    what = (
+        f"downgrading {store.display_url} from {loss.before} to {loss.after or 'base'} drops "
+        f"{loss.describe()}"
+    )
+    if loss.rows and not yes:
+        if not _on_a_terminal():
+            raise UserError(
+                f"{what}; it cannot be undone: run it on a terminal to be asked, or add --yes"
+            )
+        try:
+            agreed = click.confirm(f"{what}. It cannot be undone. Downgrade?", err=True)
+        except click.Abort:
+            agreed = False
+        if not agreed:
+            click.echo("not downgraded", err=True)
+            click.get_current_context().exit(1)
     before, after = _migrating(store, "downgrade", revision)
-    click.echo(f"{store.display_url}: downgraded {before} -> {after or 'base'}")
+    dropped = f", dropped {loss.describe()}" if loss.tables or loss.columns else ""
+    click.echo(f"{store.display_url}: downgraded {before} -> {after or 'base'}{dropped}")
+    click.echo(
+        f"the schema is now behind this dxnn_db ({SCHEMA_HEAD}): other commands refuse the "
+        f"database until `dxnn db upgrade --db {store.display_url}`"
+    )
 
 
 @db.command(name="check")

@@ -279,7 +279,8 @@ sys.path[:0] = sys.argv[1:3]
 import test_ask_tell as t
 import dxnn_db.evolution.tuning as tuning
 
-libs = glob.glob(os.path.join(os.path.dirname(numpy.__file__), os.pardir, "numpy.libs", "*openblas*"))
+here = os.path.dirname(numpy.__file__)
+libs = glob.glob(os.path.join(here, os.pardir, "numpy.libs", "*openblas*"))
 corename = ctypes.CDLL(libs[0]).gotoblas_corename
 corename.restype = ctypes.c_char_p
 results = {}
