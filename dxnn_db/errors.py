@@ -47,3 +47,9 @@ class Interrupted(KeyboardInterrupt):
 
     def __reduce__(self):  # rebuilt from the number (its args hold the name)
         return Interrupted, (self.number,)
+
+
+class FitnessError(UserError):
+    """The user's fitness function raised: the message names the function, the agent it was
+    evaluating and the exception's last line. Raised during a tuning phase, before that phase's
+    results are written, so the population resumes once the function is fixed."""

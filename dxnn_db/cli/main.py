@@ -72,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     user's mistake, 3 for a fault of the machine (full or read-only disk, database server gone),
     128 + N when stopped by signal N (130 Ctrl-C, 129 SIGHUP, 143 SIGTERM)."""
     args = sys.argv[1:] if argv is None else list(argv)
+    _working_directory_importable()
     try:
         # As click's Command.main(standalone_mode=False) does, but without turning Ctrl-C into
         # click.Abort (a blank line and "aborted"): an interrupted command says what it was.
@@ -112,6 +113,16 @@ def main(argv: list[str] | None = None) -> int:
             raise
         return _error(fault, 3)
     return code if isinstance(code, int) else 0
+
+
+def _working_directory_importable() -> None:
+    """Modules in the working directory import, as under `python -m`: `dxnn run
+    function:my_fitness:f` or `my_scapes:Parity` beside the user's files needs no PYTHONPATH.
+    Appended, not prepended as `python -m` does, so a file there never shadows an installed
+    module; worker processes inherit the path."""
+    here = os.getcwd()
+    if not any(entry in ("", here) for entry in sys.path):
+        sys.path.append(here)
 
 
 def _interrupt_handled() -> None:

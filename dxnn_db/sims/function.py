@@ -6,16 +6,22 @@ morphology comes from the options `sensors` and `actuators`, lists of vector len
 `input0`, `input1` … and `output0` …). The function is called once per evaluation with a
 `Network` (`reset()`, `step(inputs) -> outputs`, inputs the sensors' vectors concatenated) and
 returns the fitness, or `(fitness, solved)`.
+
+A function defined in the script being run (`__main__`) is refused: no other process can import
+it. An exception the function raises becomes a `FitnessError`, one line naming the function, the
+agent and the exception; it ends the run before the tuning phase's results are written, so
+`dxnn resume` continues the run once the function is fixed.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
+import sys
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from ..errors import UserError
+from ..errors import FitnessError, UserError
 from .base import Evaluation, Scape
 from .registry import Option, Port, ScapeSpec, import_reference
 
@@ -56,7 +62,13 @@ def reference_of(function: Callable) -> str:
             "module"
         )
     name = f"{PREFIX}:{module}:{qualname}"
-    if module != "__main__" and import_reference(f"{module}:{qualname}", name) is not function:
+    if module == "__main__":
+        raise UserError(
+            f"the fitness function {qualname} is defined in the script being run (__main__), "
+            "which `dxnn resume`, `dxnn eval` and worker processes cannot import: move it to a "
+            "module of its own (e.g. my_fitness.py beside the script) and import it from there"
+        )
+    if import_reference(f"{module}:{qualname}", name) is not function:
         raise UserError(f"{name} does not name the function given: define it at module level")
     return name
 
@@ -88,7 +100,10 @@ class FunctionScape(Scape):
     def evaluate(self, net, episode_seed: int) -> Evaluation:
         from ..runtime.network import Network
 
-        result = self.fitness(Network(net))
+        try:
+            result = self.fitness(Network(net))
+        except Exception as err:  # noqa: BLE001 - whatever it raises, the user gets one line
+            raise FitnessError(self._raised(err)) from err
         fitness, solved = result if isinstance(result, tuple) else (result, False)
         if not (
             isinstance(fitness, numbers.Real)
@@ -100,3 +115,30 @@ class FunctionScape(Scape):
                 "number, or (number, solved)"
             )
         return Evaluation(float(fitness), goal=bool(solved))
+
+    def _raised(self, err: Exception) -> str:
+        lines = [line for line in str(err).splitlines() if line.strip()]
+        last = f"{type(err).__name__}: {lines[-1]}" if lines else type(err).__name__
+        agent = _agent_being_tuned()
+        population = agent.rpartition("/")[0] if agent else "NAME"
+        return (
+            f"fitness function {self.reference} raised {last}"
+            + (f" evaluating agent {agent}" if agent else "")
+            + "; the run stopped before this tuning phase was written: fix the function, then "
+            f"`dxnn resume {population}` continues the run"
+        )
+
+
+def _agent_being_tuned() -> str | None:
+    """The label (POPULATION/SERIAL) of the agent whose network is being evaluated: the tuning
+    phase's `Episodes` that called us holds its phenotype. The scape interface passes only the
+    network, so the caller's frame is the one place that names it."""
+    frame = sys._getframe(2)  # noqa: SLF001 - _raised <- evaluate <- the caller
+    for _ in range(4):
+        if frame is None:
+            return None
+        label = getattr(getattr(frame.f_locals.get("self"), "phenotype", None), "label", None)
+        if isinstance(label, str):
+            return label
+        frame = frame.f_back
+    return None
