@@ -60,11 +60,23 @@ class _LazyGroup(click.Group):
     context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
 )
 @click.version_option(__version__, prog_name="dxnn")
-def cli() -> None:
+@click.option(
+    "--db",
+    "db_url",
+    metavar="URL",
+    default=None,
+    help="Database URL for the command that follows (as its own --db, which wins if both given).",
+)
+def cli(db_url: str | None) -> None:
     """DXNN: evolve neural networks whose genotypes live in a database.
 
-    The database is --db URL, else $DXNN_DB, else dxnn.sqlite in the working directory.
+    The database is --db URL (before or after the command), else $DXNN_DB, else dxnn.sqlite in
+    the working directory.
     """
+    if db_url is not None:
+        # Every command's --db falls back to $DXNN_DB: the group's --db is that default, for this
+        # process and the processes it starts.
+        os.environ["DXNN_DB"] = db_url
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,6 +85,23 @@ def main(argv: list[str] | None = None) -> int:
     128 + N when stopped by signal N (130 Ctrl-C, 129 SIGHUP, 143 SIGTERM)."""
     args = sys.argv[1:] if argv is None else list(argv)
     _working_directory_importable()
+    with _environment_kept("DXNN_DB"):  # `dxnn --db URL …` sets it for one command
+        return _main(args)
+
+
+@contextmanager
+def _environment_kept(name: str) -> Iterator[None]:
+    before = os.environ.get(name)
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = before
+
+
+def _main(args: list[str]) -> int:
     try:
         # As click's Command.main(standalone_mode=False) does, but without turning Ctrl-C into
         # click.Abort (a blank line and "aborted"): an interrupted command says what it was.
@@ -148,7 +177,14 @@ def _fault(err: Exception) -> FaultError | None:
 
 
 def _command_of(args: list[str]) -> str | None:
-    return next((a for a in args if not a.startswith("-")), None)
+    """The command's name: the first word that is neither an option nor the group's --db URL."""
+    words = iter(args)
+    for word in words:
+        if word == "--db":
+            next(words, None)
+        elif not word.startswith("-"):
+            return word
+    return None
 
 
 @contextmanager
