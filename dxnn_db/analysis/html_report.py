@@ -57,6 +57,8 @@ figure img { max-width: 100%; height: auto; }
 figcaption { margin-top: 8px; color: var(--muted); font-size: 14px; text-align: left; }
 figcaption b { color: var(--ink); font-weight: 600; }
 .empty { color: var(--muted); font-style: italic; }
+.wide { margin-top: 22px; }
+table.columns th { width: auto; }
 @media print { header { background: none; color: var(--ink); } figure { break-inside: avoid; } }
 """
 
@@ -99,6 +101,20 @@ def _table(values: Mapping[str, Any]) -> str:
     return f"<table>\n{body}\n</table>"
 
 
+def _columns(caption: str, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    head = "".join(f'<th scope="col">{html.escape(str(h))}</th>' for h in header)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(_text(cell))}</td>" for cell in row) + "</tr>"
+        for row in rows
+    )
+    if not rows:
+        body = f'<tr><td class="empty" colspan="{len(header)}">none</td></tr>'
+    return (
+        f'<div class="card wide"><h2>{html.escape(caption)}</h2>'
+        f'<table class="columns"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>'
+    )
+
+
 def _data_uri(path: Path) -> str:
     mime = MIME_TYPES.get(path.suffix.lower())
     if mime is None:
@@ -117,11 +133,14 @@ def write_report(
     summary: Mapping[str, Any],
     config: Mapping[str, Any],
     images: Sequence[tuple[str, str | Path]],
+    cards: Sequence[tuple[str, Mapping[str, Any]]] = (),
+    tables: Sequence[tuple[str, Sequence[str], Sequence[Sequence[Any]]]] = (),
 ) -> Path:
     """Write `directory/index.html` (creating the directory) and return its path.
 
-    summary and config are shown as tables (nested config keys become dotted names); images are
-    (caption, file) pairs, embedded in order as numbered figures.
+    summary and config are shown as tables (nested config keys become dotted names), and so is
+    each of `cards` (title, mapping) beside them; `tables` (caption, header, rows) are tables with
+    columns, after them; images are (caption, file) pairs, embedded in order as numbered figures.
     """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -155,11 +174,13 @@ def write_report(
 <h2>Summary</h2>
 {_table(summary)}
 </div>
+{"".join(f'<div class="card"><h2>{html.escape(t)}</h2>{_table(v)}</div>' for t, v in cards)}
 <div class="card">
 <h2>Configuration</h2>
 {_table(config)}
 </div>
 </section>
+{"".join(_columns(caption, header, rows) for caption, header, rows in tables)}
 {nav}
 {"".join(figures)}
 </main>

@@ -193,6 +193,86 @@ def diversity_plot(
     )
 
 
+# Steady-state runs: one colour per species, one line style per measure.
+SPECIES_COLOURS = {"prey": "C0", "predator": "C3"}
+
+
+def species_curves_plot(
+    stats: Mapping[str, Sequence[Mapping[str, Any]]],
+    path: str | Path,
+    lines: Sequence[tuple[str, str, str]],
+    ylabel: str,
+    title: str,
+    *,
+    references: Mapping[str, float] | None = None,
+) -> None:
+    """A steady-state run's `world_stat` rows {species: rows} over evaluations: for each species
+    (its colour) one line per (key, label, line style) of `lines`; `references` {label: y} adds
+    grey dashed lines (e.g. the most a diversity can be)."""
+    if not any(stats.values()):
+        _no_data(path, title)
+        return
+    figure = new_figure(8, 4.5)
+    axis = figure.add_subplot()
+    for index, (species, rows) in enumerate(stats.items()):
+        colour = SPECIES_COLOURS.get(species, f"C{index + 4}")
+        xs = [_number(_value(r, "evaluations")) for r in rows]
+        marker = "o" if len(rows) <= MARKERS_UP_TO else None
+        for key, label, style in lines:
+            values = [_number(_value(r, key)) for r in rows]
+            axis.plot(
+                xs,
+                values,
+                color=colour,
+                linestyle=style,
+                linewidth=2 if style == "-" else 1.4,
+                marker=marker,
+                markersize=3,
+                label=f"{species}: {label}" if len(stats) > 1 or len(lines) > 1 else species,
+            )
+    for index, (name, y) in enumerate((references or {}).items()):
+        axis.axhline(y, color="0.5", linewidth=1, linestyle=("--", ":")[index % 2], label=name)
+    _style(axis, X_AXES["evaluations"], ylabel, title)
+    _pad_single_x(
+        axis, [_number(_value(r, "evaluations")) for rows in stats.values() for r in rows]
+    )
+    axis.legend(loc="best", fontsize=8)
+    figure.tight_layout()
+    _save(figure, path)
+
+
+def lives_plot(
+    lives: Mapping[str, Sequence[tuple[int, float]]],
+    path: str | Path,
+    *,
+    window: int = 50,
+    title: str = "Every life's fitness",
+) -> None:
+    """A steady-state run's lives {species: [(evaluation, fitness), …]}: a dot per life at the
+    run's evaluation count it made, and the mean of the last `window` lives as a line."""
+    if not any(lives.values()):
+        _no_data(path, title)
+        return
+    figure = new_figure(8, 4.5)
+    axis = figure.add_subplot()
+    for index, (species, points) in enumerate(lives.items()):
+        colour = SPECIES_COLOURS.get(species, f"C{index + 4}")
+        xs = [float(e) for e, _ in points]
+        ys = [float(f) for _, f in points]
+        axis.scatter(
+            xs, ys, s=5, color=colour, alpha=0.25, linewidths=0, label=f"{species}: a life"
+        )
+        running, total = [], 0.0
+        for i, y in enumerate(ys):
+            total += y - (ys[i - window] if i >= window else 0.0)
+            running.append(total / min(i + 1, window))
+        axis.plot(xs, running, color=colour, linewidth=2, label=f"{species}: mean of {window}")
+    _style(axis, X_AXES["evaluations"], "fitness of the life", title)
+    axis.legend(loc="best", fontsize=8)
+    figure.tight_layout()
+    _save(figure, path)
+
+
 Curve = tuple[Sequence[float], Sequence[float], Sequence[float] | None, Sequence[float] | None]
 
 

@@ -3,11 +3,16 @@
 `gather` reads everything the report shows in one read transaction (generation statistics, the
 operator_effect and run_summary views, the champion's genotype, lineage and family); `write_report`
 then draws each figure into DIR and embeds them in DIR/index.html (analysis/html_report.py).
+
+A steady-state (Flatland) run has no generations: its page shows instead, per species, the
+`world_stat` curves (fitness, network size, diversity), every life's fitness, the species'
+champion (its network, and the first species' lineage) and the dead pool (analysis/steady.py).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from contextlib import suppress
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +26,7 @@ from ..models.convert import load_genotype
 from ..store import Store
 from .queries import champion, find_population
 from .ready import family, lineage_steps
+from .steady import SpeciesData, is_steady, species_data
 
 FAMILY_GENERATIONS = 10  # the family tree shows the last this many generations
 
@@ -35,6 +41,8 @@ class RunData:
     champion: Genotype | None  # None when its genotype was pruned
     lineage: list[dict[str, Any]]
     family: list[dict[str, Any]]
+    species: list[SpeciesData] = field(default_factory=list)  # steady-state runs only
+    champions: dict[str, Genotype] = field(default_factory=dict)  # species -> its champion
 
 
 def _series(session: Session, population_id: int) -> list[dict[str, Any]]:
@@ -95,6 +103,19 @@ def gather(session: Session, name: str) -> RunData:
             genotype = None  # pruned (retain_dead_genotypes = false): no network to draw
         steps = lineage_steps(session, name, best.serial)
     series = _series(session, population.id)
+    steady = species_data(session, population) if is_steady(session, population) else []
+    champions = {}
+    for each in steady:
+        if each.champion_serial is not None:
+            agent = session.scalars(
+                select(Agent).where(
+                    Agent.population_id == population.id, Agent.serial == each.champion_serial
+                )
+            ).one()
+            with suppress(GenotypeError):  # pruned: no network to draw
+                champions[each.species] = load_genotype(
+                    session, agent.id, f"{name}/{each.champion_serial}"
+                )
     summary = {
         "population": name,
         "scape": overview["scape"],
@@ -115,6 +136,11 @@ def gather(session: Session, name: str) -> RunData:
         "tuning time (s)": round(float(overview["tuning_seconds"]), 2),
         "created": population.created_at.isoformat(timespec="seconds"),
     }
+    if steady:  # no generations: what a generation's figures would say is per species below
+        for key in ("generations", "diversity (last generation)", "tuning time (s)"):
+            del summary[key]
+        summary["evolution"] = "steady-state: each life one evaluation, no generations"
+        summary["species"] = ", ".join(each.species for each in steady)
     return RunData(
         name=name,
         config=dict(population.config),
@@ -124,13 +150,14 @@ def gather(session: Session, name: str) -> RunData:
         champion=genotype,
         lineage=steps,
         family=family(session, name, FAMILY_GENERATIONS),
+        species=steady,
+        champions=champions,
     )
 
 
 def write_run_report(store: Store, name: str, directory: str | Path) -> tuple[Path, list[Path]]:
     """Draw the report of population `name` into `directory`; returns index.html and the PNGs."""
     from . import plots
-    from .drawing import draw_network
     from .html_report import write_report
 
     plots.require_plotting("dxnn report")
@@ -144,6 +171,33 @@ def write_run_report(store: Store, name: str, directory: str | Path) -> tuple[Pa
         """The figure's path, listed (in order) for the page."""
         images.append((caption, directory / file))
         return directory / file
+
+    if data.species:
+        _steady_figures(data, png)
+    else:
+        _generational_figures(data, png)
+    page = write_report(
+        directory,
+        title=f"dxnn report: {data.name}",
+        summary=data.summary,
+        config=data.config,
+        images=images,
+        cards=[(each.species, each.summary(data.name)) for each in data.species],
+        tables=[
+            (
+                f"Dead pool of the {each.species} now ({len(each.pool)}), fittest first",
+                ["agent", "fitness", "neurons", "entered at evaluation"],
+                [[p["agent"], p["fitness"], p["neurons"], p["entered at"]] for p in each.pool],
+            )
+            for each in data.species
+        ],
+    )
+    return page, [path for _, path in images]
+
+
+def _generational_figures(data: RunData, png) -> None:
+    from . import plots
+    from .drawing import draw_network
 
     for x, label in (("evaluations", "evaluations"), ("generation", "generations")):
         plots.fitness_plot(
@@ -177,11 +231,71 @@ def write_run_report(store: Store, name: str, directory: str | Path) -> tuple[Pa
         png("family.png", f"Family tree of the last {FAMILY_GENERATIONS} generations"),
         title=f"{data.name}: the last {FAMILY_GENERATIONS} generations",
     )
-    page = write_report(
-        directory,
-        title=f"dxnn report: {data.name}",
-        summary=data.summary,
-        config=data.config,
-        images=images,
+
+
+def _steady_figures(data: RunData, png) -> None:
+    from . import plots
+    from .drawing import draw_network
+
+    stats = {each.species: each.stats for each in data.species}
+    size = data.config.get("population_size")
+    plots.species_curves_plot(
+        stats,
+        png(
+            "world-fitness.png",
+            "Fitness per species vs evaluations: the Total Population Set's "
+            "mean and best, and the dead pool's best (a statistics row every 500 evaluations)",
+        ),
+        [
+            ("mean_fitness", "mean", "-"),
+            ("max_fitness", "best", "--"),
+            ("pool_best", "dead pool best", ":"),
+        ],
+        "fitness",
+        "Fitness per species",
     )
-    return page, [path for _, path in images]
+    plots.lives_plot(
+        {each.species: each.lives for each in data.species},
+        png("lives.png", "Every life's fitness (one evaluation each) and the mean of the last 50"),
+    )
+    plots.species_curves_plot(
+        stats,
+        png("world-neurons.png", "Mean neurons per species vs evaluations"),
+        [("mean_neurons", "mean neurons", "-")],
+        "neurons",
+        "Network size per species",
+    )
+    plots.species_curves_plot(
+        stats,
+        png(
+            "world-diversity.png",
+            "Diversity per species (distinct fingerprints in the Total "
+            "Population Set) vs evaluations",
+        ),
+        [("diversity", "diversity", "-")],
+        "distinct fingerprints",
+        "Diversity per species",
+        references={"the most possible (living + dead pool)": 2 * size} if size else None,
+    )
+    plots.operator_effects_plot(
+        data.operators,
+        png("operators.png", "Mean fitness change parent → child per mutation operator"),
+    )
+    for each in data.species:
+        genotype = data.champions.get(each.species)
+        if genotype is not None:
+            label = f"{data.name}/{each.champion_serial}"
+            draw_network(
+                genotype,
+                png(
+                    f"champion-{each.species}.png",
+                    f"The {each.species} champion's network, {label}",
+                ),
+            )
+    label = data.summary["champion"]
+    if data.lineage:
+        plots.lineage_plot(
+            data.lineage,
+            png("lineage.png", f"Lineage of the champion {label}: its ancestors, oldest first"),
+            title=f"Lineage of {label}, oldest first",
+        )

@@ -1,6 +1,7 @@
 """Where populations are: one row per population (`dxnn list` / `status`), and one population's
-configuration and generations (`dxnn status NAME`). A constant number of queries, whatever the
-number of populations."""
+configuration and generations (`dxnn status NAME`) — or, for a steady-state run, its species:
+lives, living, dead pool, champion and `world_stat` rows (`steady_lines` prints them). A constant
+number of queries, whatever the number of populations."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from sqlalchemy.orm import Session, aliased
 
 from ..evolution.lease import holder_description, lease_is_free
 from ..models import Agent, GenerationStat, Population, Tuning
+from .steady import is_steady, species_data
 
 
 def population_rows(session: Session, name: str | None = None) -> list[dict[str, Any]]:
@@ -186,7 +188,65 @@ def population_detail(session: Session, population: Population) -> dict[str, Any
             .order_by(GenerationStat.generation)
         )
     ]
+    if is_steady(session, population):
+        row["species"] = [
+            {"species": each.species, **each.summary(population.name), "world_stat": each.stats}
+            for each in species_data(session, population)
+        ]
     return row
+
+
+STEADY_ROWS = 10  # `dxnn status NAME` shows the latest this many statistics rows per species
+
+
+def steady_lines(row: dict[str, Any]) -> list[str]:
+    """A steady-state run's part of `dxnn status NAME`: a line per species, then its latest
+    `world_stat` rows as a table; [] for a generational run."""
+    from .tables import format_table
+
+    lines: list[str] = []
+    species = row.get("species") or []
+
+    def number(value: Any, form: str = ".4g") -> str:
+        return "-" if value is None else format(value, form)
+
+    for each in species:
+        lines.append(
+            f"{each['species']}: {each['lives']:,} lives (mean fitness "
+            f"{number(each['mean life fitness'])}, best {number(each['best life fitness'])}"
+            + (f"; deaths by {each['deaths by']}" if each["deaths by"] else "")
+            + f"), {each['living']} living, dead pool {each['dead pool']} (best "
+            f"{number(each['dead pool best'])}), champion {each['champion'] or '-'}"
+            + (
+                ""
+                if each["champion"] is None
+                else f" (fitness {number(each['champion fitness'], '.6g')}, "
+                f"{each['champion neurons']} neurons)"
+            )
+        )
+    if not species:
+        return lines
+    header = ["evaluations", "species", "mean", "best", "pool best", "neurons", "diversity"]
+    header += ["living", "pool"]
+    cells = [
+        [
+            f"{stat['evaluations']:,}",
+            each["species"],
+            number(stat["mean_fitness"], ".5g"),
+            number(stat["max_fitness"], ".5g"),
+            number(stat["pool_best"], ".5g"),
+            number(stat["mean_neurons"], ".2f"),
+            stat["diversity"],
+            stat["living"],
+            stat["pool_size"],
+        ]
+        for each in species
+        for stat in each["world_stat"][-STEADY_ROWS:]
+    ]
+    cells.sort(key=lambda c: (int(c[0].replace(",", "")), c[1] != "prey"))
+    lines.append(f"statistics (every 500 evaluations; the latest {STEADY_ROWS} per species)")
+    lines.append(format_table(header, cells, left=(1,)) if cells else "  none yet")
+    return lines
 
 
 def diversity_by_generation(session: Session, names: list[str]) -> dict[int, float]:

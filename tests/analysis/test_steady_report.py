@@ -1,0 +1,144 @@
+"""`dxnn report` and `dxnn status` of steady-state Flatland runs show what such a run has —
+`world_stat` curves per species, every life, both species' champions, the dead pool — on a
+small flatland-food run and a small predators-vs-prey run."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+from PIL import Image
+from sqlalchemy import select
+
+from dxnn_db.analysis.queries import find_population
+from dxnn_db.analysis.status import population_detail, steady_lines
+from dxnn_db.config import resolve
+from dxnn_db.evolution.initialize import new_population
+from dxnn_db.evolution.runs import make_driver
+from dxnn_db.models import Agent, Life, PoolEntry, WorldStat
+from dxnn_db.store import open_store
+
+SMALL = ["population_size=3", "scape.world={max_age = 800}", "max_evaluations=600"]
+STEADY_PNGS = ["world-fitness", "lives", "world-neurons", "world-diversity", "operators"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    url = f"sqlite:///{tmp_path_factory.mktemp('steady') / 'runs.sqlite'}"
+    store = open_store(url)
+    names = {}
+    for scape in ("flatland-food", "flatland-predprey"):
+        name, _ = new_population(store, scape, resolve(scape, sets=SMALL), seed=3)
+        make_driver(store, name).run()
+        names[scape] = name
+    yield store, url, names
+    store.dispose()
+
+
+def _expected_champion(store, name: str, species: str) -> tuple[int, float]:
+    """The rule, from the rows: the fittest of the living agents and the dead pool (ties: fewer
+    neurons, then the lower serial)."""
+    with store.read() as session:
+        population = find_population(session, name)
+        pool = session.execute(
+            select(Agent.serial, PoolEntry.fitness, Agent.neuron_count)
+            .join(Agent, Agent.id == PoolEntry.agent_id)
+            .where(
+                PoolEntry.population_id == population.id,
+                PoolEntry.species == species,
+                PoolEntry.left_at.is_(None),
+            )
+        ).all()
+        living = session.execute(
+            select(Agent.serial, Agent.fitness, Agent.neuron_count).where(
+                Agent.population_id == population.id,
+                Agent.species == species,
+                Agent.status == "alive",
+                Agent.fitness.is_not(None),
+            )
+        ).all()
+    serial, fitness, _ = sorted([*pool, *living], key=lambda c: (-c[1], c[2], c[0]))[0]
+    return serial, fitness
+
+
+@pytest.mark.parametrize("scape", ["flatland-food", "flatland-predprey"])
+def test_the_report_of_a_steady_state_run_has_its_own_panels(runs, scape, dxnn_inprocess, tmp_path):
+    store, url, names = runs
+    name = names[scape]
+    species = ["prey"] if scape == "flatland-food" else ["prey", "predator"]
+    out = tmp_path / "report"
+    done = dxnn_inprocess("report", name, "-o", str(out), "--db", url)
+    assert done.returncode == 0, done.stderr
+    pngs = sorted(p.stem for p in out.glob("*.png"))
+    expected = [*STEADY_PNGS, *(f"champion-{s}" for s in species)]
+    assert set(expected) <= set(pngs)
+    assert not {"fitness-generations", "diversity-generations", "family"} & set(pngs)
+    for stem in pngs:
+        with Image.open(out / f"{stem}.png") as image:
+            darkest, lightest = image.convert("L").getextrema()
+            assert darkest < 100 and lightest > 200, stem
+    page = (out / "index.html").read_text()
+    assert "no data recorded yet" not in page
+    assert page.count('<img src="data:image/png;base64,') == len(pngs)
+    with store.read() as session:
+        population = find_population(session, name)
+        for each in species:
+            lives = session.scalars(
+                select(Life).where(Life.population_id == population.id, Life.species == each)
+            ).all()
+            stats = session.scalars(
+                select(WorldStat).where(
+                    WorldStat.population_id == population.id, WorldStat.species == each
+                )
+            ).all()
+            assert lives and stats
+            assert f"<h2>{each}</h2>" in page
+            assert f"Dead pool of the {each} now" in page
+            serial, _ = _expected_champion(store, name, each)
+            assert f"The {each} champion&#x27;s network, {name}/{serial}" in page
+            card = page.split(f"<h2>{each}</h2>")[1].split("</table>")[0]
+            assert re.search(rf"<th>lives</th><td>{len(lives)}</td>", card), card
+
+
+def test_status_of_predators_vs_prey_shows_both_species(runs, dxnn_inprocess):
+    store, url, names = runs
+    name = names["flatland-predprey"]
+    with store.read() as session:
+        row = population_detail(session, find_population(session, name))
+        population = find_population(session, name)
+        lives = {
+            species: len(
+                session.scalars(
+                    select(Life.id).where(
+                        Life.population_id == population.id, Life.species == species
+                    )
+                ).all()
+            )
+            for species in ("prey", "predator")
+        }
+    assert [s["species"] for s in row["species"]] == ["prey", "predator"]
+    for each in row["species"]:
+        serial, fitness = _expected_champion(store, name, each["species"])
+        assert each["champion"] == f"{name}/{serial}" and each["champion fitness"] == fitness
+        assert each["lives"] == lives[each["species"]] and each["world_stat"]
+        assert each["living"] == 3 and each["dead pool"] <= 3
+    # the first species' champion is the run's own
+    assert row["species"][0]["champion"] == row["champion"]
+    lines = steady_lines(row)
+    assert lines[0].startswith(f"prey: {lives['prey']:,} lives")
+    assert lines[1].startswith(f"predator: {lives['predator']:,} lives")
+    assert "champion " + row["species"][1]["champion"] in lines[1]
+    assert lines[2].startswith("statistics") and "pool best" in lines[3]
+    assert re.search(r"\s500\s+predator\s", lines[3]), lines[3]
+    # the JSON form has it too
+    shown = dxnn_inprocess("status", name, "--format", "json", "--db", url)
+    assert shown.returncode == 0, shown.stderr
+    assert [s["species"] for s in json.loads(shown.stdout)["species"]] == ["prey", "predator"]
+
+
+def test_a_generational_run_has_no_steady_state_part(sqlite_store):
+    name, _ = new_population(sqlite_store, "xor", resolve("xor"), seed=1)
+    with sqlite_store.read() as session:
+        row = population_detail(session, find_population(session, name))
+    assert "species" not in row and steady_lines(row) == []
