@@ -196,7 +196,7 @@ def write_run_report(store: Store, name: str, directory: str | Path) -> tuple[Pa
 
 
 def _generational_figures(data: RunData, png) -> None:
-    from . import plots
+    from . import plots, trees
     from .drawing import draw_network
 
     for x, label in (("evaluations", "evaluations"), ("generation", "generations")):
@@ -221,12 +221,12 @@ def _generational_figures(data: RunData, png) -> None:
     if data.champion is not None:
         draw_network(data.champion, png("champion.png", f"The champion's network, {label}"))
     if data.lineage:
-        plots.lineage_plot(
+        trees.lineage_plot(
             data.lineage,
             png("lineage.png", f"Lineage of the champion {label}: its ancestors, oldest first"),
             title=f"Lineage of {label}, oldest first",
         )
-    plots.family_tree_plot(
+    trees.family_tree_plot(
         data.family,
         png("family.png", f"Family tree of the last {FAMILY_GENERATIONS} generations"),
         title=f"{data.name}: the last {FAMILY_GENERATIONS} generations",
@@ -234,7 +234,7 @@ def _generational_figures(data: RunData, png) -> None:
 
 
 def _steady_figures(data: RunData, png) -> None:
-    from . import plots
+    from . import plots, trees
     from .drawing import draw_network
 
     stats = {each.species: each.stats for each in data.species}
@@ -294,7 +294,7 @@ def _steady_figures(data: RunData, png) -> None:
             )
     label = data.summary["champion"]
     if data.lineage:
-        plots.lineage_plot(
+        trees.lineage_plot(
             data.lineage,
             png("lineage.png", f"Lineage of the champion {label}: its ancestors, oldest first"),
             title=f"Lineage of {label}, oldest first",

@@ -201,14 +201,14 @@ def lineage(agent, png, tree, output, db_url) -> None:
         steps = lineage_steps(session, population.name, row.serial)
         agents = family(session, population.name, tree) if tree is not None else None
     if png is not None:
-        from ..analysis import plots
+        from ..analysis import trees
 
         if agents is not None:
-            plots.family_tree_plot(
+            trees.family_tree_plot(
                 agents, png, title=f"{population.name}: the last {tree} generations"
             )
         else:
-            plots.lineage_plot(steps, png, title=f"Lineage of {label}, oldest first")
+            trees.lineage_plot(steps, png, title=f"Lineage of {label}, oldest first")
     if output == "json":
         echo_json(steps)
     else:

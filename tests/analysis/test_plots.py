@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from dxnn_db.analysis import plots
+from dxnn_db.analysis import plots, trees
 from dxnn_db.analysis.html_report import write_report
 from dxnn_db.errors import UserError
 
@@ -84,8 +84,8 @@ def test_empty_inputs_still_write_a_picture(tmp_path):
         "fitness": lambda p: plots.fitness_plot([], p),
         "batch": lambda p: plots.batch_curves_plot({}, p, "fitness", "nothing"),
         "operators": lambda p: plots.operator_effects_plot([], p),
-        "lineage": lambda p: plots.lineage_plot([], p),
-        "family": lambda p: plots.family_tree_plot([], p),
+        "lineage": lambda p: trees.lineage_plot([], p),
+        "family": lambda p: trees.family_tree_plot([], p),
     }.items():
         call(tmp_path / f"{name}.png")
         assert_png(tmp_path / f"{name}.png")
@@ -158,16 +158,16 @@ def lineage(length: int) -> list[dict]:
 @pytest.mark.parametrize("length", [1, 12, 400])
 def test_lineage(length, tmp_path):
     path = tmp_path / "lineage.png"
-    plots.lineage_plot(lineage(length), path)
+    trees.lineage_plot(lineage(length), path)
     width, _ = assert_png(path)
     assert width <= 14 * plots.DPI + 1  # a long line does not make a kilometre-wide image
 
 
 def test_operator_notes_count_repeats_and_truncate():
-    assert plots._operator_note(["add_link", "splice", "add_link"]) == "add_link×2, splice"
-    note = plots._operator_note(["a", "b", "c", "d", "e"])
+    assert trees._operator_note(["add_link", "splice", "add_link"]) == "add_link×2, splice"
+    note = trees._operator_note(["a", "b", "c", "d", "e"])
     assert note == "a, b, c, +2 more"
-    assert plots._operator_note([]) == ""
+    assert trees._operator_note([]) == ""
 
 
 def family(generations: int, size: int, seed: int = 0) -> list[dict]:
@@ -205,7 +205,7 @@ def family(generations: int, size: int, seed: int = 0) -> list[dict]:
 def test_family_tree(generations, size, tmp_path):
     agents = family(generations, size)
     path = tmp_path / "family.png"
-    plots.family_tree_plot(agents, path)
+    trees.family_tree_plot(agents, path)
     _, height = assert_png(path)
     if len(agents) >= 300:
         assert height > 2000  # rows grow with the number of agents
@@ -213,7 +213,7 @@ def test_family_tree(generations, size, tmp_path):
 
 def test_family_tree_rows_put_children_under_their_parent():
     agents = family(6, 8)
-    rows = plots._tree_rows(agents)
+    rows = trees._tree_rows(agents)
     assert sorted(rows.values()) == list(range(len(agents)))
     for agent in agents:
         if agent["parent_serial"] is not None:
@@ -224,8 +224,8 @@ def test_family_tree_rows_put_children_under_their_parent():
         {"serial": 1, "parent_serial": 2, "born_generation": 1, "fitness": None},
         {"serial": 2, "parent_serial": 1, "born_generation": 1, "fitness": None},
     ]
-    assert len(plots._tree_rows(cut)) == len(agents)
-    assert sorted(plots._tree_rows(cycle).values()) == [0, 1]
+    assert len(trees._tree_rows(cut)) == len(agents)
+    assert sorted(trees._tree_rows(cycle).values()) == [0, 1]
 
 
 def test_family_tree_without_fitness(tmp_path):
@@ -245,7 +245,7 @@ def test_family_tree_without_fitness(tmp_path):
             "fitness": None,
         },
     ]
-    plots.family_tree_plot(agents, tmp_path / "family.png")
+    trees.family_tree_plot(agents, tmp_path / "family.png")
     assert_png(tmp_path / "family.png")
 
 
