@@ -125,6 +125,12 @@ class _Scale:
 SMALL = _Scale(2.0, 0.8, 13.0, 7.0, (0.6, 3.2), detailed=True, weight_labels=False)
 LARGE = _Scale(1.5, 0.3, 6.5, 4.5, (0.2, 1.3), detailed=False, weight_labels=False)
 TALLEST_IN = 45.0  # taller columns pack their rows closer instead
+# A network of more layers than fit this width is folded: its columns go into bands, left to
+# right and one band under the other, as text wraps (a 19-layer network was 43 inches wide and
+# 5 high, unreadable on any page). Folded columns sit closer.
+WIDEST_IN = 14.0
+FOLDED_COLUMN_IN = 1.5
+BAND_GAP_ROWS = 2.0  # rows of space between two bands (for arcs and the next band's labels)
 
 
 def _scale(genotype: Genotype, widest: int, edges: int) -> _Scale:
@@ -170,28 +176,38 @@ class _Canvas:
     def __init__(self, genotype: Genotype, lay: Layout, title: str | None):
         from .plots import new_figure
 
-        self.genotype, self.nodes, self.edges = genotype, lay.nodes, list(lay.edges)
+        self.genotype, self.edges = genotype, list(lay.edges)
         widest = max((len(c) for c in lay.columns), default=1)
         sc = self.scale = _scale(genotype, widest, len(self.edges))
         handles, handler_map = _legend_handles(genotype, self.edges, {e.kind for e in self.edges})
         legend_columns = 3 if sc.detailed else 4
         legend_in = 0.22 + 0.19 * math.ceil(len(handles) / legend_columns)
-        columns = len(lay.columns)
-        axis_h = (max(widest - 1, 0) + 2 * self.PAD_ROWS) * sc.row_in
-        axis_w = (columns - 1) * sc.column_in + 2 * self.MARGIN_IN
+        columns = per_band = len(lay.columns)
+        if (columns - 1) * sc.column_in + 2 * self.MARGIN_IN > WIDEST_IN:
+            sc = self.scale = replace(sc, column_in=min(sc.column_in, FOLDED_COLUMN_IN))
+            per_band = max(2, int((WIDEST_IN - 2 * self.MARGIN_IN) / sc.column_in) + 1)
+        bands = math.ceil(columns / per_band)
+        band_rows = max(widest - 1, 0) + BAND_GAP_ROWS
+        self.nodes = _folded(lay.nodes, per_band, band_rows)
+        axis_h = ((bands - 1) * band_rows + max(widest - 1, 0) + 2 * self.PAD_ROWS) * sc.row_in
+        axis_w = (min(columns, per_band) - 1) * sc.column_in + 2 * self.MARGIN_IN
         width = max(axis_w, 7.5 if sc.detailed else 9.0)
         height = axis_h + self.TITLE_IN + legend_in
         self.figure = new_figure(width, height)
         self.axis = self.figure.add_axes((0, legend_in / height, 1, axis_h / height))
         self.axis.set_axis_off()
         side = (self.MARGIN_IN + (width - axis_w) / 2) / sc.column_in
-        self.axis.set_xlim(-side, columns - 1 + side)
+        self.axis.set_xlim(-side, min(columns, per_band) - 1 + side)
         half = (widest - 1) / 2 + self.PAD_ROWS
-        self.axis.set_ylim(-half, half)
+        self.axis.set_ylim(-half - (bands - 1) * band_rows, half)
+        for band in range(1, bands):  # a faint rule where the next band of layers starts
+            y = (widest - 1) / 2 - band * band_rows + BAND_GAP_ROWS / 2
+            self.axis.axhline(y, color="0.85", linewidth=0.8, linestyle=(0, (4, 4)), zorder=0)
         heading = title or (
             f"{genotype.label}: {_plural(len(genotype.neurons), 'neuron')} in "
             f"{_plural(len(lay.layers), 'layer')}, "
             f"{_plural(sum(1 for e in self.edges if e.kind != 'output'), 'link')}"
+            + (f" (layers in {bands} bands, read like text)" if bands > 1 else "")
         )
         self.figure.text(0.5, 1 - 0.3 / height, heading, ha="center", va="center", fontsize=11)
         self.figure.legend(
@@ -349,6 +365,16 @@ class _Canvas:
                 zorder=4,
                 bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
             )
+
+
+def _folded(nodes: dict[str, Node], per_band: int, band_rows: float) -> dict[str, Node]:
+    """The nodes with their columns folded into bands of `per_band` columns, each band
+    `band_rows` rows below the one before (unchanged when they fit in one band)."""
+    folded = {}
+    for key, node in nodes.items():
+        band, column = divmod(node.column, per_band)
+        folded[key] = replace(node, x=float(column), y=node.y - band * band_rows)
+    return folded
 
 
 def _effects(edge: Edge, colour: str, lw: float, detailed: bool, patheffects) -> list | None:

@@ -226,10 +226,15 @@ def _generational_figures(data: RunData, png) -> None:
             png("lineage.png", f"Lineage of the champion {label}: its ancestors, oldest first"),
             title=f"Lineage of {label}, oldest first",
         )
+    best = data.summary["champion"]
     trees.family_tree_plot(
         data.family,
-        png("family.png", f"Family tree of the last {FAMILY_GENERATIONS} generations"),
+        png(
+            "family.png",
+            f"Family tree of the last {FAMILY_GENERATIONS} generations, the champion marked",
+        ),
         title=f"{data.name}: the last {FAMILY_GENERATIONS} generations",
+        mark=None if best is None else (int(best.rpartition("/")[2]), f"champion {best}"),
     )
 
 

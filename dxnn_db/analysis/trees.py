@@ -144,12 +144,20 @@ def _tree_rows(agents: Sequence[Any]) -> dict[int, int]:
     return rows
 
 
-def family_tree_plot(agents: Sequence[Any], path: str | Path, *, title: str | None = None) -> None:
+def family_tree_plot(
+    agents: Sequence[Any],
+    path: str | Path,
+    *,
+    title: str | None = None,
+    mark: tuple[int, str] | None = None,
+) -> None:
     """The family tree of some generations: a life line per agent, parent -> child links.
 
     agents: dicts with serial, parent_serial (None, or outside the set, for a root),
     born_generation, died_generation (None while alive) and fitness (None if never evaluated).
-    Lines are coloured by fitness; survivors end in a star.
+    Lines are coloured by fitness; survivors end in a star. `mark` (serial, label), e.g. the
+    champion: its life is ringed and labelled, and its line of descent within the tree drawn
+    bold.
     """
     title = title or "Family tree"
     if not agents:
@@ -219,6 +227,7 @@ def family_tree_plot(agents: Sequence[Any], path: str | Path, *, title: str | No
         color="#d35400",
         zorder=4,
     )
+    marked = _mark_line(axis, mark, by_serial, born, end, rows, line_width)
     first = min(born.values())
     axis.set_xlim(first - 0.6, last + 0.8)
     axis.set_ylim(n, -1)  # the oldest roots at the top
@@ -239,10 +248,74 @@ def family_tree_plot(agents: Sequence[Any], path: str | Path, *, title: str | No
             Line2D([], [], color=cmap(0.6), linewidth=3, label="life (birth to death)"),
             Line2D([], [], color="0.6", linewidth=0.8, label="parent → child"),
             survivor,
+            *marked,
         ],
         loc="outside lower center",
-        ncol=3,
+        ncol=3 + len(marked),
         fontsize=8,
         frameon=False,
     )
     _save(figure, path)
+
+
+MARK = "#c0392b"
+
+
+def _mark_line(axis, mark, by_serial, born, end, rows, line_width) -> list:
+    """Ring the marked agent's life and draw its ancestors' links within the tree in bold; the
+    legend entries for it ([] when nothing is marked or it is not in the tree)."""
+    from matplotlib.lines import Line2D
+
+    if mark is None or mark[0] not in by_serial:
+        return []
+    serial, label = mark
+    child, seen = serial, set()
+    while child not in seen:
+        seen.add(child)
+        parent = _value(by_serial[child], "parent_serial")
+        if parent not in by_serial or parent == child:
+            break
+        x0 = min(max(born[child] - 1, born[parent]), end[parent])
+        axis.plot(
+            [x0, born[child]], [rows[parent], rows[child]], color=MARK, linewidth=1.6, zorder=5
+        )
+        child = parent
+    axis.plot(
+        [born[serial], max(end[serial], born[serial] + 0.15)],
+        [rows[serial]] * 2,
+        color=MARK,
+        linewidth=line_width + 2.5,
+        zorder=1.5,
+        solid_capstyle="round",
+    )
+    axis.scatter(
+        [end[serial] + 0.25],
+        [rows[serial]],
+        s=max(90, line_width * 40),
+        facecolors="none",
+        edgecolors=MARK,
+        linewidths=1.8,
+        zorder=6,
+    )
+    axis.annotate(
+        label,
+        (end[serial] + 0.25, rows[serial]),
+        xytext=(8, -8),
+        textcoords="offset points",
+        color=MARK,
+        fontsize=9,
+        fontweight="bold",
+        zorder=7,
+        bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": MARK, "alpha": 0.9},
+    )
+    return [
+        Line2D(
+            [],
+            [],
+            color=MARK,
+            linewidth=1.6,
+            marker="o",
+            markerfacecolor="none",
+            label=f"{label} and its line of descent",
+        )
+    ]

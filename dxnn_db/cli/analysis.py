@@ -205,7 +205,10 @@ def lineage(agent, png, tree, output, db_url) -> None:
 
         if agents is not None:
             trees.family_tree_plot(
-                agents, png, title=f"{population.name}: the last {tree} generations"
+                agents,
+                png,
+                title=f"{population.name}: the last {tree} generations",
+                mark=(row.serial, label),
             )
         else:
             trees.lineage_plot(steps, png, title=f"Lineage of {label}, oldest first")

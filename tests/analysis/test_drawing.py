@@ -397,3 +397,59 @@ def test_dot_parses_with_pydot_when_installed(make):
     nodes = [n for n in graph.get_nodes() if n.get_name() not in ("node", "edge")]
     assert len(edges) == len(layout(genotype).edges)
     assert len(nodes) == len(genotype.sensors) + len(genotype.neurons) + len(genotype.actuators)
+
+
+def deep_genotype(neurons: int = 34, layers: int = 19) -> Genotype:
+    """A grown network: `neurons` neurons over `layers` layers, a chain through them and random
+    skip links (a 34-neuron network of this kind was once drawn 4,968 x 736 pixels)."""
+    rng = random.Random(1)
+    values = [0.0, *sorted(v / 1000 for v in rng.sample(range(1, 1000), layers - 1))]
+    genes = [
+        NeuronGene(i, values[i] if i < layers else rng.choice(values), "tanh", "none", 1)
+        for i in range(neurons)
+    ]
+    order = sorted(range(neurons), key=lambda i: genes[i].layer)
+    synapses = [SynapseGene(0, order[0], "block", (0.5, -0.5), from_sensor=0)]
+    pairs = list(zip(order, order[1:], strict=False))
+    pairs += [tuple(rng.sample(range(neurons), 2)) for _ in range(20)]
+    for number, (source, target) in enumerate(pairs, start=1):
+        synapses.append(
+            SynapseGene(number, target, "neuron", (rng.uniform(-2, 2),), from_neuron=source)
+        )
+    return Genotype(
+        "deep/1",
+        "neural",
+        3,
+        (SensorGene(0, "s", 2),),
+        (ActuatorGene(0, "a", 1, (order[-1],)),),
+        tuple(genes),
+        tuple(synapses),
+    )
+
+
+@pytest.mark.parametrize("layers", [19, 34])
+def test_a_grown_network_is_folded_into_a_readable_image(layers, tmp_path):
+    from dxnn_db.analysis.drawing import WIDEST_IN
+    from dxnn_db.analysis.plots import DPI
+
+    path = tmp_path / "deep.png"
+    draw_network(deep_genotype(34, layers), path)
+    with Image.open(path) as image:
+        width, height = image.size
+    assert width <= WIDEST_IN * DPI + 2  # bounded, however many layers
+    assert width / height < 2.5 and height / width < 2.5  # no strip: page-shaped
+    small = tmp_path / "small.png"
+    draw_network(xor_genotype(), small)
+    with Image.open(small) as image:
+        assert image.size[0] / image.size[1] < 3  # a small network is not folded
+
+
+def test_folding_keeps_each_column_in_its_band():
+    from dxnn_db.analysis.drawing import _folded
+
+    lay = layout(deep_genotype(34, 19))
+    folded = _folded(lay.nodes, per_band=8, band_rows=10.0)
+    for key, node in lay.nodes.items():
+        band, column = divmod(node.column, 8)
+        assert folded[key].x == column and folded[key].y == node.y - 10.0 * band
+    assert _folded(lay.nodes, per_band=len(lay.columns), band_rows=10.0) == lay.nodes

@@ -211,6 +211,30 @@ def test_family_tree(generations, size, tmp_path):
         assert height > 2000  # rows grow with the number of agents
 
 
+def _mark_pixels(path) -> int:
+    """Pixels of the mark's red (#c0392b), which nothing else in a family tree uses."""
+    import numpy as np
+    from PIL import Image
+
+    with Image.open(path) as image:
+        rgb = np.asarray(image.convert("RGB")).astype(int)
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    return int(np.sum((abs(r - 192) < 25) & (abs(g - 57) < 25) & (b < 70)))
+
+
+def test_family_tree_marks_the_champion_and_its_line(tmp_path):
+    agents = family(6, 8)
+    champion = agents[-1]["serial"]
+    plain, marked = tmp_path / "plain.png", tmp_path / "marked.png"
+    trees.family_tree_plot(agents, plain)
+    trees.family_tree_plot(agents, marked, mark=(champion, f"champion p/{champion}"))
+    assert _mark_pixels(plain) == 0
+    assert _mark_pixels(marked) > 300  # the ring, the label and the bold line of descent
+    # an agent outside the tree marks nothing (no error)
+    trees.family_tree_plot(agents, tmp_path / "none.png", mark=(10**6, "gone"))
+    assert _mark_pixels(tmp_path / "none.png") == 0
+
+
 def test_family_tree_rows_put_children_under_their_parent():
     agents = family(6, 8)
     rows = trees._tree_rows(agents)
