@@ -420,6 +420,12 @@ def _print_detail(row: dict) -> None:
         "configuration: "
         + ", ".join(f"{key}={json.dumps(value)}" for key, value in row["config"].items())
     )
+    if row.get("species"):  # a steady-state run: its species, not generations
+        from ..analysis.status import steady_lines
+
+        for line in steady_lines(row):
+            click.echo(line)
+        return
     click.echo("generations")
     header = ["gen", "evaluations", "best", "mean", "min", "neurons", "diversity", "size"]
     rows = [
@@ -480,8 +486,16 @@ def _print_populations(rows: list[dict]) -> None:
 @db_option
 def list_command(output, db_url) -> None:
     """The populations in the database."""
+    from pathlib import Path
+
     from ..analysis.status import population_rows
 
+    if db_url is None and not Path("dxnn.sqlite").exists():  # the default database, not made yet
+        if output == "json":
+            echo_json([])
+        else:
+            click.echo("no populations yet (no dxnn.sqlite here): start one with `dxnn run xor`")
+        return
     store = opened(db_url)
     with store.read() as session:
         rows = population_rows(session)

@@ -78,3 +78,16 @@ def test_config_prints_what_a_run_would_use(dxnn, tmp_path):
     (tmp_path / "c.toml").write_text(result.stdout)
     again = dxnn("config", "dpb-nv", "--config", str(tmp_path / "c.toml"))
     assert again.stdout == result.stdout
+
+
+def test_the_first_list_in_a_new_folder_says_there_is_nothing_yet(tmp_path, monkeypatch):
+    """No --db, no $DXNN_DB and no dxnn.sqlite here: nothing to list, and no file is made."""
+    from conftest import _run_in_process
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("DXNN_DB", raising=False)
+    listed = _run_in_process("list")
+    assert listed.returncode == 0, listed.stderr
+    assert "no populations yet" in listed.stdout and "dxnn run xor" in listed.stdout
+    assert _run_in_process("list", "--format", "json").stdout.strip() == "[]"
+    assert list(tmp_path.iterdir()) == []
