@@ -49,8 +49,10 @@ class _Progress:
         if self.mode == "live":
             from rich.live import Live
 
+            # Transient: the live table is replaced at the end by the whole table, printed once
+            # (a live view taller than the terminal cannot be redrawn in place).
             self.live = Live(
-                self._table(), console=console(), refresh_per_second=4, transient=False
+                self._table(), console=console(), refresh_per_second=4, transient=True
             )
             self.live.__enter__()
         return self
@@ -58,6 +60,9 @@ class _Progress:
     def __exit__(self, *exc) -> None:
         if self.live is not None:
             self.live.__exit__(*exc)
+            self.live = None
+            if self.rows:
+                console().print(self._table(last=len(self.rows)))
 
     def __call__(self, event) -> None:
         if self.mode == "jsonl":
@@ -100,8 +105,13 @@ class _Progress:
             f"diversity {e['diversity']}" + ("  solved" if e["solved"] else "")
         )
 
-    def _table(self, current: dict | None = None):
+    def _table(self, current: dict | None = None, last: int | None = None):
+        """The generations table: the `last` rows, by default as many as the terminal shows
+        below the title, header, caption and borders."""
         from rich.table import Table
+
+        if last is None:
+            last = max(1, console().size.height - 8)
 
         table = Table(
             title=f"max {self.max_evaluations:,} evaluations, {self.max_generations} generations",
@@ -116,7 +126,7 @@ class _Progress:
             "diversity",
         ):  # a narrow terminal folds a cell onto two lines rather than cutting it
             table.add_column(column, justify="right", overflow="fold")
-        for e in self.rows[-12:]:
+        for e in self.rows[-last:]:
             table.add_row(
                 str(e["generation"]),
                 f"{e['evaluations']:,}",
@@ -143,23 +153,26 @@ def _run(
         population = find_population(session, name)
         config = from_stored(population.scape, population.config)
     again = f"dxnn resume {name}{db}" + (" --executor queue" if executor == "queue" else "")
+    interrupted: KeyboardInterrupt | None = None
     with _Progress(progress, config.max_evaluations, config.max_generations) as show:
         try:
             driver = make_driver(store, name, workers=workers, executor=executor, on_event=show)
             summary = driver.run()
         except KeyboardInterrupt as err:  # Ctrl-C, SIGTERM or SIGHUP (cli/main.py)
-            what = f" ({err.name})" if isinstance(err, Interrupted) else ""
-            after_caret = "\n" if sys.stderr.isatty() else ""  # a terminal shows ^C first
-            click.echo(
-                f"{after_caret}interrupted{what}; nothing is lost: continue with `{again}`",
-                err=True,
-            )
-            raise SystemExit(err.status if isinstance(err, Interrupted) else 130) from None
+            interrupted = err  # said once the live view has ended (it would swallow the line)
         except Exception as err:  # a full or read-only disk, the server gone: one line, exit 3
             fault = fault_of(err, store, f"continue with `{again}`")
             if fault is None:
                 raise
             raise fault from None
+    if interrupted is not None:
+        what = f" ({interrupted.name})" if isinstance(interrupted, Interrupted) else ""
+        after_caret = "\n" if sys.stderr.isatty() else ""  # a terminal shows ^C first
+        click.echo(
+            f"{after_caret}interrupted{what}; nothing is lost: continue with `{again}`", err=True
+        )
+        status = interrupted.status if isinstance(interrupted, Interrupted) else 130
+        raise SystemExit(status) from None
     if progress != "jsonl":
         _print_summary(store, summary, steady=driver.kind == "steady", db=db)
 

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import sys
+
+import pytest
 
 RUN = ["--seed", "7", "--set", "population_size=6", "--max-generations", "4"]
 
@@ -91,3 +94,88 @@ def test_the_first_list_in_a_new_folder_says_there_is_nothing_yet(tmp_path, monk
     assert "no populations yet" in listed.stdout and "dxnn run xor" in listed.stdout
     assert _run_in_process("list", "--format", "json").stdout.strip() == "[]"
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="pseudo-terminals are POSIX")
+def test_ctrl_c_on_a_terminal_says_nothing_is_lost_after_the_live_view(tmp_path):
+    """On a terminal (the live view), Ctrl-C ends the view, then prints the one line that says how
+    to continue; the run resumes."""
+    import os
+    import pty
+    import select
+    import signal
+    import subprocess
+    import time
+
+    url = f"sqlite:///{tmp_path / 'c.sqlite'}"
+    leader, follower = pty.openpty()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "dxnn_db", "run", "dpb-nv", "--name", "c", "--seed", "3"]
+        + ["--db", url],
+        stdin=follower,
+        stdout=follower,
+        stderr=follower,
+        close_fds=True,
+        start_new_session=True,  # its own group: Ctrl-C signals the whole group, as here
+    )
+    os.close(follower)
+    seen, shown_at, sent, deadline = b"", None, False, time.monotonic() + 240
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([leader], [], [], 0.5)
+        if ready:
+            try:
+                chunk = os.read(leader, 65536)
+            except OSError:  # the command ended and closed the terminal
+                break
+            if not chunk:
+                break
+            seen += chunk
+        if shown_at is None and b"generations" in seen:  # the live view is up (its title)
+            shown_at = time.monotonic()
+        if not sent and shown_at is not None and time.monotonic() > shown_at + 1.0:
+            os.killpg(process.pid, signal.SIGINT)  # what the terminal's Ctrl-C sends
+            sent = True
+        if process.poll() is not None and not ready:
+            break
+    os.close(leader)
+    status = process.wait(timeout=60)
+    shown = seen.decode(errors="replace")
+    assert sent, shown
+    assert status == 130, shown
+    assert "interrupted; nothing is lost: continue with `dxnn resume c" in shown, shown
+
+
+def test_the_live_view_ends_with_every_generation_once(monkeypatch):
+    """The live view shows what fits the terminal while the run goes, and when it ends the whole
+    table, once (not a last frame of 12 generations, nor a frame drawn twice)."""
+    import io
+
+    from rich.console import Console
+
+    from dxnn_db.cli import runs
+    from dxnn_db.events import Generation
+
+    screen = io.StringIO()
+    terminal = Console(file=screen, force_terminal=True, width=100, height=20)
+    monkeypatch.setattr(runs, "console", lambda: terminal)
+    with runs._Progress("live", 10_000, 100) as show:
+        for g in range(30):
+            show(
+                Generation(
+                    population="p",
+                    generation=g,
+                    evaluations=100 * (g + 1),
+                    best_fitness=g / 10,
+                    mean_fitness=0.0,
+                    champion=g,
+                    champion_neurons=1,
+                    mean_neurons=1.0,
+                    diversity=1,
+                    solved=False,
+                    outcome=None,
+                )
+            )
+        assert len(show._table().rows) == 20 - 8  # what fits below the title, header, borders
+    final = screen.getvalue().rsplit("\x1b[?25h", 1)[-1]  # after the live view ended
+    assert [f"{100 * (g + 1):,}" in final for g in range(30)] == [True] * 30
+    assert final.count("max 10,000 evaluations") == 1
