@@ -14,13 +14,23 @@ __all__ = [
     "Port",
     "Result",
     "Scape",
+    "delete",
     "evolve",
     "load",
+    "populations",
+    "print_progress",
+    "resume",
+    "sql",
 ]
 
 _LAZY = {
     "evolve": "api",
+    "resume": "api",
     "load": "api",
+    "sql": "api",
+    "populations": "api",
+    "delete": "api",
+    "print_progress": "api",
     "Result": "api",
     "Champion": "api",
     "Network": "runtime.network",

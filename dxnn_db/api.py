@@ -1,4 +1,5 @@
-"""The Python face of dxnn_db: `evolve` a network for a problem, `load` one back (docs/api.md).
+"""The Python face of dxnn_db: `evolve` a network for a problem, `resume` a run (with new
+limits), `load` an agent back, `sql`, `populations` and `delete` (docs/api.md).
 
 `evolve` goes through exactly what `dxnn run` and `dxnn resume` go through (the same population
 rows, the same driver), so a seeded run is the same from Python and from the command line, and a
@@ -62,7 +63,6 @@ def evolve(
     """
     from .config import validate
     from .evolution.runs import make_driver, start_or_resume
-    from .models.populations import stored_run
     from .store import open_store
 
     scape, scape_options = _scape_of(problem, overrides)
@@ -82,31 +82,131 @@ def evolve(
     given |= {f"scape.{key}" for _, layer in layers for key in layer.get("scape", {})}
     store = open_store(db)
     try:
-        name, seed = start_or_resume(store, scape, resolved, name=name, seed=seed, given=given)
+        name, _ = start_or_resume(store, scape, resolved, name=name, seed=seed, given=given)
         summary = make_driver(store, name, workers=workers, on_event=on_event).run()
-        weight_clamp = stored_run(store, name).config.weight_clamp
-        champion = None
-        if summary.champion_serial is not None:
-            reference = f"{name}/{summary.champion_serial}"
-            champion = Champion(
-                reference=reference,
-                serial=summary.champion_serial,
-                fitness=summary.champion_fitness,
-                neurons=summary.champion_neurons,
-                network=_load_from_store(store, reference, weight_clamp),
-            )
-        return Result(
-            population=name,
-            db=store.display_url,
-            scape=scape,
-            seed=seed,
-            outcome=summary.outcome,
-            evaluations=summary.evaluations,
-            generation=summary.generation,
-            champion=champion,
-        )
+        return _result(store, name, summary)
     finally:
         store.dispose()
+
+
+def resume(
+    name: str,
+    *,
+    db: str | None = None,
+    max_evaluations: int | None = None,
+    max_generations: int | None = None,
+    recompute: bool = False,
+    workers: int = 1,
+    on_event: Callable[[Event], None] | None = None,
+) -> Result:
+    """Continue population `name` where it stopped, as `dxnn resume NAME` does; with new limits
+    (a finished run too), as `dxnn resume NAME --max-evaluations N --max-generations G
+    [--recompute]` does: the run then ends as one started with them (docs/commands.md)."""
+    from .evolution.runs import make_driver
+    from .store import open_store
+
+    store = open_store(db)
+    try:
+        if max_evaluations is not None or max_generations is not None:
+            from .evolution.extend import extend
+
+            extend(store, name, max_evaluations, max_generations, recompute=recompute)
+        elif recompute:
+            raise UserError("recompute= goes with new limits: max_evaluations= or max_generations=")
+        summary = make_driver(store, name, workers=workers, on_event=on_event).run()
+        return _result(store, name, summary)
+    finally:
+        store.dispose()
+
+
+def sql(
+    query: str,
+    *,
+    db: str | None = None,
+    params: Mapping[str, Any] | None = None,
+    dataframe: bool = False,
+) -> Any:
+    """One read-only SQL statement, or a ready query by name with `params` (as `dxnn sql`:
+    docs/queries.md): a list of rows as dicts, or with `dataframe=True` a pandas DataFrame."""
+    from .analysis.ready import QUERIES
+    from .analysis.sql import run_ready_query, run_sql
+
+    name = query.strip()
+    if name in QUERIES:
+        result = run_ready_query(db, name, dict(params or {}))
+    elif params:
+        raise UserError(f"params= sets a ready query's parameters; {name[:40]!r} is not one")
+    else:
+        result = run_sql(db, query)
+    if dataframe:
+        try:
+            import pandas
+        except ImportError:
+            raise UserError("dataframe=True needs pandas: pip install pandas") from None
+        return pandas.DataFrame.from_records(result.rows, columns=result.columns)
+    return [dict(zip(result.columns, row, strict=True)) for row in result.rows]
+
+
+def populations(*, db: str | None = None) -> list[dict[str, Any]]:
+    """Every population of the database, as `dxnn list --format json` lists them."""
+    from .analysis.status import population_rows
+    from .store import READ, open_store
+
+    store = open_store(db, READ)
+    try:
+        with store.read() as session:
+            return population_rows(session)
+    finally:
+        store.dispose()
+
+
+def delete(name: str, *, db: str | None = None) -> dict[str, int]:
+    """Delete population `name` and every row of it (refused while it runs), as `dxnn delete
+    NAME --yes`; returns the rows deleted per table."""
+    from .models.housekeeping import delete_population
+    from .store import open_store
+
+    store = open_store(db)
+    try:
+        return delete_population(store, name).rows
+    finally:
+        store.dispose()
+
+
+def print_progress(event: Event) -> None:
+    """An `on_event` that prints what `--progress lines` prints: a line per generation (per
+    statistics row of a steady-state run), and the end — for notebooks and scripts."""
+    from .events import describe
+
+    line = describe(event)
+    if line is not None:
+        print(line, flush=True)
+
+
+def _result(store, name: str, summary) -> Result:
+    from .models.populations import stored_run
+
+    run = stored_run(store, name)
+    champion = None
+    if summary.champion_serial is not None:
+        reference = f"{name}/{summary.champion_serial}"
+        champion = Champion(
+            reference=reference,
+            serial=summary.champion_serial,
+            fitness=summary.champion_fitness,
+            neurons=summary.champion_neurons,
+            network=_load_from_store(store, reference, run.config.weight_clamp),
+        )
+    return Result(
+        population=name,
+        db=store.display_url,
+        scape=run.scape,
+        seed=run.seed,
+        outcome=summary.outcome,
+        evaluations=summary.evaluations,
+        generation=summary.generation,
+        champion=champion,
+    )
 
 
 def load(agent: str | Path, *, db: str | None = None) -> Network:

@@ -180,6 +180,37 @@ class Done(Event):
     champion_neurons: int | None
 
 
+def describe(event: Event) -> str | None:
+    """The event as the line `--progress lines` prints (None for the kinds it does not print):
+    a generation, a restart, a steady-state statistics row, the end."""
+    e = event
+    if isinstance(e, Generation):
+        return (
+            f"generation {e.generation:>3}  evaluations {e.evaluations:>7,}  "
+            f"best {e.best_fitness:.6g}  neurons {e.champion_neurons}  diversity {e.diversity}"
+            + ("  solved" if e.solved else "")
+        )
+    if isinstance(e, Reseeded):
+        return (
+            f"generation {e.generation:>3}  stalled: the population starts again from "
+            f"{e.seeds} new seed agents"
+        )
+    if isinstance(e, Period):
+        best = "-" if e.pool_best is None else f"{e.pool_best:.4g}"
+        return (
+            f"evaluations {e.evaluations:>7,}  {e.species:<8}  mean {e.mean_fitness:.4g}  "
+            f"max {e.max_fitness:.4g}  neurons {e.mean_neurons:.2f}  diversity {e.diversity}  "
+            f"living {e.living}  dead-pool best {best}"
+        )
+    if isinstance(e, Done):
+        fitness = "-" if e.champion_fitness is None else f"{e.champion_fitness:.6g}"
+        return (
+            f"{e.name}: {e.outcome} after {e.evaluations:,} evaluations; champion "
+            f"{e.name}/{e.champion_serial} (fitness {fitness})"
+        )
+    return None
+
+
 KINDS: dict[str, type[Event]] = {
     cls.kind: cls
     for cls in (

@@ -137,3 +137,30 @@ def test_load_gives_the_stored_and_the_exported_network(dxnn, sqlite_url, tmp_pa
         assert list(from_file.step(inputs)) == list(expected)
         assert list(result.champion.network.step(inputs)) == list(expected)
         assert abs(expected[0] - (1.0 if inputs[0] != inputs[1] else -1.0)) < 0.5
+
+
+def test_after_the_run_resume_sql_populations_delete_and_progress(sqlite_url, capsys):
+    """The API after a run: new limits through resume (the same run as one started with them),
+    rows through sql (dicts or a DataFrame), the populations, delete, and the progress printer."""
+    first = dxnn_db.evolve("xor", db=sqlite_url, name="a", seed=4, max_generations=2)
+    assert first.outcome == "max_generations" and first.generation == 1
+    longer = dxnn_db.resume("a", db=sqlite_url, max_generations=60, on_event=dxnn_db.print_progress)
+    whole = dxnn_db.evolve("xor", db=sqlite_url, name="b", seed=4, max_generations=60)
+    assert (longer.outcome, longer.evaluations) == (whole.outcome, whole.evaluations)
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0].startswith("generation   2  evaluations")  # the first it ran
+    assert printed[-1].startswith(f"a: {longer.outcome} after {longer.evaluations:,} evaluations")
+    query = "SELECT name, evaluations FROM population ORDER BY name"
+    rows = dxnn_db.sql(query, db=sqlite_url)
+    assert rows == [
+        {"name": "a", "evaluations": longer.evaluations},
+        {"name": "b", "evaluations": whole.evaluations},
+    ]
+    frame = dxnn_db.sql(query, db=sqlite_url, dataframe=True)
+    assert list(frame.columns) == ["name", "evaluations"] and list(frame["name"]) == ["a", "b"]
+    assert [p["name"] for p in dxnn_db.populations(db=sqlite_url)] == ["a", "b"]
+    deleted = dxnn_db.delete("b", db=sqlite_url)
+    assert deleted["population"] == 1 and deleted["agent"] > 0
+    assert [p["name"] for p in dxnn_db.populations(db=sqlite_url)] == ["a"]
+    with pytest.raises(UserError, match="recompute= goes with new limits"):
+        dxnn_db.resume("a", db=sqlite_url, recompute=True)

@@ -71,39 +71,22 @@ class _Progress:
             click.echo(json.dumps(to_dict(event), default=str), nl=True)
             sys.stdout.flush()
             return
+        from ..events import describe
+
         kind = event.kind
         if kind == "tuning":
-            self.agents, self.tuned = event["agents"], 0
+            self.agents, self.tuned = event.agents, 0
         elif kind == "tuned":
             self.tuned += 1
         elif kind == "generation":
             self.rows.append(event)
             if self.mode == "lines":
-                click.echo(self._line(event))
-        elif kind == "reseeded":  # stall_generations: the population starts again
+                click.echo(describe(event))
+        elif kind in ("reseeded", "period"):  # a restart; a steady-state run's statistics
             echo = self.live.console.print if self.live is not None else click.echo
-            echo(
-                f"generation {event['generation']:>3}  stalled: the population starts again "
-                f"from {event['seeds']} new seed agents"
-            )
-        elif kind == "period":  # a steady-state run's statistics, every 500 evaluations
-            echo = self.live.console.print if self.live is not None else click.echo
-            echo(
-                f"evaluations {event['evaluations']:>7,}  {event['species']:<8}  "
-                f"mean {event['mean_fitness']:.4g}  max {event['max_fitness']:.4g}  "
-                f"neurons {event['mean_neurons']:.2f}  diversity {event['diversity']}  "
-                f"living {event['living']}  dead-pool best "
-                + ("-" if event["pool_best"] is None else f"{event['pool_best']:.4g}")
-            )
+            echo(describe(event))
         if self.live is not None:
             self.live.update(self._table(event if kind != "generation" else None))
-
-    def _line(self, e: dict) -> str:
-        return (
-            f"generation {e['generation']:>3}  evaluations {e['evaluations']:>7,}  "
-            f"best {e['best_fitness']:.6g}  neurons {e['champion_neurons']}  "
-            f"diversity {e['diversity']}" + ("  solved" if e["solved"] else "")
-        )
 
     def _table(self, current: dict | None = None, last: int | None = None):
         """The generations table: the `last` rows, by default as many as the terminal shows
