@@ -1,8 +1,9 @@
 """DXNN: a memetic topology and weight evolving neural network, its genotypes in SQL tables.
 
 `dxnn_db.evolve(problem, …)` evolves a network and `dxnn_db.load(agent or file)` gives one back
-(docs/api.md); the `dxnn` command does the same from a shell. Importing the package is cheap: the
-API is imported on first use.
+(docs/api.md); `dxnn_db.export_onnx(agent, path)` writes one as ONNX (docs/onnx.md). The `dxnn`
+command does the same from a shell. Importing the package is cheap: the API is imported on first
+use.
 """
 
 __version__ = "0.1.0"
@@ -15,12 +16,14 @@ __all__ = [
     "Result",
     "Scape",
     "evolve",
+    "export_onnx",
     "load",
 ]
 
 _LAZY = {
     "evolve": "api",
     "load": "api",
+    "export_onnx": "onnx_file",
     "Result": "api",
     "Champion": "api",
     "Network": "runtime.network",

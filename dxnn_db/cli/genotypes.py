@@ -134,22 +134,41 @@ def show(agent, tuples, png, svg, dot, db_url) -> None:
 @click.command(name="export")
 @click.argument("agent")
 @click.option(
-    "-o", "--output", type=click.Path(path_type=Path), required=True, help="File to write (JSON)."
+    "-o", "--output", type=click.Path(path_type=Path), required=True, help="File to write."
+)
+@click.option(
+    "--format",
+    "file_format",
+    type=click.Choice(["json", "onnx"]),
+    default="json",
+    show_default=True,
+    help="json: the portable genotype file; onnx: one sense-think step as an ONNX graph "
+    "(docs/onnx.md; needs the onnx extra).",
 )
 @db_option
-def export_command(agent, output, db_url) -> None:
-    """Write AGENT's genotype to a portable JSON file (docs/genotype-format.md)."""
+def export_command(agent, output, file_format, db_url) -> None:
+    """Write AGENT's genotype to a portable JSON file (docs/genotype-format.md), or its network
+    to an ONNX file (--format onnx, docs/onnx.md)."""
     from ..analysis.queries import find_agent
     from ..evolution.transfer import export_agent
     from ..portable import check_writable, write_file
 
+    if file_format == "onnx":
+        from ..onnx_file import require_onnx
+
+        require_onnx("dxnn export --format onnx")
     check_writable(output)  # before any work
     store = opened(db_url)
     with store.read() as session:
         population, row = find_agent(session, agent)
         document = export_agent(session, population, row)
         _warn_if_broken(session, row.id, f"{population.name}/{row.serial}", "exported")
-    write_file(document, output)
+    if file_format == "onnx":
+        from ..onnx_file import model_of, write_model
+
+        write_model(model_of(document, f"{population.name}/{row.serial}"), output)
+    else:
+        write_file(document, output)
     click.echo(f"wrote {population.name}/{row.serial} to {output}")
 
 
