@@ -67,33 +67,28 @@ class _Graph:
         self.nodes.append(helper.make_node(op_type, list(inputs), [output], **attributes))
         return output
 
-    def gather(self, data: str, indices, output: str | None = None) -> str:
-        return self.op("Gather", data, self.const(indices, np.int64), output=output, axis=0)
+    def gather(self, data: str, indices, output: str | None = None, axis: int = 0) -> str:
+        return self.op("Gather", data, self.const(indices, np.int64), output=output, axis=axis)
 
-    def concat(self, parts: list[str], output: str | None = None) -> str:
+    def concat(self, parts: list[str], output: str | None = None, axis: int = 0) -> str:
         if len(parts) == 1 and output is None:
             return parts[0]
-        return self.op("Concat", *parts, output=output, axis=0)
+        return self.op("Concat", *parts, output=output, axis=axis)
 
-    def clip(self, x: str, bound: float) -> str:
-        return self.op("Clip", x, self.const(-bound), self.const(bound))
+    def clip(self, x: str, bound: float, output: str | None = None) -> str:
+        return self.op("Clip", x, self.const(-bound), self.const(bound), output=output)
 
-    def ordered_sum(self, products: str, rows: int, depth: int) -> str:
-        """Row sums of a [depth, rows] matrix, added top to bottom from 0.0 (docs/network.md)."""
-        total = self.const(np.zeros(rows))
-        if depth == 0:
-            return total
-        columns = (
-            [self.op("Reshape", products, self.const([rows], np.int64))]
-            if depth == 1
-            else [
-                self.op("Reshape", part, self.const([rows], np.int64))
-                for part in self._split(products, depth)
-            ]
-        )
-        for column in columns:
-            total = self.op("Add", total, column)
-        return total
+    def flat(self, x: str, length: int, output: str | None = None) -> str:
+        return self.op("Reshape", x, self.const([length], np.int64), output=output)
+
+    def ordered_sum(self, products: str, width: int, depth: int) -> str:
+        """Column sums of a [depth, width] matrix as a vector, added top to bottom from 0.0 (the
+        order of docs/network.md)."""
+        total = self.const(np.zeros((1, width)))
+        parts = [] if depth == 0 else [products] if depth == 1 else self._split(products, depth)
+        for part in parts:
+            total = self.op("Add", total, part)
+        return self.flat(total, width)
 
     def _split(self, x: str, parts: int) -> list[str]:
         outputs = [self.name("split") for _ in range(parts)]
@@ -101,6 +96,19 @@ class _Graph:
             helper.make_node("Split", [x, self.const(np.ones(parts), np.int64)], outputs, axis=0)
         )
         return outputs
+
+
+# _SCALARS: onnxruntime's basic graph optimisation drops x+c, x−c, x·c and x/c when the constant
+# c has one element that is 0 or 1 *as a float32* (so a weight of 1 + 1e−12 counts as 1 and one of
+# 1e−50 as 0): wrong in float64. So no constant operand of those four operations here has one
+# element unless it is far from 0 and 1 (2.0, 0.01 …; 1.0 only as the first operand of Div, Sub
+# or Add): weights, biases and learning parameters are rows of at least two, a lone neuron or
+# edge being computed twice (`_wide`).
+
+
+def _wide(items: list) -> list:
+    """`items`, twice over when it has a single element (see _SCALARS); callers keep the first."""
+    return items * 2 if len(items) == 1 else items
 
 
 # --- activation functions: docs/network.md's table, with the runtime's operations in its order --
@@ -219,8 +227,9 @@ def build_model(
     if len(plastic_edges):
         inputs.append(helper.make_tensor_value_info(STATE_WEIGHTS, _DOUBLE, [len(plastic_edges)]))
         reset[STATE_WEIGHTS] = net.params[plastic_edges].tolist()
-    read.append(g.const([0.0]))
+    read.append(g.const([0.0, 1.0]))
     zero = n_in + len(recurrent)
+    one = zero + 1
     state_slot = {neuron: n_in + k for k, neuron in enumerate(recurrent)}
 
     def slot(source: int) -> int:
@@ -228,33 +237,48 @@ def build_model(
         if source < current:
             return int(source)
         if source < previous:
-            return zero + 1 + int(source - current)
+            return one + 1 + int(source - current)
         return state_slot[int(source - previous)]
 
-    # Weights: constants, except the plastic ones, read from the state.
-    weight_pool = np.concatenate([[0.0], net.params[: net.n_edges][~plastic]])
+    # Weights and biases: constants, except the plastic weights, read from the state. A bias is
+    # the weight of a last edge reading 1.0 (no bias: weight 0.0), added last as network.md says.
+    biased = np.flatnonzero(net.bias >= 0)
+    weight_pool = np.concatenate(
+        [[0.0], net.params[: net.n_edges][~plastic], net.params[net.bias[biased]]]
+    )
     pool_index = np.zeros(net.n_edges, np.int64)
-    pool_index[~plastic] = np.arange(1, len(weight_pool))
+    pool_index[~plastic] = np.arange(1, 1 + np.count_nonzero(~plastic))
     pool_index[plastic] = len(weight_pool) + np.arange(len(plastic_edges))
+    bias_index = np.zeros(n, np.int64)
+    bias_index[biased] = 1 + np.count_nonzero(~plastic) + np.arange(len(biased))
     pool = g.concat([g.const(weight_pool), STATE_WEIGHTS]) if len(plastic_edges) else None
 
-    def products(rows: list[list[int]], values: str) -> tuple[str, int]:
-        """[depth, rows] of w·x for edge lists `rows` (padded with the 0.0 slot and weight)."""
+    def weighted_sums(rows: list[list[int]], values: str, bias: list[int] | None = None) -> str:
+        """Σ w·x over each edge list of `rows` in order, then + bias (a last edge reading 1.0):
+        a vector. Shorter lists are padded with 0.0·0.0, which adds nothing."""
+        width = len(rows)
+        rows, bias = _wide(rows), None if bias is None else _wide(bias)
         depth = max((len(r) for r in rows), default=0)
-        if depth == 0:
-            return "", 0
-        x_index = np.full((depth, len(rows)), zero, np.int64)
-        w_index = np.zeros((depth, len(rows)), np.int64)
+        total_depth = depth + (bias is not None)
+        x_index = np.full((total_depth, len(rows)), zero, np.int64)
+        w_index = np.zeros((total_depth, len(rows)), np.int64)
         for j, edges in enumerate(rows):
             for k, e in enumerate(edges):
                 x_index[k, j] = slot(net.edge_src[e])
                 w_index[k, j] = pool_index[e]
-        x = g.gather(values, x_index)
-        if pool is not None and (w_index >= len(weight_pool)).any():
-            w = g.gather(pool, w_index)
-        else:
-            w = g.const(weight_pool[w_index])
-        return g.op("Mul", w, x), depth
+        if bias is not None:
+            x_index[depth] = one
+            w_index[depth] = bias_index[bias]
+        product = ""
+        if total_depth:
+            x = g.gather(values, x_index)
+            if pool is not None and (w_index >= len(weight_pool)).any():
+                w = g.gather(pool, w_index)
+            else:
+                w = g.const(weight_pool[w_index])
+            product = g.op("Mul", w, x)
+        total = g.ordered_sum(product, len(rows), total_depth)
+        return total if len(rows) == width else g.gather(total, [0])
 
     def edges_of(j: int, modulatory: bool) -> list[int]:
         edges = range(net.edge_ptr[j], net.edge_ptr[j + 1])
@@ -269,10 +293,7 @@ def build_model(
             stop += 1
         rows = list(range(start, stop))
         values = g.concat(read + layer_outputs)
-        product, depth = products([edges_of(j, False) for j in rows], values)
-        total = g.ordered_sum(product, len(rows), depth)
-        bias = [net.params[net.bias[j]] if net.bias[j] >= 0 else 0.0 for j in rows]
-        total = g.op("Add", total, g.const(bias))
+        total = weighted_sums([edges_of(j, False) for j in rows], values, bias=rows)
         layer_outputs.append(_activate(g, total, [neurons[j].activation for j in rows]))
         start = stop
     outputs = g.concat(layer_outputs)
@@ -296,7 +317,9 @@ def build_model(
             helper.make_tensor_value_info(NEXT + STATE_OUTPUTS, _DOUBLE, [len(recurrent)])
         )
     if len(plastic_edges):
-        _learning(g, net, plastic_edges, edge_neuron, values, outputs, slot, products, edges_of)
+        _learning(
+            g, net, plastic_edges, edge_neuron, values, outputs, slot, weighted_sums, edges_of
+        )
         graph_outputs.append(
             helper.make_tensor_value_info(NEXT + STATE_WEIGHTS, _DOUBLE, [len(plastic_edges)])
         )
@@ -327,33 +350,33 @@ def build_model(
     return model
 
 
-def _learning(g, net, plastic_edges, edge_neuron, values, outputs, slot, products, edges_of):
+def _learning(g, net, plastic_edges, edge_neuron, values, outputs, slot, weighted_sums, edges_of):
     """next_state_weights: each learning rule on its edges, clamped to ±WeightClamp."""
     owner = edge_neuron[plastic_edges]
     modulated = sorted({int(j) for j in owner if net.lm[j] == _NEUROMODULATION})
     if modulated:  # M = tanh(Σ modulatory w·x), of the neurons that use it
-        product, depth = products([edges_of(j, True) for j in modulated], values)
-        modulation = g.op("Tanh", g.ordered_sum(product, len(modulated), depth))
+        modulation = g.op("Tanh", weighted_sums([edges_of(j, True) for j in modulated], values))
     parts, order = [], []
     for code in (_HEBBIAN, _OJA, _NEUROMODULATION):
-        members = [k for k, j in enumerate(owner) if net.lm[j] == code]
+        members = _wide([k for k, j in enumerate(owner) if net.lm[j] == code])
         if not members:
             continue
         edges = plastic_edges[members]
         neuron = owner[members]
-        w = g.gather(STATE_WEIGHTS, members)
-        x = g.gather(values, [slot(net.edge_src[e]) for e in edges])
-        o = g.gather(outputs, neuron)
+        # rows [1, edges] of at least two (see _SCALARS)
+        w = g.gather(STATE_WEIGHTS, [members])
+        x = g.gather(values, [[slot(net.edge_src[e]) for e in edges]])
+        o = g.gather(outputs, [neuron])
 
         def parameter(k: int, neuron=neuron) -> str:
-            return g.const(net.params[net.lp[neuron] + k])
+            return g.const([net.params[net.lp[neuron] + k]])
 
         if code == _HEBBIAN:  # w + η·x·o
             change = g.op("Mul", g.op("Mul", parameter(0), x), o)
         elif code == _OJA:  # w + η·o·(x − o·w)
             change = g.op("Mul", g.op("Mul", parameter(0), o), g.op("Sub", x, g.op("Mul", o, w)))
         else:  # w + M·η·(A·x·o + B·x + C·o + D)
-            m = g.gather(modulation, [modulated.index(int(j)) for j in neuron])
+            m = g.gather(modulation, [[modulated.index(int(j)) for j in neuron]])
             inner = g.op(
                 "Add",
                 g.op(
@@ -370,16 +393,11 @@ def _learning(g, net, plastic_edges, edge_neuron, values, outputs, slot, product
             change = g.op("Mul", g.op("Mul", m, parameter(0)), inner)
         parts.append(g.op("Add", w, change))
         order += members
-    learned = g.concat(parts)
-    if order != sorted(order):
-        learned = g.gather(learned, np.argsort(order))
-    g.op(
-        "Clip",
-        learned,
-        g.const(-net.weight_clamp),
-        g.const(net.weight_clamp),
-        output=NEXT + STATE_WEIGHTS,
-    )
+    learned = g.concat(parts, axis=1)
+    positions = [order.index(k) for k in range(len(plastic_edges))]  # back to edge order
+    if positions != list(range(len(order))):
+        learned = g.gather(learned, positions, axis=1)
+    g.flat(g.clip(learned, net.weight_clamp), len(positions), output=NEXT + STATE_WEIGHTS)
 
 
 def _weight_owners(phenotype, plastic_edges) -> list[list[int]]:
