@@ -336,7 +336,13 @@ def build_model(
     model.ir_version = IR_VERSION
     info = {key: value for key, value in (metadata or {}).items() if value is not None}
     model.doc_string = _docstring(
-        genotype.label, info, sensor_names, actuator_names, recurrent, neurons, len(plastic_edges)
+        genotype.label,
+        {key: "unknown" if value is None else value for key, value in (metadata or {}).items()},
+        sensor_names,
+        actuator_names,
+        recurrent,
+        neurons,
+        len(plastic_edges),
     )
     properties = {
         **{key: str(value) for key, value in info.items()},

@@ -366,3 +366,63 @@ def test_flatland_champion_drives_a_robot_in_onnxruntime():
     onnx_path, _ = life(lambda obs: onnx_net.step(obs))
     assert np.ptp(runtime_path[:, 0]) + np.ptp(runtime_path[:, 1]) > 10  # it does move
     np.testing.assert_allclose(onnx_path, runtime_path, rtol=0, atol=1e-9)
+
+
+# --- docs/onnx.md's examples -----------------------------------------------------------------
+
+DOC = Path(__file__).parents[2] / "docs" / "onnx.md"
+
+
+def _example(heading: str) -> str:
+    """The first ```python block after `heading` in docs/onnx.md."""
+    text = DOC.read_text()
+    after = text[text.index(heading) :]
+    return after.split("```python\n", 1)[1].split("```", 1)[0]
+
+
+def test_doc_example_steps_the_file_with_onnxruntime_alone(tmp_path):
+    """The example runs in a fresh interpreter that never imports dxnn_db, and prints what the
+    runtime computes for the same four steps (state carried, as in the example)."""
+    import subprocess
+    import sys
+
+    from dxnn_db.onnx_file import export_onnx
+
+    export_onnx(CHAMPIONS / "xor-1.json", tmp_path / "champion.onnx")
+    code = _example("## Stepping it in onnxruntime")
+    assert len(code.strip().splitlines()) <= 16
+    check = "\nimport sys\nassert not any(m.startswith('dxnn_db') for m in sys.modules)\n"
+    result = subprocess.run(
+        [sys.executable, "-c", code + check],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    document = read_file(CHAMPIONS / "xor-1.json")
+    network = Network.from_genotype(genotype_from_dict(document, "xor", "xor"))
+    printed = result.stdout.strip().splitlines()
+    assert len(printed) == 4
+    for line, x in zip(printed, ([-1.0, -1.0], [-1.0, 1.0], [1.0, -1.0], [1.0, 1.0]), strict=True):
+        assert line.startswith(str(x))
+        value = float(line.split("[")[-1].rstrip("]"))
+        assert value == pytest.approx(network.step(x)[0], rel=1e-6)  # as printed: 8 digits
+
+
+def test_doc_example_wraps_the_file_as_a_torch_module(tmp_path, monkeypatch, capsys):
+    """Only where torch and onnx2torch are installed (neither is a dependency)."""
+    pytest.importorskip("torch")
+    pytest.importorskip("onnx2torch")
+    from dxnn_db.onnx_file import export_onnx
+
+    export_onnx(CHAMPIONS / "xor-1.json", tmp_path / "champion.onnx")
+    monkeypatch.chdir(tmp_path)
+    exec(_example("## As a `torch.nn.Module`"), {})
+    document = read_file(CHAMPIONS / "xor-1.json")
+    network = Network.from_genotype(genotype_from_dict(document, "xor", "xor"))
+    printed = capsys.readouterr().out.strip().splitlines()
+    assert len(printed) == 2
+    for line, x in zip(printed, ([-1.0, -1.0], [-1.0, 1.0]), strict=True):
+        value = float(line.split("[")[-1].split("]")[0])
+        assert value == pytest.approx(network.step(x)[0], rel=1e-4)  # torch prints 4 digits
