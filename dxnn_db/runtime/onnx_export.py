@@ -210,7 +210,7 @@ def build_model(
     recurrent = sorted({int(s) - previous for s in net.edge_src if s >= previous})
     g = _Graph()
 
-    # The values a cycle reads: [sensors | state_outputs | 0.0 | this cycle's outputs, by index].
+    # The values a cycle reads: [sensors | state_outputs | 0.0, 1.0 | this cycle's outputs].
     reserved = {STATE_OUTPUTS, STATE_WEIGHTS, NEXT + STATE_OUTPUTS, NEXT + STATE_WEIGHTS}
     sensor_names = _port_names(sensors, reserved)
     actuator_names = _port_names(actuators, reserved)
@@ -296,7 +296,7 @@ def build_model(
         total = weighted_sums([edges_of(j, False) for j in rows], values, bias=rows)
         layer_outputs.append(_activate(g, total, [neurons[j].activation for j in rows]))
         start = stop
-    outputs = g.concat(layer_outputs)
+    outputs = g.concat(layer_outputs) if layer_outputs else g.const(np.zeros(0))
     values = g.concat(read + layer_outputs)
 
     for name, actuator, offset in zip(

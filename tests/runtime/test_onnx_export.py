@@ -108,6 +108,12 @@ class RuntimeState:
         return state
 
 
+def same_bits(a, b) -> bool:
+    """Equal to the bit, the sign of zero included."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
 def _layers(genotype: Genotype) -> dict[int, float]:
     return {n.number: n.layer for n in genotype.neurons}
 
@@ -142,10 +148,10 @@ def _compare(genotype: Genotype, seed: int) -> None:
         want = network.step(x)
         want_state = runtime_state(network)
         if exact:
-            assert np.array_equal(got, want), f"step {t}"
+            assert same_bits(got, want), f"step {t}"
             for key, value in want_state.items():
-                assert np.array_equal(next_state[key], value), f"step {t}: {key}"
-            assert np.array_equal(free.step(x), want), f"step {t}, free-running"
+                assert same_bits(next_state[key], value), f"step {t}: {key}"
+            assert same_bits(free.step(x), want), f"step {t}, free-running"
         else:
             np.testing.assert_allclose(got, want, rtol=TOLERANCE, atol=TOLERANCE)
             for key, value in want_state.items():
@@ -208,36 +214,40 @@ def test_every_activation_function(activation):
     for value in values:
         got, want = onnx_net.step(np.array([value])), network.step([value])
         if activation in EXACT:
-            assert np.array_equal(got, want), value
+            assert same_bits(got, want), value
         else:
             np.testing.assert_allclose(got, want, rtol=TOLERANCE, atol=TOLERANCE, err_msg=value)
 
 
 def test_block_and_all_links_keep_the_summation_order():
-    """Inputs where any other order of the sum gives another answer (as test_summation_order):
-    a block and an all link over two sensors, a bias, summed in synapse and vector order."""
-    big, small = 1e16, 1.0
+    """Inputs where another order of the sum gives another answer (as test_summation_order): an
+    `all` link over two sensors in its listed order, then a `block` link, the bias last."""
+    tiny = 2.0**-54  # half an ulp of 0.5: 0.5 + tiny rounds back to 0.5
     genotype = Genotype(
         label="order/0",
         kind="neural",
         generation=0,
         sensors=(SensorGene(0, "a", 2), SensorGene(1, "b", 1)),
-        actuators=(ActuatorGene(0, "out", 2, (0, 1)),),
-        neurons=(
-            NeuronGene(0, 0.0, "linear", "none", 0, small),
-            NeuronGene(1, 0.0, "linear", "none", 0, None),
-        ),
+        actuators=(ActuatorGene(0, "out", 1, (0,)),),
+        neurons=(NeuronGene(0, 0.0, "linear", "none", 0, tiny),),
         synapses=(
-            SynapseGene(0, 0, "all", (1.0, 1.0, -1.0), sensor_list=(1, 0)),
-            SynapseGene(1, 1, "block", (1.0, 1.0), from_sensor=0),
-            SynapseGene(2, 1, "single", (-1.0,), from_sensor=1, sensor_index=0),
+            SynapseGene(0, 0, "all", (1.0, 1.0, 1.0), sensor_list=(1, 0)),
+            SynapseGene(1, 0, "block", (1.0, 0.0), from_sensor=0),
         ),
     )
     onnx_net = OnnxNetwork(build_model(genotype))
     network = Network.from_genotype(genotype)
-    for x in ([big, small, big], [small, big, -big], [big, -big, small]):
-        # the output clamp hides magnitudes: compare the sums through a linear copy of each
-        assert np.array_equal(onnx_net.step(np.array(x)), network.step(x))
+    a, b = [tiny, -0.5], [0.5]
+    terms = [*b, *a, 1.0 * a[0], 0.0 * a[1], tiny]  # the all link (b, a), the block link, bias
+    in_order = 0.0
+    for term in terms:
+        in_order += term
+    other = 0.0
+    for term in reversed(terms):
+        other += term
+    assert in_order != other  # the inputs tell the orders apart
+    got = onnx_net.step(np.array([*a, *b]))
+    assert same_bits(got, network.step([*a, *b])) and got[0] == in_order
     assert [name for name, _ in onnx_net.sensors] == ["a", "b"]
     assert onnx_net.actuators == ["out"]
 
@@ -257,8 +267,8 @@ def test_constants_near_0_and_1_survive_onnxruntimes_optimiser():
     onnx_net = OnnxNetwork(build_model(genotype))
     network = Network.from_genotype(genotype)
     for x in (0.0, 0.5, -0.25, 0.125):
-        assert np.array_equal(onnx_net.step(np.array([x])), network.step([x]))
-        assert np.array_equal(onnx_net.state["state_weights"], network.state.w)
+        assert same_bits(onnx_net.step(np.array([x])), network.step([x]))
+        assert same_bits(onnx_net.state["state_weights"], network.state.w)
     assert onnx_net.step(np.array([0.0]))[0] == 1e-300  # the bias alone
 
 
