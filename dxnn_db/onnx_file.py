@@ -93,6 +93,17 @@ def write_model(model, path: Path) -> None:
         temporary.replace(path)
     except OSError as err:
         temporary.unlink(missing_ok=True)
-        if err.errno in (errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EACCES, errno.EPERM):
+        if err.errno in _PATH_ERRORS:  # the path given is wrong; a full disk is not the user's
             raise UserError(f"cannot write {path}: {err.strerror}; choose another path") from None
         raise
+
+
+# As portable.write_file: a file path the user can correct.
+_PATH_ERRORS = (
+    errno.ENOENT,
+    errno.ENOTDIR,
+    errno.EISDIR,
+    errno.EACCES,
+    errno.EPERM,
+    errno.ENAMETOOLONG,
+)
