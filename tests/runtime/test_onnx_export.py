@@ -252,6 +252,26 @@ def test_block_and_all_links_keep_the_summation_order():
     assert onnx_net.actuators == ["out"]
 
 
+def test_ports_sharing_a_name_or_taking_a_state_name_get_their_number():
+    genotype = Genotype(
+        label="names/0",
+        kind="neural",
+        generation=0,
+        sensors=(
+            SensorGene(0, "eye", 1),
+            SensorGene(1, "eye", 1),
+            SensorGene(2, "state_outputs", 1),
+        ),
+        actuators=(ActuatorGene(0, "eye_0", 1, (0,)),),
+        neurons=(NeuronGene(0, 0.0, "linear", "none", 0, None),),
+        synapses=(SynapseGene(0, 0, "all", (1.0, 2.0, 4.0), sensor_list=(0, 1, 2)),),
+    )
+    onnx_net = OnnxNetwork(build_model(genotype))
+    assert [name for name, _ in onnx_net.sensors] == ["eye_0", "eye_1", "state_outputs_2"]
+    assert onnx_net.actuators == ["eye_0_0"]  # "eye_0" is taken by a sensor
+    assert onnx_net.step(np.array([0.125, 0.0625, 0.03125]))[0] == 0.125 + 0.125 + 0.125
+
+
 def test_constants_near_0_and_1_survive_onnxruntimes_optimiser():
     """onnxruntime drops x·c and x+c for a one-element c that is 1 or 0 as a float32: a lone
     neuron with weight 1 + 1e-12, bias 1e-300 and Hebbian rate 1 + 1e-12 must keep all three."""
