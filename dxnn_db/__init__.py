@@ -1,8 +1,9 @@
 """DXNN: a memetic topology and weight evolving neural network, its genotypes in SQL tables.
 
 `dxnn_db.evolve(problem, …)` evolves a network and `dxnn_db.load(agent or file)` gives one back
-(docs/api.md); the `dxnn` command does the same from a shell. Importing the package is cheap: the
-API is imported on first use.
+(docs/api.md); `dxnn_db.export_onnx(agent, path)` writes one as ONNX (docs/onnx.md). The `dxnn`
+command does the same from a shell. Importing the package is cheap: the API is imported on first
+use.
 """
 
 __version__ = "0.1.0"
@@ -16,6 +17,7 @@ __all__ = [
     "Scape",
     "delete",
     "evolve",
+    "export_onnx",
     "load",
     "populations",
     "print_progress",
@@ -31,6 +33,7 @@ _LAZY = {
     "populations": "api",
     "delete": "api",
     "print_progress": "api",
+    "export_onnx": "onnx_file",
     "Result": "api",
     "Champion": "api",
     "Network": "runtime.network",

@@ -36,7 +36,7 @@ FLOORS: list[tuple[str, tuple[str, ...]]] = [
     ("mutators", ("dxnn_db.mutators",)),
     ("evolution", ("dxnn_db.evolution",)),
     ("analysis", ("dxnn_db.analysis",)),
-    ("api", ("dxnn_db.api",)),
+    ("api", ("dxnn_db.api", "dxnn_db.onnx_file")),
     ("cli", ("dxnn_db.cli", "dxnn_db.__main__")),
 ]  # fmt: skip
 # Names of the floor table that need not exist yet (the issue-24 redesign adds them as leaves).
