@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from dxnn_db.errors import GenotypeError
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
-from dxnn_db.runtime.kernels import new_state, reset, step
+from dxnn_db.runtime.kernels import new_state, reset, reset_many, step, step_many
 from dxnn_db.runtime.network import Network
 from dxnn_db.runtime.phenotype import BIAS, LEARNING_PARAMETER, WEIGHT, compile_genotype
 from dxnn_db.runtime.reference import ReferenceNetwork
@@ -42,6 +42,33 @@ def test_fast_path_equals_reference_on_random_genotypes(genotype, data):
         if episode == 0:
             fast.reset()
             reference.reset()
+
+
+@given(genotypes(), st.data())
+def test_many_copies_step_exactly_as_one(genotype, data):
+    """`step_many` on columns of different inputs: each column's outputs and state are bit for
+    bit those of `step` on that copy alone (the same arithmetic, regrouped); the columns past m
+    are left alone."""
+    net = compile_genotype(genotype).net
+    copies = data.draw(st.integers(1, 5))
+    m = data.draw(st.integers(1, copies))
+    inputs = [_inputs(genotype, data) for _ in range(copies)]
+    buf = np.full((net.buffer_length, copies), 7.0)
+    w = np.full((net.n_edges, copies), 7.0)
+    reset_many(net, buf, w, m)
+    out = np.empty((net.n_outputs, copies))
+    scratch = np.empty((2, copies))
+    singles = [new_state(net) for _ in range(m)]
+    one_out = np.empty(net.n_outputs)
+    for cycle in range(CYCLES):
+        x = np.array([inputs[c][cycle] for c in range(copies)]).T.reshape(net.n_inputs, copies)
+        step_many(net, buf, w, m, np.ascontiguousarray(x), out, scratch)
+        for c, state in enumerate(singles):
+            step(net, state.buf, state.w, np.ascontiguousarray(x[:, c]), one_out)
+            assert out[:, c].tobytes() == one_out.tobytes()
+            assert buf[:, c].tobytes() == state.buf.tobytes()
+            assert w[:, c].tobytes() == state.w.tobytes()
+    assert (buf[:, m:] == 7.0).all() and (w[:, m:] == 7.0).all()
 
 
 def _two_neurons() -> Genotype:

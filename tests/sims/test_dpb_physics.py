@@ -335,3 +335,38 @@ def test_functions_compose_in_njit() -> None:
         states.append(s.copy())
     expected = 0.1 + 0.9 * 0.75 / np.abs(np.array(states[900:])[:, :4]).sum()
     assert got == pytest.approx(expected, rel=1e-12)
+
+
+# ---- many states at once ----------------------------------------------------------------------
+@settings(max_examples=50, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.lists(finite, min_size=6, max_size=6),
+            st.floats(-12.0, 12.0) | st.just(math.nan) | st.just(-0.0) | st.just(0.01),
+        ),
+        min_size=1,
+        max_size=9,
+    ),
+    st.sampled_from(["gomez", "neat"]),
+    st.integers(1, 4),
+)
+def test_control_steps_move_each_column_exactly_as_control_step(cases, variant, steps) -> None:
+    """The batched step regroups the work, not the arithmetic: every column ends bit for bit
+    where `control_step` takes that state (same machine, same functions), and the columns past m
+    are left alone."""
+    p = P.params(variant)
+    m = len(cases) - 1 if len(cases) > 1 else 1
+    states = np.array([state for state, _ in cases]).T.copy()
+    untouched = states[:, m:].copy()
+    scratch = np.empty((P.RK_SCRATCH, len(cases)))
+    for _ in range(steps):
+        force = np.array([f for _, f in cases])
+        P.control_steps(states, m, force, p, scratch)
+    for column, (state, f) in enumerate(cases[:m]):
+        one = np.array(state)
+        for _ in range(steps):
+            applied = P.control_step(one, f, p)
+        assert states[:, column].tobytes() == one.tobytes()
+        assert force[column] == applied or (math.isnan(f) and applied == 10.0)
+    assert states[:, m:].tobytes() == untouched.tobytes()

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from genotype_strategies import genotypes
+from hypothesis import given, settings
 from sqlalchemy import select
 
 from dxnn_db.config import resolve
@@ -161,3 +163,74 @@ def test_solutions_are_scored_for_the_champion_unless_asked_for_every_one():
     assert champion_only.describe_solution(net) is None  # nothing during tuning
     score = champion_only.solution_report(net)["generalization"]
     assert every.describe_solution(net) == {"generalization": score} == every.solution_report(net)
+
+
+# ---- the generalization test: all starts stepped together --------------------------------------
+def _one_at_a_time(scape, net, starts, steps=1_000) -> np.ndarray:
+    """The reference: the scape's own single episode from each start, one after another."""
+    return np.array([scape.episode(net, steps, start) for start in starts])
+
+
+@pytest.mark.parametrize("task", ["dpb-v", "dpb-nv"])
+def test_starts_stepped_together_balance_as_long_as_one_at_a_time(task):
+    """Every start's steps balanced are those of its own episode (random recurrent networks,
+    each with some starts that fail early, some late and some that pass)."""
+    scape = make_scape(task)
+    starts = P.generalization_starts()[::7]
+    rng = np.random.default_rng(2)
+    for _ in range(6):
+        net = compile_genotype(two_recurrent_neurons(6 if task == "dpb-v" else 3, rng)).net
+        expected = _one_at_a_time(scape, net, starts)
+        assert scape.balanced_from(net, starts, 1_000).tolist() == expected.tolist()
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    genotypes(
+        sensors=[("pole_angles", 3)], actuators=[("cart_force", 1)], max_neurons=5, weight_limit=2.0
+    )
+)
+def test_plastic_and_any_activation_networks_too(genotype):
+    """Random genotypes: plastic and modulated neurons, biases, every activation."""
+    scape = make_scape("dpb-nv")
+    net = compile_genotype(genotype).net
+    starts = P.generalization_starts()[::31]
+    expected = _one_at_a_time(scape, net, starts, 300)
+    assert scape.balanced_from(net, starts, 300).tolist() == expected.tolist()
+
+
+@pytest.mark.slow
+def test_evolved_champions_generalize_exactly_as_one_start_at_a_time(sqlite_store):
+    """Champions of real dpb-nv runs: the score the run stored at its end (all 625 starts stepped
+    together) is the count of the one-at-a-time episodes, start by start."""
+    scape = make_scape("dpb-nv")
+    starts = P.generalization_starts()
+    for seed in (6, 7, 10):
+        name = f"nv-{seed}"
+        with sqlite_store.transaction() as session:
+            create_population(
+                session, name=name, scape="dpb-nv", config=resolve("dpb-nv"), seed=seed
+            )
+        assert Driver(sqlite_store, name).run().outcome == "solved"
+        with sqlite_store.read() as session:
+            population = session.scalar(select(Population).where(Population.name == name))
+            champion = session.scalar(
+                select(Agent).where(
+                    Agent.population_id == population.id,
+                    Agent.serial == population.champion_serial,
+                )
+            )
+            stored = session.scalars(
+                select(Tuning.champion_test).where(
+                    Tuning.agent_id == champion.id, Tuning.champion_test.is_not(None)
+                )
+            ).all()
+            genotype = load_genotype(session, champion.id)
+        net = compile_genotype(genotype, population.config["weight_clamp"]).net
+        expected = _one_at_a_time(scape, net, starts)
+        assert scape.balanced_from(net, starts, 1_000).tolist() == expected.tolist()
+        score = int((expected == 1_000).sum())
+        assert [t["generalization"] for t in stored if "generalization" in t] == [score]
+        assert scape.generalization(net) == score > 0
+        for need in (1, score, score + 1):
+            assert (scape.generalization(net, need=need) >= need) == (score >= need)

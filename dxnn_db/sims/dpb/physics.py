@@ -91,10 +91,27 @@ def _accelerations(
     xd: float, t1: float, t1d: float, t2: float, t2d: float, force: float, p: np.ndarray
 ) -> tuple[float, float, float]:
     """(ẍ, θ̈1, θ̈2) by the spec's equations; scalar so RK4 needs no scratch arrays."""
+    return _accelerations_at(
+        xd, t1d, t2d, math.sin(t1), math.cos(t1), math.sin(t2), math.cos(t2), force, p
+    )
+
+
+@njit
+def _accelerations_at(
+    xd: float,
+    t1d: float,
+    t2d: float,
+    s1: float,
+    c1: float,
+    s2: float,
+    c2: float,
+    force: float,
+    p: np.ndarray,
+) -> tuple[float, float, float]:
+    """`_accelerations` given the sines and cosines of the angles (the batched RK4 computes those
+    in a loop of their own, so that the arithmetic here runs over many states at once)."""
     g = p[P_G]
     m1, m2, l1, l2, mup = p[P_M1], p[P_M2], p[P_L1], p[P_L2], p[P_MU_P]
-    s1, c1 = math.sin(t1), math.cos(t1)
-    s2, c2 = math.sin(t2), math.cos(t2)
     fric1 = mup * t1d / (m1 * l1)
     fric2 = mup * t2d / (m2 * l2)
     f1 = m1 * l1 * t1d * t1d * s1 + 0.75 * m1 * c1 * (fric1 + g * s1)
@@ -193,6 +210,88 @@ def run_constant_force(state: np.ndarray, force: float, max_steps: int, p: np.nd
         if failed(state):
             return step - 1
     return max_steps
+
+
+# ---- many states at once -----------------------------------------------------------------------
+# The same step for m states side by side: `states` is (6, S) (one column per state, rows as in
+# `state`) and its first m columns are advanced. Each column goes through exactly the arithmetic
+# of `control_step` (the same functions, in the same order), so a state's trajectory is bit for
+# bit the one `control_step` gives it; only the work is regrouped: one loop over the states per
+# RK4 stage, with the sines and cosines in a loop of their own. `scratch` is (RK_SCRATCH, S).
+RK_SCRATCH = 27
+
+
+@njit
+def _sines(m, t1, t2, s1, c1, s2, c2):
+    for i in range(m):
+        s1[i] = math.sin(t1[i])
+        c1[i] = math.cos(t1[i])
+        s2[i] = math.sin(t2[i])
+        c2[i] = math.cos(t2[i])
+
+
+@njit
+def _stage(m, xd, t1d, t2d, s1, c1, s2, c2, force, p, a, b, c):
+    for i in range(m):
+        a[i], b[i], c[i] = _accelerations_at(
+            xd[i], t1d[i], t2d[i], s1[i], c1[i], s2[i], c2[i], force[i], p
+        )
+
+
+@njit
+def _rk4_steps(states, m, force, h, p, scratch):
+    """`_rk4_step` on the first m columns (see the section's comment)."""
+    x, xd, t1, t1d, t2, t2d = states[0], states[1], states[2], states[3], states[4], states[5]
+    a1, b1, c1 = scratch[0], scratch[1], scratch[2]  # the accelerations of k1..k4
+    a2, b2, c2 = scratch[3], scratch[4], scratch[5]
+    a3, b3, c3 = scratch[6], scratch[7], scratch[8]
+    a4, b4, c4 = scratch[9], scratch[10], scratch[11]
+    xd2, t1d2, t2d2 = scratch[12], scratch[13], scratch[14]  # the velocities of k2..k4
+    xd3, t1d3, t2d3 = scratch[15], scratch[16], scratch[17]
+    xd4, t1d4, t2d4 = scratch[18], scratch[19], scratch[20]
+    u1, u2 = scratch[21], scratch[22]  # the angles of a stage's evaluation point
+    s1, k1, s2, k2 = scratch[23], scratch[24], scratch[25], scratch[26]  # their sines, cosines
+    hh = 0.5 * h
+    # k1 at s
+    _sines(m, t1, t2, s1, k1, s2, k2)
+    _stage(m, xd, t1d, t2d, s1, k1, s2, k2, force, p, a1, b1, c1)
+    # k2 at s + h/2·k1
+    for i in range(m):
+        xd2[i], t1d2[i], t2d2[i] = xd[i] + hh * a1[i], t1d[i] + hh * b1[i], t2d[i] + hh * c1[i]
+        u1[i], u2[i] = t1[i] + hh * t1d[i], t2[i] + hh * t2d[i]
+    _sines(m, u1, u2, s1, k1, s2, k2)
+    _stage(m, xd2, t1d2, t2d2, s1, k1, s2, k2, force, p, a2, b2, c2)
+    # k3 at s + h/2·k2
+    for i in range(m):
+        xd3[i], t1d3[i], t2d3[i] = xd[i] + hh * a2[i], t1d[i] + hh * b2[i], t2d[i] + hh * c2[i]
+        u1[i], u2[i] = t1[i] + hh * t1d2[i], t2[i] + hh * t2d2[i]
+    _sines(m, u1, u2, s1, k1, s2, k2)
+    _stage(m, xd3, t1d3, t2d3, s1, k1, s2, k2, force, p, a3, b3, c3)
+    # k4 at s + h·k3
+    for i in range(m):
+        xd4[i], t1d4[i], t2d4[i] = xd[i] + h * a3[i], t1d[i] + h * b3[i], t2d[i] + h * c3[i]
+        u1[i], u2[i] = t1[i] + h * t1d3[i], t2[i] + h * t2d3[i]
+    _sines(m, u1, u2, s1, k1, s2, k2)
+    _stage(m, xd4, t1d4, t2d4, s1, k1, s2, k2, force, p, a4, b4, c4)
+    h6 = h / 6.0
+    for i in range(m):  # each position moves with the velocity before that velocity's update
+        x[i] = x[i] + h6 * (xd[i] + 2.0 * xd2[i] + 2.0 * xd3[i] + xd4[i])
+        xd[i] = xd[i] + h6 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+        t1[i] = t1[i] + h6 * (t1d[i] + 2.0 * t1d2[i] + 2.0 * t1d3[i] + t1d4[i])
+        t1d[i] = t1d[i] + h6 * (b1[i] + 2.0 * b2[i] + 2.0 * b3[i] + b4[i])
+        t2[i] = t2[i] + h6 * (t2d[i] + 2.0 * t2d2[i] + 2.0 * t2d3[i] + t2d4[i])
+        t2d[i] = t2d[i] + h6 * (c1[i] + 2.0 * c2[i] + 2.0 * c3[i] + c4[i])
+
+
+@njit
+def control_steps(states, m, force, p, scratch):
+    """`control_step` on the first m columns of `states` (6, S), column i pushed by force[i]
+    (overwritten by the force applied)."""
+    for i in range(m):
+        force[i] = apply_force_rules(force[i], p)
+    h = p[P_TAU]
+    for _ in range(int(p[P_RK_STEPS])):
+        _rk4_steps(states, m, force, h, p, scratch)
 
 
 # ---- damped (Gruau) fitness -------------------------------------------------------------------

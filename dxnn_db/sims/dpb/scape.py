@@ -2,7 +2,9 @@
 
 An episode runs entirely in compiled code: observe, one network cycle, force = 10·output,
 integrate, test for failure. The damped task's champion test (100,000 steps, then 625 starts) and
-the generalization score of every solution run here too; they are not evaluations.
+the generalization score of every solution run here too; they are not evaluations. The
+generalization test's 625 episodes of one network are stepped together (`balanced_together`), each
+with exactly the arithmetic of its own episode, so the score is the one-at-a-time count.
 """
 
 from __future__ import annotations
@@ -12,13 +14,15 @@ from typing import Any
 import numpy as np
 
 from ...jit import njit
-from ...runtime.kernels import new_state, reset, step
+from ...runtime.kernels import new_state, reset, reset_many, step, step_many
 from ..base import Evaluation, Scape
 from .physics import (
     DAMPED_STEPS,
+    RK_SCRATCH,
     START_STATE,
     WIGGLE_WINDOW,
     control_step,
+    control_steps,
     damped_fitness,
     failed,
     generalization_starts,
@@ -32,6 +36,7 @@ LONG_RUN = 100_000
 GENERALIZATION_STEPS = 1_000
 GENERALIZATION_PASS = 200  # of 625 starts (the damped task's goal)
 FORCE = 10.0
+NEED_GROUP = 125  # starts stepped together while the champion test's question is open
 
 
 @njit
@@ -52,18 +57,77 @@ def balance(net, buf, w, p, state, velocities, max_steps, wiggles):
 
 
 @njit
-def generalization(net, buf, w, p, starts, velocities, steps, need):
+def balanced_together(net, p, starts, velocities, max_steps, balanced):
+    """Steps balanced (at most `max_steps`) from every row of `starts`, written into `balanced`:
+    the episodes of `balance` (network reset before each), all stepped together. The states
+    still balancing are the first m columns of every array; a state that fails swaps places with
+    the last one still balancing. Each state's arithmetic is exactly that of `balance`."""
+    count = starts.shape[0]
+    states = np.empty((6, count))
+    for i in range(count):
+        for k in range(6):
+            states[k, i] = starts[i, k]
+    buf = np.empty((net.n_inputs + 3 * net.n_neurons, count))
+    w = np.empty((net.edge_src.shape[0], count))
+    reset_many(net, buf, w, count)
+    x = np.empty((net.n_inputs, count))
+    out = np.empty((net.out_src.shape[0], count))
+    force = np.empty(count)
+    scratch = np.empty((2, count))
+    rk_scratch = np.empty((RK_SCRATCH, count))
+    state = np.empty(6)
+    observation = np.zeros(6 if velocities else 3)
+    row = np.arange(count)  # which start each column holds
+    for i in range(count):
+        balanced[i] = max_steps
+    m = count
+    for t in range(max_steps):
+        if m == 0:
+            break
+        for c in range(m):
+            for k in range(6):
+                state[k] = states[k, c]
+            observe(state, velocities, observation)
+            for i in range(x.shape[0]):
+                x[i, c] = observation[i]
+        step_many(net, buf, w, m, x, out, scratch)
+        for c in range(m):
+            force[c] = FORCE * out[0, c]
+        control_steps(states, m, force, p, rk_scratch)
+        c = 0
+        while c < m:
+            for k in range(6):
+                state[k] = states[k, c]
+            if not failed(state):
+                c += 1
+                continue
+            balanced[row[c]] = t
+            m -= 1  # the last state still balancing takes this column
+            row[c] = row[m]
+            for k in range(6):
+                states[k, c] = states[k, m]
+            for i in range(buf.shape[0]):
+                buf[i, c] = buf[i, m]
+            for e in range(w.shape[0]):
+                w[e, c] = w[e, m]
+
+
+@njit
+def generalization(net, p, starts, velocities, steps, need):
     """How many of the starts the network balances for `steps` steps (reset before each). With
-    `need` > 0 it stops as soon as the answer to "at least `need`?" is known: the count returned
-    is then exact only up to that question."""
-    passed = 0
-    no_wiggles = np.zeros(0)
+    `need` > 0 it stops as soon as the answer to "at least `need`?" is known, deciding after each
+    group of NEED_GROUP starts: the count returned is then exact only up to that question."""
     n = starts.shape[0]
-    for i in range(n):
-        state = starts[i].copy()
-        if balance(net, buf, w, p, state, velocities, steps, no_wiggles) >= steps:
-            passed += 1
-        if need > 0 and (passed >= need or passed + (n - 1 - i) < need):
+    group = n if need <= 0 else NEED_GROUP
+    balanced = np.empty(n, dtype=np.int64)
+    passed = 0
+    for first in range(0, n, group):
+        last = min(first + group, n)
+        balanced_together(net, p, starts[first:last], velocities, steps, balanced[first:last])
+        for i in range(first, last):
+            if balanced[i] >= steps:
+                passed += 1
+        if need > 0 and (passed >= need or passed + (n - last) < need):
             break
     return passed
 
@@ -115,19 +179,17 @@ class DoublePole(Scape):
 
     def generalization(self, net, need: int = 0) -> int:
         """Starts of the 625 balanced for 1,000 steps (see the kernel for `need`)."""
-        state = new_state(net)
         return int(
-            generalization(
-                net,
-                state.buf,
-                state.w,
-                self.p,
-                self._starts,
-                self.velocities,
-                GENERALIZATION_STEPS,
-                need,
-            )
+            generalization(net, self.p, self._starts, self.velocities, GENERALIZATION_STEPS, need)
         )
+
+    def balanced_from(self, net, starts: np.ndarray, max_steps: int) -> np.ndarray:
+        """Steps balanced from each row of `starts` (at most `max_steps`), all stepped together:
+        for each row what `episode(net, max_steps, row)` gives."""
+        starts = np.ascontiguousarray(starts, dtype=np.float64).reshape(-1, 6)
+        balanced = np.empty(len(starts), dtype=np.int64)
+        balanced_together(net, self.p, starts, self.velocities, max_steps, balanced)
+        return balanced
 
     def champion_test(self, net) -> tuple[bool, dict[str, Any]]:
         """Damped task: 100,000 steps from the start state, then at least 200 of the 625 starts
