@@ -1,6 +1,6 @@
 """Network evaluation speed: the compiled fast path, the plain-Python reference and neat-python.
 
-    python benchmarks/runtime.py [--repeats 5]
+    python benchmarks/runtime.py [--repeats 5] [--only network|champions] [--champions URL]
 
 1. A 100,000-cycle episode of a 3-neuron recurrent network with 6 inputs, over one stand-in
    dynamics (a damped 6-d linear system driven by the network's output), on the fast path (episode
@@ -12,16 +12,27 @@
 4. Double-pole episodes (dpb-v) of the 3-neuron network with 200 random weight sets (short ones):
    the compiled scape beside the same episodes through gymnasium (`gym:dxnn/DoublePole-v0`, one
    Python call per step).
+5. The generalization test (625 starts x 1,000 steps) of the champions of 10 dpb-nv runs (seeds
+   1-10, the scape's defaults; evolved first, or read from --champions URL): the starts one after
+   another, as the test ran before, beside all of them stepped together (the scape's), per
+   champion. Target <= 40 ms. Both give the same score (checked).
+6. One episode (at most 100,000 steps from the start state) of each of those champions: the
+   scape's compiled episode (the generic network step over the compiled arrays) beside the same
+   network written out as a plain numba loop (generated from it: each neuron's sum one expression,
+   the weights literals), around the same physics functions. Target <= 1.3x. Both balance the
+   same number of steps (checked).
 Medians of --repeats runs, interleaved so every contestant sees the same machine load.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import tempfile
 import time
 
+import numba
 import numpy as np
 
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
@@ -29,6 +40,7 @@ from dxnn_db.jit import njit
 from dxnn_db.runtime.kernels import new_state, reset, step
 from dxnn_db.runtime.phenotype import compile_genotype
 from dxnn_db.runtime.reference import ReferenceNetwork
+from dxnn_db.sims.dpb.physics import control_step, failed, observe
 
 CYCLES = 100_000
 # The stand-in dynamics: x <- A x + b u, with A a damped rotation of each pair of coordinates.
@@ -200,7 +212,18 @@ def compile_from_database(repeats: int) -> tuple[float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--champion-runs", type=int, default=10, help="dpb-nv runs (5, 6)")
+    parser.add_argument(
+        "--champions", metavar="URL", help="a database holding dpb-nv runs (else evolved here)"
+    )
+    parser.add_argument("--only", choices=["network", "champions"], help="sections 1-4 or 5-6")
     args = parser.parse_args()
+    if args.only != "network":
+        champions = dpb_champions(args.champions, args.champion_runs)
+        generalization_section(champions, args.repeats)
+        episode_section(champions, args.repeats, 100_000)
+    if args.only == "champions":
+        return
     genotype = three_neuron_genotype()
     net = compile_genotype(genotype).net
     state = new_state(net)
@@ -273,6 +296,223 @@ def gym_path(repeats: int) -> tuple[float, float, int]:
             times[name].append(time.perf_counter() - started)
     seconds = {name: statistics.median(values) for name, values in times.items()}
     return seconds["native"], seconds["gym"], steps
+
+
+# ---- 5 and 6: evolved dpb-nv champions -----------------------------------------------------------
+
+
+def dpb_champions(url: str | None, runs: int) -> list[tuple[str, object]]:
+    """(name, compiled net) of the champions of `runs` dpb-nv runs (seeds 1..runs, the scape's
+    defaults): evolved here into a scratch database unless `url` holds them already."""
+    from sqlalchemy import select
+
+    from dxnn_db.config import resolve
+    from dxnn_db.evolution import experiments
+    from dxnn_db.models import Agent, Population
+    from dxnn_db.models.convert import load_genotype
+    from dxnn_db.store import open_store
+
+    store = open_store(url or f"sqlite:///{tempfile.mkdtemp()}/champions.sqlite")
+    batch = experiments.Batch("dpb-nv", resolve("dpb-nv"), tuple(range(1, runs + 1)))
+    if url is None:
+        experiments.run(store, batch, 1)
+    champions = []
+    with store.read() as session:
+        for population in session.scalars(
+            select(Population).where(Population.scape == "dpb-nv").order_by(Population.id)
+        ):
+            if population.champion_serial is None:
+                continue
+            agent = session.scalar(
+                select(Agent).where(
+                    Agent.population_id == population.id,
+                    Agent.serial == population.champion_serial,
+                )
+            )
+            genotype = load_genotype(session, agent.id)
+            net = compile_genotype(genotype, population.config["weight_clamp"]).net
+            champions.append((population.name, net))
+    store.dispose()
+    return champions[:runs]
+
+
+@njit
+def balance_as_before(net, buf, w, p, state, velocities, max_steps):
+    """The scape's episode as it was before the generalization test was batched (with numba's
+    reference counting, its arrays made per episode)."""
+    reset(net, buf, w)
+    x = np.zeros(6 if velocities else 3)
+    out = np.zeros(net.out_src.shape[0])
+    for t in range(max_steps):
+        observe(state, velocities, x)
+        step(net, buf, w, x, out)
+        control_step(state, 10.0 * out[0], p)
+        if failed(state):
+            return t
+    return max_steps
+
+
+@njit
+def one_start_at_a_time(net, buf, w, p, starts, velocities, steps):
+    """The generalization test as it was: each start's episode after the other's."""
+    passed = 0
+    for i in range(starts.shape[0]):
+        if balance_as_before(net, buf, w, p, starts[i].copy(), velocities, steps) >= steps:
+            passed += 1
+    return passed
+
+
+def generalization_section(champions, repeats: int) -> None:
+    """5. The champion's 625-start score: one start after another against all stepped together."""
+    from dxnn_db.sims import make_scape
+    from dxnn_db.sims.dpb.physics import generalization_starts
+
+    scape = make_scape("dpb-nv")
+    starts = generalization_starts()
+    times: dict[str, list[list[float]]] = {"old": [], "new": []}
+    scores = []
+    for _, net in champions:
+        state = new_state(net)
+        old = one_start_at_a_time(net, state.buf, state.w, scape.p, starts, False, 1_000)
+        new = scape.generalization(net)
+        assert old == new, "the batched score differs from the one-at-a-time count"
+        scores.append(new)
+        times["old"].append([])
+        times["new"].append([])
+    for _ in range(repeats):
+        for k, (_, net) in enumerate(champions):
+            state = new_state(net)
+            started = time.perf_counter()
+            one_start_at_a_time(net, state.buf, state.w, scape.p, starts, False, 1_000)
+            times["old"][k].append(time.perf_counter() - started)
+            started = time.perf_counter()
+            scape.generalization(net)
+            times["new"][k].append(time.perf_counter() - started)
+    print(
+        f"5. generalization test of {len(champions)} dpb-nv champions, 625 starts x 1,000 steps "
+        f"(ms per champion, median of {repeats})"
+    )
+    print(
+        f"   {'champion':<28}{'neurons':>8}{'score':>7}{'one by one':>12}{'together':>10}{'x':>7}"
+    )
+    for (name, net), score, old, new in zip(
+        champions, scores, times["old"], times["new"], strict=True
+    ):
+        old_ms, new_ms = 1000 * statistics.median(old), 1000 * statistics.median(new)
+        print(
+            f"   {name:<28}{net.n_neurons:>8}{score:>7}{old_ms:>12.1f}{new_ms:>10.1f}"
+            f"{old_ms / new_ms:>6.2f}x"
+        )
+    old_all = statistics.median(1000 * statistics.median(t) for t in times["old"])
+    new_all = statistics.median(1000 * statistics.median(t) for t in times["new"])
+    verdict = "ok" if new_all <= 40 else "MISSED"
+    print(
+        f"   {'median over champions':<43}{old_all:>12.1f}{new_all:>10.1f}"
+        f"{old_all / new_all:>6.2f}x  target <= 40 ms {verdict}"
+    )
+
+
+def hand_written_episode(net, velocities: bool):
+    """The same network written out as a plain numba loop (what one writes by hand for one fixed
+    network: each neuron's sum one expression, its weights literals, no arrays for the network),
+    around the same physics. Generated from `net`; non-plastic networks only."""
+    from dxnn_db.runtime.activations import ACTIVATIONS
+
+    functions = {entry.code: entry for entry in ACTIVATIONS.entries()}
+    n_in, n = net.n_inputs, net.n_neurons
+    lines = [
+        "def episode(p, state, max_steps):",
+        f"    observation = np.zeros({6 if velocities else 3})",
+        *[f"    o{j} = 0.0" for j in range(n)],
+        "    for t in range(max_steps):",
+        f"        observe(state, {velocities}, observation)",
+        *[f"        x{i} = observation[{i}]" for i in range(n_in)],
+        *[f"        q{j} = o{j}" for j in range(n)],
+    ]
+
+    def read(source: int) -> str:
+        if source < n_in:
+            return f"x{source}"
+        if source < n_in + n:
+            return f"o{source - n_in}"
+        return f"q{source - n_in - n}"
+
+    for j in range(n):
+        terms = [
+            f"{net.params[e]!r} * {read(net.edge_src[e])}"
+            for e in range(net.edge_ptr[j], net.edge_ptr[j + 1])
+        ]
+        if net.bias[j] >= 0:
+            terms.append(repr(net.params[net.bias[j]]))
+        total = " + ".join(terms) or "0.0"
+        tag = functions[int(net.act[j])].tag
+        function = "math.tanh" if tag == "tanh" else f"activation_{tag}"
+        lines.append(f"        o{j} = min(max({function}({total}), -1.0), 1.0)")
+    source = net.out_src[0]
+    force = "0.0" if source < 0 else read(source)
+    lines += [
+        f"        control_step(state, 10.0 * {force}, p)",
+        "        if failed(state):",
+        "            return t",
+        "    return max_steps",
+    ]
+    from dxnn_db.sims.dpb.physics import control_step, failed, observe
+
+    namespace = {
+        "np": np,
+        "math": math,
+        "observe": observe,
+        "control_step": control_step,
+        "failed": failed,
+        **{f"activation_{entry.tag}": entry.function for entry in functions.values()},
+    }
+    exec("\n".join(lines), namespace)  # noqa: S102 - our own generated source
+    return numba.njit(namespace["episode"])
+
+
+def episode_section(champions, repeats: int, steps: int) -> None:
+    """6. One episode from the standard start: the scape's compiled episode (the generic network
+    step) against the same network written out by hand, same physics."""
+    from dxnn_db.sims import make_scape
+    from dxnn_db.sims.dpb.physics import START_STATE
+
+    scape = make_scape("dpb-nv")
+    rows = []
+    for name, net in champions:
+        if net.plastic:
+            continue
+        hand = hand_written_episode(net, False)
+        ours = scape.episode(net, steps)
+        theirs = hand(scape.p, START_STATE.copy(), steps)
+        assert ours == theirs, f"{name}: the hand-written loop balances {theirs}, ours {ours}"
+        rows.append((name, net, hand, ours))
+    times = {name: ([], []) for name, *_ in rows}
+    for _ in range(repeats):
+        for name, net, hand, _ in rows:
+            started = time.perf_counter()
+            scape.episode(net, steps)
+            times[name][0].append(time.perf_counter() - started)
+            started = time.perf_counter()
+            hand(scape.p, START_STATE.copy(), steps)
+            times[name][1].append(time.perf_counter() - started)
+    print(
+        f"6. one dpb-nv episode of at most {steps:,} steps from the start state, "
+        f"{len(rows)} champions (ns per step, median of {repeats})"
+    )
+    print(
+        f"   {'champion':<28}{'neurons':>8}{'steps':>9}{'compiled':>10}{'by hand':>9}{'ratio':>8}"
+    )
+    ratios = []
+    for name, net, _, balanced in rows:
+        ours, theirs = (1e9 * statistics.median(t) / max(balanced, 1) for t in times[name])
+        ratios.append(ours / theirs)
+        print(
+            f"   {name:<28}{net.n_neurons:>8}{balanced:>9,}{ours:>10.0f}{theirs:>9.0f}"
+            f"{ours / theirs:>7.2f}x"
+        )
+    ratio = statistics.median(ratios)
+    verdict = "ok" if ratio <= 1.3 else "MISSED"
+    print(f"   {'median ratio':<64}{ratio:>7.2f}x  target <= 1.3x {verdict}")
 
 
 if __name__ == "__main__":

@@ -93,6 +93,8 @@ def test_double_pole_through_gymnasium_equals_the_native_episode():
             True,
             100_000,
             np.zeros(0),
+            np.zeros(6),
+            np.zeros(1),
         )
         assert steps < 1_000  # random weights fail early: both paths give the same count
         assert gym_scape.evaluate(net, 1).fitness == native.evaluate(net, 1).fitness == steps

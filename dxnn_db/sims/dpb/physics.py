@@ -224,10 +224,8 @@ RK_SCRATCH = 27
 @njit
 def _sines(m, t1, t2, s1, c1, s2, c2):
     for i in range(m):
-        s1[i] = math.sin(t1[i])
-        c1[i] = math.cos(t1[i])
-        s2[i] = math.sin(t2[i])
-        c2[i] = math.cos(t2[i])
+        a, b = t1[i], t2[i]  # read once, so the compiler can pair each sine with its cosine
+        s1[i], c1[i], s2[i], c2[i] = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
 
 
 @njit

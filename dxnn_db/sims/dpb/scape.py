@@ -39,12 +39,18 @@ FORCE = 10.0
 NEED_GROUP = 125  # starts stepped together while the champion test's question is open
 
 
-@njit
-def balance(net, buf, w, p, state, velocities, max_steps, wiggles):
-    """Steps balanced from `state` (advanced in place); fills the wiggle ring buffer if given."""
+# The hot loops allocate nothing and run without numba's reference counting (as the network
+# kernels, runtime/kernels.py): with it, every call into the physics and the network step counted
+# references to each array passed, which cost as much as the network itself (benchmarks/runtime.py
+# section 6 measured the episode 1.5-1.9x a hand-written loop of the same network with it).
+_NO_REFCOUNTS = {"_nrt": False}
+
+
+@njit(**_NO_REFCOUNTS)
+def balance(net, buf, w, p, state, velocities, max_steps, wiggles, x, out):
+    """Steps balanced from `state` (advanced in place); fills the wiggle ring buffer if given.
+    `x` (6 or 3) and `out` (the net's outputs) are the observation's and the actions' arrays."""
     reset(net, buf, w)
-    x = np.zeros(6 if velocities else 3)
-    out = np.zeros(net.out_src.shape[0])
     for t in range(max_steps):
         observe(state, velocities, x)
         step(net, buf, w, x, out)
@@ -56,31 +62,13 @@ def balance(net, buf, w, p, state, velocities, max_steps, wiggles):
     return max_steps
 
 
-@njit
-def balanced_together(net, p, starts, velocities, max_steps, balanced):
-    """Steps balanced (at most `max_steps`) from every row of `starts`, written into `balanced`:
-    the episodes of `balance` (network reset before each), all stepped together. The states
-    still balancing are the first m columns of every array; a state that fails swaps places with
-    the last one still balancing. Each state's arithmetic is exactly that of `balance`."""
-    count = starts.shape[0]
-    states = np.empty((6, count))
-    for i in range(count):
-        for k in range(6):
-            states[k, i] = starts[i, k]
-    buf = np.empty((net.n_inputs + 3 * net.n_neurons, count))
-    w = np.empty((net.edge_src.shape[0], count))
-    reset_many(net, buf, w, count)
-    x = np.empty((net.n_inputs, count))
-    out = np.empty((net.out_src.shape[0], count))
-    force = np.empty(count)
-    scratch = np.empty((2, count))
-    rk_scratch = np.empty((RK_SCRATCH, count))
-    state = np.empty(6)
-    observation = np.zeros(6 if velocities else 3)
-    row = np.arange(count)  # which start each column holds
-    for i in range(count):
-        balanced[i] = max_steps
-    m = count
+@njit(**_NO_REFCOUNTS)
+def _step_together(
+    net, p, velocities, max_steps, balanced, states, buf, w, x, out, force, scratch, rk, row, one
+):
+    """See `balanced_together`; every array given (`one`: (2, 6), a state and an observation)."""
+    m = states.shape[1]
+    state, observation = one[0], one[1]
     for t in range(max_steps):
         if m == 0:
             break
@@ -93,7 +81,7 @@ def balanced_together(net, p, starts, velocities, max_steps, balanced):
         step_many(net, buf, w, m, x, out, scratch)
         for c in range(m):
             force[c] = FORCE * out[0, c]
-        control_steps(states, m, force, p, rk_scratch)
+        control_steps(states, m, force, p, rk)
         c = 0
         while c < m:
             for k in range(6):
@@ -110,6 +98,40 @@ def balanced_together(net, p, starts, velocities, max_steps, balanced):
                 buf[i, c] = buf[i, m]
             for e in range(w.shape[0]):
                 w[e, c] = w[e, m]
+
+
+@njit
+def balanced_together(net, p, starts, velocities, max_steps, balanced):
+    """Steps balanced (at most `max_steps`) from every row of `starts`, written into `balanced`:
+    the episodes of `balance` (network reset before each), all stepped together. The states
+    still balancing are the first m columns of every array; a state that fails swaps places with
+    the last one still balancing. Each state's arithmetic is exactly that of `balance`."""
+    count = starts.shape[0]
+    states = np.empty((6, count))
+    for i in range(count):
+        for k in range(6):
+            states[k, i] = starts[i, k]
+        balanced[i] = max_steps
+    buf = np.empty((net.n_inputs + 3 * net.n_neurons, count))
+    w = np.empty((net.edge_src.shape[0], count))
+    reset_many(net, buf, w, count)
+    _step_together(
+        net,
+        p,
+        velocities,
+        max_steps,
+        balanced,
+        states,
+        buf,
+        w,
+        np.empty((net.n_inputs, count)),
+        np.empty((net.out_src.shape[0], count)),
+        np.empty(count),
+        np.empty((2, count)),
+        np.empty((RK_SCRATCH, count)),
+        np.arange(count),  # which start each column holds
+        np.zeros((2, 6)),
+    )
 
 
 @njit
@@ -163,6 +185,8 @@ class DoublePole(Scape):
                 self.velocities,
                 max_steps,
                 np.zeros(0) if wiggles is None else wiggles,
+                np.zeros(6 if self.velocities else 3),
+                np.zeros(net.n_outputs),
             )
         )
 
