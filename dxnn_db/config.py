@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import importlib
 import math
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
@@ -19,6 +18,7 @@ from typing import Any
 
 from . import catalog
 from .errors import ConfigError
+from .optional import import_without_plotting
 from .sims.registry import ScapeSpec, scape_spec
 
 # Bounds that keep every value within the database's columns and the run within reason. Agent
@@ -257,7 +257,7 @@ def _check_value(key: str, value: Any, stored: bool = False) -> tuple[Any, str |
 def _strategy_problem(strategy: str) -> str | None:
     """Why a tuning strategy cannot run here, else None. The package it needs is imported, not
     only looked for: a run must not store a population its tuner then fails to import (a broken
-    install is found by the import, not by find_spec)."""
+    install is found by the import, not by find_spec); without its plotting (optional.py)."""
     if hint := catalog.missing_extra(strategy):
         return hint
     needs = catalog.TUNING_STRATEGIES.get(strategy)
@@ -265,7 +265,7 @@ def _strategy_problem(strategy: str) -> str | None:
         return None
     module, extra = needs
     try:
-        importlib.import_module(module)
+        import_without_plotting(module)
     except Exception as err:  # noqa: BLE001 - whatever a broken package raises, one line
         return (
             f"tuning = {strategy!r} needs the {module} package, which is installed but cannot "

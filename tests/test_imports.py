@@ -144,6 +144,51 @@ def test_light_commands_import_nothing_heavy(args, tmp_path):
     assert loaded == []
 
 
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["run", "dpb-v", "--set", "tuning=cmaes", "--max-generations", "1", "--seed", "3"],
+        ["bench", "dpb", "--task", "dpb-v", "--runs", "1", "--workers", "1", "--set",
+         "tuning=cmaes", "--set", "max_generations=1", "--format", "json"],
+    ],
+    ids=["run cmaes", "bench cmaes"],
+)  # fmt: skip
+def test_a_cmaes_run_never_imports_matplotlib_and_alembic_only_to_make_the_schema(args, tmp_path):
+    """Validating and tuning with pycma leave its plotting (matplotlib.pyplot) unimported; on a
+    database that exists, alembic is not imported either (it is, to create a new one)."""
+    url = f"sqlite:///{tmp_path / 'cmaes.sqlite'}"
+    made = subprocess.run(
+        [sys.executable, "-m", "dxnn_db", "db", "upgrade", "--db", url],
+        capture_output=True,
+        text=True,
+    )
+    assert made.returncode == 0, made.stderr
+    probe = subprocess.run(
+        [sys.executable, "-c", _PROBE, *args, "--db", url], capture_output=True, text=True
+    )
+    assert probe.returncode == 0, probe.stderr
+    report = json.loads(probe.stdout.strip().splitlines()[-1])
+    assert report["code"] == 0
+    modules = set(report["modules"])
+    assert "cma" in modules  # the run did tune with pycma
+    assert {"matplotlib", "alembic"} & modules == set()
+
+
+def test_the_package_imported_without_plotting_plots_when_asked():
+    """After pycma's import without matplotlib, matplotlib and pycma's plotting still import."""
+    code = (
+        "import sys; from dxnn_db.optional import import_without_plotting as load; "
+        "cma = load('cma'); assert 'matplotlib' not in sys.modules; "
+        "es = cma.CMAEvolutionStrategy([0.0, 0.0], 1.0, {'verbose': -9, 'seed': 1}); "
+        "es.optimize(lambda x: sum(v * v for v in x), iterations=3); "
+        "import matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot as plt; "
+        "print(plt.__name__)"
+    )
+    probe = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert probe.returncode == 0, probe.stderr
+    assert probe.stdout.strip() == "matplotlib.pyplot"
+
+
 # numpy's global random functions: calling one makes a run depend on process-wide state.
 _GLOBAL_RANDOM = {
     "seed", "rand", "randn", "randint", "random", "random_sample", "choice", "shuffle",
