@@ -4,13 +4,20 @@
 
 Each command runs `--repeats` times, interleaved with the others (the machine's noise falls on all
 of them alike); the table gives the median wall time and its ratio to an empty interpreter. The
-database holds `--populations` seed populations of xor (made once, before timing). Targets (issue
-9): `dxnn --version` <= 0.3 s and `dxnn list` on 50 populations <= 0.5 s.
+database holds `--populations` seed populations of xor (made once, before timing). Targets:
+`dxnn --version` <= 0.3 s (issue 9), `dxnn list` on 50 populations <= 0.3 s (issue 31).
+
+The last row is a short bench command's fixed cost: `dxnn bench dpb --task dpb-v --runs 1
+--set tuning=cmaes --set max_generations=1 --format json` on that (existing) database, a new seed
+each time, its wall minus the batch's own wall as the command reports it (`wall_seconds`: the
+population made and its run). What is left is the interpreter, the imports, the configuration's
+validation, opening the store and the report. Target (issue 31): <= 0.6 s above `python -c pass`.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import statistics
 import subprocess
@@ -19,7 +26,8 @@ import tempfile
 import time
 from pathlib import Path
 
-TARGETS = {"dxnn --version": 0.3, "dxnn list": 0.5}
+TARGETS = {"dxnn --version": 0.3, "dxnn list": 0.3}
+BENCH_ABOVE_PYTHON = 0.6
 
 
 def main() -> None:
@@ -47,24 +55,37 @@ def main() -> None:
         "dxnn status p0": [*command, "status", "p0", "--db", url],
     }
     times: dict[str, list[float]] = {name: [] for name in cases}
-    for _ in range(args.repeats):
+    bench = "bench outside its run"
+    times[bench] = []
+    for repeat in range(args.repeats):
         for name, argv in cases.items():
             started = time.perf_counter()
             subprocess.run(argv, check=True, capture_output=True)
             times[name].append(time.perf_counter() - started)
+        argv = [
+            *command, "bench", "dpb", "--task", "dpb-v", "--runs", "1", "--workers", "1",
+            "--seed", str(1000 + repeat), "--set", "tuning=cmaes", "--set", "max_generations=1",
+            "--format", "json", "--db", url,
+        ]  # fmt: skip
+        started = time.perf_counter()
+        done = subprocess.run(argv, check=True, capture_output=True, text=True)
+        wall = time.perf_counter() - started
+        times[bench].append(wall - json.loads(done.stdout)["wall_seconds"])
     base = statistics.median(times["python -c pass"])
     print(
         f"start-up, median of {args.repeats} interleaved runs, {args.populations} populations, "
         f"command {' '.join(command)}"
     )
-    print(f"{'command':<18}{'median s':>10}{'min s':>8}{'x python':>10}{'target s':>10}")
+    print(f"{'command':<22}{'median s':>10}{'min s':>8}{'x python':>10}{'target s':>10}")
     for name, values in times.items():
         target = TARGETS.get(name)
+        if name == bench:
+            target = base + BENCH_ABOVE_PYTHON
         median = statistics.median(values)
         verdict = "" if target is None else (" ok" if median <= target else " MISSED")
         print(
-            f"{name:<18}{median:>10.3f}{min(values):>8.3f}{median / base:>10.1f}"
-            f"{'' if target is None else f'{target:.1f}':>10}{verdict}"
+            f"{name:<22}{median:>10.3f}{min(values):>8.3f}{median / base:>10.1f}"
+            f"{'' if target is None else f'{target:.2f}':>10}{verdict}"
         )
 
 

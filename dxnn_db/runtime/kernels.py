@@ -162,7 +162,6 @@ class State(NamedTuple):
 
 
 def new_state(net: Net) -> State:
-    """Fresh working arrays for `net`, already reset."""
-    state = State(np.zeros(net.buffer_length), np.empty(net.n_edges))
-    reset(net, state.buf, state.w)
-    return state
+    """Fresh working arrays for `net`, already reset (as `reset` leaves them; made here with
+    numpy, so that a process needing only the episode kernels never loads `reset` on its own)."""
+    return State(np.zeros(net.buffer_length), net.params[: net.n_edges].copy())
