@@ -22,13 +22,27 @@ runs interleaved so that the machine's noise falls on both sides alike; medians 
 4. postgres (with --postgres): the same dpb-nv runs on PostgreSQL and on SQLite, one worker, one
    run at a time on each in turn (which goes first alternates). Target <= 1.3x.
 5. list: `dxnn list` on a database of 500 populations, in process. Target <= 0.5 s.
+6. commands: what a user pays, against an independent peer written as a pycma user would
+   (benchmarks/cmaes_user.py: its own physics and fixed network in plain numba, pycma, no
+   dxnn_db import), on seeds 5001 on (no setting was chosen on them), --rounds interleaved rounds
+   (which side goes first alternates), medians. Each side computes the solution's 625-start
+   generalization score as its command does (DXNN: the champion's, at the run's end). Rows:
+   `dxnn bench dpb --task dpb-v --runs N --workers 1` with the cmaes settings against
+   `python benchmarks/cmaes_user.py --task dpb-v --runs N`, whole processes (interpreter, imports,
+   numba's cache, a new SQLite database on our side), target <= 2x; dpb-nv with the best setting
+   of docs/benchmarks.md against the peer's dpb-nv, target <= 2x; beside each, the same runs in
+   this process (`dxnn_db.evolve` one run after another, a new database; the peer's `solve`),
+   after one untimed run of each to load the compiled code.
 """
 
 from __future__ import annotations
 
 import argparse
 import io
+import json
+import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -39,6 +53,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import cmaes_user  # noqa: E402 - benchmarks/cmaes_user.py (the independent peer)
 import distributed  # noqa: E402 - benchmarks/distributed.py (the machine's ceiling)
 import peers  # noqa: E402 - benchmarks/peers.py
 import xor as xor_bench  # noqa: E402 - benchmarks/xor.py
@@ -306,12 +321,127 @@ def list_section(populations: int = 500) -> None:
     _row("wall", median, 0.5, "s", "<= 0.5 s", median <= 0.5)
 
 
+# ---- 6. whole commands against an independent peer ---------------------------------------------
+# Seeds 5001 on: no setting of this project was chosen on them (docs/benchmarks.md: seeds 1-150,
+# 1001-1100 chose settings; 2001-2100 were held out and reported).
+COMMAND_SEED = 5001
+DPB_V_CMAES = {
+    "tuning": "cmaes",
+    "population_size": 2,
+    "base_max_mistakes": 100,
+    "cmaes_sigma": 2.0,
+    "cmaes_popsize": 6,
+}
+DPB_NV_BEST = {  # docs/benchmarks.md, second pass: restart + DXNN2's perturbation
+    "base_max_mistakes": 5,
+    "stall_generations": 5,
+    "stall_gain": 0.05,
+    "perturbation": "dxnn2",
+}
+COMMAND_CASES = {"dpb-v": DPB_V_CMAES, "dpb-nv": DPB_NV_BEST}
+
+
+def _sets(settings: dict) -> list[str]:
+    return [part for key, value in settings.items() for part in ("--set", f"{key}={value}")]
+
+
+def _timed_command(argv: list[str]) -> tuple[float, dict]:
+    started = time.perf_counter()
+    done = subprocess.run(argv, check=True, capture_output=True, text=True)
+    return time.perf_counter() - started, json.loads(done.stdout)
+
+
+def _dxnn_command(task: str, runs: int) -> list[str]:
+    dxnn = shutil.which("dxnn")
+    command = [dxnn] if dxnn else [sys.executable, "-m", "dxnn_db"]
+    return [
+        *command, "bench", "dpb", "--task", task, "--runs", str(runs), "--workers", "1",
+        "--seed", str(COMMAND_SEED), *_sets(COMMAND_CASES[task]), "--format", "json",
+        "--db", _scratch(),
+    ]  # fmt: skip
+
+
+def _peer_command(task: str, runs: int) -> list[str]:
+    return [
+        sys.executable, str(HERE / "cmaes_user.py"), "--task", task, "--runs", str(runs),
+        "--seed", str(COMMAND_SEED), "--format", "json",
+    ]  # fmt: skip
+
+
+def _evolve_in_process(task: str, runs: int) -> tuple[float, list[int]]:
+    import dxnn_db
+
+    db = _scratch()
+    started = time.perf_counter()
+    evaluations = [
+        dxnn_db.evolve(task, db=db, seed=seed, **COMMAND_CASES[task]).evaluations
+        for seed in range(COMMAND_SEED, COMMAND_SEED + runs)
+    ]
+    return time.perf_counter() - started, evaluations
+
+
+def _peer_in_process(task: str, runs: int) -> tuple[float, list[int]]:
+    started = time.perf_counter()
+    evaluations = [
+        cmaes_user.solve(task, seed)["evaluations"]
+        for seed in range(COMMAND_SEED, COMMAND_SEED + runs)
+    ]
+    return time.perf_counter() - started, evaluations
+
+
+def commands_section(runs: int, rounds: int) -> None:
+    """Whole commands as a user types them, and the same runs in process, against the peer."""
+    # Untimed: compile the peer's numba functions into its cache once, as a user's first run.
+    subprocess.run(_peer_command("dpb-nv", 1), check=True, capture_output=True)
+    _peer_in_process("dpb-v", 1)
+    _evolve_in_process("dpb-v", 1)
+    for task in COMMAND_CASES:
+        walls: dict[str, list[float]] = {"ours": [], "peer": [], "ours in": [], "peer in": []}
+        counts: dict[str, list[int]] = {"ours": [], "peer": []}
+        for r in range(rounds):  # which side goes first alternates
+            for side in ("ours", "peer") if r % 2 == 0 else ("peer", "ours"):
+                if side == "ours":
+                    wall, report = _timed_command(_dxnn_command(task, runs))
+                    evaluations = [run["evaluations"] for run in report["runs"] if run["solved"]]
+                    wall_in, _ = _evolve_in_process(task, runs)
+                else:
+                    wall, report = _timed_command(_peer_command(task, runs))
+                    evaluations = [run["evaluations"] for run in report["runs"] if run["solved"]]
+                    wall_in, _ = _peer_in_process(task, runs)
+                walls[side].append(wall)
+                walls[f"{side} in"].append(wall_in)
+                if r == 0:
+                    counts[side] = evaluations
+        settings = " ".join(f"{k}={v}" for k, v in COMMAND_CASES[task].items())
+        _header(
+            f"6. {task}, {runs} runs (seeds {COMMAND_SEED}-{COMMAND_SEED + runs - 1}), "
+            f"median of {rounds} interleaved rounds; ours: {settings}",
+            "DXNN",
+            "peer",
+        )
+        us, them = statistics.median(walls["ours"]), statistics.median(walls["peer"])
+        _row("whole command wall", us, them, "s", "<= 2x", us <= 2 * them)
+        us_in, them_in = statistics.median(walls["ours in"]), statistics.median(walls["peer in"])
+        _row("  the same runs in process (evolve / solve)", us_in, them_in, "s")
+        _row("  runs solved", len(counts["ours"]), len(counts["peer"]))
+        _row(
+            "  evaluations per solved run (median)",
+            statistics.median(counts["ours"]) if counts["ours"] else float("nan"),
+            statistics.median(counts["peer"]) if counts["peer"] else float("nan"),
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=30)
+    parser.add_argument("--command-runs", type=int, default=10, help="runs per command (6)")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (6)")
     parser.add_argument("--postgres", help="an account that may CREATE DATABASE")
     parser.add_argument(
-        "--skip", nargs="*", default=[], choices=["xor", "dpb", "workers", "postgres", "list"]
+        "--skip",
+        nargs="*",
+        default=[],
+        choices=["xor", "dpb", "workers", "postgres", "list", "commands"],
     )
     args = parser.parse_args()
     print(f"loop overhead, {args.runs} runs per row; ratios are ours / theirs")
@@ -325,6 +455,8 @@ def main() -> None:
         postgres_section(args.runs, args.postgres)
     if "list" not in args.skip:
         list_section()
+    if "commands" not in args.skip:
+        commands_section(args.command_runs, args.rounds)
 
 
 if __name__ == "__main__":
