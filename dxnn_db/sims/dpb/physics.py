@@ -96,7 +96,10 @@ def _accelerations(
     )
 
 
-@njit
+# error_model="numpy": a division here never raises (its divisors are masses and lengths, and
+# 1 + positive terms), so it needs no zero check, and without one the loop over many states in
+# `_stage` compiles to vector instructions; the quotients are the same IEEE divisions.
+@njit(error_model="numpy")
 def _accelerations_at(
     xd: float,
     t1d: float,
@@ -228,7 +231,7 @@ def _sines(m, t1, t2, s1, c1, s2, c2):
         s1[i], c1[i], s2[i], c2[i] = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
 
 
-@njit
+@njit(error_model="numpy")
 def _stage(m, xd, t1d, t2d, s1, c1, s2, c2, force, p, a, b, c):
     for i in range(m):
         a[i], b[i], c[i] = _accelerations_at(
