@@ -25,6 +25,7 @@ FLOORS: list[tuple[str, tuple[str, ...]]] = [
     ("leaves", (
         "dxnn_db", "dxnn_db.errors", "dxnn_db.rng", "dxnn_db.catalog", "dxnn_db.jit",
         "dxnn_db.genotype", "dxnn_db.portable", "dxnn_db.records", "dxnn_db.events",
+        "dxnn_db.optional",
         "dxnn_db.sims.ports",
     )),
     # the hot loop: below the store, so it cannot know the database (DESIGN.md)

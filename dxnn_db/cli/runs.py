@@ -51,9 +51,7 @@ class _Progress:
 
             # Transient: the live table is replaced at the end by the whole table, printed once
             # (a live view taller than the terminal cannot be redrawn in place).
-            self.live = Live(
-                self._table(), console=console(), refresh_per_second=4, transient=True
-            )
+            self.live = Live(self._table(), console=console(), refresh_per_second=4, transient=True)
             self.live.__enter__()
         return self
 

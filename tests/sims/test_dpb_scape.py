@@ -211,7 +211,7 @@ def test_evolved_champions_generalize_exactly_as_one_start_at_a_time(sqlite_stor
             create_population(
                 session, name=name, scape="dpb-nv", config=resolve("dpb-nv"), seed=seed
             )
-        assert Driver(sqlite_store, name).run().outcome == "solved"
+        assert GenerationalDriver(sqlite_store, name).run().outcome == "solved"
         with sqlite_store.read() as session:
             population = session.scalar(select(Population).where(Population.name == name))
             champion = session.scalar(

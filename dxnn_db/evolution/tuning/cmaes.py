@@ -25,6 +25,7 @@ import numpy as np
 
 from ... import catalog
 from ...errors import UserError
+from ...optional import import_without_plotting
 from . import strategy
 from .problem import TuningProblem
 from .tuner import Tuner, encode
@@ -36,8 +37,8 @@ class CmaEs(Tuner):
 
     def __init__(self, problem: TuningProblem, rng: np.random.Generator) -> None:
         super().__init__(problem, rng)
-        try:
-            import cma
+        try:  # helper processes skip the configuration's check: pycma without its plotting here too
+            cma = import_without_plotting("cma")
         except ImportError as err:  # configuration checks this first (config.py); a last guard
             raise UserError(
                 catalog.missing_extra("cmaes") or f"the cma package cannot be imported: {err}"
