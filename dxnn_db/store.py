@@ -35,7 +35,7 @@ ENV_VAR = "DXNN_DB"
 VERSION_TABLE = "dxnn_alembic_version"
 # The newest migration in migrations/versions (tests/store/test_migrations.py checks it), so that
 # opening a current database needs no Alembic.
-SCHEMA_HEAD = "0007"
+SCHEMA_HEAD = "0008"
 CONNECT_TIMEOUT_S = 5
 PING_AFTER_IDLE_S = 1.0  # a pooled connection idle this long is tested before use
 SQLITE_BUSY_TIMEOUT_MS = 60_000
@@ -436,7 +436,15 @@ class Store:
                     "written by a newer dxnn_db; upgrade dxnn_db instead"
                 )
             self._upgrade(connection, revision)
-            return before, current_revision(connection)
+            after = current_revision(connection)
+            if self.backend == "postgresql" and after == SCHEMA_HEAD:
+                # A database an ordinary role made lacks `dxnn sql`'s reader (migration 0008):
+                # a superuser's upgrade adds it, even at head.
+                from .analysis import reader
+
+                if not reader.installed(connection):
+                    reader.install(connection)
+            return before, after
 
     def downgrade(self, revision: str) -> tuple[str | None, str | None]:
         from alembic import command

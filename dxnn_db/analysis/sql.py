@@ -1,17 +1,20 @@
-"""Read-only SQL on a dxnn database (`dxnn sql`): one statement, never a write, never a new file.
+"""Read-only SQL on a dxnn database (`dxnn sql`): one query, no effect anywhere, never a new file.
 
-Layers, so that no single mistake lets a statement write:
+Layers, so that no single mistake lets a statement write or act outside the database:
 
 - SQLite: the file is opened through a `file:…?mode=ro` URI (SQLite itself refuses every write;
   `immutable=1` on a read-only filesystem, store.read_only_connection),
   with `PRAGMA query_only = ON`, and an authorizer that allows only reading: ATTACH (which would
   create a file, as would VACUUM INTO), transaction control and pragmas that set something are
   refused before they run. A missing file is an error, not a new empty database.
-- PostgreSQL: the session defaults to read-only transactions and the statement runs inside
-  `SET TRANSACTION READ ONLY`; it is sent as a prepared statement, which cannot hold a second
-  command, so `COMMIT; DELETE …` cannot step out of the read-only transaction.
+- PostgreSQL: a read-only transaction, always rolled back, in which the statement runs as the
+  role `dxnn_reader` (migration 0008) through its function `dxnn_sql_rows`: that role holds only
+  SELECT on dxnn's tables, the server runs the function's statement read-only (a query, nothing
+  else) and forbids it to become the caller again. Its columns are first described (parsed, not
+  run) so that the function's rows can be typed as the statement's own. docs/queries.md says
+  exactly what this allows.
 
-Both run exactly one statement. A refused write and an SQL error are UserErrors (one line).
+Both run exactly one statement. A refused statement and an SQL error are UserErrors (one line).
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from sqlalchemy.pool import NullPool
 
 from ..errors import UserError
 from ..store import SCHEMA_HEAD, current_revision, parse_url, read_only_connection, resolve_url
+from . import reader
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
 # Pragmas that read something about a named table or index (their argument is a name).
@@ -52,6 +56,17 @@ _READING_ACTIONS = {
 # holds more than one command.
 _WRITE_REFUSALS = ("readonly database", "not authorized", "authorization denied", "read-only")
 _SECOND_STATEMENT = ("one statement at a time", "multiple commands")
+# PostgreSQL's refusals of what the role and the function do not allow (migration 0008).
+_READER_REFUSALS = (
+    "is not allowed in a non-volatile function",  # not a plain query (DELETE … RETURNING, EXPLAIN)
+    "does not return tuples",  # COPY, CHECKPOINT, SET …
+    "permission denied",  # a function or table dxnn_reader may not use
+    "must be a superuser",
+    "must be superuser",
+    "must be a member of the role",
+    "within security-definer function",  # set_config('role', …)
+)
+READER_DOCS = 'docs/queries.md, "What dxnn sql may do on PostgreSQL"'
 
 
 @dataclass(frozen=True)
@@ -134,13 +149,18 @@ def _first_line(error: BaseException) -> str:
     return (str(error).strip().splitlines() or [type(error).__name__])[0]
 
 
-def _explain(error: BaseException) -> str:
+def _explain(error: BaseException | str) -> str:
     """One line: a refused statement, or an SQL error."""
-    detail = _first_line(error)
+    detail = error if isinstance(error, str) else _first_line(error)
     if any(marker in detail for marker in _SECOND_STATEMENT):
         return f"refused: dxnn sql runs one statement at a time ({detail})"
     if any(marker in detail for marker in _WRITE_REFUSALS):
         return f"refused: dxnn sql only reads; this statement would change something ({detail})"
+    if any(marker in detail for marker in _READER_REFUSALS):
+        return (
+            f"refused: dxnn sql runs one query as the read-only role {reader.ROLE}, and this "
+            f"statement would do more ({detail}); see {READER_DOCS}"
+        )
     return f"SQL error: {detail}"
 
 
@@ -160,15 +180,81 @@ def run_sql(url: str | None, statement: str) -> Result:
         try:
             if connection.dialect.name == "sqlite":
                 cursor.execute(statement)
-            else:  # prepared: one command only, and '%' is not a placeholder
-                cursor.execute(statement, prepare=True)
-            return _rows(cursor)
+                return _rows(cursor)
+            return _postgres_rows(connection, raw, cursor, statement)
         except Exception as err:  # the driver's own error classes (sqlite3, psycopg)
             if not _is_driver_error(err):
                 raise
             raise UserError(_explain(err)) from None
         finally:
             cursor.close()
+
+
+def _postgres_rows(connection: Connection, raw, cursor, statement: str) -> Result:
+    """The statement's rows, run as dxnn_reader inside a read-only transaction that is then
+    rolled back (so that even what a read-only transaction allows, a NOTIFY or a large object,
+    leaves nothing)."""
+    if not reader.installed(connection):
+        raise UserError(
+            f"dxnn sql on PostgreSQL runs statements as the read-only role {reader.ROLE}, which "
+            f"this database lacks (or which has more rights than reading): upgrade it as a "
+            f"superuser (`dxnn db upgrade`), or see {READER_DOCS}"
+        )
+    names, types = _describe(raw, cursor, statement)
+    if not names:
+        raise UserError(
+            f"refused: dxnn sql runs one query (SELECT, WITH …, VALUES, TABLE) as the read-only "
+            f"role {reader.ROLE}; this statement returns no rows: it would change something or "
+            f"act outside the database; see {READER_DOCS}"
+        )
+    for name, kind in zip(names, types, strict=True):
+        if kind == "void":  # the function's rows cannot hold a column of no type
+            raise UserError(
+                f"SQL error: column {name!r} is of type void (a function that returns nothing): "
+                f"select it cast, e.g. {name}(…)::text"
+            )
+    columns = ", ".join(f"c{i} {kind}" for i, kind in enumerate(types))
+    # The statement is a parameter of the function, never part of this query's text.
+    cursor.execute(
+        f"SELECT * FROM {reader.FUNCTION}(%s) AS r({columns})", (statement,), prepare=False
+    )
+    rows = [tuple(r) for r in cursor]
+    raw.rollback()
+    return Result(names, rows)
+
+
+def _describe(raw, cursor, statement: str) -> tuple[list[str], list[str]]:
+    """The statement's column names and SQL types, from the server's parse of it (nothing is
+    run: the protocol's Parse and Describe; a prepared statement holds one command only)."""
+    pgconn = raw.pgconn
+    encoding = raw.info.encoding
+    from psycopg import pq
+
+    result = pgconn.prepare(b"", statement.encode(encoding))
+    if result.status != pq.ExecStatus.COMMAND_OK:
+        raise UserError(_explain(_message(result, encoding)))
+    result = pgconn.describe_prepared(b"")
+    if result.status != pq.ExecStatus.COMMAND_OK:
+        raise UserError(_explain(_message(result, encoding)))
+    names = [result.fname(i).decode(encoding) for i in range(result.nfields)]
+    if not names:
+        return [], []
+    cursor.execute(
+        "SELECT format_type(t.oid, t.mod) FROM unnest(%s::oid[], %s::int[]) WITH ORDINALITY "
+        "AS t(oid, mod, n) ORDER BY t.n",
+        (
+            [result.ftype(i) for i in range(result.nfields)],
+            [result.fmod(i) for i in range(result.nfields)],
+        ),
+        prepare=False,
+    )
+    return names, [row[0] for row in cursor]
+
+
+def _message(result, encoding: str) -> str:
+    text_ = (result.error_message or b"").decode(encoding, "replace")
+    detail = (text_.strip().splitlines() or ["the server refused the statement"])[0]
+    return detail.removeprefix("ERROR:").strip()
 
 
 def _is_driver_error(err: Exception) -> bool:

@@ -63,7 +63,7 @@ def test_the_queue_schema_is_its_own_and_installed_once(postgres_url):
     # Run again over an installed schema (as after a hand-made install): skipped, not failed.
     with store.engine.begin() as connection:
         connection.execute(text(f"UPDATE {VERSION_TABLE} SET version_num = '0006'"))
-    assert store.upgrade() == ("0006", "0007")
+    assert store.upgrade("0007") == ("0006", "0007")
     # Down, the schema goes with its rows; up, it is back.
     store.downgrade("0006")
     assert not inspect(store.engine).get_table_names(schema="dxnn_queue")
