@@ -30,6 +30,9 @@ MAX_POPULATION = 10_000
 # Weights and step sizes: beyond this uniform draws overflow (numpy refuses a range of 2e308) and
 # tanh is saturated by any input anyway.
 MAX_WEIGHT = 1e9
+# The smallest weight clamp: below it every weight is practically 0 (5e-324, the smallest float,
+# clamps them all to 0 or to a subnormal whose products vanish).
+MIN_WEIGHT_CLAMP = 1e-6
 
 
 def _field(default: Any, doc: str, **rules: Any) -> Any:
@@ -105,8 +108,7 @@ class Config:
     weight_clamp: float = _field(
         10 * math.pi,
         "every weight is clamped to [-c, c]",
-        min=0.0,
-        min_open=True,
+        min=MIN_WEIGHT_CLAMP,
         max=MAX_WEIGHT,
         sane=True,
     )
@@ -304,6 +306,11 @@ def parse_set(assignment: str) -> tuple[list[str], Any]:
 
 
 def load_file(path: Path) -> dict[str, Any]:
+    if path.exists() and not path.is_file() and not path.is_dir():
+        # A FIFO would block until something writes it; a device is no configuration file.
+        raise ConfigError(
+            [f"config file {path} is not a regular file (a FIFO or a device): give a .toml file"]
+        )
     try:
         with open(path, "rb") as handle:
             return tomllib.load(handle)
@@ -333,12 +340,20 @@ def resolve(
     problems: list[str] = []
     if file is not None:
         layers.append((f"config file {file}", load_file(file)))
+    given: dict[str, str] = {}  # key -> the --set that gave it
     for assignment in sets:
         try:
             path, value = parse_set(assignment)
         except ConfigError as err:
             problems += err.problems
             continue
+        key = ".".join(path)
+        if key in given:  # the last would win without a word
+            problems.append(
+                f"--set {key} is given twice ({given[key]!r}, then {assignment!r}): give it once"
+            )
+            continue
+        given[key] = assignment
         nested: dict[str, Any] = {}
         target = nested
         for part in path[:-1]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import errno
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +37,8 @@ from .genotype import (
 INT32_MAX = 2**31 - 1
 FORMAT = "dxnn-genotype"
 VERSION = 1
+# The width of the history table's operator and element columns (models/history.py).
+HISTORY_TEXT_MAX = 64
 _SECTIONS = (
     ("sensors", SensorGene, SENSOR_FIELDS),
     ("actuators", ActuatorGene, ACTUATOR_FIELDS),
@@ -168,11 +171,14 @@ class _Reader:
 
 
 def weight_clamp_of(document: dict[str, Any], origin: str) -> float | None:
-    """The file's weight clamp, a finite number > 0 (None when absent: the default 10π)."""
+    """The file's weight clamp, a finite number >= MIN_WEIGHT_CLAMP (None when absent: the
+    default 10π)."""
+    from .config import MIN_WEIGHT_CLAMP
+
     read = _Reader(origin)
     clamp = read.get(document, "weight_clamp", "$", "number", optional=True)
-    if clamp is not None and clamp <= 0:
-        raise read.fail("$.weight_clamp", f"must be > 0, got {clamp!r}")
+    if clamp is not None and clamp < MIN_WEIGHT_CLAMP:
+        raise read.fail("$.weight_clamp", f"must be >= {MIN_WEIGHT_CLAMP:g}, got {clamp!r}")
     return clamp
 
 
@@ -268,14 +274,19 @@ def history_of(document: dict[str, Any], origin: str) -> list[dict[str, Any]]:
     rows = []
     for seq, entry in enumerate(entries):
         path = f"$.history[{seq}]"
-        rows.append(
-            dict(
-                generation=read.get(entry, "generation", path, "int"),
-                operator=read.get(entry, "operator", path, "str"),
-                element=read.get(entry, "element", path, "str"),
-                info=read.get(entry, "info", path, "dict", optional=True) or {},
-            )
+        row = dict(
+            generation=read.get(entry, "generation", path, "int"),
+            operator=read.get(entry, "operator", path, "str"),
+            element=read.get(entry, "element", path, "str"),
+            info=read.get(entry, "info", path, "dict", optional=True) or {},
         )
+        for key in ("operator", "element"):  # their columns' width: refused alike on both back
+            if len(row[key]) > HISTORY_TEXT_MAX:  # ends (SQLite would store any length)
+                raise read.fail(
+                    f"{path}.{key}",
+                    f"must be at most {HISTORY_TEXT_MAX} characters, got {len(row[key]):,}",
+                )
+        rows.append(row)
     return rows
 
 
@@ -292,12 +303,38 @@ def check_writable(path: Path) -> None:
 
 
 def write_file(document: dict[str, Any], path: Path) -> None:
-    """Write the file whole or not at all (through a temporary file beside it)."""
+    """Write a genotype file whole or not at all (write_output)."""
+    write_output(path, json.dumps(document, indent=1) + "\n")
+
+
+def write_output(path: Path, data: str | bytes) -> None:
+    """Write an output file whole or not at all: into a temporary file beside it, then renamed
+    over it. Through a symbolic link, beside and over the file it points to (the link stays a
+    link). A target that is not a regular file (a device such as /dev/null or /dev/full, a FIFO)
+    is written directly: renaming over it would replace the device with a file. A full disk is
+    an OSError (a fault of the machine: cli/main.py says it in one line, exit 3)."""
     check_writable(path)
-    temporary = path.with_name(path.name + ".tmp")
+    target = Path(os.path.realpath(path))  # every link followed, as open() would
+    if target != path.absolute():
+        check_writable(target)
+    if target.exists() and not target.is_file():
+        try:
+            with open(target, "wb" if isinstance(data, bytes) else "w") as handle:
+                handle.write(data)
+        except OSError as err:
+            if err.errno in _PATH_ERRORS:
+                raise UserError(
+                    f"cannot write {path}: {err.strerror}; choose another path"
+                ) from None
+            raise OSError(err.errno, err.strerror, str(path)) from err  # named in the one line
+        return
+    temporary = target.with_name(target.name + ".tmp")
     try:
-        temporary.write_text(json.dumps(document, indent=1) + "\n")
-        temporary.replace(path)
+        if isinstance(data, bytes):
+            temporary.write_bytes(data)
+        else:
+            temporary.write_text(data)
+        temporary.replace(target)
     except OSError as err:
         temporary.unlink(missing_ok=True)
         if err.errno in _PATH_ERRORS:  # the path given is wrong; a full disk is not the user's
@@ -317,6 +354,11 @@ _PATH_ERRORS = (
 
 
 def read_file(path: Path) -> dict[str, Any]:
+    if path.exists() and not path.is_file() and not path.is_dir():
+        # A FIFO would block until something writes it; a device is no genotype file.
+        raise UserError(
+            f"genotype file {path} is not a regular file (a FIFO or a device): give the .json file"
+        )
     try:
         document = json.loads(path.read_text())
     except FileNotFoundError:
@@ -332,7 +374,7 @@ def read_file(path: Path) -> dict[str, Any]:
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise GenotypeError(f'{path}: not a dxnn genotype file (its "format" is not {FORMAT!r})')
     version = document.get("version")
-    if version != VERSION:
+    if type(version) is not int or version != VERSION:  # 1.0 and true equal 1 in Python
         raise GenotypeError(
             f"{path}: genotype format version {version!r} is not supported by this dxnn_db "
             f"(it reads version {VERSION}); upgrade dxnn_db"

@@ -15,6 +15,7 @@ of the machine (a read-only or full disk, a server gone away) become one line ea
 from __future__ import annotations
 
 import errno
+import json
 import os
 import sqlite3
 import time
@@ -48,16 +49,25 @@ READ, WRITE, CREATE = "read", "write", "create"
 
 
 def resolve_url(url: str | None = None) -> str:
-    """--db URL, else $DXNN_DB, else dxnn.sqlite in the working directory."""
-    return url or os.environ.get(ENV_VAR) or DEFAULT_URL
+    """--db URL, else $DXNN_DB, else dxnn.sqlite in the working directory. A bare file path
+    (no ':' anywhere, so no scheme) is that SQLite file, as `sqlite3 PATH` takes it."""
+    given = url or os.environ.get(ENV_VAR) or DEFAULT_URL
+    if ":" not in given:
+        return f"sqlite:///{given}"  # an absolute path keeps its '/': sqlite:////abs/path
+    return given
 
 
 def parse_url(url: str) -> URL:
     """Parse and normalise a database URL: plain PostgreSQL URLs get the psycopg 3 driver."""
     try:
         parsed = make_url(url)
-    except ArgumentError:
-        raise UserError(f"malformed database URL {url!r}: {_URL_HINT}") from None
+    except (ArgumentError, ValueError) as err:  # ValueError: a port that is not a number
+        why = "" if isinstance(err, ArgumentError) else " (its host or port cannot be read)"
+        shown = _hide_password(url)
+        raise UserError(f"malformed database URL {shown!r}{why}: {_URL_HINT}") from None
+    if parsed.port is not None and not 0 < parsed.port < 65536:
+        shown = _hide_password(url)
+        raise UserError(f"malformed database URL {shown!r} (its port must be 1-65535): {_URL_HINT}")
     if parsed.drivername in ("postgresql", "postgres"):
         parsed = parsed.set(drivername="postgresql+psycopg")
     if parsed.get_backend_name() == "postgresql" and "connect_timeout" not in parsed.query:
@@ -74,6 +84,13 @@ def parse_url(url: str) -> URL:
             "use sqlite:///path/to/file.sqlite"
         )
     return parsed
+
+
+def _hide_password(url: str) -> str:
+    """The URL as given, with a password (between `user:` and `@`) replaced by ***."""
+    import re
+
+    return re.sub(r"(://[^:/@]*:)[^@/]*@", r"\1***@", url)
 
 
 def _masked(url: URL) -> str:
@@ -365,6 +382,8 @@ class Store:
                 connection.exec_driver_sql("SELECT 1")
         except DBAPIError as err:
             detail = str(err.orig).strip().splitlines()[0] if err.orig else str(err)
+            if _sqlite_code(err) == _SQLITE_CORRUPT:
+                raise damaged(path, detail) from None
             if self.backend == "sqlite":
                 hint = (
                     "is it a dxnn database?"
@@ -378,6 +397,31 @@ class Store:
                 f"cannot connect to {self.display_url}: {detail} "
                 "(check host, port, user, password and database name, and that the server runs)"
             ) from None
+        if path is not None and self.mode != READ and not self._made_file:
+            # Before anything writes: a write into a damaged file may spread the damage.
+            problem = self.damage()
+            if problem is not None:
+                raise damaged(path, problem)
+
+    def damage(self, values: bool = False) -> str | None:
+        """What SQLite's `PRAGMA quick_check` finds wrong with the file (its first problem), or
+        None when it is sound (and on PostgreSQL). It reads every page: about 6 ms per MB.
+        `values`: also a stored JSON value that cannot be read (`dxnn db check`)."""
+        if self.backend != "sqlite":
+            return None
+        if values and (which := damaged_json(self)) is not None:
+            return f"{which} is not valid JSON"
+        try:
+            with self.reader.connect() as connection:
+                answer = connection.exec_driver_sql("PRAGMA quick_check(1)").scalar()
+        except DBAPIError as err:
+            if _sqlite_code(err) != _SQLITE_CORRUPT:
+                raise
+            return _first_line(err.orig)
+        if answer == "ok":
+            return None
+        lines = [line for line in str(answer).splitlines() if not line.startswith("***")]
+        return "; ".join(lines) or str(answer)
 
     # --- schema -----------------------------------------------------------------------------
 
@@ -497,6 +541,49 @@ def open_store(url: str | None = None, mode: str = CREATE) -> Store:
 
 # SQLite's primary result codes that are faults of the machine, not of the input.
 _SQLITE_FULL, _SQLITE_READONLY, _SQLITE_IOERR, _SQLITE_BUSY = 13, 8, 10, 5
+_SQLITE_CORRUPT, _SQLITE_NOTADB = 11, 26
+
+
+def _sqlite_code(error: DBAPIError) -> int:
+    return getattr(error.orig, "sqlite_errorcode", 0) & 0xFF
+
+
+def damaged(path: Path | None, detail: str) -> FaultError:
+    """The one line for a damaged SQLite file (found by quick_check, or by a statement)."""
+    where = path if path is not None else "the SQLite database"
+    recover = (
+        f"`sqlite3 {path} .recover | sqlite3 recovered.sqlite`" if path else "sqlite3's .recover"
+    )
+    return FaultError(
+        f"the SQLite database {where} is damaged ({detail}); nothing was written to it: keep a "
+        f"copy of it, then restore a backup, or save what can be read with {recover}"
+    )
+
+
+def damaged_json(store: Store) -> str | None:
+    """Which stored JSON value cannot be read (SQLite keeps whatever bytes a column is given;
+    PostgreSQL's jsonb cannot hold invalid JSON), e.g. "population 3's config"."""
+    if store.backend != "sqlite":
+        return None
+    from .models import Base
+
+    try:
+        with store.reader.connect() as connection:
+            for table in Base.metadata.sorted_tables:
+                for column in table.columns:
+                    if column.type.__class__.__name__ != "JSON" or "id" not in table.columns:
+                        continue
+                    row = connection.exec_driver_sql(
+                        f'SELECT id FROM "{table.name}" WHERE "{column.name}" IS NOT NULL '
+                        f'AND NOT json_valid("{column.name}") LIMIT 1'
+                    ).scalar()
+                    if row is not None:
+                        return f"{table.name} {row}'s {column.name}"
+    except DBAPIError:
+        return None
+    return None
+
+
 _DISK_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO}
 
 
@@ -545,6 +632,13 @@ def fault_of(
             fault = _database_fault(seen, store, where, again)
             if fault is not None:
                 return fault
+        elif isinstance(seen, json.JSONDecodeError) and store is not None:
+            which = damaged_json(store) or "a stored JSON value"
+            return FaultError(
+                f"the database {where} is damaged: {which} is not valid JSON ({seen.msg}, "
+                f"character {seen.pos}); nothing was written: restore a backup, or repair the "
+                "value with SQL (sqlite3 PATH: json_valid(column) finds such rows)"
+            )
         elif isinstance(seen, OSError) and seen.errno in _DISK_ERRNOS:
             target = seen.filename
             if isinstance(target, str) and target.endswith(".tmp"):  # written whole, then renamed
@@ -563,7 +657,9 @@ def _database_fault(
 ) -> FaultError | None:
     detail = _first_line(error.orig) if error.orig is not None else type(error).__name__
     if isinstance(error.orig, sqlite3.Error):
-        code = getattr(error.orig, "sqlite_errorcode", 0) & 0xFF
+        code = _sqlite_code(error)
+        if code in (_SQLITE_CORRUPT, _SQLITE_NOTADB) and store is not None:
+            return damaged(store.path, detail)
         if code == _SQLITE_FULL:
             return FaultError(
                 f"the disk is full ({detail}) writing {where}; the database is consistent and "

@@ -91,8 +91,12 @@ def test_file_then_set_then_overrides(tmp_path):
     assert config.max_evaluations == 300  # a command-line option beats --set
 
 
-def test_a_later_set_beats_an_earlier_one():
-    assert resolve("xor", sets=["population_size=4", "population_size=6"]).population_size == 6
+def test_a_key_set_twice_is_refused_rather_than_the_last_winning_silently(tmp_path):
+    with pytest.raises(ConfigError, match=r"--set population_size is given twice"):
+        resolve("xor", sets=["population_size=4", "population_size=6"])
+    # A --set still beats the file beneath it: that is layering, not a repeat.
+    path = toml_file(tmp_path, "population_size = 7\n")
+    assert resolve("xor", path, sets=["population_size=6"]).population_size == 6
 
 
 def test_the_scape_default_applies_when_no_layer_sets_the_key(tmp_path):
@@ -227,7 +231,7 @@ def test_wrong_types(assignment, message):
         ("survival_fraction=0", "survival_fraction must be > 0.0, got 0.0"),
         ("survival_fraction=1.5", "survival_fraction must be <= 1.0, got 1.5"),
         ("weight_limit=-1", "weight_limit must be > 0.0, got -1.0"),
-        ("weight_clamp=0", "weight_clamp must be > 0.0, got 0.0"),
+        ("weight_clamp=0", "weight_clamp must be >= 1e-06, got 0.0"),
         ("sensor_tag_probability=1.5", "sensor_tag_probability must be <= 1.0, got 1.5"),
         ("actuator_tag_probability=-0.1", "actuator_tag_probability must be >= 0.0, got -0.1"),
         ("splice_weights=stale", "splice_weights must be one of 'neutral', 'fresh'"),

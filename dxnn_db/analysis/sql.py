@@ -45,6 +45,9 @@ READING_PRAGMAS = {
     "index_xinfo",
     "foreign_key_list",
 }
+# Pragmas that act even without a value: refused (wal_checkpoint on a read-only file is
+# otherwise SQLite's "disk I/O error", which reads like a fault of the disk).
+ACTING_PRAGMAS = {"wal_checkpoint", "optimize", "incremental_vacuum", "shrink_memory"}
 _READING_ACTIONS = {
     sqlite3.SQLITE_SELECT,
     sqlite3.SQLITE_READ,
@@ -78,6 +81,8 @@ class Result:
 def _authorize(action: int, first: str | None, second: str | None, *_: Any) -> int:
     if action in _READING_ACTIONS:
         return sqlite3.SQLITE_OK
+    if action == sqlite3.SQLITE_PRAGMA and (first or "").lower() in ACTING_PRAGMAS:
+        return sqlite3.SQLITE_DENY
     if action == sqlite3.SQLITE_PRAGMA and (second is None or first in READING_PRAGMAS):
         return sqlite3.SQLITE_OK  # `PRAGMA name` reads; `PRAGMA name = value` sets
     return sqlite3.SQLITE_DENY

@@ -90,6 +90,12 @@ def check_command(ctx: click.Context, db_url: str | None, population: str | None
     from ..analysis.check import INVARIANTS, check
 
     store = opened(db_url)
+    # The file itself first (SQLite's quick_check reads every page), and every JSON value.
+    problem = store.damage(values=True)
+    if problem is not None:
+        from ..store import damaged
+
+        raise damaged(store.path, problem)
     with store.read() as session:
         if population is not None:
             from ..analysis.queries import find_population

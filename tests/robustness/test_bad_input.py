@@ -187,6 +187,30 @@ for _i, _command in enumerate(URL_COMMANDS):
 # faults: `dxnn list --db sqlite:///typo.sqlite` creating a database, read-only files and a
 # PostgreSQL server going away are the fault suite's.
 case("worker-needs-postgresql", "worker", *DB, expect=r"PostgreSQL|postgresql")
+# Issue 28: URLs that were tracebacks (a port that is not a number, an unclosed bracket).
+for _command in (("list",), ("run", "xor", "--progress", "none"), ("sql", "SELECT 1")):
+    for _kind, _url in (
+        ("port-word", "postgresql://u@127.0.0.1:abc/x"),
+        ("bracket", "postgresql://u@[::1:55499/x"),
+        ("port-huge", "postgresql://u@127.0.0.1:99999999999999999999/x"),
+    ):
+        case(
+            f"url-{_kind}-{_command[0]}",
+            *_command,
+            "--db",
+            _url,
+            expect=r"malformed database URL .*(host or port|port must be)",
+        )
+case(
+    "url-password-hidden",
+    "list",
+    "--db",
+    "postgresql://u:hunter2@[::1/x",
+    expect=r"^(?!.*hunter2).*malformed database URL 'postgresql://u:\*\*\*@",
+)
+# A bare path is that SQLite file (issue 29): a missing one is refused as a URL naming it is.
+case("url-bare-missing", "list", "--db", "{tmp}/typo.sqlite", expect=r"there is no such file")
+case("url-bare-directory", "list", "--db", "{tmp}", expect=r"SQLite|directory")
 
 # Configuration values: --set on the commands that resolve a configuration.
 SETS = [
@@ -210,7 +234,8 @@ SETS = [
     ("survival_fraction=1.5", r"survival_fraction must be <= 1"),
     ("weight_clamp=nan", r"weight_clamp must be a number"),
     ("weight_clamp=inf", r"weight_clamp must be a number"),
-    ("weight_clamp=-1", r"weight_clamp must be > 0"),
+    ("weight_clamp=-1", r"weight_clamp must be >= 1e-06"),
+    ("weight_clamp=5e-324", r"weight_clamp must be >= 1e-06, got 5e-324"),
     ("weight_clamp=1e300", r"weight_clamp must be <="),
     ("init_weight_range=1e308", r"init_weight_range must be <="),
     ("weight_limit=-inf", r"weight_limit must be a number"),
@@ -236,6 +261,23 @@ _set_commands = [("config", "xor"), ("init", "xor", *DB), ("run", "xor", *DB)]
 for _i, (_assignment, _expect) in enumerate(SETS):
     _command = _set_commands[_i % len(_set_commands)]
     case(f"set-{_command[0]}-{_assignment[:40]}", *_command, "--set", _assignment, expect=_expect)
+for _i, (_first, _second) in enumerate(
+    (
+        ("population_size=3", "population_size=4"),
+        ("population_size=3", "population_size=3"),
+        ("scape.variant='neat'", "scape.variant='damped'"),
+    )
+):
+    _command = _set_commands[_i % len(_set_commands)]
+    case(
+        f"set-twice-{_i}-{_command[0]}",
+        *(("config", "dpb-v") if "scape" in _first else _command),
+        "--set",
+        _first,
+        "--set",
+        _second,
+        expect=r"--set \S+ is given twice .*: give it once",
+    )
 case(
     "set-tag-probabilities-sum",
     "init",
@@ -327,6 +369,25 @@ case(
     expect=r"population_size must be an integer",
     file="population_size = '10'\n",
 )
+case(
+    "config-fifo",
+    "run",
+    "xor",
+    "--config",
+    "{fifo}",
+    *DB,
+    expect=r"config file .* is not a regular file \(a FIFO or a device\)",
+)
+case("config-device", "init", "xor", "--config", "/dev/zero", *DB, expect=r"not a regular file")
+case("config-dev-null", "config", "xor", "--config", "/dev/null", expect=r"not a regular file")
+case(
+    "import-fifo",
+    "import",
+    "{fifo}",
+    *DB,
+    expect=r"genotype file .* is not a regular file \(a FIFO or a device\)",
+)
+case("import-device", "import", "/dev/zero", *DB, expect=r"not a regular file")
 case(
     "config-out-of-range",
     "config",
@@ -490,6 +551,22 @@ case(
     expect=r"-p evaluation=abc must be an integer",
 )
 case("sql-nothing", "sql", *DB, expect=r"statement|STATEMENT|--list")
+# Pragmas that act without a value: refused, not SQLite's "disk I/O error" (issue 28).
+for _pragma in (
+    "wal_checkpoint",
+    "wal_checkpoint(TRUNCATE)",
+    "WAL_CHECKPOINT(FULL)",
+    "optimize",
+    "incremental_vacuum",
+    "main.wal_checkpoint",
+):
+    case(
+        f"sql-pragma-{_pragma}",
+        "sql",
+        f"PRAGMA {_pragma}",
+        *DB,
+        expect=r"refused: dxnn sql only reads",
+    )
 case(
     "sql-ready-huge-param",
     "sql",
@@ -590,6 +667,8 @@ SETTINGS = {
     "version-2": ("version", 2, r"version 2 is not supported"),
     "version-string": ("version", "1", r"version '1' is not supported"),
     "no-version": ("version", _DELETE, r"version None is not supported"),
+    "version-float": ("version", 1.0, r"version 1.0 is not supported"),  # issue 28
+    "version-true": ("version", True, r"version True is not supported"),
     "no-core": ("core", _DELETE, r"\$.core is missing"),
     "core-list": ("core", [], r"\$.core must be an object"),
     "core-kind": ("core.kind", "quantum", r"\$.core.kind must be one of"),
@@ -622,13 +701,26 @@ SETTINGS = {
     "sensor-name": ("sensors.0.name", "eyes", r"do not match scape"),
     "actuator-inputs-missing": ("actuators.0.inputs", [42], r"neuron 42|gathers"),
     "weight-clamp-nan": ("weight_clamp", math.nan, r"weight_clamp must be a finite number"),
-    "weight-clamp-negative": ("weight_clamp", -1.0, r"weight_clamp must be > 0"),
-    "weight-clamp-zero": ("weight_clamp", 0, r"weight_clamp must be > 0"),
+    "weight-clamp-negative": ("weight_clamp", -1.0, r"weight_clamp must be >= 1e-06"),
+    "weight-clamp-subnormal": ("weight_clamp", 5e-324, r"weight_clamp must be >= 1e-06"),
+    "weight-clamp-zero": ("weight_clamp", 0, r"weight_clamp must be >= 1e-06"),
     "weight-clamp-string": ("weight_clamp", "10", r"weight_clamp must be a finite number"),
     "scape-unknown": ("scape", "tetris", r"unknown scape 'tetris'"),
     "scape-number": ("scape", 3, r"\$.scape must be a string"),
     "history-object": ("history", {}, r"\$.history must be a list"),
     "history-entry-generation": ("history", [{"generation": "x"}], r"generation must be an"),
+    # Beyond the history columns' 64 characters: refused alike on SQLite (which would store
+    # it) and PostgreSQL (which failed with a traceback), issue 28.
+    "history-operator-long": (
+        "history",
+        [{"generation": 0, "operator": "o" * 65, "element": "n", "info": {}}],
+        r"history\[0\].operator must be at most 64 characters, got 65",
+    ),
+    "history-element-long": (
+        "history",
+        [{"generation": 0, "operator": "add_neuron", "element": "é" * 1000, "info": {}}],
+        r"element must be at most 64 characters",
+    ),
     "history-info-nan": (
         "history",
         [{"generation": 0, "operator": "add_neuron", "element": "n", "info": {"x": math.inf}}],
@@ -702,6 +794,10 @@ def _file_for(world: World, case_: Case) -> str:
 
 def _argv(world: World, case_: Case) -> list[str]:
     values = {"db": world.url, "tmp": str(world.root), "champion": str(world.champion)}
+    fifo = world.root / "fifo"  # nothing ever writes it: a reader would wait forever
+    if not fifo.exists():
+        os.mkfifo(fifo)
+    values["fifo"] = str(fifo)
     if case_.file is not None:
         values["bad"] = _file_for(world, case_)
     return [_fill(part, values) for part in case_.argv]

@@ -35,7 +35,8 @@ def test_postgres_engine_has_a_connect_timeout():
 @pytest.mark.parametrize(
     "url, words",
     [
-        ("not a url", "malformed database URL"),
+        ("::not a url", "malformed database URL"),
+        ("postgresql://u@127.0.0.1:abc/x", "malformed database URL"),
         ("mysql://u@h/d", "unsupported database 'mysql'"),
         ("sqlite://", "names no file"),
         ("sqlite:///:memory:", "names no file"),
@@ -81,7 +82,7 @@ def test_transaction_rolls_back_on_error(store):
     [
         ("postgresql://nobody@127.0.0.1:1/nothing", "cannot connect to"),
         ("sqlite:///{tmp}/missing/dir/x.sqlite", "cannot open SQLite database"),
-        ("nonsense", "malformed database URL"),
+        ("::nonsense", "malformed database URL"),
     ],
 )
 def test_cli_reports_unusable_databases_in_one_line_within_seconds(dxnn, tmp_path, url, words):

@@ -1,0 +1,213 @@
+"""Damaged databases, special output files and files both back ends must treat alike (issue 28).
+
+- A SQLite file with a malformed b-tree: `db check`, the reading commands and `resume` say so in
+  one line (exit 3), and `resume` refuses before it writes (PRAGMA quick_check when a store is
+  opened for writing): the file stays byte for byte.
+- Damaged bytes in a JSON column (a hand edit, a bad disk): one line naming the row, exit 3.
+- `export -o` onto a device writes the device (a full one is a fault, exit 3), never replaces
+  it with a file; onto a symbolic link, writes the file it points to and keeps the link.
+- A genotype whose History text is wider than its column is refused alike on SQLite and
+  PostgreSQL.
+- `--db PATH`, a bare file path, is that SQLite file (issue 29).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import sqlite3
+import stat
+from pathlib import Path
+
+import pytest
+
+from dxnn_db.store import READ, Store, open_store
+
+DAMAGE = "the SQLite database .* is damaged"
+
+
+@pytest.fixture(scope="module")
+def original(tmp_path_factory) -> Path:
+    from tests.conftest import _run_in_process as dxnn  # a module-scoped world
+
+    root = tmp_path_factory.mktemp("damaged")
+    path = root / "original.sqlite"
+    ran = dxnn(
+        "run", "xor", "--name", "xor-1", "--seed", "1", "--max-generations", "2",
+        "--progress", "none", "--db", f"sqlite:///{path}",
+    )  # fmt: skip
+    assert ran.returncode == 0, ran.stderr
+    with sqlite3.connect(path) as connection:
+        connection.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    connection.close()
+    return path
+
+
+def _copy(original: Path, tmp_path: Path) -> Path:
+    copy = tmp_path / "copy.sqlite"
+    shutil.copy(original, copy)
+    return copy
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _one_line(result, code: int, expect: str) -> str:
+    assert result.returncode == code, (result.returncode, result.stdout, result.stderr)
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    import re
+
+    assert re.search(expect, lines[0]), lines[0]
+    return lines[0]
+
+
+def _break_btree(path: Path, table: str) -> None:
+    """Overwrite the header of `table`'s root page: SQLite then calls the file malformed."""
+    with sqlite3.connect(path) as connection:
+        root = connection.execute(
+            "SELECT rootpage FROM sqlite_master WHERE name = ?", (table,)
+        ).fetchone()[0]
+        page_size = connection.execute("PRAGMA page_size").fetchone()[0]
+    connection.close()
+    with open(path, "r+b") as handle:
+        handle.seek((root - 1) * page_size)
+        handle.write(b"\xff" * 8)
+
+
+COMMANDS = [
+    ("db", "check"),
+    ("list",),
+    ("status", "xor-1"),
+    ("show", "xor-1"),
+    ("resume", "xor-1", "--progress", "none", "--max-generations", "4"),
+    ("run", "xor", "--progress", "none", "--max-generations", "1"),
+    ("import", "{champion}"),
+]
+
+
+@pytest.mark.parametrize("table", ["agent", "population"])
+def test_a_malformed_file_is_named_in_one_line_before_anything_writes(
+    original, tmp_path, table, dxnn_inprocess
+):
+    champion = tmp_path / "champion.json"
+    assert (
+        dxnn_inprocess(
+            "export", "xor-1", "-o", str(champion), "--db", f"sqlite:///{original}"
+        ).returncode
+        == 0
+    )
+    path = _copy(original, tmp_path)
+    _break_btree(path, table)
+    before = _digest(path)
+    for command in COMMANDS:
+        argv = [part.replace("{champion}", str(champion)) for part in command]
+        result = dxnn_inprocess(*argv, "--db", f"sqlite:///{path}")
+        _one_line(result, 3, DAMAGE + r".*\.recover")
+        assert _digest(path) == before, command
+        wal = path.with_name(path.name + "-wal")
+        assert not wal.exists() or wal.stat().st_size == 0, command
+
+
+def test_quick_check_names_the_damage_in_one_line(original, tmp_path):
+    path = _copy(original, tmp_path)
+    store = open_store(f"sqlite:///{path}")
+    assert store.damage() is None and store.damage(values=True) is None
+    store.dispose()
+    _break_btree(path, "synapse")
+    reader = Store(f"sqlite:///{path}", READ)
+    problem = reader.damage()
+    reader.dispose()
+    assert problem is not None and "Page" in problem and "***" not in problem, problem
+
+
+def test_damaged_json_in_a_row_is_named_in_one_line(original, tmp_path, dxnn_inprocess):
+    path = _copy(original, tmp_path)
+    with sqlite3.connect(path) as connection:
+        connection.execute("UPDATE population SET config = substr(config, 1, 30) || 'zz'")
+        identifier = connection.execute("SELECT id FROM population").fetchone()[0]
+    connection.close()
+    before = _digest(path)
+    expect = rf"is damaged.*population {identifier}'s config is not valid JSON"
+    for command in COMMANDS[:5]:
+        _one_line(dxnn_inprocess(*command, "--db", f"sqlite:///{path}"), 3, expect)
+        assert _digest(path) == before, command
+
+
+@pytest.fixture
+def exported(original, dxnn_inprocess):
+    return lambda output: dxnn_inprocess(
+        "export", "xor-1", "-o", output, "--db", f"sqlite:///{original}"
+    )
+
+
+def _device(path: Path, minor: int) -> Path:
+    """A character device like /dev/full (minor 7) or /dev/null (3), of the test's own: the code
+    before the fix replaced the device it was given with a file."""
+    try:
+        os.mknod(path, 0o666 | stat.S_IFCHR, os.makedev(1, minor))
+    except PermissionError:
+        if os.environ.get("CI"):
+            raise
+        pytest.skip("making a device node needs root")
+    return path
+
+
+def test_export_onto_a_device_writes_the_device_and_a_full_one_is_a_fault(exported, tmp_path):
+    full = _device(tmp_path / "full", 7)
+    _one_line(exported(str(full)), 3, rf"cannot write {full}: No space left on device")
+    assert stat.S_ISCHR(full.stat().st_mode)
+    null = _device(tmp_path / "null", 3)
+    result = exported(str(null))
+    assert result.returncode == 0, result.stderr
+    assert stat.S_ISCHR(null.stat().st_mode)
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_export_through_a_symlink_writes_its_target_and_keeps_the_link(exported, tmp_path):
+    target = tmp_path / "real.json"
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    result = exported(str(link))
+    assert result.returncode == 0, result.stderr
+    assert link.is_symlink() and json.loads(target.read_text())["format"] == "dxnn-genotype"
+    assert not list(tmp_path.glob("*.tmp"))
+    dangling = tmp_path / "dangling.json"
+    dangling.symlink_to(tmp_path / "no" / "such" / "x.json")
+    _one_line(exported(str(dangling)), 2, r"directory .*no/such does not exist")
+    assert dangling.is_symlink()
+
+
+def test_a_long_history_text_is_refused_alike_on_both_back_ends(
+    original, db_url, tmp_path, dxnn_inprocess
+):
+    champion = tmp_path / "champion.json"
+    assert (
+        dxnn_inprocess(
+            "export", "xor-1", "-o", str(champion), "--db", f"sqlite:///{original}"
+        ).returncode
+        == 0
+    )
+    document = json.loads(champion.read_text())
+    document["history"] = [{"generation": 0, "operator": "add_neuron", "element": "x" * 65}]
+    champion.write_text(json.dumps(document))
+    open_store(db_url).dispose()
+    _one_line(
+        dxnn_inprocess("import", str(champion), "--db", db_url),
+        2,
+        r"history\[0\]\.element must be at most 64 characters, got 65",
+    )
+    listed = dxnn_inprocess("list", "--format", "json", "--db", db_url)
+    assert listed.returncode == 0 and json.loads(listed.stdout) == [], listed.stdout
+
+
+def test_a_bare_path_is_that_sqlite_file(tmp_path, dxnn_inprocess, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    made = dxnn_inprocess("init", "xor", "--name", "here", "--db", "sub.sqlite")
+    assert made.returncode == 0 and (tmp_path / "sub.sqlite").is_file(), made.stderr
+    absolute = dxnn_inprocess("list", "--format", "json", "--db", str(tmp_path / "sub.sqlite"))
+    assert absolute.returncode == 0, absolute.stderr
+    assert [p["name"] for p in json.loads(absolute.stdout)] == ["here"]
