@@ -18,10 +18,12 @@ import errno
 import json
 import os
 import sqlite3
+import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, suppress
 from pathlib import Path
+from typing import Any
 
 from sqlalchemy import Engine, Insert, Table, create_engine, event, insert, inspect, select, text
 from sqlalchemy.engine import Connection, make_url
@@ -40,6 +42,14 @@ SCHEMA_HEAD = "0008"
 CONNECT_TIMEOUT_S = 5
 PING_AFTER_IDLE_S = 1.0  # a pooled connection idle this long is tested before use
 SQLITE_BUSY_TIMEOUT_MS = 60_000
+# PostgreSQL writers: the longest wait for a lock another session holds (lock_timeout), and when
+# to say what they wait for.
+LOCK_WAIT_S = 60.0
+LOCK_NOTICE_S = 3.0
+# SQLite's automatic checkpoint folds the WAL into the main file at this many pages (its default);
+# on a small disk at fewer (wal_fold_pages), never below the minimum.
+WAL_FOLD_PAGES, WAL_MIN_FOLD_PAGES = 1000, 16
+SQLITE_PAGE_BYTES = 4096  # SQLite's default page size, which dxnn's files keep
 # Key of the PostgreSQL advisory lock that serialises schema creation between processes.
 _SCHEMA_LOCK_KEY = 0x64786E6E  # "dxnn"
 _URL_HINT = "expected e.g. sqlite:///dxnn.sqlite or postgresql://user:password@host:5432/dbname"
@@ -111,10 +121,20 @@ def make_engine(url: str, mode: str = CREATE) -> Engine:
             _configure_sqlite(engine, read_only=mode == READ)
         else:
             parsed, threshold = _prepare_threshold(parsed)
-            # READ: the server refuses any write a reading command might attempt.
-            read_only = {"options": "-c default_transaction_read_only=on"} if mode == READ else {}
-            engine = create_engine(parsed, connect_args=read_only)
+            # READ: the server refuses any write a reading command might attempt. Writers wait
+            # for a row lock at most LOCK_WAIT_S, as SQLite's busy timeout (a holder stopped by
+            # SIGSTOP keeps its locks), and say what they wait for after LOCK_NOTICE_S.
+            options = (
+                "-c default_transaction_read_only=on"
+                if mode == READ
+                else f"-c lock_timeout={int(LOCK_WAIT_S * 1000)}"
+            )
+            engine = create_engine(parsed, connect_args={"options": options})
             _configure_postgresql(engine, threshold)
+            if mode != READ:
+                _WaitNotice(lambda slow: _postgres_lock_waits(engine, slow)).watch_statements(
+                    engine
+                )
     except NoSuchModuleError:
         raise UserError(f"no driver for {_masked(parsed)}: {_URL_HINT}") from None
     except ModuleNotFoundError as err:
@@ -161,6 +181,96 @@ def _configure_postgresql(engine: Engine, threshold: int | None) -> None:
             dbapi_connection.autocommit = autocommit
 
 
+class _WaitNotice:
+    """One line on stderr when a statement has waited LOCK_NOTICE_S for another process, saying
+    what it waits for (`describe` of the slow DBAPI connections: the lines to print); the
+    statement itself gives up at the back end's limit (SQLite's busy timeout, PostgreSQL's
+    lock_timeout), a fault (fault_of). What a statement costs: two dictionary writes. A thread
+    looks at them twice a second while statements run, and ends when none has for 10 s."""
+
+    def __init__(self, describe: Callable[[list[Any]], list[str]]):
+        self.describe = describe
+        self.running: dict[Any, float] = {}  # DBAPI connection -> when its statement started
+        self._told: set[tuple[int, float]] = set()
+        self._thread: threading.Thread | None = None
+
+    def watch_statements(self, engine: Engine) -> None:
+        @event.listens_for(engine, "before_cursor_execute")
+        def _started(connection, *_args) -> None:
+            self.running[connection.connection.dbapi_connection] = time.monotonic()
+            self.wake()
+
+        @event.listens_for(engine, "after_cursor_execute")
+        def _ended(connection, *_args) -> None:
+            self.running.pop(connection.connection.dbapi_connection, None)
+
+    def wake(self) -> None:
+        if self._thread is None or not self._thread.is_alive():
+            self._thread = threading.Thread(target=self._poll, name="dxnn-waits", daemon=True)
+            self._thread.start()
+
+    def _poll(self) -> None:
+        import sys
+
+        idle_since = time.monotonic()
+        while True:
+            time.sleep(min(0.5, LOCK_NOTICE_S / 2))
+            now = time.monotonic()
+            if self.running:
+                idle_since = now
+            elif now - idle_since > 10:  # no statement for a while: the next one starts anew
+                return
+            slow = [
+                (raw, started)
+                for raw, started in list(self.running.items())
+                if now - started >= LOCK_NOTICE_S and (id(raw), started) not in self._told
+            ]
+            if not slow:
+                continue
+            self._told.update((id(raw), started) for raw, started in slow)
+            with suppress(Exception):  # a notice must never break the command
+                for line in self.describe([raw for raw, _ in slow]):
+                    print(line, file=sys.stderr, flush=True)
+
+
+def _postgres_lock_waits(engine: Engine, slow: list[Any]) -> list[str]:
+    """For the slow statements that wait for a lock: which session holds it (asked on a
+    connection of its own: the waiting one is busy)."""
+    import psycopg
+
+    pids = []
+    for raw in slow:
+        with suppress(Exception):  # closed meanwhile
+            pids.append(raw.info.backend_pid)
+    url = engine.url.set(drivername="postgresql")
+    with psycopg.connect(url.render_as_string(hide_password=False), autocommit=True) as side:
+        rows = side.execute(
+            "SELECT b.pid, b.application_name, host(b.client_addr), b.state, left(b.query, 60) "
+            "  FROM pg_stat_activity w, unnest(pg_blocking_pids(w.pid)) AS blocker(pid) "
+            "  JOIN pg_stat_activity b ON b.pid = blocker.pid "
+            " WHERE w.pid = ANY(%s) AND w.wait_event_type = 'Lock'",
+            (pids,),
+        ).fetchall()
+    lines = []
+    for holder, application, address, state, query in rows:
+        who = " ".join(
+            part
+            for part in (
+                f"session {holder}",
+                f"({application})" if application else "",
+                f"from {address}" if address else "",
+                f"{state}: {query!r}" if state else "",
+            )
+            if part
+        )
+        lines.append(
+            f"waiting: {_masked(engine.url)} is locked by another {who}; waiting up to "
+            f"{LOCK_WAIT_S:g} s (a process stopped with SIGSTOP or Ctrl-Z keeps its locks until "
+            "it is continued or ended)"
+        )
+    return lines
+
+
 def _ping_when_idle(engine: Engine) -> None:
     """Test a pooled server connection before use only if it sat idle (pool_pre_ping tests it at
     every checkout: one more round trip per transaction of the evolution loop, whose
@@ -197,6 +307,8 @@ def _configure_sqlite(engine: Engine, read_only: bool = False) -> None:
         # so only a new database pays that (and other readers never wait on a busy writer).
         elif cursor.execute("PRAGMA journal_mode").fetchone()[0].lower() != "wal":
             _switch_to_wal(cursor)
+        if not read_only:
+            _fold_early_on_a_small_disk(cursor, sqlite_path(engine.url))
         cursor.execute("PRAGMA foreign_keys = ON")
         cursor.execute("PRAGMA synchronous = NORMAL")  # safe with WAL; a crash loses no commit
         cursor.close()
@@ -206,7 +318,47 @@ def _configure_sqlite(engine: Engine, read_only: bool = False) -> None:
         # A WAL read transaction that later writes fails at once with SQLITE_BUSY, whatever the
         # timeout, so writers take the write lock up front. Readers ask for DEFERRED.
         mode = connection.get_execution_options().get("sqlite_begin", "IMMEDIATE")
-        connection.exec_driver_sql(f"BEGIN {'DEFERRED' if read_only else mode}")
+        if read_only or mode != "IMMEDIATE":
+            connection.exec_driver_sql(f"BEGIN {'DEFERRED' if read_only else mode}")
+            return
+        # The write lock may be another process's for up to the busy timeout: said after
+        # LOCK_NOTICE_S by the notice's thread (the wait itself is SQLite's, GIL released).
+        raw = connection.connection.dbapi_connection
+        notice.running[raw] = time.monotonic()
+        notice.wake()
+        try:
+            connection.exec_driver_sql("BEGIN IMMEDIATE")
+        finally:
+            notice.running.pop(raw, None)
+
+    notice = _WaitNotice(
+        lambda _slow: [
+            f"waiting: {sqlite_path(engine.url)} is locked by another process writing it; "
+            f"waiting up to {SQLITE_BUSY_TIMEOUT_MS / 1000:g} s (a process stopped with SIGSTOP "
+            "or Ctrl-Z keeps the lock until it is continued or ended)"
+        ]
+    )
+
+
+def wal_fold_pages(path: Path) -> int:
+    """How many pages the write-ahead log may hold before SQLite folds it into the main file
+    (wal_autocheckpoint): SQLite's 1000 (4 MB) where the disk has room, fewer on a small disk,
+    an eighth of its free space, so that the log never takes the space the main file needs."""
+    directory = path.parent if str(path.parent) else Path(".")
+    try:
+        stats = os.statvfs(directory)
+    except OSError:
+        return WAL_FOLD_PAGES
+    free = stats.f_bavail * stats.f_frsize
+    return max(WAL_MIN_FOLD_PAGES, min(WAL_FOLD_PAGES, free // 8 // SQLITE_PAGE_BYTES))
+
+
+def _fold_early_on_a_small_disk(cursor, path: Path) -> None:
+    pages = wal_fold_pages(path)
+    if pages < WAL_FOLD_PAGES:
+        cursor.execute(f"PRAGMA wal_autocheckpoint = {pages}")
+        # And give the space back: a folded log is cut to this size, not kept at its largest.
+        cursor.execute(f"PRAGMA journal_size_limit = {pages * SQLITE_PAGE_BYTES}")
 
 
 def _switch_to_wal(cursor) -> None:
@@ -402,6 +554,28 @@ class Store:
             problem = self.damage()
             if problem is not None:
                 raise damaged(path, problem)
+            self._fold_a_left_wal(path)
+
+    def _fold_a_left_wal(self, path: Path) -> None:
+        """On a small disk, a WAL larger than the disk lets SQLite keep (one a disk-full fault
+        left behind, its last commits inside) is folded into the main file and cut to nothing
+        before this command writes, giving its space back: otherwise the log only grows, and the
+        disk fills again however much space was freed. Where the disk has room nothing is done
+        (SQLite folds it at its own pace, never waiting for other processes)."""
+        wal = _wal(path)
+        pages = wal_fold_pages(path)
+        if pages >= WAL_FOLD_PAGES or not wal.is_file():
+            return
+        if wal.stat().st_size <= pages * SQLITE_PAGE_BYTES:
+            return
+        try:
+            with self.engine.connect() as connection:
+                connection.exec_driver_sql("PRAGMA wal_checkpoint(TRUNCATE)")
+        except DBAPIError as err:
+            fault = fault_of(err, self)
+            if fault is None:
+                raise
+            raise fault from None
 
     def damage(self, values: bool = False) -> str | None:
         """What SQLite's `PRAGMA quick_check` finds wrong with the file (its first problem), or
@@ -688,6 +862,12 @@ def _database_fault(
     # or starting; a connection that failed before the server said anything has no SQLSTATE.
     # Class 53 is the server out of resources (disk full, memory, connections).
     state = getattr(error.orig, "sqlstate", None) or ""
+    if state == "55P03":  # lock_not_available: lock_timeout passed (LOCK_WAIT_S)
+        return FaultError(
+            f"{where} stayed locked by another session for {LOCK_WAIT_S:g} s ({detail}); "
+            "nothing committed is lost: when that process is done (a process stopped with "
+            f"SIGSTOP or Ctrl-Z keeps its locks: continue or end it), {again}"
+        )
     if state.startswith("53"):
         return FaultError(
             f"the database server is out of resources ({detail}) on {where}; nothing committed "

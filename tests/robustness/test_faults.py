@@ -446,6 +446,54 @@ def test_a_disk_full_mid_run_is_one_line_and_resumes_identically(tmpfs, dxnn_inp
     _resumed_as_uninterrupted(dxnn_inprocess, url, reference)
 
 
+# A run whose rows outweigh the schema's 217 KB: 420 KB when finished.
+SMALL_DISK_RUN = ["--seed", "3", "--set", "population_size=80", "--max-generations", "5"]
+
+
+def test_a_disk_smaller_than_twice_the_database_is_enough_and_a_fault_on_it_clears(
+    tmpfs, tmp_path, dxnn_inprocess
+):
+    """Issue 28: on a disk smaller than twice the finished database the write-ahead log grew to
+    the whole disk (SQLite folds it into the main file only at 4 MB), and `resume` after space
+    was freed failed again. Now the log is folded early on a small disk, and a log a fault left
+    larger than that is folded by the first writer after space is freed."""
+    finished = tmp_path / "finished.sqlite"
+    run = ["run", "xor", "--name", "x", *SMALL_DISK_RUN, "--progress", "none"]
+    assert dxnn_inprocess(*run, "--db", _url(finished)).returncode == 0
+    store = open_store(_url(finished))
+    reference = snapshot(store, "x")
+    store.dispose()
+    size = finished.stat().st_size  # every page in the main file: the run closed it
+    disk = f"{int(1.9 * size) // 1024}k"
+    # Enough: the same run on a disk 1.9 times its size.
+    directory = tmpfs(disk)
+    url = _url(directory / "runs.sqlite")
+    result = dxnn_inprocess(*run, "--db", url)
+    assert result.returncode == 0, result.stderr
+    # And a disk filled mid-run: once the filler is gone, `resume` ends the run as uninterrupted.
+    directory = tmpfs(disk)
+    url = _url(directory / "runs.sqlite")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "dxnn_db", *run[:-1], "jsonl", "--db", url],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "DXNN_EVENT_PAUSE": PAUSE},
+        start_new_session=True,
+    )
+    filler: list[Path] = []
+    result = _at_event(process, "selected", lambda: filler.append(_fill(directory)))
+    _one_line(result, 3, "the disk is full", f"dxnn resume x --db {url}")
+    filler[0].unlink()  # space freed: the disk is the database's again
+    resumed = dxnn_inprocess("resume", "x", "--progress", "none", "--db", url)
+    assert resumed.returncode == 0, resumed.stderr
+    store = open_store(url)
+    try:
+        assert snapshot(store, "x") == reference
+    finally:
+        store.dispose()
+
+
 def test_a_disk_too_small_for_the_schema_leaves_nothing_behind(tmpfs, dxnn_inprocess):
     directory = tmpfs("64k")
     url = _url(directory / "runs.sqlite")
