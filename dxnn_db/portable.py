@@ -379,4 +379,5 @@ def read_file(path: Path) -> dict[str, Any]:
             f"{path}: genotype format version {version!r} is not supported by this dxnn_db "
             f"(it reads version {VERSION}); upgrade dxnn_db"
         )
+    history_of(document, str(path))  # checked before anything is stored (it is stored last)
     return document

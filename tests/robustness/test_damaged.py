@@ -195,13 +195,32 @@ def test_a_long_history_text_is_refused_alike_on_both_back_ends(
     document["history"] = [{"generation": 0, "operator": "add_neuron", "element": "x" * 65}]
     champion.write_text(json.dumps(document))
     open_store(db_url).dispose()
+    before = _content(db_url)
     _one_line(
         dxnn_inprocess("import", str(champion), "--db", db_url),
         2,
         r"history\[0\]\.element must be at most 64 characters, got 65",
     )
-    listed = dxnn_inprocess("list", "--format", "json", "--db", db_url)
-    assert listed.returncode == 0 and json.loads(listed.stdout) == [], listed.stdout
+    assert _content(db_url) == before
+
+
+def _content(url: str) -> str:
+    """The database's content: the SQLite file's bytes, or PostgreSQL's pg_dump."""
+    if url.startswith("sqlite"):
+        return _digest(Path(url.removeprefix("sqlite:///")))
+    import subprocess
+
+    dump = subprocess.run(
+        ["pg_dump", "--no-owner", url.replace("postgresql+psycopg://", "postgresql://")],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    # pg_dump's \restrict lines carry a random key of each dump's own.
+    kept = [
+        line for line in dump.splitlines() if not line.startswith(("\\restrict", "\\unrestrict"))
+    ]
+    return hashlib.sha256("\n".join(kept).encode()).hexdigest()
 
 
 def test_a_bare_path_is_that_sqlite_file(tmp_path, dxnn_inprocess, monkeypatch):
