@@ -577,14 +577,11 @@ class Store:
                 raise
             raise fault from None
 
-    def damage(self, values: bool = False) -> str | None:
+    def damage(self) -> str | None:
         """What SQLite's `PRAGMA quick_check` finds wrong with the file (its first problem), or
-        None when it is sound (and on PostgreSQL). It reads every page: about 6 ms per MB.
-        `values`: also a stored JSON value that cannot be read (`dxnn db check`)."""
+        None when it is sound (and on PostgreSQL). It reads every page: about 6 ms per MB."""
         if self.backend != "sqlite":
             return None
-        if values and (which := damaged_json(self)) is not None:
-            return f"{which} is not valid JSON"
         try:
             with self.reader.connect() as connection:
                 answer = connection.exec_driver_sql("PRAGMA quick_check(1)").scalar()

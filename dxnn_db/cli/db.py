@@ -90,11 +90,10 @@ def check_command(ctx: click.Context, db_url: str | None, population: str | None
     from ..analysis.check import INVARIANTS, check
 
     store = opened(db_url)
-    # The file itself first (SQLite's quick_check reads every page), and every JSON value.
-    problem = store.damage(values=True)
-    if problem is not None:
-        from ..store import damaged
+    from ..store import damaged, damaged_json
 
+    problem = store.damage()  # the file itself first: SQLite's quick_check reads every page
+    if problem is not None:
         raise damaged(store.path, problem)
     with store.read() as session:
         if population is not None:
@@ -105,6 +104,9 @@ def check_command(ctx: click.Context, db_url: str | None, population: str | None
     for violation in violations:
         click.echo(str(violation))
     scope = f"population {population}" if population else store.display_url
+    if not violations and (which := damaged_json(store)) is not None:
+        # A JSON value no invariant reads (a run's configuration): SQLite stores any bytes.
+        raise damaged(store.path, f"{which} is not valid JSON")
     if violations:
         click.echo(f"{len(violations)} violation(s) in {scope}")
         ctx.exit(1)

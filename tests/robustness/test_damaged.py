@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-from dxnn_db.store import READ, Store, open_store
+from dxnn_db.store import READ, Store, damaged_json, open_store
 
 DAMAGE = "the SQLite database .* is damaged"
 
@@ -115,7 +115,7 @@ def test_a_malformed_file_is_named_in_one_line_before_anything_writes(
 def test_quick_check_names_the_damage_in_one_line(original, tmp_path):
     path = _copy(original, tmp_path)
     store = open_store(f"sqlite:///{path}")
-    assert store.damage() is None and store.damage(values=True) is None
+    assert store.damage() is None and damaged_json(store) is None
     store.dispose()
     _break_btree(path, "synapse")
     reader = Store(f"sqlite:///{path}", READ)
