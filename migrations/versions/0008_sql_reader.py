@@ -11,7 +11,7 @@ statement as a role that can do none of this, and that the statement cannot leav
 (docs/queries.md, "What `dxnn sql` may do on PostgreSQL"):
 
 - `dxnn_reader`: NOLOGIN, not a superuser, member of no role, granted only SELECT on the tables
-  and views of this schema (and on those this migrating role makes later). Roles belong to the
+  and views of this schema (and on those made later by their owner) and on the job queue's. Roles belong to the
   whole server: one role serves every dxnn database on it, each granting its own tables.
 - `dxnn_sql_rows(statement)`: a STABLE SECURITY DEFINER function owned by dxnn_reader that returns
   the statement's rows. The server runs a STABLE function's statements read-only (anything but a
@@ -20,8 +20,8 @@ statement as a role that can do none of this, and that the statement cannot leav
   the statement runs in turn (query_to_xml): the statement cannot become the caller again.
 
 Only a superuser can make a role another role's function belongs to: a database upgraded by an
-ordinary role gets neither, and `dxnn sql` on it refuses in one line (docs/queries.md has the SQL
-a superuser runs instead). On SQLite this revision does nothing.
+ordinary role gets neither, and `dxnn sql` on it refuses in one line, naming the fix: a
+superuser's `dxnn db upgrade`. On SQLite this revision does nothing.
 
 The SQL is dxnn_db/analysis/reader.py's (`dxnn db upgrade` by a superuser runs it again on a
 database at head that lacks it). Downgrade drops the function and this schema's grants; the role
