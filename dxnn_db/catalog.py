@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import importlib.util
 
+# The least weight_clamp a run or a genotype file may give (smaller clamps every weight to ~0).
+MIN_WEIGHT_CLAMP = 1e-6
+
 # Activation functions (spec §1, docs/network.md), in the order of their integer codes.
 ACTIVATIONS: tuple[str, ...] = (
     "tanh",

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from . import catalog
+from .catalog import MIN_WEIGHT_CLAMP
 from .errors import ConfigError
 from .optional import import_without_plotting
 from .sims.registry import ScapeSpec, scape_spec
@@ -32,7 +33,6 @@ MAX_POPULATION = 10_000
 MAX_WEIGHT = 1e9
 # The smallest weight clamp: below it every weight is practically 0 (5e-324, the smallest float,
 # clamps them all to 0 or to a subnormal whose products vanish).
-MIN_WEIGHT_CLAMP = 1e-6
 
 
 def _field(default: Any, doc: str, **rules: Any) -> Any:

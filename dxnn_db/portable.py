@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
+from .catalog import MIN_WEIGHT_CLAMP
 from .errors import GenotypeError, UserError
 from .genotype import (
     ACTUATOR_FIELDS,
@@ -173,8 +174,6 @@ class _Reader:
 def weight_clamp_of(document: dict[str, Any], origin: str) -> float | None:
     """The file's weight clamp, a finite number >= MIN_WEIGHT_CLAMP (None when absent: the
     default 10π)."""
-    from .config import MIN_WEIGHT_CLAMP
-
     read = _Reader(origin)
     clamp = read.get(document, "weight_clamp", "$", "number", optional=True)
     if clamp is not None and clamp < MIN_WEIGHT_CLAMP:

@@ -664,7 +664,7 @@ class Store:
             if self.backend == "postgresql" and after == SCHEMA_HEAD:
                 # A database an ordinary role made lacks `dxnn sql`'s reader (migration 0008):
                 # a superuser's upgrade adds it, even at head.
-                from .analysis import reader
+                from . import sql_reader as reader
 
                 if not reader.installed(connection):
                     reader.install(connection)
@@ -745,20 +745,21 @@ def damaged_json(store: Store) -> str | None:
     PostgreSQL's jsonb cannot hold invalid JSON), e.g. "population 3's config"."""
     if store.backend != "sqlite":
         return None
-    from .models import Base
-
     try:
         with store.reader.connect() as connection:
-            for table in Base.metadata.sorted_tables:
-                for column in table.columns:
-                    if column.type.__class__.__name__ != "JSON" or "id" not in table.columns:
+            for table in sorted(SCHEMA_TABLES):
+                # (cid, name, declared type, …): the tables' JSON columns as SQLite declares them
+                columns = connection.exec_driver_sql(f'PRAGMA table_info("{table}")').all()
+                names = {c[1] for c in columns}
+                for column in (c[1] for c in columns if str(c[2]).upper() == "JSON"):
+                    if "id" not in names:
                         continue
                     row = connection.exec_driver_sql(
-                        f'SELECT id FROM "{table.name}" WHERE "{column.name}" IS NOT NULL '
-                        f'AND NOT json_valid("{column.name}") LIMIT 1'
+                        f'SELECT id FROM "{table}" WHERE "{column}" IS NOT NULL '
+                        f'AND NOT json_valid("{column}") LIMIT 1'
                     ).scalar()
                     if row is not None:
-                        return f"{table.name} {row}'s {column.name}"
+                        return f"{table} {row}'s {column}"
     except DBAPIError:
         return None
     return None

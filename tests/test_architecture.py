@@ -32,7 +32,7 @@ FLOORS: list[tuple[str, tuple[str, ...]]] = [
     ("runtime", ("dxnn_db.runtime",)),
     ("sims", ("dxnn_db.sims",)),
     ("config", ("dxnn_db.config",)),  # validates the scape options: reads the scape registry
-    ("store", ("dxnn_db.store",)),
+    ("store", ("dxnn_db.store", "dxnn_db.sql_reader")),
     ("models", ("dxnn_db.models",)),
     ("mutators", ("dxnn_db.mutators",)),
     ("evolution", ("dxnn_db.evolution",)),
@@ -49,6 +49,7 @@ PLANNED: set[str] = set()
 SQL_LIBRARY = "sqlalchemy"
 SQL_ALLOWED = (
     "dxnn_db.store",
+    "dxnn_db.sql_reader",
     "dxnn_db.models",
     "dxnn_db.analysis",
     "dxnn_db.mutators",

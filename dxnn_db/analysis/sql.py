@@ -30,9 +30,9 @@ from sqlalchemy import Connection, create_engine, text
 from sqlalchemy.exc import DBAPIError
 from sqlalchemy.pool import NullPool
 
+from .. import sql_reader as reader
 from ..errors import UserError
 from ..store import SCHEMA_HEAD, current_revision, parse_url, read_only_connection, resolve_url
-from . import reader
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
 # Pragmas that read something about a named table or index (their argument is a name).

@@ -23,7 +23,7 @@ Only a superuser can make a role another role's function belongs to: a database 
 ordinary role gets neither, and `dxnn sql` on it refuses in one line, naming the fix: a
 superuser's `dxnn db upgrade`. On SQLite this revision does nothing.
 
-The SQL is dxnn_db/analysis/reader.py's (`dxnn db upgrade` by a superuser runs it again on a
+The SQL is dxnn_db/sql_reader.py's (`dxnn db upgrade` by a superuser runs it again on a
 database at head that lacks it). Downgrade drops the function and this schema's grants; the role
 stays (other databases on the server may use it).
 """
@@ -32,7 +32,7 @@ from collections.abc import Sequence
 
 from alembic import op
 
-from dxnn_db.analysis import reader
+from dxnn_db import sql_reader as reader
 
 revision: str = "0008"
 down_revision: str | None = "0007"
