@@ -134,7 +134,7 @@ _last_store: Store | None = None  # the store the running command opened (fault 
 
 
 def database_mode(command: str) -> str:
-    """READ, WRITE or CREATE (dxnn_db/store.py) for a command path such as "db check"."""
+    """READ, WRITE or CREATE (dxnn_db/store) for a command path such as "db check"."""
     from ..store import CREATE, READ, WRITE
 
     words = command.split()

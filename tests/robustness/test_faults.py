@@ -333,7 +333,7 @@ def test_a_write_lock_held_past_the_busy_timeout_is_one_line(
     import dxnn_db.store
 
     sqlite_store.dispose()
-    monkeypatch.setattr(dxnn_db.store, "SQLITE_BUSY_TIMEOUT_MS", 200)
+    monkeypatch.setattr(dxnn_db.store.engines, "SQLITE_BUSY_TIMEOUT_MS", 200)
     holder = sqlite3.connect(sqlite_url.removeprefix("sqlite:///"), isolation_level=None)
     holder.execute("BEGIN IMMEDIATE")
     try:

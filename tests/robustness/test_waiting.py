@@ -21,8 +21,8 @@ def test_resume_behind_a_held_row_lock_says_so_and_gives_up(
 ):
     made = dxnn_inprocess("init", "xor", "--name", "x", "--seed", "1", "--db", postgres_url)
     assert made.returncode == 0, made.stderr
-    monkeypatch.setattr(store_module, "LOCK_WAIT_S", 4.0)
-    monkeypatch.setattr(store_module, "LOCK_NOTICE_S", 1.0)
+    monkeypatch.setattr(store_module.engines, "LOCK_WAIT_S", 4.0)
+    monkeypatch.setattr(store_module.engines, "LOCK_NOTICE_S", 1.0)
     plain = postgres_url.replace("postgresql+psycopg://", "postgresql://")
     with psycopg.connect(plain, application_name="the holder") as holder:
         # What a process stopped inside its transaction leaves: the run's row locked.
@@ -53,8 +53,8 @@ def test_a_held_sqlite_write_lock_is_named_within_seconds(sqlite_url, dxnn_inpro
 
     made = dxnn_inprocess("init", "xor", "--name", "x", "--seed", "1", "--db", sqlite_url)
     assert made.returncode == 0, made.stderr
-    monkeypatch.setattr(store_module, "SQLITE_BUSY_TIMEOUT_MS", 2500)
-    monkeypatch.setattr(store_module, "LOCK_NOTICE_S", 0.5)
+    monkeypatch.setattr(store_module.engines, "SQLITE_BUSY_TIMEOUT_MS", 2500)
+    monkeypatch.setattr(store_module.engines, "LOCK_NOTICE_S", 0.5)
     holder = sqlite3.connect(sqlite_url.removeprefix("sqlite:///"), isolation_level=None)
     holder.execute("BEGIN IMMEDIATE")
     try:

@@ -133,7 +133,7 @@ def test_a_pooled_server_connection_is_tested_only_after_sitting_idle(
     so a drop in that moment fails the next statement."""
     import dxnn_db.store as store_module
 
-    monkeypatch.setattr(store_module, "PING_AFTER_IDLE_S", 0.0 if idle else 3600.0)
+    monkeypatch.setattr(store_module.engines, "PING_AFTER_IDLE_S", 0.0 if idle else 3600.0)
     store = open_store(postgres_url)
     try:
         with store.read() as session:

@@ -1,0 +1,70 @@
+"""Database URLs: the one a command uses, parsed and checked, shown with the password hidden."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from sqlalchemy.engine import make_url
+from sqlalchemy.engine.url import URL
+from sqlalchemy.exc import ArgumentError
+
+from ..errors import UserError
+
+DEFAULT_URL = "sqlite:///dxnn.sqlite"
+CONNECT_TIMEOUT_S = 5
+ENV_VAR = "DXNN_DB"
+_URL_HINT = "expected e.g. sqlite:///dxnn.sqlite or postgresql://user:password@host:5432/dbname"
+
+
+def resolve_url(url: str | None = None) -> str:
+    """--db URL, else $DXNN_DB, else dxnn.sqlite in the working directory. A bare file path
+    (no ':' anywhere, so no scheme) is that SQLite file, as `sqlite3 PATH` takes it."""
+    given = url or os.environ.get(ENV_VAR) or DEFAULT_URL
+    if ":" not in given:
+        return f"sqlite:///{given}"  # an absolute path keeps its '/': sqlite:////abs/path
+    return given
+
+
+def parse_url(url: str) -> URL:
+    """Parse and normalise a database URL: plain PostgreSQL URLs get the psycopg 3 driver."""
+    try:
+        parsed = make_url(url)
+    except (ArgumentError, ValueError) as err:  # ValueError: a port that is not a number
+        why = "" if isinstance(err, ArgumentError) else " (its host or port cannot be read)"
+        shown = _hide_password(url)
+        raise UserError(f"malformed database URL {shown!r}{why}: {_URL_HINT}") from None
+    if parsed.port is not None and not 0 < parsed.port < 65536:
+        shown = _hide_password(url)
+        raise UserError(f"malformed database URL {shown!r} (its port must be 1-65535): {_URL_HINT}")
+    if parsed.drivername in ("postgresql", "postgres"):
+        parsed = parsed.set(drivername="postgresql+psycopg")
+    if parsed.get_backend_name() == "postgresql" and "connect_timeout" not in parsed.query:
+        # An unreachable host must fail in seconds, not after the OS's TCP timeout.
+        parsed = parsed.update_query_dict({"connect_timeout": str(CONNECT_TIMEOUT_S)})
+    if parsed.get_backend_name() not in ("sqlite", "postgresql"):
+        raise UserError(
+            f"unsupported database {parsed.get_backend_name()!r} in URL {_masked(parsed)}: "
+            "dxnn_db supports SQLite and PostgreSQL"
+        )
+    if parsed.get_backend_name() == "sqlite" and parsed.database in (None, "", ":memory:"):
+        raise UserError(
+            f"SQLite URL {url!r} names no file: an in-memory database would lose the run; "
+            "use sqlite:///path/to/file.sqlite"
+        )
+    return parsed
+
+
+def _hide_password(url: str) -> str:
+    """The URL as given, with a password (between `user:` and `@`) replaced by ***."""
+    import re
+
+    return re.sub(r"(://[^:/@]*:)[^@/]*@", r"\1***@", url)
+
+
+def _masked(url: URL) -> str:
+    return url.render_as_string(hide_password=True)
+
+
+def sqlite_path(url: URL) -> Path:
+    return Path(url.database).expanduser()
