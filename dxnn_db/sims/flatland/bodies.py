@@ -19,8 +19,8 @@ import pymunk
 from dxnn_db.runtime.phenotype import Net
 
 from .config import ITEM_KINDS, N_RAYS, OBSERVATION_LENGTH, RAY_ANGLES, SPECIES, FlatlandConfig
+from .moves import SLOP
 
-SLOP = 1e-9  # added to touching distance
 # Shape filter categories: the pymunk ray path hides the circles a ray must ignore.
 VISIBLE, HIDDEN = 0b10, 0b01
 _VISIBLE = pymunk.ShapeFilter(categories=VISIBLE)
@@ -28,6 +28,7 @@ _HIDDEN = pymunk.ShapeFilter(categories=HIDDEN)
 _SEES_VISIBLE = pymunk.ShapeFilter(mask=VISIBLE)
 _ANY = pymunk.ShapeFilter()
 _LEAST_DISTANCE = 5e-324
+KINDS = (*ITEM_KINDS, *SPECIES)  # a circle's kind code is its index here (moves.PLANT_K..)
 
 PythonController = Callable[[np.ndarray], Sequence[float] | np.ndarray]
 Controller = Net | PythonController
@@ -118,9 +119,17 @@ class Bodies:
     def __init__(self) -> None:
         self.space = pymunk.Space()
         self.owner: dict[pymunk.Shape, Circle] = {}
-        # The circles mirrored for the compiled passes, by slot (items, then robots), and the
-        # robots' headings: rebuilt when the set of robots changes, kept in step by `place`.
-        self.cx = self.cy = self.cr = self.code = self.heading = np.zeros(0)
+        # The circles mirrored for the compiled passes, by slot (items, then robots): geo's rows
+        # x, y, radius, colour code (cx, cy, cr, code are views of them), each circle's kind
+        # (moves.PLANT_K..) and the robots' headings. Rebuilt when the set of robots changes;
+        # `place` keeps pymunk and the mirror in step, the compiled moves change the mirror
+        # alone and `sync` brings pymunk and the circles' numbers after it.
+        self.set_mirror(np.zeros((4, 0)), np.zeros(0, np.int64), np.zeros(0))
+        self.stale = False
+
+    def set_mirror(self, geo: np.ndarray, kinds: np.ndarray, heading: np.ndarray) -> None:
+        self.geo, self.kinds, self.heading = geo, kinds, heading
+        self.cx, self.cy, self.cr, self.code = geo
 
     def add(self, circle: Circle) -> None:
         circle.body.position = (circle.x, circle.y)
@@ -136,11 +145,31 @@ class Bodies:
         circles = [*items, *robots]
         for slot, circle in enumerate(circles):
             circle.slot = slot
-        self.cx = np.array([c.x for c in circles], dtype=float)
-        self.cy = np.array([c.y for c in circles], dtype=float)
-        self.cr = np.array([c.radius for c in circles], dtype=float)
-        self.code = np.array([c.code for c in circles], dtype=float)
-        self.heading = np.array([r.heading for r in robots], dtype=float)
+        geo = np.array(
+            [[c.x for c in circles], [c.y for c in circles], [c.radius for c in circles]]
+            + [[c.code for c in circles]],
+            dtype=float,
+        ).reshape(4, len(circles))
+        kinds = np.array([KINDS.index(c.kind) for c in circles], dtype=np.int64)
+        self.set_mirror(geo, kinds, np.array([r.heading for r in robots], dtype=float))
+        self.stale = False
+
+    def sync(self, items: list[Item], robots: list[Robot]) -> None:
+        """After the compiled moves changed the mirror: the circles' numbers and pymunk's bodies
+        and index where they moved (the robots' other numbers are the world's business)."""
+        if not self.stale:
+            return
+        xs, ys = self.cx.tolist(), self.cy.tolist()
+        for circle in [*items, *robots]:
+            x, y = xs[circle.slot], ys[circle.slot]
+            if x != circle.x or y != circle.y:
+                circle.x, circle.y = x, y
+                circle.body.position = (x, y)
+                if circle.shape in self.owner:
+                    self.space.reindex_shapes_for_body(circle.body)
+        for robot, heading in zip(robots, self.heading.tolist(), strict=True):
+            robot.heading = heading
+        self.stale = False
 
     def place(self, circle: Circle, x: float, y: float) -> None:
         """Move a placed circle: its numbers, pymunk's body and index, the mirrored arrays."""

@@ -58,6 +58,7 @@ def decode(
     state: Mapping[str, Any],
     controllers: Mapping[tuple[str, int], Controller],
     rays: str,
+    moves: str,
 ) -> Any:
     """The `World` (class `cls`) that `encode` exported, continuing exactly."""
     if state.get("format") != STATE_FORMAT:
@@ -71,7 +72,7 @@ def decode(
     rng = np.random.Generator(getattr(np.random, rng_state["bit_generator"])())
     rng.bit_generator.state = rng_state
     world = cls.__new__(cls)
-    world._setup(FlatlandConfig.from_dict(dict(state["config"])), rng, rays)
+    world._setup(FlatlandConfig.from_dict(dict(state["config"])), rng, rays, moves)
     world.step_count = int(state["step"])
     for kind in ITEM_KINDS:
         for index, (x, y) in enumerate(state["items"][kind]):

@@ -44,7 +44,7 @@ import numpy as np
 from dxnn_db.runtime.kernels import new_state
 from dxnn_db.runtime.phenotype import Net
 
-from . import codec, drive, rays
+from . import codec, drive, moves, rays
 from .bodies import SLOP, Bodies, Controller, Item, PythonController, Robot
 from .brains import Brains, feed_indices
 from .codec import STATE_FORMAT
@@ -77,6 +77,14 @@ __all__ = [
 ]
 
 TWO_PI = 2.0 * math.pi
+PATHS = ("compiled", "pymunk")
+_EVENT_KINDS = ("ate_plant", "ate_poison", "ate_prey", "eaten", "pushed", "blocked")  # moves.ATE_..
+
+
+def _cause_code(cause: str | None) -> int:
+    return moves.NO_CAUSE if cause is None else DEATH_CAUSES.index(cause)
+
+
 _ANGLES = np.array(RAY_ANGLES)
 
 
@@ -85,7 +93,9 @@ class World:
     `observation(s)`, `plants`, `poison`; checkpoint it with `state` / `from_state`.
 
     `rng` is the world Generator (all its randomness); without one, `seed` makes it
-    (`np.random.default_rng(seed)`). `rays` chooses the ray path: "compiled" or "pymunk".
+    (`np.random.default_rng(seed)`). `rays` chooses the ray path and `moves` the move phase:
+    "compiled" (the fast path, over the mirrored arrays) or "pymunk" (the reference, through
+    pymunk's queries); both give the same numbers.
     """
 
     def __init__(
@@ -95,19 +105,31 @@ class World:
         *,
         rng: np.random.Generator | None = None,
         rays: str = "compiled",
+        moves: str = "compiled",
     ) -> None:
-        self._setup(config or FlatlandConfig(), rng or np.random.default_rng(seed), rays)
+        self._setup(config or FlatlandConfig(), rng or np.random.default_rng(seed), rays, moves)
         for kind, count in ((PLANT, self.config.plants), (POISON, self.config.poison)):
             for index in range(count):
                 self._add_item(kind, index, *self._draw_spot(kind))
         self._rebuild()
 
-    def _setup(self, config: FlatlandConfig, rng: np.random.Generator, ray_path: str) -> None:
-        if ray_path not in ("compiled", "pymunk"):
-            raise ValueError(f"rays must be 'compiled' or 'pymunk', not {ray_path!r}")
+    def _setup(
+        self, config: FlatlandConfig, rng: np.random.Generator, ray_path: str, move_path: str
+    ) -> None:
+        for name, path in (("rays", ray_path), ("moves", move_path)):
+            if path not in PATHS:
+                raise ValueError(f"{name} must be 'compiled' or 'pymunk', not {path!r}")
         self.config = config
-        self.rng = rng
+        self._rng = rng
+        # The compiled moves respawn from doubles drawn ahead: the pool, how many of it are
+        # used, and the Generator's state before it was drawn (None: no pool out).
+        self._pool = np.zeros(0)
+        self._used = np.zeros(1, np.int64)
+        self._pool_start: dict[str, Any] | None = None
         self.ray_path = ray_path
+        self.move_path = move_path
+        self._params = moves.params_of(config)
+        self._stale = False  # the robots' numbers are in the arrays, not yet in the objects
         self.step_count = 0
         self._bodies = Bodies()
         self._rules = Rules(config, self._bodies, self._draw_spot)
@@ -117,11 +139,52 @@ class World:
         self._brains = Brains()
         self._python_rows: list[int] = []
         self._speed = np.zeros(0)
+        self._energy = np.zeros(0)
+        self._counts = np.zeros((0, moves.N_COUNTS), np.int64)
+        self._log = np.zeros((0, 4), np.int64)
+        self._values = np.zeros(0)
         self._senses: tuple[np.ndarray, np.ndarray] | None = None
         self.last_report = StepReport(0, (), ())
         self._last_actions: tuple[list[Robot], np.ndarray] = ([], np.zeros((0, 2)))
         # Seconds spent per phase, for the benchmark's profile.
         self.profile = dict.fromkeys(("sense", "think", "move", "bookkeeping"), 0.0)
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The world Generator, exactly where the draws so far leave it."""
+        self._rewind_pool()
+        return self._rng
+
+    def _rewind_pool(self) -> None:
+        """Hand the Generator back: at its state before the pool, advanced by the doubles used."""
+        if self._pool_start is not None:
+            self._rng.bit_generator.state = self._pool_start
+            self._rng.random(int(self._used[0]))
+            self._pool_start, self._pool = None, np.zeros(0)
+            self._used[0] = 0
+
+    def _ensure_pool(self, needed: int) -> None:
+        """At least `needed` unused doubles in the pool."""
+        if self._pool_start is not None and len(self._pool) - self._used[0] >= needed:
+            return
+        self._rewind_pool()
+        self._pool_start = self._rng.bit_generator.state
+        self._pool = self._rng.random(max(256, 2 * needed))
+        self._used[0] = 0
+
+    def _pull(self) -> None:
+        """After compiled moves: the arrays' numbers into the circles and into pymunk."""
+        if not self._stale:
+            return
+        self._bodies.sync(self._items, self._robots)
+        counts = self._counts.tolist()
+        for robot, energy, row in zip(self._robots, self._energy.tolist(), counts, strict=True):
+            robot.energy = energy
+            robot.age, robot.plants, robot.poison, robot.prey = row[:4]
+            robot.alive = bool(row[moves.ALIVE])
+            cause = row[moves.CAUSE]
+            robot.cause = None if cause == moves.NO_CAUSE else DEATH_CAUSES[cause]
+        self._stale = False
 
     # -- building ---------------------------------------------------------------------------
 
@@ -150,6 +213,7 @@ class World:
         robot = Robot(species, serial, self.config)
         self._attach(robot, controller, tuple(sensors))
         if position is not None:
+            self._pull()
             robot.x, robot.y = float(position[0]), float(position[1])
             robot.explicit_position = True
             placed = [r for r in self._pending if r.explicit_position]
@@ -201,6 +265,7 @@ class World:
         items = [item for item in self._items if item.kind == kind and item.index == index]
         if not items:
             raise KeyError(f"no {kind} {index}")
+        self._pull()
         self._bodies.place(items[0], float(x), float(y))
         self._senses = None
 
@@ -220,6 +285,7 @@ class World:
         if not self._pending:
             return
         pending, self._pending = self._pending, []
+        self._pull()
         try:
             # Hand-placed robots first (they draw nothing), so drawn spots avoid them too.
             for robot in sorted(pending, key=lambda r: (not r.explicit_position, r.order)):
@@ -243,8 +309,18 @@ class World:
 
     def _rebuild(self) -> None:
         """After the set of robots changed: slots, mirrored arrays, the networks' typed lists,
-        per-robot speeds."""
+        per-robot speeds, the robots' numbers for the compiled moves."""
+        self._pull()
         self._bodies.rebuild(self._items, self._robots)
+        robots = self._robots
+        self._energy = np.array([r.energy for r in robots], dtype=float)
+        self._counts = np.array(
+            [(r.age, r.plants, r.poison, r.prey, r.alive, _cause_code(r.cause)) for r in robots],
+            dtype=np.int64,
+        ).reshape(len(robots), moves.N_COUNTS)
+        capacity = moves.event_capacity(len(robots), len(self._items))
+        if len(self._values) < capacity:
+            self._log, self._values = np.zeros((capacity, 4), np.int64), np.zeros(capacity)
         members = []
         self._python_rows = []
         for k, robot in enumerate(self._robots):
@@ -286,6 +362,7 @@ class World:
     def sense_with_pymunk(self) -> tuple[np.ndarray, np.ndarray]:
         """The rays through pymunk's `segment_query_first`: the reference for the compiled pass
         (`Bodies.cast_rays`)."""
+        self._pull()
         return self._bodies.cast_rays(
             self._robots, self.config.range_limit, self.config.color_nothing
         )
@@ -320,10 +397,12 @@ class World:
     def robots(self) -> list[RobotInfo]:
         """Every living robot, ascending (species, serial)."""
         self._settle()
+        self._pull()
         return [self._info(r) for r in self._robots]
 
     def robot(self, species: str, serial: int) -> RobotInfo:
         self._settle()
+        self._pull()
         return self._info(self._find(species, serial))
 
     def _info(self, r: Robot) -> RobotInfo:
@@ -351,6 +430,7 @@ class World:
 
     def items(self, kind: str) -> np.ndarray:
         """[count, 2] positions of the plants or the poison, by index."""
+        self._pull()
         return np.array([(i.x, i.y) for i in self._items if i.kind == kind]).reshape(-1, 2)
 
     @property
@@ -372,7 +452,7 @@ class World:
         clock = time.perf_counter
         start = clock()
         self._settle()
-        cfg, robots = self.config, self._robots
+        robots = self._robots
         t0 = clock()
         obs = self._sense()[0]
         t1 = clock()
@@ -383,6 +463,98 @@ class World:
             action = robots[k].controller(obs[k, robots[k].feed])
             actions[k] = np.asarray(action, dtype=float).reshape(2)
         t2 = clock()
+        self._last_actions = (list(robots), actions)  # a copy: entries extend the list
+        self.step_count += 1
+        if self.move_path == "compiled":
+            events, deaths = self._act(actions)
+        else:
+            events, deaths = self._act_with_pymunk(actions)
+        t3 = clock()
+        self.last_report = StepReport(self.step_count, tuple(events), tuple(deaths))
+        self._senses = None
+        t4 = clock()
+        profile = self.profile
+        profile["sense"] += t1 - t0
+        profile["think"] += t2 - t1
+        profile["move"] += t3 - t2
+        profile["bookkeeping"] += (t0 - start) + (t4 - t3)  # entries, then events and deaths
+        return self.last_report
+
+    def _act(self, actions: np.ndarray) -> tuple[list[Event], list[Life]]:
+        """Steps 3 and 4 in one compiled call (`moves.act`), then the report's events and the
+        deaths."""
+        bodies, robots, first = self._bodies, self._robots, len(self._items)
+        self._ensure_pool(moves.draws_needed(len(robots), first))
+        logged, dead = moves.act(
+            bodies.geo,
+            bodies.kinds,
+            first,
+            bodies.heading,
+            self._speed,
+            actions,
+            self._energy,
+            self._counts,
+            self._params,
+            self._pool,
+            self._used,
+            self._log,
+            self._values,
+        )
+        self._stale = bodies.stale = True
+        events = self._events(logged) if logged else []
+        if not dead:
+            return events, []
+        self._pull()
+        deaths: list[Life] = []
+        survivors: list[Robot] = []
+        for robot in robots:
+            if robot.cause is None:
+                survivors.append(robot)
+                continue
+            if robot.shape in bodies.owner:
+                bodies.remove(robot)
+            robot.alive = False
+            events.append(Event("died", robot.species, robot.serial, cause=robot.cause))
+            deaths.append(
+                Life(
+                    robot.species,
+                    robot.serial,
+                    robot.age,
+                    robot.plants,
+                    robot.poison,
+                    robot.prey,
+                    robot.energy,
+                    robot.cause,
+                    fitness(robot, self.config),
+                    self.step_count,
+                )
+            )
+        self._robots = survivors
+        self._rebuild()
+        return events, deaths
+
+    def _events(self, logged: int) -> list[Event]:
+        """The compiled moves' event log as Events."""
+        robots, items = self._robots, self._items
+        events = []
+        for (kind, actor, other, other_id), value in zip(
+            self._log[:logged].tolist(), self._values[:logged].tolist(), strict=True
+        ):
+            mover = robots[actor]
+            if other == moves.OTHER_ITEM:
+                item = items[other_id]
+                target, target_id = item.kind, item.index
+            else:
+                target, target_id = robots[other].species, robots[other].serial
+            events.append(
+                Event(_EVENT_KINDS[kind], mover.species, mover.serial, target, target_id, value)
+            )
+        return events
+
+    def _act_with_pymunk(self, actions: np.ndarray) -> tuple[list[Event], list[Life]]:
+        """Steps 3 and 4 robot by robot through pymunk's queries (`rules.py`): the reference."""
+        self._pull()
+        cfg, robots, n = self.config, self._robots, len(self._robots)
         dx, dy, cost = np.empty(n), np.empty(n), np.empty(n)
         drive.plan(
             actions,
@@ -397,26 +569,14 @@ class World:
             cost,
         )
         events: list[Event] = []
-        self._last_actions = (list(robots), actions)  # a copy: entries extend the list
-        moves = zip(robots, self._bodies.heading.tolist(), dx.tolist(), dy.tolist(), strict=True)
-        for robot, heading, ddx, ddy in moves:
+        moved = zip(robots, self._bodies.heading.tolist(), dx.tolist(), dy.tolist(), strict=True)
+        for robot, heading, ddx, ddy in moved:
             if robot.alive:
                 self._rules.move(robot, heading, ddx, ddy, events)
-        t3 = clock()
-        self.step_count += 1
         deaths, survivors = self._rules.charge(robots, cost.tolist(), self.step_count, events)
-        if deaths:
-            self._robots = survivors
-            self._rebuild()
-        self.last_report = StepReport(self.step_count, tuple(events), tuple(deaths))
-        self._senses = None
-        t4 = clock()
-        profile = self.profile
-        profile["sense"] += t1 - t0
-        profile["think"] += t2 - t1
-        profile["move"] += t3 - t2
-        profile["bookkeeping"] += (t0 - start) + (t4 - t3)  # entries, then charges and deaths
-        return self.last_report
+        self._robots = survivors
+        self._rebuild()  # the compiled side's arrays follow the robots' numbers
+        return events, deaths
 
     # -- state ------------------------------------------------------------------------------
 
@@ -426,6 +586,7 @@ class World:
         Controllers are not state: networks are passed again to `from_state`, with their
         working arrays (recurrent outputs, plastic weights) restored from here."""
         self._settle()
+        self._pull()
         return codec.encode(self)
 
     @classmethod
@@ -435,12 +596,15 @@ class World:
         controllers: Mapping[tuple[str, int], Controller],
         *,
         rays: str = "compiled",
+        moves: str = "compiled",
     ) -> World:
         """The world `state()` exported, continuing exactly. `controllers` maps (species, serial)
         of every robot to its controller (a network must be the one it had)."""
-        return codec.decode(cls, state, controllers, rays)
+        return codec.decode(cls, state, controllers, rays, moves)
 
     def verify_geometry(self) -> None:
         """Assert that pymunk's bodies sit exactly at the world's numbers (a consistency check
         for tests and debugging)."""
+        self._settle()
+        self._pull()
         self._bodies.verify(self._items, self._robots)

@@ -1,0 +1,128 @@
+"""The compiled move phase against the reference (pymunk's queries, robot by robot): identical
+numbers, step by step, on random crowded worlds."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from dxnn_db.sims.flatland.config import FlatlandConfig
+from dxnn_db.sims.flatland.moves import hypot
+from dxnn_db.sims.flatland.policies import forager, hunter
+from dxnn_db.sims.flatland.world import World
+
+from .conftest import build_net
+
+
+def test_hypot_is_pythons_math_hypot():
+    rng = np.random.default_rng(3)
+    a = rng.uniform(-20, 20, 50_000) * 10.0 ** rng.integers(-12, 5, 50_000)
+    b = rng.uniform(-20, 20, 50_000) * 10.0 ** rng.integers(-12, 5, 50_000)
+    special = [0.0, -0.0, 5e-324, 1e-310, 3.0, 4.0, 1e300, -7.5, math.inf]
+    pairs = list(zip(a.tolist(), b.tolist(), strict=True))
+    pairs += [(x, y) for x in special for y in special]
+    mismatches = [(x, y) for x, y in pairs if hypot(x, y) != math.hypot(x, y)]
+    assert mismatches == []
+    assert math.isnan(hypot(math.nan, 1.0))
+
+
+def crowded(seed: int) -> tuple[FlatlandConfig, dict]:
+    """A small arena, many robots of both species (networks, scripted and constant drives,
+    varied energies), plants and poison: pushing, blocking, eating and predation every step."""
+    rng = np.random.default_rng(seed)
+    side = float(rng.uniform(110.0, 180.0))
+    config = FlatlandConfig(
+        plants=int(rng.integers(3, 14)),
+        poison=int(rng.integers(1, 8)),
+        plant_area=(0.0, side, 0.0, side),
+        prey_area=(0.0, side, 0.0, side),
+        predator_area=(side / 3, side * 1.3, 0.0, side),
+        max_age=int(rng.integers(30, 150)),
+    )
+    plan = {
+        "prey": int(rng.integers(4, 14)),
+        "predator": int(rng.integers(1, 6)),
+        "controllers": int(rng.integers(1 << 30)),
+    }
+    return config, plan
+
+
+def drive_both(seed: int, steps: int) -> int:
+    """Steps a compiled world and a reference world side by side; returns the events seen."""
+    config, plan = crowded(seed)
+    worlds = [World(config, seed=seed, moves=path) for path in ("compiled", "pymunk")]
+    streams = [np.random.default_rng(plan["controllers"]) for _ in worlds]
+    serials = [{"prey": 0, "predator": 0} for _ in worlds]
+
+    def enter(w: int, species: str) -> None:
+        rng, serial = streams[w], serials[w][species]
+        choice = int(rng.integers(4))
+        if choice == 0:
+            controller = build_net(rng, recurrent=bool(rng.integers(2)))
+        elif choice == 1:
+            controller = forager(config) if species == "prey" else hunter(config)
+        else:
+            value = rng.uniform(-1.0, 1.0, 2)
+            controller = lambda obs, value=value: value  # noqa: E731
+        energy = [None, 40.0, 900.0, 1000.0, 2500.0][int(rng.integers(5))]
+        worlds[w].add_robot(species, serial, controller, energy=energy)
+        serials[w][species] += 1
+
+    for w in range(2):
+        for species in ("prey", "predator"):
+            for _ in range(plan[species]):
+                enter(w, species)
+    events = 0
+    for step in range(steps):
+        fast, reference = (world.step() for world in worlds)
+        assert repr(fast) == repr(reference), f"seed {seed}, step {step + 1}"
+        events += len(fast.events)
+        for w, report in enumerate((fast, reference)):
+            for life in report.deaths:
+                enter(w, life.species)
+        if step % 17 == 0:
+            worlds[0].verify_geometry()  # pymunk follows the compiled moves when it is read
+    states = [json.dumps(world.state(), sort_keys=True) for world in worlds]
+    assert states[0] == states[1], f"seed {seed}"
+    return events
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_compiled_moves_give_the_reference_numbers(seed):
+    assert drive_both(seed, 120) > 0
+
+
+def test_the_crowd_exercises_every_rule():
+    kinds: set[str] = set()
+    for seed in range(6):
+        config, plan = crowded(seed)
+        world = World(config, seed=seed)
+        rng = np.random.default_rng(plan["controllers"])
+        for species in ("prey", "predator"):
+            for serial in range(plan[species]):
+                world.add_robot(species, serial, build_net(rng))
+        for _ in range(120):
+            kinds |= {event.kind for event in world.step().events}
+    assert kinds >= {"ate_plant", "ate_poison", "ate_prey", "eaten", "pushed", "blocked", "died"}
+
+
+def test_the_generator_is_where_the_reference_leaves_it():
+    config, _ = crowded(5)
+    worlds = [World(config, seed=9, moves=path) for path in ("compiled", "pymunk")]
+    for world in worlds:
+        for serial in range(10):
+            world.add_robot("prey", serial, forager(config))
+    for _ in range(200):
+        for world in worlds:
+            world.step()
+    states = [world.rng.bit_generator.state for world in worlds]
+    assert states[0] == states[1]
+    assert worlds[0].rng.random() == worlds[1].rng.random()
+
+
+def test_an_unknown_move_path_is_refused():
+    with pytest.raises(ValueError, match="moves must be 'compiled' or 'pymunk'"):
+        World(moves="fast")
