@@ -43,10 +43,10 @@ class Circle:
         self.kind, self.x, self.y, self.radius, self.code = kind, x, y, radius, code
         self.order = order  # canonical sort key: items by (kind, index), then robots
         self.slot = -1  # index into the mirrored arrays
-        self.body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        self.body.position = (x, y)
-        self.shape = pymunk.Circle(self.body, radius)
-        self.shape.filter = _VISIBLE
+        # Given by `Bodies.add` while the circle is in the space (pymunk objects are recycled:
+        # making a body and a shape costs more than a robot's whole entry otherwise).
+        self.body: pymunk.Body | None = None
+        self.shape: pymunk.Circle | None = None
 
 
 class Item(Circle):
@@ -75,6 +75,7 @@ class Robot(Circle):
         "sensors",
         "feed",
         "net_state",
+        "piece",
         "alive",
         "cause",
         "explicit_position",
@@ -96,6 +97,7 @@ class Robot(Circle):
         self.sensors: tuple[str, ...] = ()
         self.feed = np.zeros(0, np.int64)
         self.net_state = None  # kernels.State of a network controller
+        self.piece = None  # brains.Piece of a network controller
         self.alive, self.cause = True, None
         self.explicit_position = False
 
@@ -119,6 +121,7 @@ class Bodies:
     def __init__(self) -> None:
         self.space = pymunk.Space()
         self.owner: dict[pymunk.Shape, Circle] = {}
+        self.spare: dict[float, list[tuple[pymunk.Body, pymunk.Circle]]] = {}  # by radius
         # The circles mirrored for the compiled passes, by slot (items, then robots): geo's rows
         # x, y, radius, colour code (cx, cy, cr, code are views of them), each circle's kind
         # (moves.PLANT_K..) and the robots' headings. Rebuilt when the set of robots changes;
@@ -132,13 +135,26 @@ class Bodies:
         self.cx, self.cy, self.cr, self.code = geo
 
     def add(self, circle: Circle) -> None:
-        circle.body.position = (circle.x, circle.y)
-        self.space.add(circle.body, circle.shape)
-        self.owner[circle.shape] = circle
+        spare = self.spare.get(circle.radius)
+        if spare:
+            body, shape = spare.pop()
+        else:
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            shape = pymunk.Circle(body, circle.radius)
+            shape.filter = _VISIBLE
+        body.position = (circle.x, circle.y)
+        self.space.add(body, shape)
+        circle.body, circle.shape = body, shape
+        self.owner[shape] = circle
 
     def remove(self, circle: Circle) -> None:
         self.space.remove(circle.body, circle.shape)
         del self.owner[circle.shape]
+        self.spare.setdefault(circle.radius, []).append((circle.body, circle.shape))
+        circle.body = circle.shape = None
+
+    def holds(self, circle: Circle) -> bool:
+        return circle.shape is not None
 
     def rebuild(self, items: list[Item], robots: list[Robot]) -> None:
         """After the set of circles changed: slots and mirrored arrays."""
@@ -164,8 +180,8 @@ class Bodies:
             x, y = xs[circle.slot], ys[circle.slot]
             if x != circle.x or y != circle.y:
                 circle.x, circle.y = x, y
-                circle.body.position = (x, y)
-                if circle.shape in self.owner:
+                if circle.body is not None:
+                    circle.body.position = (x, y)
                     self.space.reindex_shapes_for_body(circle.body)
         for robot, heading in zip(robots, self.heading.tolist(), strict=True):
             robot.heading = heading

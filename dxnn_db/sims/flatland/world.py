@@ -46,7 +46,7 @@ from dxnn_db.runtime.phenotype import Net
 
 from . import codec, drive, moves, rays
 from .bodies import SLOP, Bodies, Controller, Item, PythonController, Robot
-from .brains import Brains, feed_indices
+from .brains import Brains, feed_indices, piece_of
 from .codec import STATE_FORMAT
 from .config import (
     COLOR_SENSOR,
@@ -130,6 +130,7 @@ class World:
         self.move_path = move_path
         self._params = moves.params_of(config)
         self._stale = False  # the robots' numbers are in the arrays, not yet in the objects
+        self._rebuild_due = False  # the set of robots changed since the arrays were built
         self.step_count = 0
         self._bodies = Bodies()
         self._rules = Rules(config, self._bodies, self._draw_spot)
@@ -237,7 +238,6 @@ class World:
         self._settle()
         robot = self._find(species, serial)
         self._attach(robot, controller, tuple(sensors) if sensors is not None else robot.sensors)
-        self._brains.forget((species, serial))
         self._rebuild()
 
     def _attach(self, robot: Robot, controller: Controller, sensors: tuple[str, ...]) -> None:
@@ -254,6 +254,7 @@ class World:
                     "outputs; the two_wheels actuator takes 2"
                 )
             robot.net_state = new_state(controller)
+            robot.piece = piece_of(controller)
         elif callable(controller):
             robot.net_state = None
         else:
@@ -281,8 +282,11 @@ class World:
         return x, y
 
     def _settle(self) -> None:
-        """Let the robots added since the last step enter, in (species, serial) order."""
+        """Let the robots added since the last step enter, in (species, serial) order (and
+        rebuild after the deaths of the last step)."""
         if not self._pending:
+            if self._rebuild_due:
+                self._rebuild()
             return
         pending, self._pending = self._pending, []
         self._pull()
@@ -311,6 +315,7 @@ class World:
         """After the set of robots changed: slots, mirrored arrays, the networks' typed lists,
         per-robot speeds, the robots' numbers for the compiled moves."""
         self._pull()
+        self._rebuild_due = False
         self._bodies.rebuild(self._items, self._robots)
         robots = self._robots
         self._energy = np.array([r.energy for r in robots], dtype=float)
@@ -321,15 +326,16 @@ class World:
         capacity = moves.event_capacity(len(robots), len(self._items))
         if len(self._values) < capacity:
             self._log, self._values = np.zeros((capacity, 4), np.int64), np.zeros(capacity)
-        members = []
+        members, driven = [], []
         self._python_rows = []
         for k, robot in enumerate(self._robots):
             if robot.net_state is not None:
-                key = (robot.species, robot.serial)
-                members.append((key, k, robot.controller, *robot.net_state, robot.feed))
+                members.append((k, robot.piece, *robot.net_state, robot.feed))
+                driven.append(robot)
             else:
                 self._python_rows.append(k)
-        self._brains.update(members)
+        for robot, state in zip(driven, self._brains.pack(members), strict=True):
+            robot.net_state = state  # views into the packed memory: always the live state
         self._speed = np.array([self.config.speed(r.species) for r in self._robots])
         self._senses = None
 
@@ -511,7 +517,7 @@ class World:
             if robot.cause is None:
                 survivors.append(robot)
                 continue
-            if robot.shape in bodies.owner:
+            if bodies.holds(robot):
                 bodies.remove(robot)
             robot.alive = False
             events.append(Event("died", robot.species, robot.serial, cause=robot.cause))
@@ -530,7 +536,7 @@ class World:
                 )
             )
         self._robots = survivors
-        self._rebuild()
+        self._rebuild_due = True  # at the next read or step, once with the entries
         return events, deaths
 
     def _events(self, logged: int) -> list[Event]:
@@ -575,7 +581,7 @@ class World:
                 self._rules.move(robot, heading, ddx, ddy, events)
         deaths, survivors = self._rules.charge(robots, cost.tolist(), self.step_count, events)
         self._robots = survivors
-        self._rebuild()  # the compiled side's arrays follow the robots' numbers
+        self._rebuild_due = True  # the compiled side's arrays follow the robots' numbers
         return events, deaths
 
     # -- state ------------------------------------------------------------------------------
