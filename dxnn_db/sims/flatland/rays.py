@@ -18,6 +18,8 @@ import numpy as np
 
 from dxnn_db.jit import njit
 
+CULL_MARGIN = 1e-6
+
 
 @njit
 def cast(cx, cy, cr, code, first, headings, angles, limit, miss_code, obs, hits):
@@ -27,9 +29,18 @@ def cast(cx, cy, cr, code, first, headings, angles, limit, miss_code, obs, hits)
     obs[k, R + i] = that circle's code (miss_code on a miss), hits[k, i] = its index or -1.
     Ties go to the lower circle index. The caster and every circle containing the origin (on or
     inside its boundary, by Chipmunk's point-query distance) are skipped.
+
+    A circle lying wholly outside the rays' cone (more than CULL_MARGIN beyond one of its two
+    sides, headings[k] ± the widest angle) is skipped before the hit test: no ray can hit it,
+    and the margin dwarfs the test's rounding (about 1e-12 here), so the hits are the same;
+    it halves the pass when the rays span less than a half-turn.
     """
     n = cx.shape[0]
     n_rays = angles.shape[0]
+    spread = 0.0
+    for i in range(n_rays):
+        spread = max(spread, abs(angles[i]))
+    cull = spread < 0.5 * math.pi
     ex = np.empty(n_rays)
     ey = np.empty(n_rays)
     best_t = np.empty(n_rays)
@@ -44,6 +55,11 @@ def cast(cx, cy, cr, code, first, headings, angles, limit, miss_code, obs, hits)
             ey[i] = oy + limit * math.sin(a)
             best_t[i] = 2.0
             best[i] = -1
+        # Outward normals of the cone's two sides.
+        left = headings[k] + spread + 0.5 * math.pi
+        right = headings[k] - spread - 0.5 * math.pi
+        lx, ly = math.cos(left), math.sin(left)
+        rx, ry = math.cos(right), math.sin(right)
         for j in range(n):  # ascending, with a strict "<" below: ties go to the lower index
             if j == own:
                 continue
@@ -56,6 +72,10 @@ def cast(cx, cy, cr, code, first, headings, angles, limit, miss_code, obs, hits)
             reach = limit + r
             if da2 > reach * reach:  # out of reach of every ray
                 continue
+            if cull and (
+                -(dax * lx + day * ly) > r + CULL_MARGIN or -(dax * rx + day * ry) > r + CULL_MARGIN
+            ):
+                continue  # wholly outside the cone of the rays
             for i in range(n_rays):
                 dbx = ex[i] - cx[j]
                 dby = ey[i] - cy[j]
