@@ -8,16 +8,18 @@ new one with fresh random weights, as the steady-state driver will do):
 (b) predators and prey: 20 prey, 10 predators, 10 plants.
 Every robot is driven by a compiled 2-neuron seed network (specs/flatland.md: one layer of tanh
 neurons for the two_wheels actuator, each fed by the range and the color sensor, weights uniform
-in [-π/2, π/2]). Each scene runs with the compiled ray pass and with the naive path (five
-pymunk `segment_query_first` calls per robot through Python). robot-steps = sum over steps of the
-robots alive in it; lives = robots that entered (the first ones and every replacement). The
-profile splits the time per robot-step into the world's phases: sense (rays), think (all
-networks, one compiled call), move (the drive, then robot by robot: pymunk position update and
-reindex, contact query, their resolution), bookkeeping (the replacements' entry, energy, age,
-deaths); "other" is the loop's own time outside `World.step` (compiling the replacements'
-genotypes, add_robot). Medians of
---repeats runs, interleaved so both paths see the same machine load. The target is >= 50,000
-robot-steps/s per core.
+in [-π/2, π/2]). Each scene runs three ways: "compiled" (the compiled rays and the compiled
+move phase, the default), "pymunk moves" (compiled rays, the moves robot by robot through
+pymunk's queries: the reference, and the world before issue 27) and "pymunk" (the rays through
+five `segment_query_first` calls per robot as well); all three give the same numbers.
+robot-steps = sum over steps of the robots alive in it; lives = robots that entered (the first
+ones and every replacement). The profile splits the time per robot-step into the world's phases:
+sense (rays), think (all networks, one compiled call), move (the drive, the moves with their
+contacts, the charges: one compiled call, then the step's events and deaths in Python; or robot
+by robot through pymunk), bookkeeping (the replacements' entry); "other" is the loop's own time
+outside `World.step` (compiling the replacements' genotypes, add_robot). Medians of --repeats
+runs, interleaved so every path sees the same machine load. The target is >= 400,000
+robot-steps/s per core for both scenes (issue 27).
 """
 
 from __future__ import annotations
@@ -46,7 +48,12 @@ SCENES = {
     "(a) 10 prey, 10 plants, 10 poison": (FlatlandConfig(poison=10), {PREY: 10}),
     "(b) 20 prey + 10 predators, 10 plants": (FlatlandConfig(), {PREY: 20, PREDATOR: 10}),
 }
-PATHS = ("compiled", "pymunk")
+# path -> (ray pass, move phase)
+PATHS = {
+    "compiled": ("compiled", "compiled"),
+    "pymunk moves": ("compiled", "pymunk"),
+    "pymunk": ("pymunk", "pymunk"),
+}
 PHASES = ("sense", "think", "move", "bookkeeping")
 
 
@@ -72,7 +79,8 @@ def seed_net(rng: np.random.Generator) -> Net:
 
 def run(scene: str, path: str, steps: int, seed: int = 1) -> dict[str, float]:
     config, counts = SCENES[scene]
-    world = World(config, seed=seed, rays=path)
+    ray_path, move_path = PATHS[path]
+    world = World(config, seed=seed, rays=ray_path, moves=move_path)
     rng = np.random.default_rng(seed + 1000)  # the networks' weights: the same for both paths
     serial = dict.fromkeys(counts, 0)
 
@@ -119,7 +127,7 @@ def main() -> None:
     print(f"Flatland, one core, {args.steps} steps per run, median of {args.repeats} runs")
     print(f"(numpy {np.__version__}, pymunk {pymunk.version})\n")
     header = (
-        f"{'scene':<40} {'rays':<9} {'lives':>6} {'robot-steps/s':>13}   "
+        f"{'scene':<40} {'path':<13} {'lives':>6} {'robot-steps/s':>13}   "
         + "  ".join(f"{p:>6}" for p in (*PHASES, "other"))
         + "   (µs per robot-step)"
     )
@@ -128,8 +136,8 @@ def main() -> None:
     for (scene, path), runs in results.items():
         median = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
         phases = "  ".join(f"{median[p]:6.2f}" for p in (*PHASES, "other"))
-        print(f"{scene:<40} {path:<9} {median['lives']:6.0f} {median['rate']:13,.0f}   {phases}")
-    print("\ntarget: >= 50,000 robot-steps/s per core with the compiled rays")
+        print(f"{scene:<40} {path:<13} {median['lives']:6.0f} {median['rate']:13,.0f}   {phases}")
+    print("\ntarget: >= 400,000 robot-steps/s per core on the compiled path (issue 27)")
 
 
 if __name__ == "__main__":

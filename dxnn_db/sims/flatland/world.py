@@ -2,16 +2,20 @@
 
 The rooms: `records.py` (what the world reports), `bodies.py` (pymunk's bodies, shapes and
 queries, and the circles mirrored into arrays), `rules.py` (the moves' contacts, eating, poison,
-predation, the charges), `codec.py` (`state()` / `from_state`), `rays.py`, `brains.py` and
-`drive.py` (the compiled passes). This module holds the world's lock-step order, the entries of
-new robots and the readings.
+predation, the charges, robot by robot over pymunk's queries), `moves.py` (the same move phase
+compiled over the arrays), `codec.py` (`state()` / `from_state`), `rays.py`, `brains.py` and
+`drive.py` (the other compiled passes). This module holds the world's lock-step order, the
+entries of new robots and the readings.
 
 State is plain numbers (positions, headings, energies, ages, counters, the world Generator's
 state, the step count, the networks' working arrays): `state()` exports it as a JSON-ready dict
-and `World.from_state` rebuilds the world from it exactly, never from a pickle. pymunk holds the
-geometry and the contact queries of the movers (`Space.shape_query`). The rays run in compiled
-code over the circles mirrored into arrays (`rays.py`); `rays="pymunk"` casts them with
-`Space.segment_query_first` instead (the reference, and the slow path the benchmark compares).
+and `World.from_state` rebuilds the world from it exactly, never from a pickle. pymunk is the
+geometry's reference: its shapes, spatial index and queries define the contacts and the rays.
+The default passes compute the same numbers in compiled code over the circles mirrored into
+arrays (`rays.py`, `moves.py`); `rays="pymunk"` and `moves="pymunk"` go through pymunk's
+queries instead (the references the tests compare them with). After compiled moves the
+arrays lead and pymunk's bodies follow when anything reads them (`_pull`): an entry's spawn
+check, a reading, the state, the reference paths.
 
 One step (spec "One world step"):
 1. every living robot senses the same snapshot: 5 rays, range and colour of the nearest hit;
@@ -580,8 +584,14 @@ class World:
             if robot.alive:
                 self._rules.move(robot, heading, ddx, ddy, events)
         deaths, survivors = self._rules.charge(robots, cost.tolist(), self.step_count, events)
-        self._robots = survivors
-        self._rebuild_due = True  # the compiled side's arrays follow the robots' numbers
+        if deaths:
+            self._robots = survivors
+            self._rebuild_due = True
+        elif robots:  # the arrays follow the robots' numbers
+            self._energy[:] = [r.energy for r in robots]
+            self._counts[:] = [
+                (r.age, r.plants, r.poison, r.prey, r.alive, _cause_code(r.cause)) for r in robots
+            ]
         return events, deaths
 
     # -- state ------------------------------------------------------------------------------
