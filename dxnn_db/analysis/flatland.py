@@ -6,8 +6,11 @@ given set of run names and returns plain data; `dxnn bench flatland` (cli/flatla
 the runs and prints. Definitions (docs/flatland.md, "The benchmark command"):
 
 - Evaluations to adaptation, per run and species: the first statistics point (every 500
-  evaluations) at which the Total Population Set's mean fitness reaches its first point's value
-  plus half of its gain from the first point to the last; none when it never gains.
+  evaluations) from which the Total Population Set's mean fitness stays at least ADAPTATION_GAIN
+  (one food item or prey per life) above its first point for ADAPTATION_HOLD points in a row
+  (that point and the next two); none ("never") when no point does. It reads the curve only up
+  to the point found plus two, so a longer budget cannot move it, and noise around a flat curve
+  never reaches it.
 - Diversity range: the lowest and highest value of the mean-over-runs diversity curve, from the
   first point at which every run's Total Population Set is full (PopulationSize living and
   PopulationSize in the dead pool) — before that the set is smaller, so its diversity is too.
@@ -175,6 +178,22 @@ def choose_versions(chosen: Experiment, text: str | None) -> list[Version]:
 
 # --- what the database holds about one run ----------------------------------------------------
 
+ADAPTATION_GAIN = 1.0  # fitness: one more plant (prey) or prey (predators) per life
+ADAPTATION_HOLD = 3  # statistics points in a row (1,500 evaluations)
+
+
+def adaptation(curve: Sequence[tuple[int, float]]) -> int | None:
+    """The evaluations of the first point of `curve` ((evaluations, mean fitness), ascending)
+    from which the mean stays >= the first point's + ADAPTATION_GAIN for ADAPTATION_HOLD points;
+    None when no point does (module docstring)."""
+    if not curve:
+        return None
+    bar = curve[0][1] + ADAPTATION_GAIN
+    for i in range(len(curve) - ADAPTATION_HOLD + 1):
+        if all(mean >= bar for _, mean in curve[i : i + ADAPTATION_HOLD]):
+            return curve[i][0]
+    return None
+
 
 @dataclass
 class SpeciesRun:
@@ -189,13 +208,7 @@ class SpeciesRun:
     @property
     def adaptation(self) -> int | None:
         """Evaluations to adaptation (module docstring)."""
-        if len(self.stats) < 2:
-            return None
-        first, last = self.stats[0].mean_fitness, self.stats[-1].mean_fitness
-        if not last > first:
-            return None
-        half = first + (last - first) / 2
-        return next(s.evaluations for s in self.stats if s.mean_fitness >= half)
+        return adaptation([(s.evaluations, s.mean_fitness) for s in self.stats])
 
     @property
     def final(self) -> WorldStat | None:

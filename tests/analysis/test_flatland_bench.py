@@ -148,9 +148,16 @@ def test_the_numbers_are_the_stored_statistics(food):
                 "ON p.id = w.population_id WHERE p.name = :n ORDER BY 1",
                 n=name,
             )
-            first, last = series[0][1], series[-1][1]
-            half = first + (last - first) / 2
-            expected = next(x for x, f in series if f >= half) if last > first else None
+            bar = series[0][1] + fl.ADAPTATION_GAIN
+            hold = fl.ADAPTATION_HOLD
+            expected = next(
+                (
+                    series[i][0]
+                    for i in range(len(series) - hold + 1)
+                    if all(f >= bar for _, f in series[i : i + hold])
+                ),
+                None,
+            )
             run = next(r for r in version["runs"] if r["name"] == name)
             assert run["species"]["prey"]["adaptation"] == expected
             adapted.append(expected)
@@ -289,17 +296,26 @@ def test_bad_input_is_one_line_and_exit_2_and_stores_nothing(args, says, tmp_pat
     assert not (tmp_path / "bad.sqlite").exists() and not list(tmp_path.glob("*.png"))
 
 
-def test_evaluations_to_adaptation_is_the_first_point_past_half_the_gain():
+def test_evaluations_to_adaptation_is_a_held_gain_of_one_item_per_life():
     def run(*means):
         rows = [
             SimpleNamespace(evaluations=500 * (i + 1), mean_fitness=m) for i, m in enumerate(means)
         ]
         return fl.SpeciesRun(rows, None)
 
-    assert run(1.0, 2.0, 5.0, 9.0).adaptation == 1500  # half of 1 -> 9 is 5: reached at 1,500
-    assert run(1.0, 6.0, 3.0, 9.0).adaptation == 1000  # a dip later does not matter
-    assert run(4.0, 3.0, 4.0).adaptation is None  # no gain: never adapted
-    assert run(4.0).adaptation is None
+    assert (fl.ADAPTATION_GAIN, fl.ADAPTATION_HOLD) == (1.0, 3)
+    assert run(1.0, 2.0, 5.0, 9.0, 9.5).adaptation == 1000  # 2.0, 5.0, 9.0 all >= 1 + 1
+    assert run(1.0, 2.5, 1.5, 2.5, 2.6, 2.7).adaptation == 2000  # the dip resets the hold
+    # a flat, noisy curve that ends above its start (the old half-the-gain rule said 1,500)
+    assert run(4.0, 4.5, 3.8, 4.9, 4.2, 4.6).adaptation is None
+    assert run(1.0, 1.2, 1.1, 3.0, 3.5).adaptation is None  # a rise not yet held: never (so far)
+    assert run(4.0).adaptation is None and run().adaptation is None
+    # the budget does not move it: any longer curve with the same start gives the same point
+    curve = (1.0, 1.5, 2.2, 2.4, 2.1, 3.0, 6.0, 9.0, 12.0)
+    found = run(*curve).adaptation
+    assert found == 1500
+    for end in range(5, len(curve) + 1):
+        assert run(*curve[:end]).adaptation == found
 
 
 def test_an_unusable_plot_directory_is_refused_before_any_run(tmp_path):

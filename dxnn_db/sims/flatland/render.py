@@ -6,10 +6,14 @@ GIF with Pillow (no display, no external program).
 
 Drawing: y points up as in the world. Prey are blue circles, predators red, plants green dots,
 poison black dots, each robot with a line from its centre along its heading and its serial beside
-it; recorded rays are thin lines to where they hit, tinted by what they hit. The spawn areas are
-shaded (prey and plants light green, predators light red). A legend under the map gives the
-frame's caption if it has one (e.g. the run and its evaluation count), the step and every robot's
-energy.
+it. A robot is drawn at least MIN_ROBOT_PX pixels in radius, so small ones stay visible at a
+wide zoom. Serial labels are placed where they overlap no other label and no robot (the first
+free spot of eight around the robot, then eight farther out with a leader line back to it).
+Recorded rays are thin lines to where they hit, tinted by what they hit; rays that hit nothing
+are left out unless `misses=True` (then a faint grey). The spawn areas are shaded (prey and
+plants light green, predators light red). A legend under the map, in a FONT_SIZE-pixel font,
+gives the frame's caption if it has one (e.g. the run and its evaluation count), the step and
+every robot's energy.
 """
 
 from __future__ import annotations
@@ -34,8 +38,13 @@ COLORS = {
 }
 AREA_TINT = {PREY: (228, 244, 228), PREDATOR: (248, 228, 228)}
 TEXT = (40, 40, 40)
-LEGEND_ROW = 14
-LEGEND_COLUMN = 120
+FONT_SIZE = 14
+LEGEND_ROW = 19
+LEGEND_COLUMN = 165
+MIN_ROBOT_PX = 5.0  # least drawn radius of a robot
+MIN_ITEM_PX = 2.0  # of a plant or poison
+LABEL_PAD = 3.0  # pixels kept clear around a label
+MISS = (236, 236, 236)  # a ray that hit nothing, when drawn
 # How far beyond the spawn areas the view widens to show robots, as a fraction of the areas'
 # extent: one robot that wandered off (late in a long run, say) must not shrink the map to a
 # corner. A robot farther away is drawn hollow at the map's edge, with its position.
@@ -167,7 +176,7 @@ def _ray_color(code: float, config: FlatlandConfig) -> tuple[int, int, int]:
 
 def _palette(config: FlatlandConfig) -> Image.Image:
     """Every colour drawn, plus a grey ramp for anti-aliased text and lines."""
-    colors = [BACKGROUND, TEXT, (0, 0, 0), (180, 180, 180), (225, 225, 225)]
+    colors = [BACKGROUND, TEXT, (0, 0, 0), (180, 180, 180), (225, 225, 225), MISS]
     colors += [*AREA_TINT.values(), *COLORS.values()]
     colors += [_ray_color(config.color(kind), config) for kind in COLORS]
     colors += [(v, v, v) for v in range(0, 256, 16)]
@@ -187,10 +196,11 @@ def render_frame(
     scale: float,
     font: ImageFont.ImageFont | ImageFont.FreeTypeFont | None = None,
     species: Sequence[str] = (PREY, PREDATOR),
+    misses: bool = False,
 ) -> Image.Image:
     """One frame as an RGB image: the map (the spawn areas of `species` shaded), then the
-    legend."""
-    font = font or ImageFont.load_default()
+    legend. `misses`: draw the rays that hit nothing too (faint)."""
+    font = font or ImageFont.load_default(size=FONT_SIZE)
     vx0, vx1, vy0, vy1 = view
     width, map_height = round((vx1 - vx0) * scale), round((vy1 - vy0) * scale)
     per_row = max(1, width // LEGEND_COLUMN)
@@ -203,9 +213,9 @@ def render_frame(
     def px(x: float, y: float) -> tuple[float, float]:
         return (x - vx0) * scale, (vy1 - y) * scale
 
-    def disc(x: float, y: float, r: float, fill, outline=None) -> None:
+    def disc(x: float, y: float, r: float, fill, outline=None, least: float = MIN_ITEM_PX) -> None:
         cx, cy = px(x, y)
-        rr = max(r * scale, 1.5)
+        rr = max(r * scale, least)
         draw.ellipse((cx - rr, cy - rr, cx + rr, cy + rr), fill=fill, outline=outline)
 
     for kind in species:
@@ -213,6 +223,10 @@ def render_frame(
         (ax, ay), (bx, by) = px(area[0], area[3]), px(area[1], area[2])
         draw.rectangle((ax, ay, bx, by), fill=AREA_TINT[kind])
     for x0, y0, x1, y1, code in frame.rays:
+        if code == config.color_nothing:
+            if misses:
+                draw.line((*px(x0, y0), *px(x1, y1)), fill=MISS, width=1)
+            continue
         draw.line((*px(x0, y0), *px(x1, y1)), fill=_ray_color(code, config), width=1)
     for kind, points, radius in (
         (PLANT, frame.plants, frame.plant_radius),
@@ -220,25 +234,34 @@ def render_frame(
     ):
         for x, y in points:
             disc(x, y, radius, COLORS[kind])
+    on_map = [r for r in frame.robots if vx0 <= r.x <= vx1 and vy0 <= r.y <= vy1]
+    drawn = {id(r): max(r.radius * scale, MIN_ROBOT_PX) for r in on_map}
+    taken = [_box(*px(r.x, r.y), drawn[id(r)]) for r in on_map]  # robots, then labels
     for r in frame.robots:
-        if not (vx0 <= r.x <= vx1 and vy0 <= r.y <= vy1):  # off the map: hollow, at its edge
+        if id(r) not in drawn:  # off the map: hollow, at its edge
             edge = r.radius + 4 / scale
             x = min(max(r.x, vx0 + edge), vx1 - edge)
             y = min(max(r.y, vy0 + edge), vy1 - edge)
-            disc(x, y, r.radius, BACKGROUND, outline=COLORS[r.species])
+            disc(x, y, r.radius, BACKGROUND, outline=COLORS[r.species], least=MIN_ROBOT_PX)
             label = f"{r.serial} at ({r.x:.0f}, {r.y:.0f})"
             lx, ly = px(x, y)
             lx = min(lx + 4, width - draw.textlength(label, font=font) - 2)
-            draw.text((lx, ly - 14 if ly > 14 else ly + 6), label, fill=TEXT, font=font)
+            draw.text((lx, ly - 18 if ly > 18 else ly + 6), label, fill=TEXT, font=font)
             continue
-        disc(r.x, r.y, r.radius, COLORS[r.species], outline=(0, 0, 0))
-        tip = (
-            r.x + 1.6 * r.radius * math.cos(r.heading),
-            r.y + 1.6 * r.radius * math.sin(r.heading),
+        disc(r.x, r.y, r.radius, COLORS[r.species], outline=(0, 0, 0), least=MIN_ROBOT_PX)
+        rr = drawn[id(r)]
+        cx, cy = px(r.x, r.y)
+        heading = (cx + 1.6 * rr * math.cos(r.heading), cy - 1.6 * rr * math.sin(r.heading))
+        draw.line((cx, cy, *heading), fill=(0, 0, 0), width=2)
+    for r in on_map:
+        label = str(r.serial)
+        left, top_, right, bottom = draw.textbbox((0, 0), label, font=font)
+        spot, leader = _place_label(
+            px(r.x, r.y), drawn[id(r)], (right - left, bottom - top_), taken, (width, map_height)
         )
-        draw.line((*px(r.x, r.y), *px(*tip)), fill=(0, 0, 0), width=2)
-        lx, ly = px(r.x + r.radius, r.y + r.radius)
-        draw.text((lx + 1, ly - 10), str(r.serial), fill=TEXT, font=font)
+        if leader is not None:
+            draw.line(leader, fill=(150, 150, 150), width=1)
+        draw.text((spot[0] - left, spot[1] - top_), label, fill=TEXT, font=font)
 
     image.paste(world_map, (0, 0))
     draw = ImageDraw.Draw(image)
@@ -263,6 +286,43 @@ def render_frame(
     return image
 
 
+def _box(cx: float, cy: float, r: float) -> tuple[float, float, float, float]:
+    return cx - r, cy - r, cx + r, cy + r
+
+
+def _overlaps(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def _place_label(
+    centre: tuple[float, float],
+    radius: float,
+    size: tuple[float, float],
+    taken: list[tuple[float, float, float, float]],
+    bounds: tuple[int, int],
+) -> tuple[tuple[float, float], tuple[float, float, float, float] | None]:
+    """Where a robot's label goes (its top-left corner) and the leader line to draw, if any: the
+    first of eight spots around the robot, then eight farther out, that overlaps nothing in
+    `taken` and stays on the map; else the first spot. The chosen box joins `taken`."""
+    (cx, cy), (w, h) = centre, size
+    first = None
+    for ring, gap in ((1, 2.0), (2, 2.0 + 1.5 * h)):
+        d = radius + gap
+        for ux, uy in ((1, -1), (-1, -1), (1, 1), (-1, 1), (1, 0), (-1, 0), (0, -1), (0, 1)):
+            x = cx + ux * d - (w if ux < 0 else 0 if ux > 0 else w / 2)
+            y = cy + uy * d - (h if uy < 0 else 0 if uy > 0 else h / 2)
+            box = (x - LABEL_PAD, y - LABEL_PAD, x + w + LABEL_PAD, y + h + LABEL_PAD)
+            first = first or (box, ring)
+            inside = x >= 0 and y >= 0 and x + w <= bounds[0] and y + h <= bounds[1]
+            if inside and not any(_overlaps(box, other) for other in taken):
+                taken.append(box)
+                leader = None if ring == 1 else (cx, cy, x + w / 2, y + h / 2)
+                return (x, y), leader
+    box, ring = first
+    taken.append(box)
+    return (box[0] + LABEL_PAD, box[1] + LABEL_PAD), None
+
+
 def render_gif(
     frames: Sequence[Frame],
     path: str | Path,
@@ -271,20 +331,22 @@ def render_gif(
     view: tuple[float, float, float, float] | None = None,
     max_width: int = 1000,
     fps: float = 25.0,
+    misses: bool = False,
 ) -> Path:
     """Write `frames` as an animated GIF (looping) and return its path. The view defaults to the
-    spawn areas widened to every robot recorded; it is scaled to `max_width` pixels wide."""
+    spawn areas widened to every robot recorded; it is scaled to `max_width` pixels wide.
+    `misses`: draw the rays that hit nothing too (faint)."""
     if not frames:
         raise ValueError("no frames to render")
     config = config or FlatlandConfig()
     view = view or _view(frames, config, margin=20.0)
     scale = max_width / (view[1] - view[0])
-    font = ImageFont.load_default()
+    font = ImageFont.load_default(size=FONT_SIZE)
     # One fixed palette for every frame: quantizing each frame adaptively costs 25x more.
     palette = _palette(config)
     species = _species(frames)
     images = [
-        render_frame(f, config, view, scale, font, species).quantize(
+        render_frame(f, config, view, scale, font, species, misses).quantize(
             palette=palette, dither=Image.Dither.NONE
         )
         for f in frames
