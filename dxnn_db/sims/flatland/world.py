@@ -294,6 +294,7 @@ class World:
             return
         pending, self._pending = self._pending, []
         self._pull()
+        entered: list[Robot] = []
         try:
             # Hand-placed robots first (they draw nothing), so drawn spots avoid them too.
             for robot in sorted(pending, key=lambda r: (not r.explicit_position, r.order)):
@@ -310,9 +311,10 @@ class World:
                 if math.isnan(robot.heading):
                     robot.heading = TWO_PI * self.rng.random()
                 self._bodies.add(robot)
-                self._robots.append(robot)
+                entered.append(robot)
         finally:  # the robots that did enter stay consistent; the others are dropped
-            self._robots.sort(key=lambda r: r.order)
+            # A new list: the last step's report of actions keeps the old one.
+            self._robots = sorted(self._robots + entered, key=lambda r: r.order)
             self._rebuild()
 
     def _rebuild(self) -> None:
@@ -341,6 +343,11 @@ class World:
         for robot, state in zip(driven, self._brains.pack(members), strict=True):
             robot.net_state = state  # views into the packed memory: always the live state
         self._speed = np.array([self.config.speed(r.species) for r in self._robots])
+        # The passes' outputs, reused every step (readers get copies).
+        n = len(self._robots)
+        self._obs, self._hits = np.empty((n, OBSERVATION_LENGTH)), np.empty((n, N_RAYS), np.int64)
+        self._actions = np.zeros((n, 2))
+        self._draws = moves.draws_needed(n, len(self._items))
         self._senses = None
 
     # -- sensing ----------------------------------------------------------------------------
@@ -349,8 +356,7 @@ class World:
         """(observations [robots, range(5) | color(5)], hit circle slot or -1 [robots, 5])."""
         if self._senses is None:
             if self.ray_path == "compiled":
-                n, bodies = len(self._robots), self._bodies
-                obs, hits = np.empty((n, OBSERVATION_LENGTH)), np.empty((n, N_RAYS), np.int64)
+                bodies, obs, hits = self._bodies, self._obs, self._hits
                 rays.cast(
                     bodies.cx,
                     bodies.cy,
@@ -466,14 +472,15 @@ class World:
         t0 = clock()
         obs = self._sense()[0]
         t1 = clock()
-        n = len(robots)
-        actions = np.zeros((n, 2))
+        actions = self._actions
         self._brains.run(obs, actions)
         for k in self._python_rows:
             action = robots[k].controller(obs[k, robots[k].feed])
             actions[k] = np.asarray(action, dtype=float).reshape(2)
         t2 = clock()
-        self._last_actions = (list(robots), actions)  # a copy: entries extend the list
+        # robots: entries make a new list. actions: the next step overwrites them, by when this
+        # step's are no longer asked for.
+        self._last_actions = (robots, actions)
         self.step_count += 1
         if self.move_path == "compiled":
             events, deaths = self._act(actions)
@@ -494,7 +501,7 @@ class World:
         """Steps 3 and 4 in one compiled call (`moves.act`), then the report's events and the
         deaths."""
         bodies, robots, first = self._bodies, self._robots, len(self._items)
-        self._ensure_pool(moves.draws_needed(len(robots), first))
+        self._ensure_pool(self._draws)
         logged, dead = moves.act(
             bodies.geo,
             bodies.kinds,
