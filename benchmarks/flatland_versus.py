@@ -75,13 +75,18 @@ def main() -> None:
                     rates.setdefault((scene, name), []).append(result["rate"])
     print(f"Flatland robot-steps/s, one core, {args.steps} steps, median of {args.repeats}")
     print("(interleaved runs; each a fresh process)\n")
-    header = f"{'scene':<40} {args.against:>14} {'this tree':>14} {'ratio':>7}"
-    print(header)
+    header = f"{'scene':<40} {args.against:>26} {'this tree':>26} {'ratio':>7}"
+    print(header + "   (median (min-max) robot-steps/s)")
     print("-" * len(header))
     for scene in SCENES:
-        old = statistics.median(rates[(scene, args.against)])
-        new = statistics.median(rates[(scene, "this tree")])
-        print(f"{scene:<40} {old:14,.0f} {new:14,.0f} {new / old:6.2f}x")
+        cells = []
+        for name in (args.against, "this tree"):
+            runs = rates[(scene, name)]
+            cells.append(f"{statistics.median(runs):,.0f} ({min(runs):,.0f}-{max(runs):,.0f})")
+        ratio = statistics.median(rates[(scene, "this tree")]) / statistics.median(
+            rates[(scene, args.against)]
+        )
+        print(f"{scene:<40} {cells[0]:>26} {cells[1]:>26} {ratio:6.2f}x")
 
 
 if __name__ == "__main__":
