@@ -63,6 +63,7 @@ from .config import (
     SPECIES,
     FlatlandConfig,
 )
+from .draws import Draws
 from .records import DEATH_CAUSES, Event, Life, RobotInfo, StepReport, life_fitness
 from .rules import Rules, fitness
 
@@ -124,12 +125,7 @@ class World:
             if path not in PATHS:
                 raise ValueError(f"{name} must be 'compiled' or 'pymunk', not {path!r}")
         self.config = config
-        self._rng = rng
-        # The compiled moves respawn from doubles drawn ahead: the pool, how many of it are
-        # used, and the Generator's state before it was drawn (None: no pool out).
-        self._pool = np.zeros(0)
-        self._used = np.zeros(1, np.int64)
-        self._pool_start: dict[str, Any] | None = None
+        self._draws = Draws(rng)  # the Generator, with the compiled moves' doubles drawn ahead
         self.ray_path = ray_path
         self.move_path = move_path
         self._params = moves.params_of(config)
@@ -157,25 +153,7 @@ class World:
     @property
     def rng(self) -> np.random.Generator:
         """The world Generator, exactly where the draws so far leave it."""
-        self._rewind_pool()
-        return self._rng
-
-    def _rewind_pool(self) -> None:
-        """Hand the Generator back: at its state before the pool, advanced by the doubles used."""
-        if self._pool_start is not None:
-            self._rng.bit_generator.state = self._pool_start
-            self._rng.random(int(self._used[0]))
-            self._pool_start, self._pool = None, np.zeros(0)
-            self._used[0] = 0
-
-    def _ensure_pool(self, needed: int) -> None:
-        """At least `needed` unused doubles in the pool."""
-        if self._pool_start is not None and len(self._pool) - self._used[0] >= needed:
-            return
-        self._rewind_pool()
-        self._pool_start = self._rng.bit_generator.state
-        self._pool = self._rng.random(max(256, 2 * needed))
-        self._used[0] = 0
+        return self._draws.generator()
 
     def _pull(self) -> None:
         """After compiled moves: the arrays' numbers into the circles and into pymunk."""
@@ -347,7 +325,7 @@ class World:
         n = len(self._robots)
         self._obs, self._hits = np.empty((n, OBSERVATION_LENGTH)), np.empty((n, N_RAYS), np.int64)
         self._actions = np.zeros((n, 2))
-        self._draws = moves.draws_needed(n, len(self._items))
+        self._draws_needed = moves.draws_needed(n, len(self._items))
         self._senses = None
 
     # -- sensing ----------------------------------------------------------------------------
@@ -501,7 +479,8 @@ class World:
         """Steps 3 and 4 in one compiled call (`moves.act`), then the report's events and the
         deaths."""
         bodies, robots, first = self._bodies, self._robots, len(self._items)
-        self._ensure_pool(self._draws)
+        draws = self._draws
+        draws.ensure(self._draws_needed)
         logged, dead = moves.act(
             bodies.geo,
             bodies.kinds,
@@ -512,8 +491,8 @@ class World:
             self._energy,
             self._counts,
             self._params,
-            self._pool,
-            self._used,
+            draws.pool,
+            draws.used,
             self._log,
             self._values,
         )
