@@ -141,34 +141,9 @@ def flatland_command() -> click.Command:
         budget = batches[picked[0]].config.max_evaluations
         if output == "json":
             echo_json(
-                {
-                    "experiment": chosen.name,
-                    "scape": chosen.scape,
-                    "budget": budget,
-                    "paper_budget": chosen.budget,
-                    "band": fl.BAND,
-                    "wall_seconds": seconds,
-                    "plots": [str(p) for p in plots],
-                    "paper": dict(chosen.paper),
-                    "versions": [
-                        {
-                            "key": version.key,
-                            "label": version.label,
-                            "population_size": version.population_size,
-                            "sensors": version.sensors,
-                            "batch": batch.key,
-                            "runs": [_run_json(found[version], name) for name in batch.names],
-                            "summary": {
-                                s.species: s.as_dict() for s in summaries if s.version == version
-                            },
-                            "curves": {
-                                species: fl.curves_json(by_version[version], species)
-                                for species in chosen.species
-                            },
-                        }
-                        for version, batch in batches.items()
-                    ],
-                }
+                fl.bench_document(
+                    chosen, batches, found, by_version, summaries, budget, seconds, plots
+                )
             )
             return
         click.echo(
@@ -189,9 +164,10 @@ def flatland_command() -> click.Command:
         header, rows = fl.table(chosen, summaries)
         click.echo(format_table(header, rows, left=(0, len(header) - 1)))
         click.echo(
-            "adaptation: the first 500-evaluation point where the mean fitness reaches half its "
-            "gain from the first point to the last; diversity from the first point where every "
-            "run's Total Population Set is full (docs/flatland.md)"
+            "adaptation: the first 500-evaluation point from which the mean fitness stays at "
+            f"least {fl.ADAPTATION_GAIN:g} above its first point for {fl.ADAPTATION_HOLD} points "
+            "(never otherwise); diversity from the first point where every run's Total "
+            "Population Set is full (docs/flatland.md)"
         )
         click.echo(f"plots (mean over finished runs, band {fl.BAND}): {', '.join(map(str, plots))}")
 
@@ -212,35 +188,6 @@ def _refuse_version_keys(parse_set, assignment: str) -> None:
             f"--set {assignment}: each version sets population_size and scape.sensors itself; "
             "choose versions with --versions instead"
         )
-
-
-def _run_json(runs: dict, name: str) -> dict:
-    run = runs.get(name)
-    if run is None:
-        return {"name": name, "stage": "absent"}
-    return {
-        "name": name,
-        "seed": run.seed,
-        "stage": run.stage,
-        "evaluations": run.evaluations,
-        "wall_seconds": run.wall_seconds,
-        "species": {
-            species: {
-                "adaptation": part.adaptation,
-                "final": None
-                if part.final is None
-                else {k: getattr(part.final, k) for k in ("evaluations", *_FINAL)},
-                "best_life": part.best_life,
-                "color_agents": part.color_agents,
-                "tps_agents": part.tps_agents,
-                "first_color": part.first_color,
-            }
-            for species, part in run.species.items()
-        },
-    }
-
-
-_FINAL = ("mean_fitness", "max_fitness", "mean_neurons", "diversity", "living", "pool_size")
 
 
 def _waiting(runs: dict, name: str, budget: int) -> str | None:
