@@ -105,11 +105,14 @@ def watch(
     events: list[dict] = []
     try:
         for line in process.stdout:
-            event = json.loads(line)
-            events.append(event)
             if after_seconds is not None and not timers:
                 timers.append(threading.Timer(after_seconds, fire))
                 timers[0].start()
+            try:
+                event = json.loads(line)
+            except ValueError:  # not an event (e.g. a command's own JSON document at its end)
+                continue
+            events.append(event)
             if at is not None and not fired.is_set() and at(event):
                 fire()
         stderr = process.stderr.read()

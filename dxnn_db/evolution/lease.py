@@ -9,6 +9,7 @@ of a run carries the epoch its process acquired: a process that was suspended pa
 
 from __future__ import annotations
 
+import contextlib
 import os
 import secrets
 import socket
@@ -119,7 +120,14 @@ class Lease:
             except Exception:  # noqa: BLE001 - a busy database: try again at the next beat
                 pass
 
-    def release(self) -> None:
+    def release(self, *, stopping: bool = False) -> None:
+        """Give the run back. `stopping` (the run is being interrupted or failed): wait briefly
+        for the row and give up quietly — the lease frees itself (this host sees the process
+        gone; others at its expiry), and the reason the run stopped is what must be said."""
         _heartbeat.remove(self)
         with self._renewing:  # after a renewal under way
-            leases.give_back(self.store, self.population_id, self.token)
+            if not stopping:
+                leases.give_back(self.store, self.population_id, self.token)
+                return
+            with contextlib.suppress(Exception):  # best effort, see above
+                leases.give_back(self.store, self.population_id, self.token, wait_ms=2000)

@@ -74,8 +74,10 @@ class RunDriver:
                     self.lease.check()
                     self._step()
                 self._end()
-        finally:
-            self.lease.release()
+        except BaseException:  # interrupted or failed: the reason goes on, the lease is freed
+            self.lease.release(stopping=True)
+            raise
+        self.lease.release()
         summary = self.summary()
         self.event(Done, **summary.__dict__)
         return summary

@@ -86,10 +86,22 @@ def take(store, population_id: int, name: str, host: str, pid: int, token: str, 
         return fence, taken.one() if returning else None
 
 
-def give_back(store, population_id: int, token: str) -> None:
-    """Release the lease this token holds (nothing if another holds it now)."""
+def give_back(store, population_id: int, token: str, *, wait_ms: int | None = None) -> None:
+    """Release the lease this token holds (nothing if another holds it now). `wait_ms`: wait at
+    most this long for the row's write lock (default: the store's own limit)."""
     with store.transaction() as session:
-        session.connection().execute(_RELEASE, {"p": population_id, "token": token})
+        connection = session.connection()
+        if wait_ms is not None and connection.dialect.name == "postgresql":
+            connection.exec_driver_sql(f"SET LOCAL lock_timeout = {int(wait_ms)}")
+        elif wait_ms is not None:  # SQLite: this connection's busy handler, for this statement
+            before = connection.exec_driver_sql("PRAGMA busy_timeout").scalar()
+            connection.exec_driver_sql(f"PRAGMA busy_timeout = {int(wait_ms)}")
+            try:
+                connection.execute(_RELEASE, {"p": population_id, "token": token})
+            finally:
+                connection.exec_driver_sql(f"PRAGMA busy_timeout = {int(before)}")
+            return
+        connection.execute(_RELEASE, {"p": population_id, "token": token})
 
 
 def row(store, population_id: int) -> Any:
