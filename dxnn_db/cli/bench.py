@@ -310,6 +310,6 @@ def diversity(runs, sizes, workers, executor, seed, png, sets, db_url) -> None:
 
 
 # The Flatland experiments (paper §8) live in their own module; it gets the shared options.
-from .flatland_bench import flatland_command  # noqa: E402 - after the group it joins
+from .flatland_bench import flatland  # noqa: E402 - after the group it joins
 
-bench.add_command(flatland_command())
+bench.add_command(flatland)
