@@ -8,7 +8,6 @@ runtime/onnx_export.py.
 
 from __future__ import annotations
 
-import errno
 import importlib.util
 from pathlib import Path
 from typing import Any
@@ -86,24 +85,7 @@ def _version() -> str:
 
 
 def write_model(model, path: Path) -> None:
-    """Write the model whole or not at all (through a temporary file beside it)."""
-    temporary = path.with_name(path.name + ".tmp")
-    try:
-        temporary.write_bytes(model.SerializeToString())
-        temporary.replace(path)
-    except OSError as err:
-        temporary.unlink(missing_ok=True)
-        if err.errno in _PATH_ERRORS:  # the path given is wrong; a full disk is not the user's
-            raise UserError(f"cannot write {path}: {err.strerror}; choose another path") from None
-        raise
+    """Write the model whole or not at all, as every output file (portable.write_output)."""
+    from .portable import write_output
 
-
-# As portable.write_file: a file path the user can correct.
-_PATH_ERRORS = (
-    errno.ENOENT,
-    errno.ENOTDIR,
-    errno.EISDIR,
-    errno.EACCES,
-    errno.EPERM,
-    errno.ENAMETOOLONG,
-)
+    write_output(path, model.SerializeToString())

@@ -155,14 +155,7 @@ class GenerationalDriver(RunDriver):
         self.event(Tuning, generation=generation, agents=len(pending))
         for tuned in self._pool.tune_generation(generation, pending):
             self._genomes.pop(tuned.agent_id, None)  # its tuned weights are in the rows only
-            self.event(
-                Tuned,
-                generation=generation,
-                serial=tuned.serial,
-                fitness=tuned.fitness,
-                evaluations=tuned.evaluations,
-                goal=tuned.goal_evaluation is not None,
-            )
+            self._tuned_event(generation, tuned)
         return self._end_generation(generation, [])
 
     def _end_generation(self, generation: int, batch: list) -> tuple[str, int]:
@@ -272,14 +265,17 @@ class GenerationalDriver(RunDriver):
 
     def _tuned(self, generation: int, batch: list) -> None:
         for result, _ in batch:
-            self.event(
-                Tuned,
-                generation=generation,
-                serial=result.serial,
-                fitness=result.fitness,
-                evaluations=result.evaluations,
-                goal=result.goal_evaluation is not None,
-            )
+            self._tuned_event(generation, result)
+
+    def _tuned_event(self, generation: int, phase: TuningResult | TunedAgent) -> None:
+        self.event(
+            Tuned,
+            generation=generation,
+            serial=phase.serial,
+            fitness=phase.fitness,
+            evaluations=phase.evaluations,
+            goal=phase.goal_evaluation is not None,
+        )
 
     def _genotypes(self, agents, connection=None, serials=None) -> dict[int, tuple[int, Genotype]]:
         """(core id, genotype) of the agents (ids), from what this process holds, else read in
