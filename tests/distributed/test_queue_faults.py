@@ -10,6 +10,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 from run_snapshot import snapshot
@@ -241,4 +242,121 @@ def test_a_worker_of_another_version_refuses_jobs_in_one_line(postgres_url, work
     # The waiting jobs were cancelled when the coordinator stopped; the worker is still up.
     assert not _jobs(store, "status = 'todo'")
     assert group.process.poll() is None
+    store.dispose()
+
+
+def _runs(output: str) -> list[dict]:
+    """A bench command's runs without their wall times."""
+    return [
+        {k: v for k, v in run.items() if "seconds" not in k and "wall" not in k}
+        for run in json.loads(output)["runs"]
+    ]
+
+
+def test_a_run_job_that_keeps_stalling_fails_with_its_reason_and_the_same_command_finishes(
+    postgres_url, workers, queue_env, wait_until, tmp_path
+):
+    """A storm of worker kills (seeded moments) stalls a batch's run job MAX_STARTS times: the
+    command stops in one line, the job ends failed with its reason in `dxnn status`, the
+    population can be deleted or resumed (nothing holds it), and the same command, given again,
+    finishes the batch as the one-process batch does."""
+    import random
+
+    from dxnn_db.evolution.queue.coordinator import MAX_STARTS
+
+    bench = ["bench", "dpb", "--task", "dpb-v", "--runs", "1", "--seed", "3", "--format", "json"]
+    bench += ["--set", "population_size=3", "--set", "max_generations=4"]
+    local = subprocess.run(
+        [sys.executable, "-m", "dxnn_db", *bench, "--workers", "1"]
+        + ["--db", f"sqlite:///{tmp_path / 'local.sqlite'}"],
+        capture_output=True,
+        text=True,
+    )
+    assert local.returncode == 0, local.stderr
+    store = open_store(postgres_url)
+    # The run's events pause in its transactions, so a kill lands while it runs.
+    slow = {"DXNN_EVENT_PAUSE": "0.5"}
+    coordinator = _coordinator(postgres_url, queue_env, *bench)
+    rng = random.Random(20261224)
+    for attempt in range(MAX_STARTS):
+        worker = workers(postgres_url, env=slow, name=f"storm{attempt}")
+        (job,) = wait_until(
+            lambda a=attempt: _jobs(store, f"status = 'doing' AND attempts = {a}"),
+            what=f"the run job's start {attempt + 1}",
+        )
+        time.sleep(rng.uniform(0.1, 0.6))
+        worker.process.send_signal(signal.SIGKILL)
+        worker.process.wait()
+    out, err = coordinator.communicate(timeout=120)
+    assert coordinator.returncode == 2, err
+    lines = [line for line in err.splitlines() if not line.startswith("dxnn: ")]
+    assert len(lines) == 1 and f"job {job.id}" in lines[0] and "marked failed" in lines[0], err
+    (failed,) = _jobs(store, f"id = {job.id}")
+    assert failed.status == "failed"
+    status = subprocess.run(
+        [sys.executable, "-m", "dxnn_db", "status", "--db", postgres_url, failed.args["name"]],
+        capture_output=True,
+        text=True,
+    )
+    assert f"failed: job {job.id}: started {MAX_STARTS} times" in status.stdout, status.stdout
+    assert "running" not in status.stdout.split("\n", 1)[0]  # the population line: not running
+    deleted = subprocess.run(  # nothing holds it: it can be deleted (and the batch makes it anew)
+        [sys.executable, "-m", "dxnn_db", "delete", failed.args["name"], "--yes"]
+        + ["--db", postgres_url],
+        capture_output=True,
+        text=True,
+    )
+    assert deleted.returncode == 0, deleted.stderr
+    workers(postgres_url).wait_ready()
+    again = _coordinator(postgres_url, queue_env, *bench)
+    out, err = again.communicate(timeout=300)
+    assert again.returncode == 0, err
+    assert _runs(out) == _runs(local.stdout)
+    store.dispose()
+
+
+def test_a_dead_job_an_earlier_command_left_is_started_afresh_by_the_same_command(
+    postgres_url, workers, queue_env, wait_until, tmp_path
+):
+    """The coordinator is killed too during the storm, so nobody failed the job: the same command,
+    given again, finds it dead past MAX_STARTS, marks it failed and defers the run afresh — and
+    finishes the batch as the one-process batch does (it used to fail within seconds, forever)."""
+    import random
+
+    from dxnn_db.evolution.queue.coordinator import MAX_STARTS
+
+    bench = ["bench", "dpb", "--task", "dpb-v", "--runs", "1", "--seed", "5", "--format", "json"]
+    bench += ["--set", "population_size=3", "--set", "max_generations=4"]
+    local = subprocess.run(
+        [sys.executable, "-m", "dxnn_db", *bench, "--workers", "1"]
+        + ["--db", f"sqlite:///{tmp_path / 'local.sqlite'}"],
+        capture_output=True,
+        text=True,
+    )
+    assert local.returncode == 0, local.stderr
+    store = open_store(postgres_url)
+    coordinator = _coordinator(postgres_url, queue_env, *bench)
+    rng = random.Random(1224)
+    for attempt in range(MAX_STARTS):
+        worker = workers(postgres_url, env={"DXNN_EVENT_PAUSE": "0.5"}, name=f"dead{attempt}")
+        (job,) = wait_until(
+            lambda a=attempt: _jobs(store, f"status = 'doing' AND attempts = {a}"),
+            what=f"the run job's start {attempt + 1}",
+        )
+        if attempt == MAX_STARTS - 1:  # the coordinator dies before it sees the last stall
+            coordinator.send_signal(signal.SIGKILL)
+            coordinator.wait()
+        time.sleep(rng.uniform(0.1, 0.6))
+        worker.process.send_signal(signal.SIGKILL)
+        worker.process.wait()
+    (dead,) = _jobs(store, f"id = {job.id}")
+    assert dead.status == "doing"  # nobody is left to hand it back
+    workers(postgres_url).wait_ready()
+    again = _coordinator(postgres_url, queue_env, *bench)
+    out, err = again.communicate(timeout=300)
+    assert again.returncode == 0, err
+    assert f"job {job.id}: started {MAX_STARTS} times" in err and "deferred again" in err, err
+    assert _runs(out) == _runs(local.stdout)
+    (failed,) = _jobs(store, f"id = {job.id}")
+    assert failed.status == "failed"
     store.dispose()

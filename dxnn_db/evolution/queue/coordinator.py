@@ -76,6 +76,13 @@ _STATES = text(f"SELECT id, status FROM {_JOBS} WHERE id = ANY(:ids)")
 _LIVE_BY_KEY = text(
     f"SELECT id, lock FROM {_JOBS} WHERE status IN ('todo', 'doing') AND lock = ANY(:keys)"
 )
+# A job given up on: its reason in its arguments (procrastinate's rows have no column for it; a
+# failed job's arguments are never read again), then failed as procrastinate fails a job.
+_NOTE_FAILURE = text(
+    f"UPDATE {SCHEMA}.procrastinate_jobs SET args = args || "
+    "jsonb_build_object('dxnn_failure', CAST(:reason AS text)) WHERE id = :id"
+)
+_FINISH_FAILED = text(f"SELECT {SCHEMA}.procrastinate_finish_job_v1(:id, 'failed', false)")
 _STALLED = text(
     f"""SELECT j.id, j.attempts FROM {_JOBS} j LEFT JOIN {_WORKERS} w ON w.id = j.worker_id
         WHERE j.status = 'doing' AND j.lock LIKE :prefix
@@ -128,6 +135,7 @@ class _Coordinator:
         self.restart_hint = restart_hint
         self.app: procrastinate.App | None = None
         self.jobs: dict[int, _Tracked] = {}
+        self._adopted: set[int] = set()  # jobs an earlier command deferred, live when we came
         self.errors: dict[int, str] = {}  # job id -> its worker's line, from notifications
         self._listener: psycopg.Connection | None = None
         self._progress = time.monotonic()
@@ -165,6 +173,7 @@ class _Coordinator:
         for item in work:
             if item.key in live:
                 self.jobs[live[item.key]] = item
+                self._adopted.add(live[item.key])
         fresh = [w for w in work if w.key not in live]
         try:
             ids = [job.id for job in self.app.job_manager.batch_defer_jobs(self._jobs(fresh))]
@@ -233,12 +242,21 @@ class _Coordinator:
             stalled = session.execute(
                 _STALLED, {"prefix": f"{prefix}%", "stall": self.settings.stall_seconds}
             ).all()
+        fresh: list[_Tracked] = []
         for job_id, attempts in stalled:
             if job_id in self.jobs and attempts + 1 >= MAX_STARTS:
+                reason = (
+                    f"started {attempts + 1} times and each time its worker stopped answering "
+                    "(killed? out of memory?)"
+                )
+                self._fail(job_id, reason)
+                if job_id in self._adopted:  # an earlier command's: this one starts it afresh
+                    say(f"job {job_id}: {reason}; marked failed, deferred again")
+                    fresh.append(self.jobs.pop(job_id))
+                    continue
                 raise QueueError(
-                    f"job {job_id} ({self.jobs[job_id].what}) was started {attempts + 1} times "
-                    "and each time its worker stopped answering (killed? out of memory?); "
-                    + self.restart_hint
+                    f"job {job_id} ({self.jobs[job_id].what}) was {reason}: it is marked failed "
+                    f"(`dxnn status` shows it); {self.restart_hint}"
                 )
             try:
                 self.app.job_manager.retry_job_by_id(job_id, retry_at=dt.datetime.now(dt.UTC))
@@ -247,11 +265,22 @@ class _Coordinator:
                     raise
                 continue  # it finished between our look and the retry
             say(f"job {job_id}: its worker stopped answering; handed to another worker")
+        self._defer(fresh)
         if stalled:
             with self.store.transaction() as session:
                 for job_id, _ in stalled:
                     payload = message(type="job_inserted", job_id=job_id)
                     session.execute(_WAKE, {"payload": payload, "channels": list(WAKE_CHANNELS)})
+
+    def _fail(self, job_id: int, reason: str) -> None:
+        """End a job that never finishes as failed, its reason kept with it (`dxnn status`
+        reads it): it no longer holds its key, so the same command defers the work afresh, and
+        the population can be resumed or deleted."""
+        with self.store.transaction() as session:
+            # procrastinate's functions and triggers name its tables without their schema
+            session.execute(text(f"SET LOCAL search_path TO {SCHEMA}, public"))
+            session.execute(_NOTE_FAILURE, {"id": job_id, "reason": reason})
+            session.execute(_FINISH_FAILED, {"id": job_id})
 
     def _hint_if_idle(self, progressed: bool) -> None:
         """Say once when work waits and no worker is alive to take it."""

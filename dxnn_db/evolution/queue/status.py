@@ -21,6 +21,10 @@ _RUNNING = text(
         FROM {SCHEMA}.procrastinate_jobs j
         WHERE j.status = 'doing' AND (j.lock LIKE :tune OR j.lock = :run) ORDER BY j.id"""
 )
+_FAILED = text(
+    f"""SELECT id, args->>'dxnn_failure' AS reason FROM {SCHEMA}.procrastinate_jobs
+        WHERE status = 'failed' AND (lock LIKE :tune OR lock = :run) ORDER BY id DESC LIMIT 5"""
+)
 _WORKERS = text(
     f"""SELECT count(*) FILTER (WHERE last_heartbeat > now() - make_interval(secs => :stall)),
                count(*) FROM {SCHEMA}.procrastinate_workers"""
@@ -60,12 +64,14 @@ def queue_status(connection: Connection, population_id: int) -> dict[str, Any] |
         }
         for row in connection.execute(_RUNNING, keys)
     ]
+    failed = [{"job": row.id, "reason": row.reason} for row in connection.execute(_FAILED, keys)]
     stall = settings().stall_seconds
     live, registered = connection.execute(_WORKERS, {"stall": stall}).one()
     hosts = list(connection.execute(_HOSTS).scalars())
     return {
         "jobs": counts,
         "running": running,
+        "failed": failed,
         "workers": {"live": live, "registered": registered, "stall_seconds": stall},
         "hosts": hosts,
     }
@@ -86,6 +92,9 @@ def describe(status: dict[str, Any]) -> list[str]:
         )
         since = f" for {job['seconds']:.0f} s" if job["seconds"] is not None else ""
         lines.append(f"  running: job {job['job']} ({what}) on worker {job['worker']}{since}")
+    for job in status.get("failed", []):
+        why = job["reason"] or "its worker's log says why"
+        lines.append(f"  failed: job {job['job']}: {why}")
     workers = status["workers"]
     hosts = f" (connected from {', '.join(status['hosts'])})" if status["hosts"] else ""
     lines.append(
