@@ -3,15 +3,11 @@ dropping data: --yes, or a yes on a terminal; without a terminal it is refused i
 
 from __future__ import annotations
 
-import os
-import pty
-import select
-import subprocess
 import sys
-import time
 
 import pytest
 from sqlalchemy import inspect, text
+from terminal import on_a_terminal
 
 from dxnn_db.analysis.downgrade import downgrade_loss
 from dxnn_db.store import SCHEMA_HEAD, open_store
@@ -99,33 +95,14 @@ def test_with_yes_it_drops_says_what_and_the_schema_is_behind(sqlite_url, dxnn_i
 def _on_a_terminal(url: str, answer: str) -> tuple[int, str]:
     """`dxnn db downgrade base` with a pseudo-terminal as stdin/stdout/stderr, answering the
     question with `answer`; (exit status, everything it wrote)."""
-    leader, follower = pty.openpty()
-    process = subprocess.Popen(
-        [sys.executable, "-m", "dxnn_db", "db", "downgrade", "base", "--db", url],
-        stdin=follower,
-        stdout=follower,
-        stderr=follower,
-        close_fds=True,
-    )
-    os.close(follower)
-    seen, answered, deadline = b"", False, time.monotonic() + 120
-    while time.monotonic() < deadline:
-        ready, _, _ = select.select([leader], [], [], 1.0)
-        if ready:
-            try:
-                chunk = os.read(leader, 4096)
-            except OSError:  # the command ended and closed the terminal
-                break
-            if not chunk:
-                break
-            seen += chunk
+    answered: list[bool] = []
+
+    def answer_the_question(seen: bytes, _process, type_in) -> None:
         if not answered and b"Downgrade?" in seen:
-            os.write(leader, answer.encode() + b"\n")
-            answered = True
-        if process.poll() is not None and not ready:
-            break
-    os.close(leader)
-    return process.wait(timeout=60), seen.decode(errors="replace")
+            type_in(answer.encode() + b"\n")
+            answered.append(True)
+
+    return on_a_terminal(["db", "downgrade", "base", "--db", url], answer_the_question, 120)
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="pseudo-terminals are POSIX")

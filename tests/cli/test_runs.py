@@ -101,45 +101,26 @@ def test_ctrl_c_on_a_terminal_says_nothing_is_lost_after_the_live_view(tmp_path)
     """On a terminal (the live view), Ctrl-C ends the view, then prints the one line that says how
     to continue; the run resumes."""
     import os
-    import pty
-    import select
     import signal
-    import subprocess
     import time
 
+    from terminal import on_a_terminal
+
     url = f"sqlite:///{tmp_path / 'c.sqlite'}"
-    leader, follower = pty.openpty()
-    process = subprocess.Popen(
-        [sys.executable, "-m", "dxnn_db", "run", "dpb-nv", "--name", "c", "--seed", "3"]
-        + ["--db", url],
-        stdin=follower,
-        stdout=follower,
-        stderr=follower,
-        close_fds=True,
-        start_new_session=True,  # its own group: Ctrl-C signals the whole group, as here
-    )
-    os.close(follower)
-    seen, shown_at, sent, deadline = b"", None, False, time.monotonic() + 240
-    while time.monotonic() < deadline:
-        ready, _, _ = select.select([leader], [], [], 0.5)
-        if ready:
-            try:
-                chunk = os.read(leader, 65536)
-            except OSError:  # the command ended and closed the terminal
-                break
-            if not chunk:
-                break
-            seen += chunk
-        if shown_at is None and b"generations" in seen:  # the live view is up (its title)
-            shown_at = time.monotonic()
-        if not sent and shown_at is not None and time.monotonic() > shown_at + 1.0:
+    shown_at: list[float] = []  # when the live view was first seen (its title)
+    sent: list[bool] = []
+
+    def ctrl_c_a_second_after_the_view(seen: bytes, process, _type) -> None:
+        if not shown_at and b"generations" in seen:
+            shown_at.append(time.monotonic())
+        if not sent and shown_at and time.monotonic() > shown_at[0] + 1.0:
             os.killpg(process.pid, signal.SIGINT)  # what the terminal's Ctrl-C sends
-            sent = True
-        if process.poll() is not None and not ready:
-            break
-    os.close(leader)
-    status = process.wait(timeout=60)
-    shown = seen.decode(errors="replace")
+            sent.append(True)
+
+    status, shown = on_a_terminal(
+        ["run", "dpb-nv", "--name", "c", "--seed", "3", "--db", url],
+        ctrl_c_a_second_after_the_view,
+    )
     assert sent, shown
     assert status == 130, shown
     assert "interrupted; nothing is lost: continue with `dxnn resume c" in shown, shown

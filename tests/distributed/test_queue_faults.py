@@ -253,19 +253,13 @@ def _runs(output: str) -> list[dict]:
     ]
 
 
-def test_a_run_job_that_keeps_stalling_fails_with_its_reason_and_the_same_command_finishes(
-    postgres_url, workers, queue_env, wait_until, tmp_path
-):
-    """A storm of worker kills (seeded moments) stalls a batch's run job MAX_STARTS times: the
-    command stops in one line, the job ends failed with its reason in `dxnn status`, the
-    population can be deleted or resumed (nothing holds it), and the same command, given again,
-    finishes the batch as the one-process batch does."""
-    import random
+def _stall_bench(seed: int) -> list[str]:
+    bench = ["bench", "dpb", "--task", "dpb-v", "--runs", "1", "--seed", str(seed)]
+    return [*bench, "--format", "json", "--set", "population_size=3", "--set", "max_generations=4"]
 
-    from dxnn_db.evolution.queue.coordinator import MAX_STARTS
 
-    bench = ["bench", "dpb", "--task", "dpb-v", "--runs", "1", "--seed", "3", "--format", "json"]
-    bench += ["--set", "population_size=3", "--set", "max_generations=4"]
+def _one_process(bench: list[str], tmp_path) -> str:
+    """The batch's JSON as one local process makes it (what the queue must end as)."""
     local = subprocess.run(
         [sys.executable, "-m", "dxnn_db", *bench, "--workers", "1"]
         + ["--db", f"sqlite:///{tmp_path / 'local.sqlite'}"],
@@ -273,20 +267,45 @@ def test_a_run_job_that_keeps_stalling_fails_with_its_reason_and_the_same_comman
         text=True,
     )
     assert local.returncode == 0, local.stderr
-    store = open_store(postgres_url)
-    # The run's events pause in its transactions, so a kill lands while it runs.
-    slow = {"DXNN_EVENT_PAUSE": "0.5"}
-    coordinator = _coordinator(postgres_url, queue_env, *bench)
-    rng = random.Random(20261224)
+    return local.stdout
+
+
+def _storm(store, url, workers, wait_until, seed: int, before_last_kill=lambda: None):
+    """MAX_STARTS workers, each SIGKILLed at a seeded moment while it runs the batch's run job
+    (its events pause in its transactions, so a kill lands mid-run); the job's last row."""
+    import random
+
+    from dxnn_db.evolution.queue.coordinator import MAX_STARTS
+
+    rng = random.Random(seed)
     for attempt in range(MAX_STARTS):
-        worker = workers(postgres_url, env=slow, name=f"storm{attempt}")
+        worker = workers(url, env={"DXNN_EVENT_PAUSE": "0.5"}, name=f"storm{attempt}")
         (job,) = wait_until(
             lambda a=attempt: _jobs(store, f"status = 'doing' AND attempts = {a}"),
             what=f"the run job's start {attempt + 1}",
         )
+        if attempt == MAX_STARTS - 1:
+            before_last_kill()
         time.sleep(rng.uniform(0.1, 0.6))
         worker.process.send_signal(signal.SIGKILL)
         worker.process.wait()
+    return job
+
+
+def test_a_run_job_that_keeps_stalling_fails_with_its_reason_and_the_same_command_finishes(
+    postgres_url, workers, queue_env, wait_until, tmp_path
+):
+    """A storm of worker kills (seeded moments) stalls a batch's run job MAX_STARTS times: the
+    command stops in one line, the job ends failed with its reason in `dxnn status`, the
+    population can be deleted or resumed (nothing holds it), and the same command, given again,
+    finishes the batch as the one-process batch does."""
+    from dxnn_db.evolution.queue.coordinator import MAX_STARTS
+
+    bench = _stall_bench(3)
+    local = _one_process(bench, tmp_path)
+    store = open_store(postgres_url)
+    coordinator = _coordinator(postgres_url, queue_env, *bench)
+    job = _storm(store, postgres_url, workers, wait_until, 20261224)
     out, err = coordinator.communicate(timeout=120)
     assert coordinator.returncode == 2, err
     lines = [line for line in err.splitlines() if not line.startswith("dxnn: ")]
@@ -311,7 +330,7 @@ def test_a_run_job_that_keeps_stalling_fails_with_its_reason_and_the_same_comman
     again = _coordinator(postgres_url, queue_env, *bench)
     out, err = again.communicate(timeout=300)
     assert again.returncode == 0, err
-    assert _runs(out) == _runs(local.stdout)
+    assert _runs(out) == _runs(local)
     store.dispose()
 
 
@@ -321,34 +340,18 @@ def test_a_dead_job_an_earlier_command_left_is_started_afresh_by_the_same_comman
     """The coordinator is killed too during the storm, so nobody failed the job: the same command,
     given again, finds it dead past MAX_STARTS, marks it failed and defers the run afresh — and
     finishes the batch as the one-process batch does (it used to fail within seconds, forever)."""
-    import random
-
     from dxnn_db.evolution.queue.coordinator import MAX_STARTS
 
-    bench = ["bench", "dpb", "--task", "dpb-v", "--runs", "1", "--seed", "5", "--format", "json"]
-    bench += ["--set", "population_size=3", "--set", "max_generations=4"]
-    local = subprocess.run(
-        [sys.executable, "-m", "dxnn_db", *bench, "--workers", "1"]
-        + ["--db", f"sqlite:///{tmp_path / 'local.sqlite'}"],
-        capture_output=True,
-        text=True,
-    )
-    assert local.returncode == 0, local.stderr
+    bench = _stall_bench(5)
+    local = _one_process(bench, tmp_path)
     store = open_store(postgres_url)
     coordinator = _coordinator(postgres_url, queue_env, *bench)
-    rng = random.Random(1224)
-    for attempt in range(MAX_STARTS):
-        worker = workers(postgres_url, env={"DXNN_EVENT_PAUSE": "0.5"}, name=f"dead{attempt}")
-        (job,) = wait_until(
-            lambda a=attempt: _jobs(store, f"status = 'doing' AND attempts = {a}"),
-            what=f"the run job's start {attempt + 1}",
-        )
-        if attempt == MAX_STARTS - 1:  # the coordinator dies before it sees the last stall
-            coordinator.send_signal(signal.SIGKILL)
-            coordinator.wait()
-        time.sleep(rng.uniform(0.1, 0.6))
-        worker.process.send_signal(signal.SIGKILL)
-        worker.process.wait()
+
+    def kill_the_coordinator() -> None:  # before it sees the last stall
+        coordinator.send_signal(signal.SIGKILL)
+        coordinator.wait()
+
+    job = _storm(store, postgres_url, workers, wait_until, 1224, kill_the_coordinator)
     (dead,) = _jobs(store, f"id = {job.id}")
     assert dead.status == "doing"  # nobody is left to hand it back
     workers(postgres_url).wait_ready()
@@ -356,7 +359,7 @@ def test_a_dead_job_an_earlier_command_left_is_started_afresh_by_the_same_comman
     out, err = again.communicate(timeout=300)
     assert again.returncode == 0, err
     assert f"job {job.id}: started {MAX_STARTS} times" in err and "deferred again" in err, err
-    assert _runs(out) == _runs(local.stdout)
+    assert _runs(out) == _runs(local)
     (failed,) = _jobs(store, f"id = {job.id}")
     assert failed.status == "failed"
     store.dispose()

@@ -160,21 +160,24 @@ class Rules:
                 self.bodies.remove(robot)
                 robot.alive = False
             events.append(Event("died", robot.species, robot.serial, cause=robot.cause))
-            deaths.append(
-                Life(
-                    robot.species,
-                    robot.serial,
-                    robot.age,
-                    robot.plants,
-                    robot.poison,
-                    robot.prey,
-                    robot.energy,
-                    robot.cause,
-                    fitness(robot, cfg),
-                    step,
-                )
-            )
+            deaths.append(finished_life(robot, cfg, step))
         return deaths, survivors
+
+
+def finished_life(robot: Robot, config: FlatlandConfig, step: int) -> Life:
+    """The life a dead robot ends (its cause set), as the world reports it."""
+    return Life(
+        robot.species,
+        robot.serial,
+        robot.age,
+        robot.plants,
+        robot.poison,
+        robot.prey,
+        robot.energy,
+        robot.cause,
+        fitness(robot, config),
+        step,
+    )
 
 
 def fitness(robot: Robot, config: FlatlandConfig) -> float:

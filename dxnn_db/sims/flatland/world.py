@@ -65,7 +65,7 @@ from .config import (
 )
 from .draws import Draws
 from .records import DEATH_CAUSES, Event, Life, RobotInfo, StepReport, life_fitness
-from .rules import Rules, fitness
+from .rules import Rules, finished_life, fitness
 
 __all__ = [
     "DEATH_CAUSES",
@@ -511,20 +511,7 @@ class World:
                 bodies.remove(robot)
             robot.alive = False
             events.append(Event("died", robot.species, robot.serial, cause=robot.cause))
-            deaths.append(
-                Life(
-                    robot.species,
-                    robot.serial,
-                    robot.age,
-                    robot.plants,
-                    robot.poison,
-                    robot.prey,
-                    robot.energy,
-                    robot.cause,
-                    fitness(robot, self.config),
-                    self.step_count,
-                )
-            )
+            deaths.append(finished_life(robot, self.config, self.step_count))
         self._robots = survivors
         self._rebuild_due = True  # at the next read or step, once with the entries
         return events, deaths
