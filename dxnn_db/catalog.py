@@ -41,6 +41,31 @@ LEARNING: tuple[str, ...] = tuple(LEARNING_PARAMETERS)
 TUNING_STRATEGIES: dict[str, tuple[str, str] | None] = {"rim": None, "cmaes": ("cma", "cmaes")}
 
 
+# Substrate cores (docs/substrate.md; spec substrate.md §2–§5): the link forms and plasticity
+# modes a substrate may have, its CPPs (what the CPPN reads of a (pre, post) pair of neurodes:
+# vector length as a function of the substrate's dimensions D, or None where it does not exist)
+# and its CEPs (what the CPPN's outputs become: vector length).
+CORE_TYPES: tuple[str, ...] = ("neural", "substrate")
+SUBSTRATE_LINK_FORMS: tuple[str, ...] = ("l2l_feedforward",)
+SUBSTRATE_PLASTICITY: tuple[str, ...] = ("none",)
+CPPS: dict[str, object] = {
+    "cartesian": lambda d: 2 * d,  # P ++ Q
+    "centripetal_distances": lambda d: 2,  # [|P|, |Q|] (DXNN2: centripital_distances)
+    "cartesian_distance": lambda d: 1,  # [|Q - P|]
+    "cartesian_coord_diffs": lambda d: d,  # Q - P (DXNN2: cartesian_CoordDiffs)
+    "cartesian_gaussed_coord_diffs": lambda d: d,  # exp(-(q - p)^2) (cartesian_GaussedCoordDiffs)
+    "spherical": lambda d: 6 if d == 3 else None,  # [rho, theta, phi] of each endpoint
+}
+CEPS: dict[str, int] = {"set_weight": 1}
+
+
+def cpp_vector_length(cpp: str, dimensions: int) -> int | None:
+    """How many values a CPP gives the CPPN on a substrate of `dimensions`, None where the CPP
+    does not exist (an unknown tag, or spherical coordinates outside three dimensions)."""
+    rule = CPPS.get(cpp)
+    return None if rule is None else rule(dimensions)  # type: ignore[operator]
+
+
 def parameter_count(learning: str) -> int:
     """Learning parameters a neuron with this method carries (eta; eta A B C D …)."""
     return LEARNING_PARAMETERS[learning]

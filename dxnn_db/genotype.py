@@ -8,6 +8,7 @@ file format (portable.py); both read the field tables below, so a gene's fields 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 from . import catalog
@@ -15,7 +16,7 @@ from .errors import GenotypeError
 
 LINK_TYPES = ("single", "block", "all", "neuron")
 SENSOR_LINK_TYPES = ("single", "block", "all")
-CORE_KINDS = ("neural", "substrate")
+CORE_KINDS = catalog.CORE_TYPES
 
 
 @dataclass(frozen=True)
@@ -71,8 +72,68 @@ class SynapseGene:
 
 
 @dataclass(frozen=True)
+class PortGene:
+    """A real sensor or actuator of a substrate core: a sheet of neurodes laid out by its
+    geometry (resolutions, the first varying fastest; () is `no_geo`, a line of its values)."""
+
+    number: int
+    name: str
+    vector_length: int
+    geometry: tuple[int, ...] = ()
+
+    @property
+    def resolutions(self) -> tuple[int, ...]:
+        return self.geometry or (self.vector_length,)
+
+
+@dataclass(frozen=True)
+class SubstrateGene:
+    """What a substrate core is besides its CPPN (docs/substrate.md): the sheets its real
+    sensors and actuators feed and read, the hidden layers between them, and how the CPPN's
+    outputs become weights.
+
+    `densities` is DXNN2's list, one entry per coordinate: (depth, 1, hidden resolutions…), its
+    length the substrate's dimensions D = max(geometry dimensions of the ports) + 2; depth 0 links
+    the input sheet straight to the output sheet (HyperNEAT's layout). A weight is
+    sign(o)·(|o| − threshold)/(1 − threshold)·scale for a CPPN output |o| > threshold, else 0,
+    then saturated to ±saturation."""
+
+    densities: tuple[int, ...]
+    inputs: tuple[PortGene, ...]
+    outputs: tuple[PortGene, ...]
+    link_form: str = "l2l_feedforward"
+    plasticity: str = "none"
+    weight_threshold: float = 0.33
+    weight_scale: float = 1.0
+    weight_saturation: float = 3.1415
+
+    @property
+    def depth(self) -> int:
+        return self.densities[0]
+
+    @property
+    def hidden(self) -> tuple[int, ...]:
+        """The resolutions of each hidden layer's plane (DXNN2: densities after the first two)."""
+        return self.densities[2:]
+
+    @property
+    def dimensions(self) -> int:
+        return substrate_dimensions([*self.inputs, *self.outputs])
+
+
+def substrate_dimensions(ports) -> int:
+    """DXNN2's Dimensions: the most geometry dimensions of any port (no_geo counts 1), plus 2 (the
+    layer coordinate and the port's depth coordinate)."""
+    return max((len(port.geometry) or 1 for port in ports), default=1) + 2
+
+
+@dataclass(frozen=True)
 class Genotype:
-    """One agent's core: {Id, SensorList, ActuatorList, ParameterList, neurons, Generation}."""
+    """One agent's core: {Id, SensorList, ActuatorList, ParameterList, neurons, Generation}.
+
+    A substrate core (kind "substrate", `substrate` set) is its CPPN: `sensors` are its CPPs
+    and `actuators` its CEPs (catalog.CPPS, catalog.CEPS), so the neurons and synapses are a
+    network like any other; the real sensors and actuators are the substrate's ports."""
 
     label: str  # how errors name the agent, e.g. "xor-1/7"
     kind: str
@@ -82,6 +143,7 @@ class Genotype:
     neurons: tuple[NeuronGene, ...]
     synapses: tuple[SynapseGene, ...]
     parameters: dict = field(default_factory=dict, compare=True, hash=False)
+    substrate: SubstrateGene | None = None
 
     def neuron(self, number: int) -> NeuronGene:
         for gene in self.neurons:
@@ -185,6 +247,22 @@ SYNAPSE_FIELDS = (
 )
 
 
+PORT_FIELDS = (
+    GeneField("number", "int"),
+    GeneField("name", "str"),
+    GeneField("vector_length", "int"),
+    GeneField("geometry", "ints"),
+)
+SUBSTRATE_FIELDS = (
+    GeneField("densities", "ints"),
+    GeneField("link_form", "str"),
+    GeneField("plasticity", "str"),
+    GeneField("weight_threshold", "number"),
+    GeneField("weight_scale", "number"),
+    GeneField("weight_saturation", "number"),
+)
+
+
 # --- validity ---------------------------------------------------------------------------------
 
 
@@ -198,6 +276,8 @@ def check_genotype(genotype: Genotype) -> None:
 
     def fail(message: str) -> GenotypeError:
         return GenotypeError(f"agent {genotype.label}: {message}")
+
+    _check_substrate(genotype, fail)
 
     sensor_length = {sensor.number: sensor.vector_length for sensor in genotype.sensors}
     neurons = {neuron.number: neuron for neuron in genotype.neurons}
@@ -273,3 +353,70 @@ def _values_read(synapse: SynapseGene, neurons, sensor_length, fail) -> int:
             )
         return 1
     return sum(sensor_length[s] for s in listed)
+
+
+def _check_substrate(genotype: Genotype, fail) -> None:
+    """A substrate core's own rules: a substrate exactly when the kind says so, its ports with
+    geometries that hold their values, densities of its dimensions, known link form, plasticity,
+    CPPs (of the right length for its dimensions) and CEPs, a weight mapping that makes sense."""
+    substrate = genotype.substrate
+    if genotype.kind != "substrate":
+        if substrate is not None:
+            raise fail(f"a {genotype.kind} core has no substrate")
+        return
+    if substrate is None:
+        raise fail("a substrate core needs its substrate (densities, ports, weight mapping)")
+    if not substrate.inputs or not substrate.outputs:
+        raise fail("a substrate needs at least one input port and one output port")
+    for side, ports in (("input", substrate.inputs), ("output", substrate.outputs)):
+        if len({port.number for port in ports}) != len(ports):
+            raise fail(f"two substrate {side} ports share a number")
+        for port in ports:
+            if port.vector_length < 1 or (
+                port.geometry
+                and (min(port.geometry) < 1 or math.prod(port.geometry) != port.vector_length)
+            ):
+                raise fail(
+                    f"substrate {side} port {port.name} has geometry {list(port.geometry)} for "
+                    f"{port.vector_length} values"
+                )
+    dimensions = substrate.dimensions
+    densities = substrate.densities
+    if len(densities) != dimensions or densities[0] < 0 or min(densities[1:]) < 1:
+        raise fail(
+            f"substrate densities {list(densities)} must be {dimensions} numbers (its dimensions): "
+            "depth >= 0, then resolutions >= 1"
+        )
+    for name, value, known in (
+        ("link form", substrate.link_form, catalog.SUBSTRATE_LINK_FORMS),
+        ("plasticity", substrate.plasticity, catalog.SUBSTRATE_PLASTICITY),
+    ):
+        if value not in known:
+            raise fail(f"unknown substrate {name} {value!r} (known: {', '.join(known)})")
+    if not 0.0 <= substrate.weight_threshold < 1.0:
+        raise fail(f"substrate weight threshold {substrate.weight_threshold} is not in [0, 1)")
+    for name in ("weight_scale", "weight_saturation"):
+        if not getattr(substrate, name) > 0.0:
+            raise fail(f"substrate {name.replace('_', ' ')} must be > 0")
+    for sensor in genotype.sensors:
+        expected = catalog.cpp_vector_length(sensor.name, dimensions)
+        if expected is None:
+            raise fail(
+                f"sensor {sensor.number} of a substrate core must be a CPP of a "
+                f"{dimensions}-dimensional substrate (one of "
+                f"{', '.join(c for c in catalog.CPPS if catalog.cpp_vector_length(c, dimensions))}"
+                f"), not {sensor.name!r}"
+            )
+        if sensor.vector_length != expected:
+            raise fail(f"CPP {sensor.name} gives {expected} values, not {sensor.vector_length}")
+    if len(genotype.actuators) != 1:
+        raise fail(
+            f"a substrate core has exactly one CEP (set_weight), not {len(genotype.actuators)}"
+        )
+    for actuator in genotype.actuators:
+        if catalog.CEPS.get(actuator.name) != actuator.vector_length:
+            raise fail(
+                f"actuator {actuator.number} of a substrate core must be a CEP "
+                f"({', '.join(f'{k} of {v}' for k, v in catalog.CEPS.items())}), not "
+                f"{actuator.name!r} of {actuator.vector_length}"
+            )

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..jit import njit
 from .dispatch import activate, learn
-from .phenotype import Net
+from .net import Net
 
 # The kernels allocate nothing, so they run without numba's reference counting (NRT): with it,
 # every call would increment and decrement the count of each of the Net's arrays, which costs

@@ -14,47 +14,18 @@ Layout (docs/network.md gives the meaning):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
 from ..catalog import parameter_count
-from ..genotype import Genotype, check_genotype
+from ..genotype import Genotype, SensorGene, SubstrateGene, check_genotype
 from .activations import ACTIVATIONS
 from .learning import LEARNING
+from .net import Net
+from .substrate import decode
 
 WEIGHT, BIAS, LEARNING_PARAMETER = 0, 1, 2
 DEFAULT_WEIGHT_CLAMP = 10 * np.pi
-
-
-class Net(NamedTuple):
-    """What the compiled kernels read. Plain arrays: picklable and cheap to send to a process."""
-
-    n_inputs: int
-    n_neurons: int
-    params: np.ndarray  # float64[P]: edge weights, then biases, then learning parameters
-    edge_ptr: np.ndarray  # int64[N + 1]
-    edge_src: np.ndarray  # int64[E]: index into the working buffer
-    edge_mod: np.ndarray  # bool[E]: modulatory
-    bias: np.ndarray  # int64[N]: index into params, or -1
-    act: np.ndarray  # int64[N]: activation code
-    lm: np.ndarray  # int64[N]: learning code (0 = none)
-    lp: np.ndarray  # int64[N]: index of the first learning parameter in params, or -1
-    out_src: np.ndarray  # int64[K]: buffer index feeding each actuator element, or -1
-    weight_clamp: float
-    plastic: bool  # whether any neuron learns
-
-    @property
-    def n_edges(self) -> int:
-        return len(self.edge_src)
-
-    @property
-    def n_outputs(self) -> int:
-        return len(self.out_src)
-
-    @property
-    def buffer_length(self) -> int:
-        return self.n_inputs + 3 * self.n_neurons
 
 
 @dataclass(frozen=True)
@@ -70,14 +41,27 @@ class Phenotype:
     param_synapse: np.ndarray  # int64[P]: synapse number of a weight, else -1
     param_slot: np.ndarray  # int64[P]: index in the synapse's weights / the learning parameters
     param_kind: np.ndarray  # int8[P]: WEIGHT, BIAS or LEARNING_PARAMETER
+    # A substrate core: `net` is its CPPN (what is tuned), the agent's network is decoded from it.
+    substrate: SubstrateGene | None = None
+    cpps: tuple[SensorGene, ...] = ()
 
     @property
     def params(self) -> np.ndarray:
         return self.net.params
 
     def with_params(self, params: np.ndarray) -> Net:
-        """The same network reading another parameter array (the tuner's working copy)."""
-        return self.net._replace(params=params)
+        """The agent's network with another parameter array (the tuner's working copy): the
+        same network reading it, or, for a substrate core, the substrate decoded from the CPPN
+        reading it (each evaluation of a substrate agent decodes it again, as in DXNN2)."""
+        net = self.net._replace(params=params)
+        if self.substrate is None:
+            return net
+        return decode(self.substrate, net, self.cpps)
+
+    @property
+    def agent_net(self) -> Net:
+        """The network the agent acts with: the compiled network, or the decoded substrate."""
+        return self.with_params(self.net.params)
 
     def parameters_of(self, neuron_index: int) -> np.ndarray:
         """Indices into params of everything tunable in one neuron: its weights, bias, learning."""
@@ -211,4 +195,6 @@ def flatten(genotype: Genotype, weight_clamp: float = DEFAULT_WEIGHT_CLAMP) -> P
         param_synapse=owners[:, 1].copy(),
         param_slot=owners[:, 2].copy(),
         param_kind=owners[:, 3].astype(np.int8),
+        substrate=genotype.substrate,
+        cpps=genotype.sensors if genotype.substrate is not None else (),
     )
