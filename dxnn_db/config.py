@@ -19,6 +19,7 @@ from typing import Any
 from . import catalog
 from .catalog import MIN_WEIGHT_CLAMP
 from .errors import ConfigError
+from .genotype import substrate_dimensions
 from .optional import import_without_plotting
 from .sims.registry import ScapeSpec, scape_spec
 
@@ -176,6 +177,48 @@ class Config:
         "stall_generations: the relative gain of the best fitness that still counts as stalled",
         min=0.0,
     )
+    # Substrate cores (docs/substrate.md): which core types seed agents have, and the substrate's
+    # shape and weight mapping. The defaults are DXNN2's.
+    core: tuple[str, ...] = _field(
+        ("neural",),
+        "core types of seed agents, one drawn per agent: neural, substrate, or both (DXNN2's "
+        "agent_encoding_types); a single name may be given as a string",
+        tags="core",
+        one_or_list=True,
+    )
+    substrate_depth: int = _field(
+        1,
+        "substrate cores: hidden layers (0: the input sheet straight to the output sheet)",
+        min=0,
+        max=16,
+    )
+    substrate_density: int = _field(
+        5, "substrate cores: neurodes per axis of a hidden layer's plane", min=1, max=1000
+    )
+    substrate_cpps: tuple[str, ...] = _field(
+        ("cartesian",), "substrate cores: the CPPs seed agents' CPPNs read", tags="cpp"
+    )
+    substrate_link_form: str = _field(
+        "l2l_feedforward",
+        "substrate cores: how layers connect",
+        choices=catalog.SUBSTRATE_LINK_FORMS,
+    )
+    substrate_plasticity: str = _field(
+        "none", "substrate cores: when weights are queried", choices=catalog.SUBSTRATE_PLASTICITY
+    )
+    substrate_weight_threshold: float = _field(
+        0.33,
+        "substrate cores: CPPN outputs within ±threshold give no link (DXNN2 0.33, Gauci 0.2)",
+        min=0.0,
+        max=0.99,
+    )
+    substrate_weight_scale: float = _field(
+        1.0,
+        "substrate cores: the largest weight a CPPN output of ±1 gives (DXNN2 1.0, Gauci 3.0)",
+        min=0.0,
+        min_open=True,
+        max=3.1415,
+    )
     retain_dead_genotypes: bool = _field(
         True, "keep the neurons and synapses of removed agents (lineage rows are always kept)"
     )
@@ -198,7 +241,12 @@ class Config:
 
 
 FIELDS = {f.name: f for f in dataclasses.fields(Config)}
-_TAGS = {"af": catalog.ACTIVATIONS, "lm": catalog.LEARNING}
+_TAGS = {
+    "af": catalog.ACTIVATIONS,
+    "lm": catalog.LEARNING,
+    "core": catalog.CORE_TYPES,
+    "cpp": tuple(catalog.CPPS),
+}
 
 
 def _type_name(annotation: str) -> str:
@@ -230,6 +278,8 @@ def _check_value(key: str, value: Any, stored: bool = False) -> tuple[Any, str |
     elif annotation == "str":
         ok = isinstance(value, str)
     elif annotation == "tuple[str, ...]":
+        if isinstance(value, str) and rules.get("one_or_list"):
+            value = (value,)
         ok = isinstance(value, list | tuple) and all(isinstance(v, str) for v in value)
         value = tuple(value) if ok else value
     else:
@@ -464,6 +514,19 @@ def _cross_checks(
             f"are 32-bit integers in the database), got {agents:,}: lower either"
         )
     sensors, actuators = spec.morphology(scape_options)
+    if "substrate" in values.get("core", defaults.core):
+        dimensions = substrate_dimensions([*sensors, *actuators])
+        absent = [
+            cpp
+            for cpp in values.get("substrate_cpps", defaults.substrate_cpps)
+            if catalog.cpp_vector_length(cpp, dimensions) is None
+        ]
+        if absent:
+            problems.append(
+                f"substrate_cpps: {', '.join(map(repr, absent))} do not exist on this scape's "
+                f"{dimensions}-dimensional substrate: use others of "
+                f"{', '.join(c for c in catalog.CPPS if catalog.cpp_vector_length(c, dimensions))}"
+            )
     for key, ports in (("seed_sensors", sensors), ("seed_actuators", actuators)):
         if key in values and (
             problem := _tag_problem(key, values[key], tuple(p.name for p in ports))

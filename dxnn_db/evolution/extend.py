@@ -300,7 +300,7 @@ class _Reports:
         from ..runtime.phenotype import compile_genotype
         from ..sims.registry import make_scape
 
-        net = compile_genotype(self.genome(agent), self.config.weight_clamp).net
+        net = compile_genotype(self.genome(agent), self.config.weight_clamp).agent_net
         return make_scape(self.scape, self.config.scape).describe_solution(net) or {}
 
 

@@ -401,7 +401,7 @@ def _statistics(
 def solution_report(scape: str, config: Config, genome: Genotype) -> dict[str, Any] | None:
     """What the scape measures of a run's final champion and not of every evaluation (e.g. the
     625-start generalization); None if nothing."""
-    net = compile_genotype(genome, config.weight_clamp).net
+    net = compile_genotype(genome, config.weight_clamp).agent_net
     return make_scape(scape, config.scape).solution_report(net) or None
 
 
@@ -424,7 +424,7 @@ def _warm_up(scape: str, config: Config) -> None:
     import numpy as np
 
     genome = seed_genotype(scape_spec(scape), config, np.random.default_rng(0), "warm-up/0")
-    make_scape(scape, config.scape).evaluate(compile_genotype(genome).net, 0)
+    make_scape(scape, config.scape).evaluate(compile_genotype(genome).agent_net, 0)
 
 
 def _tune_chunk(groups: list[Sequence[TuningJob]]) -> list[list[TuningResult]]:

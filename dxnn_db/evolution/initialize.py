@@ -15,9 +15,19 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from .. import catalog
 from ..config import Config
 from ..errors import UserError
-from ..genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
+from ..genotype import (
+    ActuatorGene,
+    Genotype,
+    NeuronGene,
+    PortGene,
+    SensorGene,
+    SubstrateGene,
+    SynapseGene,
+    substrate_dimensions,
+)
 from ..models import Population
 from ..models.convert import insert_new_agents
 from ..models.populations import add_population, check_population_name, names_starting
@@ -30,7 +40,11 @@ from ..store import Store
 def seed_genotype(
     spec: ScapeSpec, config: Config, rng: np.random.Generator, label: str, generation: int = 0
 ) -> Genotype:
-    """A seed agent's genotype, every element of `generation` (0, or a re-seed's generation)."""
+    """A seed agent's genotype, every element of `generation` (0, or a re-seed's generation); its
+    core type drawn from `config.core` (no draw when there is one)."""
+    kind = choose(rng, config.core) if len(config.core) > 1 else config.core[0]
+    if kind == "substrate":
+        return seed_substrate(spec, config, rng, label, generation)
     sensor_ports, actuator_ports = spec.morphology(config.scape)
     sensors = tuple(SensorGene(i, p.name, p.vector_length) for i, p in enumerate(sensor_ports))
     actuators = [(i, p) for i, p in enumerate(actuator_ports)]
@@ -110,6 +124,64 @@ def seed_genotype(
         actuators=tuple(actuator_genes),
         neurons=tuple(neurons),
         synapses=tuple(synapses),
+    )
+
+
+def seed_substrate(
+    spec: ScapeSpec, config: Config, rng: np.random.Generator, label: str, generation: int = 0
+) -> Genotype:
+    """A seed substrate core (DXNN2's construct_Cortex): the substrate's input sheet holds the
+    connected sensors, its output sheet every actuator; its CPPN is one neuron (the CEP's),
+    fed by the whole vector of each of `config.substrate_cpps` (a block link each)."""
+    sensor_ports, actuator_ports = spec.morphology(config.scape)
+    wanted = config.seed_sensors or (spec.seed_sensors(config.scape) if spec.seed_sensors else ())
+    inputs = tuple(
+        PortGene(i, p.name, p.vector_length, p.geometry)
+        for i, p in enumerate(sensor_ports)
+        if not wanted or p.name in wanted
+    )
+    outputs = tuple(
+        PortGene(i, p.name, p.vector_length, p.geometry)
+        for i, p in enumerate(actuator_ports)
+        if not config.seed_actuators or p.name in config.seed_actuators
+    )
+    if not inputs or not outputs:
+        raise UserError("a seed agent needs at least one connected sensor and one actuator")
+    dimensions = substrate_dimensions([*inputs, *outputs])
+    substrate = SubstrateGene(
+        densities=(config.substrate_depth, 1) + (config.substrate_density,) * (dimensions - 2),
+        inputs=inputs,
+        outputs=outputs,
+        link_form=config.substrate_link_form,
+        plasticity=config.substrate_plasticity,
+        weight_threshold=config.substrate_weight_threshold,
+        weight_scale=config.substrate_weight_scale,
+    )
+    cpps = tuple(
+        SensorGene(i, name, catalog.cpp_vector_length(name, dimensions))
+        for i, name in enumerate(config.substrate_cpps)
+    )
+    # The CPPN's neurons do not learn: each weight is one step of it from reset.
+    output = NeuronGene(0, 0.0, choose(rng, config.activations), "none", generation)
+    synapses = tuple(
+        SynapseGene(
+            number=i,
+            to_neuron=0,
+            link_type="block",
+            weights=new_weights(rng, cpp.vector_length, config),
+            from_sensor=cpp.number,
+        )
+        for i, cpp in enumerate(cpps)
+    )
+    return Genotype(
+        label=label,
+        kind="substrate",
+        generation=generation,
+        sensors=cpps,
+        actuators=(ActuatorGene(0, "set_weight", catalog.CEPS["set_weight"], (0,)),),
+        neurons=(output,),
+        synapses=synapses,
+        substrate=substrate,
     )
 
 

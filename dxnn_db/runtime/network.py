@@ -26,7 +26,7 @@ class Network:
     def from_genotype(
         cls, genotype: Genotype, weight_clamp: float = DEFAULT_WEIGHT_CLAMP
     ) -> Network:
-        return cls(compile_genotype(genotype, weight_clamp).net, genotype)
+        return cls(compile_genotype(genotype, weight_clamp).agent_net, genotype)
 
     @property
     def n_inputs(self) -> int:

@@ -42,7 +42,7 @@ def retest(
             "the other agents: `dxnn eval` has no test of one agent for it; watch exported "
             "agents with `dxnn replay --prey FILE.json`"
         )
-    net = compile_genotype(genotype, weight_clamp).net
+    net = compile_genotype(genotype, weight_clamp).agent_net
     simulation = make_scape(scape, scape_options)
     from .dpb.scape import LONG_RUN, DoublePole
     from .xor import Xor

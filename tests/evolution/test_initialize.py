@@ -139,3 +139,84 @@ def test_population_names_are_checked_and_unique(store):
         create_population(session, name="xor-1", scape="xor", config=config, seed=1)
     with pytest.raises(UserError, match="invalid population name"), store.transaction() as session:
         create_population(session, name="has/slash", scape="xor", config=config, seed=1)
+
+
+def test_a_substrate_seed_is_dxnn2s_one_neuron_cppn_over_its_scapes_ports():
+    genotype = _seed("dpb-nv", core="substrate")
+    substrate = genotype.substrate
+    assert genotype.kind == "substrate" and substrate.dimensions == 3
+    assert substrate.densities == (1, 1, 5)  # DXNN2's construct_Cortex: depth 1, density 5
+    assert [(p.name, p.vector_length) for p in substrate.inputs] == [("pole_angles", 3)]
+    assert [(p.name, p.vector_length) for p in substrate.outputs] == [("cart_force", 1)]
+    assert [(s.name, s.vector_length) for s in genotype.sensors] == [("cartesian", 6)]
+    assert [(a.name, a.vector_length, a.inputs) for a in genotype.actuators] == [
+        ("set_weight", 1, (0,))
+    ]
+    (neuron,) = genotype.neurons
+    (synapse,) = genotype.synapses
+    assert neuron.learning == "none" and neuron.bias is None
+    assert (synapse.link_type, synapse.from_sensor, len(synapse.weights)) == ("block", 0, 6)
+    assert (substrate.weight_threshold, substrate.weight_scale) == (0.33, 1.0)
+
+
+def test_substrate_keys_shape_the_seed():
+    genotype = _seed(
+        "xor",
+        core="substrate",
+        substrate_depth=0,
+        substrate_density=3,
+        substrate_cpps=["cartesian", "cartesian_distance"],
+        substrate_weight_threshold=0.2,
+        substrate_weight_scale=3.0,
+    )
+    substrate = genotype.substrate
+    assert substrate.densities == (0, 1, 3)
+    assert (substrate.weight_threshold, substrate.weight_scale) == (0.2, 3.0)
+    assert [(s.name, s.vector_length) for s in genotype.sensors] == [
+        ("cartesian", 6),
+        ("cartesian_distance", 1),
+    ]
+    assert len(genotype.synapses) == 2
+
+
+def test_a_mixed_population_draws_each_agents_core_type_and_a_single_type_draws_nothing():
+    kinds = {_seed("xor", serial=s, core=["neural", "substrate"]).kind for s in range(12)}
+    assert kinds == {"neural", "substrate"}
+    # one core type: no draw, so the neural seed is exactly as before the key existed
+    assert _seed("xor", serial=3, core="neural") == _seed("xor", serial=3)
+
+
+@pytest.mark.parametrize(
+    "assignment, problem",
+    [
+        ("core=quantum", "core: unknown 'quantum' (known: neural, substrate)"),
+        ("core=[]", "core must name at least one"),
+        ("substrate_depth=-1", "substrate_depth must be >= 0"),
+        ("substrate_weight_threshold=1.0", "substrate_weight_threshold must be <= 0.99"),
+        ("substrate_weight_scale=0", "substrate_weight_scale must be > 0.0"),
+        ('substrate_cpps=["polar"]', "substrate_cpps: unknown 'polar'"),
+    ],
+)
+def test_bad_substrate_keys_are_named(assignment, problem):
+    from dxnn_db.errors import ConfigError
+
+    with pytest.raises(ConfigError) as raised:
+        sets = [assignment] if assignment.startswith("core=") else ["core=substrate", assignment]
+        resolve("xor", sets=sets)
+    assert any(problem in line for line in raised.value.problems), raised.value.problems
+
+
+def test_a_cpp_the_substrate_has_no_dimensions_for_is_refused():
+    from dxnn_db.errors import ConfigError
+
+    spec = ScapeSpec("image", (Port("pixels", 4, (2, 2)),), (Port("out", 1),))
+    from dxnn_db.config import validate
+    from dxnn_db.sims import registry
+
+    registry.register(spec)
+    try:
+        with pytest.raises(ConfigError) as raised:
+            validate("image", [("test", {"core": "substrate", "substrate_cpps": ["spherical"]})])
+        assert "do not exist on this scape's 4-dimensional substrate" in str(raised.value)
+    finally:
+        registry._SPECS.pop("image")

@@ -40,14 +40,18 @@ def test_the_families_are_gym_and_function():
     assert set(families()) == {"gym", "function"}
 
 
+@pytest.mark.parametrize("core", ["neural", "substrate"])
 @pytest.mark.parametrize("name", CONFORMING)
-def test_every_scape_evaluates_a_seed_network_deterministically(name):
+def test_every_scape_evaluates_a_seed_network_deterministically(name, core):
+    """A seed agent of either core type: a substrate agent's network is its decoded substrate."""
     spec = scape_spec(name)
     assert spec.name == name and spec.doc
-    config = resolve(name, sets=["scape.sensors=[2]"] if name.startswith("function:") else [])
+    sets = [f"core={core}"] + (["scape.sensors=[2]"] if name.startswith("function:") else [])
+    config = resolve(name, sets=sets)
     sensors, actuators = spec.morphology(config.scape)
     genotype = seed_genotype(spec, config, np.random.default_rng(3), f"{name}/0")
-    net = compile_genotype(genotype, config.weight_clamp).net
+    assert genotype.kind == core
+    net = compile_genotype(genotype, config.weight_clamp).agent_net
     assert net.n_inputs == sum(p.vector_length for p in sensors)
     assert net.n_outputs == sum(p.vector_length for p in actuators)
     scape = make_scape(name, config.scape)

@@ -41,7 +41,7 @@ def world_of_genotypes(
     for species, genotypes in ((PREY, prey), (PREDATOR, predators)):
         for serial, genotype in enumerate(genotypes):
             check_morphology(genotype)
-            net = compile_genotype(genotype, weight_clamp).net
+            net = compile_genotype(genotype, weight_clamp).agent_net
             sensors = [s.name for s in sorted(genotype.sensors, key=lambda s: s.number)]
             world.add_robot(species, serial, net, sensors=sensors)
     return world
