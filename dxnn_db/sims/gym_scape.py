@@ -122,12 +122,16 @@ def describe(env_id: str) -> ScapeSpec:
                 f"gym scapes support Box and Discrete observations, not {env.observation_space}"
             )
         observations = int(spaces.flatdim(env.observation_space))
+        # An image-like Box is flattened in C order, its last axis fastest: that axis comes first
+        # in a port's geometry (a substrate core lays the observation out on it).
+        shape = getattr(env.observation_space, "shape", ()) or ()
+        geometry = tuple(int(n) for n in reversed(shape)) if len(shape) >= 2 else ()
         _, outputs = _action_size(env.action_space)
     finally:
         env.close()
     return ScapeSpec(
         f"gym:{env_id}",
-        (Port("observation", observations),),
+        (Port("observation", observations, geometry),),
         (Port("action", outputs),),
         entry_point=f"{__name__}:GymScape",
         options=OPTIONS,
