@@ -24,8 +24,8 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from ..catalog import LEARNING
-from ..errors import UserError
 from ..genotype import Genotype
+from .decoded import decoded_genotype
 from .phenotype import DEFAULT_WEIGHT_CLAMP, compile_genotype
 
 OPSET = 17  # Split takes its sizes as an input from opset 13; 17 is read by every current runtime
@@ -190,13 +190,10 @@ def build_model(
     weight_clamp: float = DEFAULT_WEIGHT_CLAMP,
     metadata: Mapping[str, Any] | None = None,
 ) -> onnx.ModelProto:
-    """The ONNX model of one step of `genotype` (a neural core). `metadata`: agent, population,
-    fitness, scape, … — written to the model's docstring and metadata properties."""
-    if genotype.kind != "neural":
-        raise UserError(
-            f"agent {genotype.label} has a {genotype.kind} core: ONNX export covers neural cores "
-            "(substrate cores export when they land)"
-        )
+    """The ONNX model of one step of `genotype`: a neural core, or a substrate core as its
+    decoded substrate (runtime/decoded.py). `metadata`: agent, population, fitness, scape, … —
+    written to the model's docstring and metadata properties."""
+    genotype = decoded_genotype(genotype)
     phenotype = compile_genotype(genotype, weight_clamp)
     net = phenotype.net
     n_in, n = net.n_inputs, net.n_neurons

@@ -82,12 +82,12 @@ def test_refusals_before_any_work(tmp_path, stored, dxnn_inprocess):
     assert result.returncode == 2 and "tflite" in result.stderr
 
 
-def test_a_substrate_core_is_refused_in_one_line(tmp_path):
+def test_a_substrate_core_without_its_substrate_is_refused_in_one_line(tmp_path):
     pytest.importorskip("onnx")
     document = json.loads(CHAMPION.read_text())
     document["core"]["kind"] = "substrate"
     file = tmp_path / "substrate.json"
     file.write_text(json.dumps(document))
-    with pytest.raises(UserError, match="substrate cores export when they land"):
+    with pytest.raises(UserError, match="a substrate core needs its substrate"):
         dxnn_db.export_onnx(file, tmp_path / "s.onnx")
     assert not (tmp_path / "s.onnx").exists()
