@@ -1,7 +1,17 @@
 """ORM tables: the paper's tuples (population, DXNN, core, neurons …) and their history."""
 
 from .base import Base
-from .genome import GENOME_TABLES, Actuator, ActuatorInput, Core, Neuron, Sensor, Synapse
+from .genome import (
+    GENOME_TABLES,
+    Actuator,
+    ActuatorInput,
+    Core,
+    Neuron,
+    Sensor,
+    Substrate,
+    SubstratePort,
+    Synapse,
+)
 from .history import GenerationStat, Mutation, OffspringPlan, Tuning
 from .population import Agent, Population
 from .world import Life, PoolEntry, WorldCheckpoint, WorldStat
@@ -21,6 +31,8 @@ __all__ = [
     "OffspringPlan",
     "Population",
     "Sensor",
+    "Substrate",
+    "SubstratePort",
     "Synapse",
     "Tuning",
     "WorldCheckpoint",

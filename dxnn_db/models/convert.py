@@ -16,15 +16,28 @@ from ..errors import GenotypeError
 from ..genotype import (
     ACTUATOR_FIELDS,
     NEURON_FIELDS,
+    PORT_FIELDS,
     SENSOR_FIELDS,
+    SUBSTRATE_FIELDS,
     SYNAPSE_FIELDS,
     ActuatorGene,
     Genotype,
     NeuronGene,
+    PortGene,
     SensorGene,
+    SubstrateGene,
     SynapseGene,
 )
-from .genome import Actuator, ActuatorInput, Core, Neuron, Sensor, Synapse
+from .genome import (
+    Actuator,
+    ActuatorInput,
+    Core,
+    Neuron,
+    Sensor,
+    Substrate,
+    SubstratePort,
+    Synapse,
+)
 from .population import Agent, Population
 
 
@@ -107,6 +120,18 @@ _LOADERS = {
     gene_class: (_select(table, fields), _reader(gene_class, fields))
     for gene_class, table, fields in _ELEMENTS
 }
+# A substrate core's own rows: its substrate row and its ports (side, then number).
+_substrate, _port = Substrate.__table__, SubstratePort.__table__
+_SUBSTRATES = select(_substrate.c.core_id, *(_substrate.c[f.attr] for f in SUBSTRATE_FIELDS)).where(
+    _substrate.c.core_id.in_(bindparam("cores", expanding=True))
+)
+_PORTS = (
+    select(_port.c.core_id, _port.c.side, *(_port.c[f.attr] for f in PORT_FIELDS))
+    .where(_port.c.core_id.in_(bindparam("cores", expanding=True)))
+    .order_by(_port.c.core_id, _port.c.side, _port.c.number)
+)
+_read_port = _reader(PortGene, PORT_FIELDS)
+_read_substrate = _reader(SubstrateGene, SUBSTRATE_FIELDS)
 
 
 def core_of(session: Session, agent_id: int):
@@ -157,6 +182,9 @@ def load_genotypes(connection, labels: dict[int, str]) -> dict[int, tuple[int, G
                     f"cannot be read ({err}): `dxnn db check` names what is broken"
                 ) from None
         genes[gene_class] = by_core
+    substrates = _load_substrates(
+        connection, where, lambda core_id: labels[cores[core_id].agent_id]
+    )
     return {
         core.agent_id: (
             core_id,
@@ -169,10 +197,33 @@ def load_genotypes(connection, labels: dict[int, str]) -> dict[int, tuple[int, G
                 actuators=tuple(genes[ActuatorGene].get(core_id, ())),
                 neurons=tuple(genes[NeuronGene].get(core_id, ())),
                 synapses=tuple(genes[SynapseGene].get(core_id, ())),
+                substrate=substrates.get(core_id),
             ),
         )
         for core_id, core in cores.items()
     }
+
+
+def _load_substrates(connection, where, label_of) -> dict[int, SubstrateGene]:
+    """core id -> its substrate, for the cores of `where` that have one: one query for the
+    substrate rows and one for their ports."""
+    ports: dict[tuple[int, str], list[PortGene]] = defaultdict(list)
+    substrates = {}
+    try:
+        for core_id, side, *fields in connection.execute(_PORTS, where):
+            ports[core_id, side].append(_read_port(fields))
+        for core_id, *fields in connection.execute(_SUBSTRATES, where):
+            substrates[core_id] = _read_substrate(
+                fields,
+                inputs=tuple(ports.get((core_id, "input"), ())),
+                outputs=tuple(ports.get((core_id, "output"), ())),
+            )
+    except (TypeError, ValueError) as err:  # rows edited behind dxnn_db's back
+        raise GenotypeError(
+            f"agent {label_of(core_id)}: a substrate row cannot be read ({err}): "
+            "`dxnn db check` names what is broken"
+        ) from None
+    return substrates
 
 
 def returned_ids(connection, insert, rows, returning, select, keys) -> dict:
@@ -228,6 +279,7 @@ def insert_genotypes(session: Session, genotypes: Sequence[tuple[int, Genotype]]
                 row["vector_length"] = len(row["weights"])
         if rows:
             session.execute(insert(table), rows)
+    _insert_substrates(session, cores, genotypes)
     inputs = [
         dict(core_id=core_id, actuator_number=a.number, position=position, neuron_number=neuron)
         for core_id, (_, genotype) in zip(cores, genotypes, strict=True)
@@ -238,6 +290,36 @@ def insert_genotypes(session: Session, genotypes: Sequence[tuple[int, Genotype]]
         session.execute(insert(ActuatorInput), inputs)
     write_topology(session.connection(), genotypes)
     return cores
+
+
+def _insert_substrates(session: Session, cores, genotypes) -> None:
+    """The substrate rows and port rows of the substrate cores among `genotypes`."""
+    made = [
+        (core_id, genotype.substrate)
+        for core_id, (_, genotype) in zip(cores, genotypes, strict=True)
+        if genotype.substrate is not None
+    ]
+    if not made:
+        return
+    session.execute(
+        insert(Substrate),
+        [
+            {"core_id": core_id, **{f.attr: _column(getattr(s, f.attr)) for f in SUBSTRATE_FIELDS}}
+            for core_id, s in made
+        ],
+    )
+    ports = [
+        {
+            "core_id": core_id,
+            "side": side,
+            **{f.attr: _column(getattr(p, f.attr)) for f in PORT_FIELDS},
+        }
+        for core_id, s in made
+        for side, side_ports in (("input", s.inputs), ("output", s.outputs))
+        for p in side_ports
+    ]
+    if ports:
+        session.execute(insert(SubstratePort), ports)
 
 
 def insert_new_agents(

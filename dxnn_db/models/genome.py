@@ -20,6 +20,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import Mapped, mapped_column
 
+from ..catalog import SUBSTRATE_LINK_FORMS, SUBSTRATE_PLASTICITY
 from ..genotype import CORE_KINDS, LINK_TYPES
 from .base import Base, one_of
 
@@ -174,5 +175,54 @@ class Synapse(Base):
     modulatory: Mapped[bool] = mapped_column(default=False)
 
 
-GENOME_TABLES = (Sensor, Actuator, Neuron, Synapse, ActuatorInput)
+class Substrate(Base):
+    """What a substrate core is besides its CPPN (genotype.SubstrateGene): one row per substrate
+    core; its CPPs and CEP are the core's sensor and actuator rows."""
+
+    __tablename__ = "substrate"
+    __table_args__ = (
+        CheckConstraint(one_of("link_form", SUBSTRATE_LINK_FORMS), name="link_form"),
+        CheckConstraint(one_of("plasticity", SUBSTRATE_PLASTICITY), name="plasticity"),
+        # depth, then at least one resolution per coordinate (D = port dimensions + 2 >= 3)
+        CheckConstraint("json_array_length(densities) >= 3", name="densities"),
+        CheckConstraint("weight_threshold >= 0 AND weight_threshold < 1", name="weight_threshold"),
+        CheckConstraint("weight_scale > 0", name="weight_scale"),
+        CheckConstraint("weight_saturation > 0", name="weight_saturation"),
+    )
+
+    core_id: Mapped[int] = mapped_column(
+        ForeignKey("core.id", ondelete="CASCADE"), primary_key=True
+    )
+    densities: Mapped[list[Any]]  # DXNN2's densities: (depth, 1, hidden resolutions…)
+    link_form: Mapped[str] = mapped_column(String(32))
+    plasticity: Mapped[str] = mapped_column(String(32))
+    weight_threshold: Mapped[float]
+    weight_scale: Mapped[float]
+    weight_saturation: Mapped[float]
+
+
+SUBSTRATE_SIDES = ("input", "output")
+
+
+class SubstratePort(Base):
+    """A real sensor (side 'input') or actuator ('output') of a substrate core: a sheet of
+    neurodes laid out by its geometry (resolutions, first varying fastest; [] is no_geo)."""
+
+    __tablename__ = "substrate_port"
+    __table_args__ = (
+        CheckConstraint(one_of("side", SUBSTRATE_SIDES), name="side"),
+        CheckConstraint("vector_length >= 1", name="vector_length"),
+    )
+
+    core_id: Mapped[int] = mapped_column(
+        ForeignKey("substrate.core_id", ondelete="CASCADE"), primary_key=True
+    )
+    side: Mapped[str] = mapped_column(String(8), primary_key=True)
+    number: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(100))
+    vector_length: Mapped[int]
+    geometry: Mapped[list[Any]]
+
+
+GENOME_TABLES = (Substrate, SubstratePort, Sensor, Actuator, Neuron, Synapse, ActuatorInput)
 """The per-core element tables, in an order that satisfies the foreign keys when inserting."""

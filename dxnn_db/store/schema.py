@@ -11,7 +11,7 @@ from sqlalchemy.engine import Connection
 VERSION_TABLE = "dxnn_alembic_version"
 # The newest migration in migrations/versions (tests/store/test_migrations.py checks it), so that
 # opening a current database needs no Alembic.
-SCHEMA_HEAD = "0008"
+SCHEMA_HEAD = "0009"
 # Key of the PostgreSQL advisory lock that serialises schema creation between processes.
 _SCHEMA_LOCK_KEY = 0x64786E6E  # "dxnn"
 
@@ -53,8 +53,8 @@ def current_revision(connection: Connection) -> str | None:
 SCHEMA_TABLES = frozenset(
     {
         "actuator", "actuator_input", "agent", "core", "dead_pool", "generation_stat", "life",
-        "mutation", "neuron", "offspring_plan", "population", "sensor", "synapse", "tuning",
-        "world_checkpoint", "world_stat",
+        "mutation", "neuron", "offspring_plan", "population", "sensor", "substrate",
+        "substrate_port", "synapse", "tuning", "world_checkpoint", "world_stat",
     }
 )  # fmt: skip
 

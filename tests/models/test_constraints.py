@@ -34,6 +34,8 @@ from dxnn_db.models import (
     Neuron,
     Population,
     Sensor,
+    Substrate,
+    SubstratePort,
     Synapse,
 )
 from dxnn_db.models.world import Life, PoolEntry, WorldStat
@@ -98,6 +100,7 @@ class Check:
     invalid: Any
     # Names the database may report: a bogus link type also breaks one_source, which implies it.
     also: tuple[str, ...] = ()
+    setup: Any = None  # core id -> a statement committed first (a row the case's row needs)
 
 
 def _update(model, **values):
@@ -147,6 +150,20 @@ def _world_stat(**fields):
     return lambda core_id: insert(WorldStat).values(
         population_id=_owner(core_id)["population_id"], **{**row, **fields}
     )
+
+
+def _substrate(**fields):
+    """INSERT of a substrate row for the core; by default a valid one (DXNN2's mapping)."""
+    row = dict(
+        densities=[1, 1, 3], link_form="l2l_feedforward", plasticity="none",
+        weight_threshold=0.33, weight_scale=1.0, weight_saturation=3.1415,
+    )  # fmt: skip
+    return lambda core_id: insert(Substrate).values(core_id=core_id, **{**row, **fields})
+
+
+def _port(**fields):
+    row = dict(side="input", number=0, name="xor_input", vector_length=2, geometry=[])
+    return lambda core_id: insert(SubstratePort).values(core_id=core_id, **{**row, **fields})
 
 
 CHECKS = {
@@ -262,6 +279,44 @@ CHECKS = {
         _pool(left_at=9, left_reason="reentered"),
         _pool(left_at=9, left_reason=None),
     ),
+    "substrate-link-form": Check(
+        "ck_substrate_link_form", _substrate(), _substrate(link_form="l2l_recurrent")
+    ),
+    "substrate-plasticity": Check(
+        "ck_substrate_plasticity", _substrate(), _substrate(plasticity="hebbian")
+    ),
+    "substrate-densities": Check(
+        "ck_substrate_densities",
+        _substrate(densities=[0, 1, 11, 11]),
+        _substrate(densities=[1, 1]),
+    ),
+    "substrate-threshold-1": Check(
+        "ck_substrate_weight_threshold",
+        _substrate(weight_threshold=0.0),
+        _substrate(weight_threshold=1.0),
+    ),
+    "substrate-threshold-negative": Check(
+        "ck_substrate_weight_threshold",
+        _substrate(weight_threshold=0.99),
+        _substrate(weight_threshold=-0.1),
+    ),
+    "substrate-scale": Check(
+        "ck_substrate_weight_scale", _substrate(weight_scale=3.0), _substrate(weight_scale=0.0)
+    ),
+    "substrate-saturation": Check(
+        "ck_substrate_weight_saturation",
+        _substrate(weight_saturation=0.1),
+        _substrate(weight_saturation=-1.0),
+    ),
+    "port-side": Check(
+        "ck_substrate_port_side", _port(side="output"), _port(side="hidden"), setup=_substrate()
+    ),
+    "port-vector-length": Check(
+        "ck_substrate_port_vector_length",
+        _port(vector_length=1),
+        _port(vector_length=0),
+        setup=_substrate(),
+    ),
     "stat-species": Check(
         "ck_world_stat_species", _world_stat(species="predator"), _world_stat(species="x")
     ),
@@ -294,6 +349,9 @@ def test_migrated_database_has_every_check_constraint(store):
 @pytest.mark.parametrize("case", CHECKS.values(), ids=CHECKS.keys())
 def test_check_constraint_is_enforced(seeded, case):
     core_id = core_ids(seeded)[0]
+    if case.setup is not None:
+        with seeded.transaction() as session:
+            session.execute(case.setup(core_id))
     accepts(seeded, case.valid(core_id))
     error = rejects(seeded, case.invalid(core_id))
     reported = [name for name in (case.constraint, *case.also) if name in str(error.orig)]
@@ -332,6 +390,9 @@ FOREIGN_KEYS = {
         _element(ActuatorInput, actuator_number=9),
     ),
     "core-of-missing-agent": (_core(generation=1), _core(agent_id=999)),
+    "substrate-of-missing-core": (_substrate(), lambda core_id: _substrate()(999)),
+    # a port needs its core's substrate row, not just the core
+    "port-of-missing-substrate": (_substrate(), _port()),
 }
 
 

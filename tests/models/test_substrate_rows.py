@@ -1,0 +1,115 @@
+"""A substrate core as rows: saved and loaded whole (batched), cloned with its substrate, and
+removed with its genotype, its population or its core (the cascades, with SQLite's foreign keys
+on)."""
+
+from __future__ import annotations
+
+from sqlalchemy import event, func, select
+from substrate_genotypes import add_agents, image_substrate, substrate_genotype, xor_population
+
+from dxnn_db.analysis.check import check
+from dxnn_db.models import Agent, Core, Substrate, SubstratePort
+from dxnn_db.models.convert import load_genotype, load_genotypes
+from dxnn_db.models.housekeeping import delete_population
+from dxnn_db.models.storage import RunStorage
+from dxnn_db.mutators.clone import clone_agent, delete_genotype
+
+
+def _count(session, model) -> int:
+    return session.scalar(select(func.count()).select_from(model))
+
+
+def test_a_substrate_core_round_trips_through_its_rows(store):
+    genotype = substrate_genotype("xor-1/100")
+    with store.transaction() as session:
+        population = xor_population(session)
+        ((agent, core),) = add_agents(session, population, [genotype])
+    with store.read() as session:
+        assert load_genotype(session, agent, "xor-1/100") == genotype
+        row = session.get(Substrate, core)
+        assert row.densities == [1, 1, 3] and row.link_form == "l2l_feedforward"
+        sides = session.execute(
+            select(SubstratePort.side, SubstratePort.geometry).where(SubstratePort.core_id == core)
+        ).all()
+        assert sorted(sides) == [("input", []), ("output", [])]
+        assert check(session) == []
+
+
+def test_many_cores_load_in_the_same_queries_whatever_their_kinds(store):
+    genotypes = [substrate_genotype(f"xor-1/{100 + i}") for i in range(3)] + [
+        image_substrate("xor-1/103")
+    ]
+    with store.transaction() as session:
+        population = xor_population(session, size=3)
+        made = add_agents(session, population, genotypes)
+        neural = session.scalars(select(Agent.id).where(Agent.serial < 3)).all()
+    statements = []
+    with store.engine.connect() as connection:
+        event.listen(connection, "before_cursor_execute", lambda *a: statements.append(a[2]))
+        labels = {agent: f"xor-1/{100 + i}" for i, (agent, _) in enumerate(made)}
+        load_genotypes(connection, {made[0][0]: "xor-1/100"})  # the connection's first use
+        statements.clear()
+        load_genotypes(connection, {made[0][0]: "xor-1/100"})
+        first = len(statements)
+        statements.clear()
+        one = load_genotypes(connection, labels | {a: "n" for a in neural})
+        assert len(statements) == first == 8  # core, inputs, 4 element tables, ports, substrates
+    assert [one[agent][1] for agent, _ in made] == genotypes
+    assert all(one[a][1].substrate is None and one[a][1].kind == "neural" for a in neural)
+    assert one[made[3][0]][1].substrate.inputs[0].geometry == (11, 11)
+
+
+def test_clone_copies_the_substrate_and_delete_removes_it(store):
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        ((parent, parent_core),) = add_agents(session, population, [image_substrate("x")])
+        child = clone_agent(session, parent, serial=7, born_generation=1)
+        assert load_genotype(session, child, "x") == load_genotype(session, parent, "x")
+        assert (_count(session, Substrate), _count(session, SubstratePort)) == (2, 4)
+        delete_genotype(session, child)
+        assert (_count(session, Substrate), _count(session, SubstratePort)) == (1, 2)
+        assert load_genotype(session, parent, "x") == image_substrate("x")
+
+
+def test_batched_clone_and_delete_of_genotypes_keep_substrates_right(store):
+    """The generational path: many offspring cloned in one statement per table, then pruned
+    (retain_dead_genotypes = false) in one statement per table."""
+    from dxnn_db.mutators.clone import clone_offspring
+
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        made = add_agents(session, population, [substrate_genotype("a"), image_substrate("b")])
+        neural = session.scalars(select(Agent.id).where(Agent.serial == 0)).one()
+        children = clone_offspring(
+            session.connection(),
+            population.id,
+            [(10, made[0][0]), (11, made[1][0]), (12, neural)],
+            1,
+        )
+        assert _count(session, Substrate) == 4
+        kids = {serial: agent for serial, (agent, _) in children.items()}
+        assert load_genotype(session, kids[11], "b") == image_substrate("b")
+        assert load_genotype(session, kids[12], "n").substrate is None
+        pruned = [made[0][0], kids[11]]
+        session.execute(
+            Agent.__table__.update()
+            .where(Agent.id.in_(pruned))
+            .values(status="dead", died_generation=1)
+        )
+        RunStorage.delete_genotypes(session.connection(), pruned)
+        assert (_count(session, Substrate), _count(session, SubstratePort)) == (2, 4)
+        assert check(session) == []
+
+
+def test_deleting_a_core_or_a_population_removes_its_substrate(store):
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        ((_, core), (_, other)) = add_agents(
+            session, population, [substrate_genotype("a"), substrate_genotype("b")]
+        )
+        session.execute(Core.__table__.delete().where(Core.id == core))  # the cascade alone
+        assert _count(session, Substrate) == 1 and _count(session, SubstratePort) == 2
+    deleted = delete_population(store, "xor-1")
+    assert deleted.rows["substrate"] == 1 and deleted.rows["substrate_port"] == 2
+    with store.read() as session:
+        assert (_count(session, Substrate), _count(session, SubstratePort)) == (0, 0)
