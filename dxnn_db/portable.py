@@ -23,13 +23,17 @@ from .genotype import (
     CORE_KINDS,
     LINK_TYPES,
     NEURON_FIELDS,
+    PORT_FIELDS,
     SENSOR_FIELDS,
+    SUBSTRATE_FIELDS,
     SYNAPSE_FIELDS,
     ActuatorGene,
     GeneField,
     Genotype,
     NeuronGene,
+    PortGene,
     SensorGene,
+    SubstrateGene,
     SynapseGene,
     check_genotype,
 )
@@ -61,13 +65,24 @@ def _entry(gene, fields: tuple[GeneField, ...]) -> dict[str, Any]:
     }
 
 
-def genotype_to_dict(genotype: Genotype) -> dict[str, Any]:
+def _substrate_entry(substrate: SubstrateGene) -> dict[str, Any]:
     return {
-        "core": {
-            "kind": genotype.kind,
-            "generation": genotype.generation,
-            "parameters": genotype.parameters,
-        },
+        **_entry(substrate, SUBSTRATE_FIELDS),
+        "inputs": [_entry(port, PORT_FIELDS) for port in substrate.inputs],
+        "outputs": [_entry(port, PORT_FIELDS) for port in substrate.outputs],
+    }
+
+
+def genotype_to_dict(genotype: Genotype) -> dict[str, Any]:
+    core: dict[str, Any] = {
+        "kind": genotype.kind,
+        "generation": genotype.generation,
+        "parameters": genotype.parameters,
+    }
+    if genotype.substrate is not None:  # a neural core's file is as it always was
+        core["substrate"] = _substrate_entry(genotype.substrate)
+    return {
+        "core": core,
         **{
             section: [_entry(gene, fields) for gene in getattr(genotype, section)]
             for section, _, fields in _SECTIONS
@@ -232,6 +247,7 @@ def genotype_from_dict(data: dict[str, Any], label: str, origin: str) -> Genotyp
         generation=read.get(core, "generation", "$.core", "int"),
         parameters=read.get(core, "parameters", "$.core", "dict", optional=True) or {},
         **{section: tuple(values) for section, values in genes.items()},
+        substrate=_substrate_from(read, core, kind),
     )
     try:  # every reference, length and tag, exactly as the runtime will read them
         check_genotype(genotype)
@@ -240,6 +256,25 @@ def genotype_from_dict(data: dict[str, Any], label: str, origin: str) -> Genotyp
     if any(len(s.weights) != 1 for s in genotype.synapses if s.link_type in ("neuron", "single")):
         raise read.fail("$.synapses", "has a neuron or single link with more than one weight")
     return genotype
+
+
+def _substrate_from(read: _Reader, core: dict[str, Any], kind: str) -> SubstrateGene | None:
+    """$.core.substrate: present exactly for a substrate core; its fields and ports checked
+    here by kind, their meaning (densities, geometries, CPPs, CEP) by check_genotype."""
+    path = "$.core.substrate"
+    if kind != "substrate":
+        if core.get("substrate") is not None:
+            raise read.fail(path, f"must be absent: a {kind} core has no substrate")
+        return None
+    entry = read.get(core, "substrate", "$.core", "dict")
+    ports = {}
+    for side in ("inputs", "outputs"):
+        ports[side] = []
+        for i, port in enumerate(read.get(entry, side, path, "list")):
+            values = {f.attr: read.field(port, f, f"{path}.{side}[{i}]") for f in PORT_FIELDS}
+            ports[side].append(PortGene(**values))
+    values = {f.attr: read.field(entry, f, path) for f in SUBSTRATE_FIELDS}
+    return SubstrateGene(**values, inputs=tuple(ports["inputs"]), outputs=tuple(ports["outputs"]))
 
 
 def weight_problem(genotype: Genotype, bound: float) -> str | None:

@@ -417,8 +417,15 @@ def write_topology(connection, genotypes: Sequence[tuple[int, Genotype]]) -> Non
 def fingerprint_of(genotype: Genotype) -> str:
     """Spec §7: agents are topologically the same when they have the same number of input
     connections (links from sensors), output connections (actuator fan-in), neurons, and the same
-    set of activation functions."""
+    set of activation functions; a substrate agent's also names its core type and densities
+    (docs/queries.md)."""
     sensor_links = sum(1 for s in genotype.synapses if s.link_type != "neuron")
     outputs = sum(len(a.inputs) for a in genotype.actuators)
     functions = ",".join(sorted({n.activation for n in genotype.neurons}))
-    return f"in={sensor_links} out={outputs} neurons={len(genotype.neurons)} af={functions}"
+    shape = f"in={sensor_links} out={outputs} neurons={len(genotype.neurons)} af={functions}"
+    if genotype.substrate is None:
+        return shape
+    # A substrate agent is another species than a neural one with the same CPPN, and than one
+    # decoding its CPPN onto another substrate.
+    densities = "x".join(str(d) for d in genotype.substrate.densities)
+    return f"substrate {densities} {shape}"

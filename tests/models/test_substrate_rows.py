@@ -4,12 +4,14 @@ on)."""
 
 from __future__ import annotations
 
-from sqlalchemy import event, func, select
+import dataclasses
+
+from sqlalchemy import event, func, select, text
 from substrate_genotypes import add_agents, image_substrate, substrate_genotype, xor_population
 
 from dxnn_db.analysis.check import check
 from dxnn_db.models import Agent, Core, Substrate, SubstratePort
-from dxnn_db.models.convert import load_genotype, load_genotypes
+from dxnn_db.models.convert import fingerprint_of, load_genotype, load_genotypes
 from dxnn_db.models.housekeeping import delete_population
 from dxnn_db.models.storage import RunStorage
 from dxnn_db.mutators.clone import clone_agent, delete_genotype
@@ -113,3 +115,27 @@ def test_deleting_a_core_or_a_population_removes_its_substrate(store):
     assert deleted.rows["substrate"] == 1 and deleted.rows["substrate_port"] == 2
     with store.read() as session:
         assert (_count(session, Substrate), _count(session, SubstratePort)) == (0, 0)
+
+
+def test_the_fingerprint_and_agent_overview_know_the_core_type(store):
+    substrate = substrate_genotype("a")
+    same_cppn = dataclasses.replace(substrate, kind="neural", substrate=None)
+    deeper = dataclasses.replace(
+        substrate, substrate=dataclasses.replace(substrate.substrate, densities=(2, 1, 3))
+    )
+    prints = {fingerprint_of(g) for g in (substrate, same_cppn, deeper)}
+    assert len(prints) == 3
+    assert fingerprint_of(same_cppn) == "in=1 out=1 neurons=2 af=tanh"  # neural: as before
+    assert fingerprint_of(substrate) == "substrate 1x1x3 in=1 out=1 neurons=2 af=tanh"
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        ((agent, _),) = add_agents(session, population, [substrate])
+    with store.read() as session:
+        rows = session.execute(
+            text("SELECT serial, core_kind, fingerprint FROM agent_overview ORDER BY serial")
+        ).all()
+    assert [tuple(r) for r in rows] == [
+        (0, "neural", rows[0].fingerprint),
+        (100, "substrate", fingerprint_of(substrate)),
+    ]
+    assert not rows[0].fingerprint.startswith("substrate")

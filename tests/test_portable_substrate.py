@@ -1,0 +1,135 @@
+"""Substrate cores in the portable genotype file: exact round trips (dict, and rows -> file ->
+genotype), and one-line errors naming what is wrong."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import pytest
+from sqlalchemy import select
+from substrate_genotypes import add_agents, image_substrate, substrate_genotype, xor_population
+
+from dxnn_db.errors import GenotypeError
+from dxnn_db.evolution.transfer import export_agent
+from dxnn_db.genotype import PortGene
+from dxnn_db.models import Agent, Population
+from dxnn_db.models.convert import load_genotype
+from dxnn_db.portable import genotype_from_dict, genotype_to_dict
+
+SUBSTRATES = {
+    "no_geo, depth 1": substrate_genotype("f"),
+    "11x11, depth 0": image_substrate("f"),
+    "3 dimensions, every CPP": substrate_genotype(
+        "f",
+        cpps=(
+            "cartesian",
+            "centripetal_distances",
+            "cartesian_distance",
+            "cartesian_coord_diffs",
+            "cartesian_gaussed_coord_diffs",
+            "spherical",
+        ),
+    ),
+    "two input sheets, depth 2": substrate_genotype(
+        "f",
+        inputs=(PortGene(0, "a", 6, (3, 2)), PortGene(1, "b", 4)),
+        outputs=(PortGene(0, "c", 2, (2, 1)),),
+        depth=2,
+        hidden=4,
+    ),
+}
+
+
+@pytest.mark.parametrize("genotype", SUBSTRATES.values(), ids=SUBSTRATES.keys())
+def test_a_substrate_core_round_trips_exactly(genotype):
+    document = json.loads(json.dumps(genotype_to_dict(genotype)))
+    assert genotype_from_dict(document, "f", "file") == genotype
+    substrate = document["core"]["substrate"]
+    assert set(substrate) == {
+        "densities", "link_form", "plasticity", "weight_threshold", "weight_scale",
+        "weight_saturation", "inputs", "outputs",
+    }  # fmt: skip
+    assert substrate["densities"] == list(genotype.substrate.densities)
+    assert substrate["inputs"][0] == {
+        "number": 0,
+        "name": genotype.substrate.inputs[0].name,
+        "vector_length": genotype.substrate.inputs[0].vector_length,
+        "geometry": list(genotype.substrate.inputs[0].geometry),
+    }
+
+
+def test_a_neural_core_file_has_no_substrate_key(store):
+    with store.transaction() as session:
+        xor_population(session, size=1)
+    with store.read() as session:
+        agent = session.scalars(select(Agent)).one()
+        assert "substrate" not in genotype_to_dict(load_genotype(session, agent.id))["core"]
+
+
+def test_rows_to_file_to_genotype_is_exact(store):
+    genotype = image_substrate("xor-1/100")
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        ((agent_id, _),) = add_agents(session, population, [genotype])
+    with store.read() as session:
+        agent = session.get(Agent, agent_id)
+        population = session.get(Population, agent.population_id)
+        document = json.loads(json.dumps(export_agent(session, population, agent)))
+    assert document["core"]["kind"] == "substrate"
+    assert genotype_from_dict(document, "xor-1/100", "file") == genotype
+
+
+def _substrate(document):
+    return document["core"]["substrate"]
+
+
+BAD = [
+    (lambda d: d["core"].pop("substrate"), "$.core.substrate is missing"),
+    (lambda d: d["core"].update(substrate=[]), "$.core.substrate must be an object"),
+    (lambda d: _substrate(d).pop("densities"), "$.core.substrate.densities is missing"),
+    (lambda d: _substrate(d).update(densities=[1, 1]), "densities [1, 1] must be 3 numbers"),
+    (lambda d: _substrate(d).update(densities=[1, 0, 3]), "then resolutions >= 1"),
+    (lambda d: _substrate(d).update(densities=[1, 1.5, 3]), "densities[1] must be an integer"),
+    (lambda d: _substrate(d).update(link_form="jordan"), "unknown substrate link form 'jordan'"),
+    (lambda d: _substrate(d).update(plasticity="abcn"), "unknown substrate plasticity 'abcn'"),
+    (lambda d: _substrate(d).update(weight_threshold=1.0), "threshold 1.0 is not in [0, 1)"),
+    (lambda d: _substrate(d).update(weight_scale=0), "weight scale must be > 0"),
+    (lambda d: _substrate(d).update(weight_saturation="pi"), "must be a finite number"),
+    (lambda d: _substrate(d).update(outputs=[]), "at least one input port and one output port"),
+    (lambda d: _substrate(d).update(inputs={}), "$.core.substrate.inputs must be a list"),
+    (
+        lambda d: _substrate(d)["inputs"][0].update(geometry=[2, 3]),
+        "input port xor_input has geometry [2, 3] for 2 values",
+    ),
+    (
+        lambda d: _substrate(d)["outputs"][0].pop("name"),
+        "$.core.substrate.outputs[0].name is missing",
+    ),
+    (
+        lambda d: _substrate(d)["inputs"].append(dict(_substrate(d)["inputs"][0])),
+        "two substrate input ports share a number",
+    ),
+    (
+        lambda d: d["sensors"][0].update(name="xor_input"),
+        "must be a CPP of a 3-dimensional substrate",
+    ),
+    (lambda d: d["sensors"][0].update(vector_length=4), "CPP cartesian gives 6 values, not 4"),
+    (
+        lambda d: d["actuators"][0].update(name="xor_output"),
+        "must be a CEP (set_weight of 1), not 'xor_output' of 1",
+    ),
+    (lambda d: d["core"].update(kind="neural"), "$.core.substrate must be absent"),
+]
+
+
+@pytest.mark.parametrize("edit, words", BAD, ids=[words for _, words in BAD])
+def test_a_bad_substrate_is_refused_in_one_line_naming_it(edit, words):
+    document = json.loads(json.dumps(genotype_to_dict(substrate_genotype("f"))))
+    broken = copy.deepcopy(document)
+    edit(broken)
+    with pytest.raises(GenotypeError) as raised:
+        genotype_from_dict(broken, "f", "agent.json")
+    message = str(raised.value)
+    assert words in message and message.startswith("agent.json: "), message
+    assert "\n" not in message
