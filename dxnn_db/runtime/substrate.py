@@ -3,12 +3,28 @@ outputs mapped to weights, the substrate as a `Net` any scape runs (docs/substra
 
 - `layout(substrate)`: the coordinates of every layer of neurodes, built once per substrate shape
   and cached (input sheet, hidden layers, output sheet; one row per neurode, D columns).
-- `layer_weights(substrate, cppn)`: per link layer, the dense (n_post, n_pre) weight matrix. The
-  CPPN runs compiled over all pairs at once, a chunk of pairs at a time: each weight is one step of
-  the CPPN from reset (`kernels.step_many`, bit for bit `kernels.step`), so a recurrent CPPN link
-  reads 0.
-- `decode(substrate, cppn)`: the substrate as a `Net` of tanh neurodes without biases, its edges
-  in (post, pre) order, so one step of it is one pass through the layers.
+- `layer_weights(substrate, cppn, cpps)`: per link layer, the dense (n_post, n_pre) weight matrix
+  (float64, or float32 to halve a large substrate's memory).
+- `decode(substrate, cppn, cpps)`: the substrate as a `Net` of tanh neurodes without biases, its
+  edges in (post, pre) order, so one step of it is one pass through the layers. Its structure
+  arrays are built once per shape and shared; a decode allocates only the weights.
+
+What a weight is, exactly (the arithmetic is fixed, so any machine gets the same bits):
+- pair k of a link layer is post neurode k // n_pre, pre neurode k % n_pre;
+- its CPPN inputs are the CPPs' vectors in sensor-number order (`_features`; a norm or a distance
+  sums its squares in axis order, from 0.0);
+- the CPPN's output is one `kernels.step` from reset on them: per neuron in index order, the sum
+  from 0.0 of weight × value over its edges in edge order, then + bias, the activation, the clamp
+  to [-1, 1]; a value not yet computed in that step (a recurrent link) is 0;
+- the CEP maps the output o to sign(o)·min((|o| − t)/(1 − t)·scale, saturation) for |o| > t, else 0.
+
+How it is fast: the pairs run a chunk of CHUNK at a time through a feedforward pass written for
+many columns (`_cppn_pass`): the CPP features of a run of pairs sharing a post neurode are slices
+of the pre coordinates and constants, each neuron's activation is dispatched once per chunk, and
+the working arrays are the chunk's, whatever the substrate's size (a 55×55 decode needs
+(CPPN inputs + neurons + 1) × CHUNK floats besides its output). `_cppn_pass` is bit for bit
+`kernels.step` per column (tests/runtime/test_substrate.py checks it against it and against a
+plain-Python reference).
 """
 
 from __future__ import annotations
@@ -19,18 +35,21 @@ import math
 
 import numpy as np
 
+from .. import catalog
 from ..catalog import CPPS
 from ..genotype import SensorGene, SubstrateGene
 from ..jit import njit
 from .activations import ACTIVATIONS
-from .kernels import reset_many, step_many
+from .dispatch import activate_many
 from .net import Net
 
 # CPP codes of the compiled feature kernel, in catalog order.
 CPP_CODES = {name: code for code, name in enumerate(CPPS)}
-# Pairs queried per chunk: large enough to amortise the kernel calls, small enough that a
-# chunk's working arrays stay in the cache (and a 55×55 decode needs no 9-million-column arrays).
-CHUNK = 2048
+CPPS_BY_CODE = tuple(CPPS)
+# Pairs queried per chunk: large enough to amortise the per-neuron loop set-up, small enough
+# that a chunk's rows (CPPN inputs + neurons, 8 bytes a pair each) stay in the core's cache, and
+# a 55×55 decode needs no 9-million-column arrays.
+CHUNK = 512
 _TANH = ACTIVATIONS.code("tanh")
 
 
@@ -89,92 +108,216 @@ def _layout(densities: tuple, inputs: tuple, outputs: tuple) -> tuple[np.ndarray
     return tuple(layers)
 
 
+@functools.lru_cache(maxsize=256)
 def cpp_codes(cpps: tuple[SensorGene, ...]) -> np.ndarray:
     """The CPPs in the order the CPPN reads them (sensor-number order, as `flatten` lays them)."""
-    return np.array(
+    codes = np.array(
         [CPP_CODES[s.name] for s in sorted(cpps, key=lambda s: s.number)], dtype=np.int64
     )
+    codes.setflags(write=False)
+    return codes
 
 
 @njit(cache=True)
-def _features(codes, pre, post, first, count, x):
+def _endpoint_features(points):
+    """What the CPP vectors need of each neurode alone: |v| (its squares summed in axis order),
+    and for D = 3 its spherical coordinates [rho, theta, phi] from [z, y, x]."""
+    n, d = points.shape
+    norm = np.zeros(n)
+    spherical = np.zeros((n, 3))
+    for k in range(n):
+        v = points[k]
+        s = 0.0
+        for i in range(d):
+            s += v[i] * v[i]
+        norm[k] = math.sqrt(s)
+        if d == 3:
+            rho = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            spherical[k, 0] = rho
+            spherical[k, 1] = math.atan2(v[1], v[2])
+            spherical[k, 2] = math.acos(v[0] / rho) if rho > 0.0 else 0.0
+    return norm, spherical
+
+
+@njit(cache=True)
+def _features(codes, pre_t, post, ends, first, count, x):
     """The CPPN's inputs for pairs first … first+count-1 (pair k: post k // n_pre, pre k % n_pre),
-    one column each: the CPPs' vectors, concatenated in order (docs/substrate.md, "CPPs")."""
-    n_pre = pre.shape[0]
-    d = pre.shape[1]
-    for c in range(count):
-        k = first + c
-        q = post[k // n_pre]
-        p = pre[k % n_pre]
+    one column each: the CPPs' vectors, concatenated in order (docs/substrate.md, "CPPs"). The
+    pairs are filled a run of one post neurode at a time (its coordinates are constants there,
+    the pre coordinates a contiguous slice of `pre_t`, the layer's coordinates transposed);
+    `ends` holds the per-neurode parts (norms, spherical coordinates) of the pre and post side.
+    Rows are written through slices so that the loops are plain and vectorise."""
+    pre_norm, pre_spherical, post_norm, post_spherical = ends
+    d, n_pre = pre_t.shape
+    done = 0
+    while done < count:
+        k = first + done
+        q = k // n_pre
+        p0 = k - q * n_pre
+        run = min(n_pre - p0, count - done)
+        cols = slice(done, done + run)
+        pres = slice(p0, p0 + run)
         row = 0
         for code in codes:
             if code == 0:  # cartesian: P ++ Q
                 for i in range(d):
-                    x[row + i, c] = p[i]
-                for i in range(d):
-                    x[row + d + i, c] = q[i]
+                    x[row + i, cols] = pre_t[i, pres]
+                    x[row + d + i, cols] = post[q, i]
                 row += 2 * d
             elif code == 1:  # centripetal distances: |P|, |Q|
-                sp = 0.0
-                sq = 0.0
-                for i in range(d):
-                    sp += p[i] * p[i]
-                    sq += q[i] * q[i]
-                x[row, c] = math.sqrt(sp)
-                x[row + 1, c] = math.sqrt(sq)
+                x[row, cols] = pre_norm[pres]
+                x[row + 1, cols] = post_norm[q]
                 row += 2
-            elif code == 2:  # cartesian distance: |Q - P|
-                s = 0.0
+            elif code == 2:  # cartesian distance: |Q - P|, the squares summed in axis order
+                sums = x[row, cols]
+                sums[:] = 0.0
                 for i in range(d):
-                    s += (q[i] - p[i]) * (q[i] - p[i])
-                x[row, c] = math.sqrt(s)
+                    v = post[q, i]
+                    p = pre_t[i, pres]
+                    for t in range(run):
+                        delta = v - p[t]
+                        sums[t] += delta * delta
+                for t in range(run):
+                    sums[t] = math.sqrt(sums[t])
                 row += 1
             elif code == 3:  # coordinate differences: Q - P
                 for i in range(d):
-                    x[row + i, c] = q[i] - p[i]
+                    v = post[q, i]
+                    p = pre_t[i, pres]
+                    out = x[row + i, cols]
+                    for t in range(run):
+                        out[t] = v - p[t]
                 row += d
             elif code == 4:  # gaussed differences: exp(-(q - p)^2), the difference clamped to ±10
                 for i in range(d):
-                    v = min(max(q[i] - p[i], -10.0), 10.0)
-                    x[row + i, c] = math.exp(-v * v)
+                    v = post[q, i]
+                    p = pre_t[i, pres]
+                    out = x[row + i, cols]
+                    for t in range(run):
+                        delta = min(max(v - p[t], -10.0), 10.0)
+                        out[t] = math.exp(-delta * delta)
                 row += d
-            else:  # spherical (D = 3): [rho, theta, phi] of P, then of Q, from [z, y, x]
-                for e in range(2):
-                    v = p if e == 0 else q
-                    rho = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-                    x[row, c] = rho
-                    x[row + 1, c] = math.atan2(v[1], v[2])
-                    x[row + 2, c] = math.acos(v[0] / rho) if rho > 0.0 else 0.0
-                    row += 3
+            else:  # spherical (D = 3): [rho, theta, phi] of P, then of Q
+                for i in range(3):
+                    x[row + i, cols] = pre_spherical[pres, i]
+                    x[row + 3 + i, cols] = post_spherical[q, i]
+                row += 6
+        done += run
+
+
+@njit(cache=True)
+def _terms(cppn):
+    """Each CPPN neuron's sum as one step from reset computes it: its (weight, buffer row) terms
+    in edge order, rows 0 … n_in - 1 the inputs, n_in + j neuron j. Modulatory edges feed only
+    learning, which comes after the outputs: left out. An edge reading a value that is still 0
+    from reset (last cycle's output, or a neuron not yet computed: a recurrent link) reads the
+    zero row n_in + n; with a finite weight it adds w·0 = ±0 to a sum that is never -0.0, so it
+    is dropped (same result, less work)."""
+    n_in = cppn.n_inputs
+    n = cppn.n_neurons
+    zero = n_in + n
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    weights = np.zeros(cppn.edge_src.shape[0])
+    rows = np.zeros(cppn.edge_src.shape[0], dtype=np.int64)
+    k = 0
+    for j in range(n):
+        for e in range(cppn.edge_ptr[j], cppn.edge_ptr[j + 1]):
+            if cppn.edge_mod[e]:
+                continue
+            w = cppn.params[e]
+            source = cppn.edge_src[e]
+            if 0 <= source < n_in + j:
+                rows[k] = source
+            elif math.isfinite(w):
+                continue
+            else:
+                rows[k] = zero
+            weights[k] = w
+            k += 1
+        ptr[j + 1] = k
+    return ptr, weights, rows
+
+
+@njit(cache=True)
+def _cppn_pass(cppn, terms, buf, total, m):
+    """One step of the CPPN from reset over the first m columns of `buf` (rows: its inputs, its
+    neurons, a zero row): `kernels.step`'s arithmetic in its order (the sum from +0.0 over the
+    terms in edge order, then the bias, the activation, the clamp to [-1, 1]), so each column is
+    bit for bit one `step` from reset. The terms are added four per pass over the columns, each
+    column's sum still left to right."""
+    ptr, weights, rows = terms
+    n_in = cppn.n_inputs
+    for j in range(cppn.n_neurons):
+        acc = total[:m]
+        acc[:] = 0.0
+        e = ptr[j]
+        end = ptr[j + 1]
+        while end - e >= 4:
+            w0, w1, w2, w3 = weights[e], weights[e + 1], weights[e + 2], weights[e + 3]
+            b0, b1 = buf[rows[e], :m], buf[rows[e + 1], :m]
+            b2, b3 = buf[rows[e + 2], :m], buf[rows[e + 3], :m]
+            for c in range(m):
+                acc[c] = (((acc[c] + w0 * b0[c]) + w1 * b1[c]) + w2 * b2[c]) + w3 * b3[c]
+            e += 4
+        while e < end:
+            w0 = weights[e]
+            b0 = buf[rows[e], :m]
+            for c in range(m):
+                acc[c] += w0 * b0[c]
+            e += 1
+        if cppn.bias[j] >= 0:
+            bias = cppn.params[cppn.bias[j]]
+            for c in range(m):
+                acc[c] += bias
+        out = buf[n_in + j, :m]
+        activate_many(cppn.act[j], acc, out, m)
+        for c in range(m):
+            out[c] = min(max(out[c], -1.0), 1.0)
 
 
 @njit(cache=True)
 def _query(cppn, codes, pre, post, threshold, scale, saturation, out):
-    """Every weight of one link layer into `out` (n_post, n_pre), a chunk of pairs at a time."""
+    """Every weight of one link layer into `out` (flat, n_post·n_pre, pair k at k), a chunk of
+    pairs at a time; the working arrays are (inputs + neurons + 1) × CHUNK, whatever the layer."""
     n_pairs = pre.shape[0] * post.shape[0]
-    width = min(2048, n_pairs)
-    buf = np.zeros((cppn.n_inputs + 3 * cppn.n_neurons, width))
-    w = np.zeros((cppn.edge_src.shape[0], width))
-    x = np.zeros((cppn.n_inputs, width))
-    o = np.zeros((cppn.out_src.shape[0], width))
-    scratch = np.zeros((2, width))
-    flat = out.reshape(-1)
+    width = min(CHUNK, n_pairs)
+    n_in = cppn.n_inputs
+    buf = np.zeros((n_in + cppn.n_neurons + 1, width))
+    total = np.zeros(width)
+    terms = _terms(cppn)
+    pre_t = np.ascontiguousarray(pre.T)
+    pre_norm, pre_spherical = _endpoint_features(pre)
+    post_norm, post_spherical = _endpoint_features(post)
+    ends = (pre_norm, pre_spherical, post_norm, post_spherical)
+    cep = cppn.out_src[cppn.out_src.shape[0] - 1]  # the CEP reads this buffer value
+    if not 0 <= cep < n_in + cppn.n_neurons:
+        cep = n_in + cppn.n_neurons  # 0 after one step from reset: the zero row
     first = 0
     while first < n_pairs:
         m = min(width, n_pairs - first)
-        _features(codes, pre, post, first, m, x)
-        reset_many(cppn, buf, w, m)
-        step_many(cppn, buf, w, m, x, o, scratch)
+        _features(codes, pre_t, post, ends, first, m, buf)
+        _cppn_pass(cppn, terms, buf, total, m)
+        values = buf[cep, :m]
+        weights = out[first : first + m]
         for c in range(m):
-            v = o[o.shape[0] - 1, c]  # the CEP's value: its set_weight output
+            v = values[c]
             a = abs(v)
             if a > threshold:
                 weight = (a - threshold) / (1.0 - threshold) * scale
                 weight = min(weight, saturation)
-                flat[first + c] = weight if v > 0.0 else -weight
+                weights[c] = weight if v > 0.0 else -weight
             else:
-                flat[first + c] = 0.0
+                weights[c] = 0.0
         first += m
+
+
+def _check_inputs(cppn: Net, codes: np.ndarray, dimensions: int) -> None:
+    width = sum(catalog.cpp_vector_length(CPPS_BY_CODE[code], dimensions) or 0 for code in codes)
+    if width != cppn.n_inputs:
+        raise ValueError(
+            f"the CPPN reads {cppn.n_inputs} inputs but its CPPs give {width} on a "
+            f"{dimensions}-dimensional substrate"
+        )
 
 
 def layer_weights(
@@ -185,29 +328,37 @@ def layer_weights(
     dtype=np.float64,
 ) -> list[np.ndarray]:
     """Per link layer, its (n_post, n_pre) weights: the CPPN (`cppn`, reading `cpps`) queried
-    on every pair of `layers` (default: the substrate's own `layout`)."""
+    on every pair of `layers` (default: the substrate's own `layout`). A weight is computed in
+    float64 and stored in `dtype` (float32 halves the memory of a large substrate)."""
     layers = layout(substrate) if layers is None else layers
     codes = cpp_codes(cpps)
+    _check_inputs(cppn, codes, layers[0].shape[1])
     weights = []
     for pre, post in itertools.pairwise(layers):
-        out = np.empty((len(post), len(pre)), dtype=np.float64)
-        _query(
-            cppn,
-            codes,
-            np.ascontiguousarray(pre),
-            np.ascontiguousarray(post),
-            substrate.weight_threshold,
-            substrate.weight_scale,
-            substrate.weight_saturation,
-            out,
-        )
-        weights.append(out if dtype == np.float64 else out.astype(dtype))
+        out = np.empty((len(post), len(pre)), dtype=dtype)
+        _fill(substrate, cppn, codes, pre, post, out.reshape(-1))
+        weights.append(out)
     return weights
 
 
-@functools.lru_cache(maxsize=64)
-def _structure(sizes: tuple[int, ...]) -> tuple[np.ndarray, ...]:
-    """The arrays of a layered substrate Net that depend only on its layer sizes."""
+def _fill(substrate, cppn, codes, pre, post, out) -> None:
+    _query(
+        cppn,
+        codes,
+        np.ascontiguousarray(pre, dtype=np.float64),
+        np.ascontiguousarray(post, dtype=np.float64),
+        substrate.weight_threshold,
+        substrate.weight_scale,
+        substrate.weight_saturation,
+        out,
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _structure(sizes: tuple[int, ...]) -> dict[str, np.ndarray]:
+    """The arrays of a layered substrate Net that depend only on its layer sizes, built once per
+    shape and shared (read-only) by every Net of that shape: each decode allocates only its
+    params."""
     n_inputs = sizes[0]
     n = sum(sizes[1:])
     edge_ptr = [0]
@@ -220,43 +371,54 @@ def _structure(sizes: tuple[int, ...]) -> tuple[np.ndarray, ...]:
         edge_ptr += [edge_ptr[-1] + n_pre * (i + 1) for i in range(n_post)]
         first = n_inputs + sum(sizes[1:k])  # where this layer's values are, for the next
     n_out = sizes[-1]
-    arrays = (
-        np.array(edge_ptr, dtype=np.int64),
-        np.concatenate(edge_src) if edge_src else np.zeros(0, np.int64),
-        np.arange(n_inputs + n - n_out, n_inputs + n, dtype=np.int64),
-    )
-    for array in arrays:
+    n_edges = edge_ptr[-1]
+    arrays = {
+        "edge_ptr": np.array(edge_ptr, dtype=np.int64),
+        "edge_src": np.concatenate(edge_src) if edge_src else np.zeros(0, np.int64),
+        "edge_mod": np.zeros(n_edges, dtype=np.bool_),
+        "bias": np.full(n, -1, dtype=np.int64),
+        "act": np.full(n, _TANH, dtype=np.int64),
+        "lm": np.zeros(n, dtype=np.int64),
+        "lp": np.full(n, -1, dtype=np.int64),
+        "out_src": np.arange(n_inputs + n - n_out, n_inputs + n, dtype=np.int64),
+    }
+    for array in arrays.values():
         array.setflags(write=False)
     return arrays
+
+
+def _net(sizes: tuple[int, ...], params: np.ndarray, saturation: float) -> Net:
+    return Net(
+        n_inputs=sizes[0],
+        n_neurons=sum(sizes[1:]),
+        params=params,
+        weight_clamp=float(saturation),
+        plastic=False,
+        **_structure(sizes),
+    )
 
 
 def as_net(sizes: tuple[int, ...], weights: list[np.ndarray], saturation: float) -> Net:
     """A layered substrate as a Net: tanh neurodes without biases, hidden layers then outputs,
     each reading the whole previous layer (this cycle's values), its edges in pre order."""
-    edge_ptr, edge_src, out_src = _structure(sizes)
-    n = sum(sizes[1:])
-    return Net(
-        n_inputs=sizes[0],
-        n_neurons=n,
-        params=np.concatenate([w.ravel() for w in weights]),
-        edge_ptr=edge_ptr,
-        edge_src=edge_src,
-        edge_mod=np.zeros(len(edge_src), dtype=np.bool_),
-        bias=np.full(n, -1, dtype=np.int64),
-        act=np.full(n, _TANH, dtype=np.int64),
-        lm=np.zeros(n, dtype=np.int64),
-        lp=np.full(n, -1, dtype=np.int64),
-        out_src=out_src,
-        weight_clamp=float(saturation),
-        plastic=False,
-    )
+    params = np.concatenate([np.asarray(w, dtype=np.float64).ravel() for w in weights])
+    return _net(tuple(sizes), params, saturation)
 
 
 def decode(substrate: SubstrateGene, cppn: Net, cpps: tuple[SensorGene, ...]) -> Net:
-    """The substrate a CPPN encodes, as a Net (one step of it is one pass through the layers)."""
+    """The substrate a CPPN encodes, as a Net (one step of it is one pass through the layers).
+    The weights are written straight into the Net's params, layer after layer."""
     layers = layout(substrate)
-    weights = layer_weights(substrate, cppn, cpps, layers)
-    return as_net(tuple(len(layer) for layer in layers), weights, substrate.weight_saturation)
+    sizes = tuple(len(layer) for layer in layers)
+    codes = cpp_codes(cpps)
+    _check_inputs(cppn, codes, layers[0].shape[1])
+    params = np.empty(sum(a * b for a, b in itertools.pairwise(sizes)))
+    offset = 0
+    for pre, post in itertools.pairwise(layers):
+        count = len(pre) * len(post)
+        _fill(substrate, cppn, codes, pre, post, params[offset : offset + count])
+        offset += count
+    return _net(sizes, params, substrate.weight_saturation)
 
 
 def link_count(substrate: SubstrateGene) -> int:
