@@ -8,7 +8,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import aliased
 
 from dxnn_db.models import Agent, GenerationStat, Mutation, Population, Tuning
-from dxnn_db.models.convert import load_genotype
+from dxnn_db.models.convert import load_genotype, load_genotypes
 
 
 def snapshot(store, name: str) -> dict:
@@ -88,6 +88,14 @@ def snapshot(store, name: str) -> dict:
                 )
             )
             champion = load_genotype(session, agent_id, "champion")
+        # Every kept genotype, by serial (its core type, substrate and CPPN included).
+        serial_of = dict(
+            session.execute(
+                select(Agent.id, Agent.serial).where(Agent.population_id == population.id)
+            ).all()
+        )
+        loaded = load_genotypes(session.connection(), {i: str(s) for i, s in serial_of.items()})
+        genotypes = {serial_of[i]: genotype for i, (_, genotype) in loaded.items()}
         return {
             "population": (
                 population.stage,
@@ -102,6 +110,7 @@ def snapshot(store, name: str) -> dict:
             "tunings": [tuple(t) for t in tunings],
             "mutations": [tuple(m) for m in mutations],
             "champion": champion,
+            "genotypes": genotypes,
         }
 
 

@@ -11,6 +11,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from run_snapshot import snapshot
 from sqlalchemy import func, select
 
@@ -64,11 +65,14 @@ def _unfinished_with_a_committed_generation(url: str, name: str) -> None:
     assert generations >= 1
 
 
-def test_killed_runs_resume_to_the_uninterrupted_result(db_url, dxnn):
-    assert (
-        dxnn("run", "xor", "--name", "whole", *RUN, "--progress", "none", "--db", db_url).returncode
-        == 0
-    )
+# A neural population, and one whose agents draw their core type: neural or substrate.
+MIXED = ["--set", 'core=["neural", "substrate"]']
+
+
+@pytest.mark.parametrize("cores", [[], MIXED], ids=["neural", "mixed"])
+def test_killed_runs_resume_to_the_uninterrupted_result(db_url, dxnn, cores):
+    whole = dxnn("run", "xor", "--name", "whole", *RUN, *cores, "--progress", "none", "--db", db_url)
+    assert whole.returncode == 0, whole.stderr
     rng = np.random.default_rng(20261212)
     kills = [
         ("tuned", int(rng.integers(1, 6))),
@@ -76,7 +80,7 @@ def test_killed_runs_resume_to_the_uninterrupted_result(db_url, dxnn):
         ("offspring", int(rng.integers(1, 4))),
         ("tuned", int(rng.integers(1, 6))),
     ]
-    command = ["run", "xor", "--name", "killed", *RUN, "--db", db_url]
+    command = ["run", "xor", "--name", "killed", *RUN, *cores, "--db", db_url]
     for kind, nth in kills:
         assert _run_until(command, kind, nth), f"the run finished before the {kind} kill"
         _unfinished_with_a_committed_generation(db_url, "killed")
@@ -84,7 +88,11 @@ def test_killed_runs_resume_to_the_uninterrupted_result(db_url, dxnn):
     result = dxnn(*command, "--progress", "none")
     assert result.returncode == 0, result.stderr
     store = open_store(db_url)
-    assert snapshot(store, "killed") == snapshot(store, "whole")
+    killed = snapshot(store, "killed")
+    assert killed == snapshot(store, "whole")
+    if cores:
+        kinds = {genotype.kind for genotype in killed["genotypes"].values()}
+        assert kinds == {"neural", "substrate"}, kinds
     store.dispose()
 
 
