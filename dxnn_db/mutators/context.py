@@ -17,13 +17,14 @@ import numpy as np
 from sqlalchemy import bindparam, update
 
 from ..config import Config
-from ..genotype import Genotype, NeuronGene, SynapseGene
-from ..models import ActuatorInput, Neuron, Synapse
+from ..genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
+from ..models import Actuator, ActuatorInput, Neuron, Sensor, Synapse
 from ..store import pipelined_insert
 from .genes import choose, new_learning_parameters, new_modulatory_flag, new_weights
 
 SENSOR_LAYER, ACTUATOR_LAYER = -1.0, 1.0
 _NEURON, _SYNAPSE, _INPUT = Neuron.__table__, Synapse.__table__, ActuatorInput.__table__
+_SENSOR, _ACTUATOR = Sensor.__table__, Actuator.__table__
 # The edits, prepared once: building a statement costs several times executing it; the INSERTs
 # return nothing, so that the edits can go in a pipeline (store.pipelined).
 _INSERT_NEURON = pipelined_insert(_NEURON).values(
@@ -79,6 +80,15 @@ _SET_INPUT = (
         _INPUT.c.position == bindparam("at"),
     )
     .values(neuron_number=bindparam("neuron"))
+)
+# A new sensor or actuator of the core's list: only add_cpp and add_cep make them (a substrate
+# core's CPPs and CEPs are its sensors and actuators).
+_INSERT_SENSOR, _INSERT_ACTUATOR = (
+    pipelined_insert(table).values(
+        core_id=bindparam("core"),
+        **{c: bindparam(c) for c in ("number", "name", "vector_length", "parameters")},
+    )
+    for table in (_SENSOR, _ACTUATOR)
 )
 _TOUCH = (
     update(_NEURON)
@@ -213,6 +223,24 @@ class MutationContext:
                 for s in self.genome.synapses
             ),
         )
+
+    def new_sensor(self, name: str, vector_length: int) -> int:
+        """Insert a sensor (no link reads it yet) at the end of the core's list; its number."""
+        number = max((s.number for s in self.genome.sensors), default=-1) + 1
+        gene = SensorGene(number=number, name=name, vector_length=vector_length)
+        self._execute(_INSERT_SENSOR, asdict(gene))
+        self.genome = replace(self.genome, sensors=(*self.genome.sensors, gene))
+        return number
+
+    def new_actuator(self, name: str, vector_length: int) -> int:
+        """Insert an actuator with no input at the end of the core's list; its number."""
+        number = max((a.number for a in self.genome.actuators), default=-1) + 1
+        gene = ActuatorGene(number=number, name=name, vector_length=vector_length, inputs=())
+        row = asdict(gene)
+        del row["inputs"]  # actuator_input rows, one per input
+        self._execute(_INSERT_ACTUATOR, row)
+        self.genome = replace(self.genome, actuators=(*self.genome.actuators, gene))
+        return number
 
     def new_actuator_input(self, actuator: int, neuron: int) -> int:
         """`neuron` joins the actuator's fan-in at its end; returns the position."""

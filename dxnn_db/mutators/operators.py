@@ -5,6 +5,12 @@ random choices over the genome's deterministic order and changes the core throug
 edit methods. An operator raises `NothingToDo` when it cannot apply (no candidate, the link
 exists); its recorded edits are then dropped — the savepoint of the spec — and another is drawn.
 Every element an operator creates or touches gets the core's new generation.
+
+A substrate core (kind "substrate") is mutated as its CPPN: its sensors are its CPPs, its one
+actuator the CEP, so the same operators grow it, with one rule more: new neuron-to-neuron links
+go from a lower layer to a strictly higher one (`feedforward_only`). add_cpp and add_cep add a
+CPP / CEP to a substrate core only (spec substrate.md §6); `CORE_TYPES_OF` says which operator
+applies to which core type.
 """
 
 from __future__ import annotations
@@ -12,8 +18,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from .. import catalog
 from ..catalog import modulated
-from ..genotype import Genotype, SynapseGene
+from ..errors import GenotypeError
+from ..genotype import Genotype, SubstrateGene, SynapseGene
 from .context import ACTUATOR_LAYER, Applied, MutationContext, NothingToDo
 from .genes import choose, new_learning_parameters, new_weights
 
@@ -46,6 +54,21 @@ def _sources(genome: Genotype) -> list[tuple[str, int]]:
     return [("neuron", n) for n in neuron_numbers(genome)] + [
         ("sensor", s) for s in used_sensors(genome)
     ]
+
+
+def feedforward_only(genome: Genotype) -> bool:
+    """A substrate core's CPPN takes feedforward links only, as in Sher's substrate benchmarks:
+    the decode queries the CPPN from reset once per (pre, post) pair, so a recurrent link would
+    read 0 there (docs/substrate.md)."""
+    return genome.kind == "substrate"
+
+
+def _above(genome: Genotype, layer: float) -> list[tuple[str, int]]:
+    return [("neuron", n.number) for n in _by_number(genome) if n.layer > layer]
+
+
+def _by_number(genome: Genotype):
+    return sorted(genome.neurons, key=lambda n: n.number)
 
 
 def _link_key(synapse: SynapseGene) -> tuple:
@@ -100,12 +123,18 @@ def add_neuron(ctx: MutationContext, genome: Genotype) -> Applied:
     """A new neuron in a random existing layer, fed by a random neuron or used sensor and feeding
     a random neuron or open actuator."""
     layer = choose(ctx.rng, sorted({n.layer for n in genome.neurons}))
-    source = choose(ctx.rng, _sources(genome))
-    target = choose(
-        ctx.rng,
-        [("neuron", n) for n in neuron_numbers(genome)]
-        + [("actuator", a) for a in open_actuators(genome)],
-    )
+    actuators = [("actuator", a) for a in open_actuators(genome)]
+    if feedforward_only(genome):  # fed from below the new neuron's layer, feeding above it
+        sources = [("neuron", n.number) for n in _by_number(genome) if n.layer < layer] + [
+            ("sensor", s) for s in used_sensors(genome)
+        ]
+        targets = _above(genome, layer) + actuators
+        if not sources or not targets:
+            raise NothingToDo(f"no feedforward source and target around layer {layer}")
+        source, target = choose(ctx.rng, sources), choose(ctx.rng, targets)
+    else:
+        source = choose(ctx.rng, _sources(genome))
+        target = choose(ctx.rng, [("neuron", n) for n in neuron_numbers(genome)] + actuators)
     number, learning = ctx.new_neuron(layer)
     _, fields = _link_from(ctx, genome, source, number, learning, check_duplicate=False)
     if target[0] == "neuron":
@@ -129,12 +158,18 @@ def add_neuron(ctx: MutationContext, genome: Genotype) -> Applied:
 
 
 def add_link(ctx: MutationContext, genome: Genotype) -> Applied:
-    """A new link from a neuron or used sensor to a neuron (any direction: recurrent allowed), or
-    from a neuron to an open actuator. An existing link is not duplicated."""
+    """A new link from a neuron or used sensor to a neuron (any direction: recurrent allowed;
+    feedforward only in a substrate's CPPN), or from a neuron to an open actuator. An existing
+    link is not duplicated."""
     source = choose(ctx.rng, _sources(genome))
-    targets = [("neuron", n) for n in neuron_numbers(genome)]
+    if source[0] == "neuron" and feedforward_only(genome):
+        targets = _above(genome, genome.neuron(source[1]).layer)
+    else:
+        targets = [("neuron", n) for n in neuron_numbers(genome)]
     if source[0] == "neuron":
         targets += [("actuator", a) for a in open_actuators(genome)]
+    if not targets:
+        raise NothingToDo(f"{_describe(source)} has no neuron above it to feed")
     target = choose(ctx.rng, targets)
     if target[0] == "actuator":
         actuator = next(a for a in genome.actuators if a.number == target[1])
@@ -285,6 +320,75 @@ def add_actuator_tag(ctx: MutationContext, genome: Genotype) -> Applied:
     return Applied(f"actuator {actuator}", {"from": f"neuron {neuron.number}"})
 
 
+def _substrate(genome: Genotype) -> SubstrateGene:
+    if genome.kind != "substrate":
+        raise NothingToDo(f"a {genome.kind} core has no CPPs or CEPs")
+    if genome.substrate is None:  # a caller's bug: the genome was loaded without its substrate
+        raise GenotypeError(f"agent {genome.label}: a substrate core without its substrate")
+    return genome.substrate
+
+
+def available_cpps(genome: Genotype) -> list[str]:
+    """DXNN2's get_SubstrateCPPs(Dimensions, Plasticity) minus the CPPs the core has: those that
+    exist for the substrate's dimensions (catalog order; plasticity "none" changes no vector)."""
+    dimensions = _substrate(genome).dimensions
+    used = {s.name for s in genome.sensors}
+    return [
+        cpp
+        for cpp in catalog.CPPS
+        if cpp not in used and catalog.cpp_vector_length(cpp, dimensions) is not None
+    ]
+
+
+# DXNN2's get_SubstrateCEPs: the CEPs of each substrate plasticity — one each, so add_cep never
+# finds one to add until a plasticity with several arrives.
+CEPS_OF_PLASTICITY: dict[str, tuple[str, ...]] = {"none": ("set_weight",)}
+
+
+def available_ceps(genome: Genotype) -> list[str]:
+    """The CEPs of the substrate's plasticity that the core does not have yet."""
+    used = {a.name for a in genome.actuators}
+    return [cep for cep in CEPS_OF_PLASTICITY[_substrate(genome).plasticity] if cep not in used]
+
+
+def add_cpp(ctx: MutationContext, genome: Genotype) -> Applied:
+    """A substrate core's new CPP (one it does not use yet), read whole ("block") by a random
+    CPPN neuron, as DXNN2's add_cpp: the CPPN sees one more function of each (pre, post) pair."""
+    options = available_cpps(genome)
+    if not options:
+        raise NothingToDo("already using all CPPs")
+    name = choose(ctx.rng, options)
+    neuron = _choose_neuron(ctx, genome)
+    length = catalog.cpp_vector_length(name, genome.substrate.dimensions)
+    sensor = ctx.new_sensor(name, length)
+    synapse = ctx.new_synapse(
+        neuron.number,
+        neuron.learning,
+        "block",
+        from_sensor=sensor,
+        length=length,
+    )
+    ctx.touch(neuron.number)
+    return Applied(
+        f"sensor {sensor}",
+        {"cpp": name, "to": f"neuron {neuron.number}", "synapse": synapse},
+    )
+
+
+def add_cep(ctx: MutationContext, genome: Genotype) -> Applied:
+    """A substrate core's new CEP (one of its plasticity it does not use yet), fed by a random
+    CPPN neuron, as DXNN2's add_cep. Each plasticity has one CEP today, so it never applies."""
+    options = available_ceps(genome)
+    if not options:
+        raise NothingToDo("already using all CEPs")
+    name = choose(ctx.rng, options)
+    neuron = _choose_neuron(ctx, genome)
+    actuator = ctx.new_actuator(name, catalog.CEPS[name])
+    ctx.new_actuator_input(actuator, neuron.number)
+    ctx.touch(neuron.number)
+    return Applied(f"actuator {actuator}", {"cep": name, "from": f"neuron {neuron.number}"})
+
+
 Operator = Callable[[MutationContext, Genotype], Applied]
 OPERATORS: dict[str, Operator] = {
     "add_neuron": add_neuron,
@@ -297,4 +401,14 @@ OPERATORS: dict[str, Operator] = {
 TAG_OPERATORS: dict[str, Operator] = {
     "add_sensor_tag": add_sensor_tag,
     "add_actuator_tag": add_actuator_tag,
+}
+SUBSTRATE_OPERATORS: dict[str, Operator] = {
+    "add_cpp": add_cpp,
+    "add_cep": add_cep,
+}
+# Which core types each operator applies to (docs/algorithm.md): a substrate core is mutated as its
+# CPPN, so every operator of a neural core applies to it too; add_cpp and add_cep only to it.
+CORE_TYPES_OF: dict[str, tuple[str, ...]] = {
+    **{name: catalog.CORE_TYPES for name in (*OPERATORS, *TAG_OPERATORS)},
+    **{name: ("substrate",) for name in SUBSTRATE_OPERATORS},
 }

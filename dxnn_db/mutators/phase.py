@@ -2,8 +2,10 @@
 
 Topological RIM: n_mut uniform in 1..max(1, round(sqrt(neurons of the parent))) successful
 operators. Each draw is add_sensor_tag with probability X, add_actuator_tag with probability Y, and
-otherwise one of the six structural operators uniformly. An operator that finds nothing to do is
-undone (its recorded edits dropped, the genome restored: the spec's savepoint) and another drawn.
+otherwise one of the six structural operators uniformly. A draw for a substrate core is first
+add_cpp or add_cep with probability 1/175 each (DXNN2's weights), else that same draw. An
+operator that finds nothing to do is undone (its recorded edits dropped, the genome restored:
+the spec's savepoint) and another drawn.
 
 `plan_mutation` runs the operators on a genome in memory and returns the SQL edits that make the
 rows match; `write_mutations` executes the plans of any number of offspring in a few batched
@@ -31,7 +33,7 @@ from ..rng import round_half_away
 from ..store import pipelined, pipelined_insert
 from .context import Edit, MutationContext, NothingToDo
 from .genes import choose
-from .operators import OPERATORS, TAG_OPERATORS
+from .operators import OPERATORS, SUBSTRATE_OPERATORS, TAG_OPERATORS
 
 MAX_DRAWS = 1000  # add_neuron always applies, so this is reached only by a broken genotype
 _CORE = Core.__table__
@@ -55,7 +57,17 @@ def operator_count(neurons: int, rng: np.random.Generator) -> int:
     return int(rng.integers(1, max(1, round_half_away(math.sqrt(neurons))) + 1))
 
 
-def draw_operator(config: Config, rng: np.random.Generator) -> str:
+# DXNN2's operator weights in Sher's substrate benchmarks sum to 175, add_cpp and add_cep 1 each.
+SUBSTRATE_DRAW = 175
+
+
+def draw_operator(config: Config, rng: np.random.Generator, kind: str = "neural") -> str:
+    """One operator for a core of `kind`. A neural core's draw is unchanged by substrates: the
+    extra slot draw is made for substrate cores only."""
+    if kind == "substrate":
+        slot = int(rng.integers(SUBSTRATE_DRAW))
+        if slot < len(SUBSTRATE_OPERATORS):
+            return list(SUBSTRATE_OPERATORS)[slot]
     r = rng.random()
     if r < config.sensor_tag_probability:
         return "add_sensor_tag"
@@ -84,8 +96,8 @@ def plan_mutation(
                 f"{MAX_DRAWS} draws"
             )
         draws += 1
-        name = draw_operator(config, rng)
-        operator = OPERATORS.get(name) or TAG_OPERATORS[name]
+        name = draw_operator(config, rng, genome.kind)
+        operator = OPERATORS.get(name) or TAG_OPERATORS.get(name) or SUBSTRATE_OPERATORS[name]
         before, recorded = context.genome, len(context.edits)
         try:
             result = operator(context, before)
