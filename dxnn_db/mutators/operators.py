@@ -354,12 +354,13 @@ def available_ceps(genome: Genotype) -> list[str]:
 def add_cpp(ctx: MutationContext, genome: Genotype) -> Applied:
     """A substrate core's new CPP (one it does not use yet), read whole ("block") by a random
     CPPN neuron, as DXNN2's add_cpp: the CPPN sees one more function of each (pre, post) pair."""
+    dimensions = _substrate(genome).dimensions
     options = available_cpps(genome)
     if not options:
         raise NothingToDo("already using all CPPs")
     name = choose(ctx.rng, options)
     neuron = _choose_neuron(ctx, genome)
-    length = catalog.cpp_vector_length(name, genome.substrate.dimensions)
+    length = catalog.cpp_vector_length(name, dimensions)
     sensor = ctx.new_sensor(name, length)
     synapse = ctx.new_synapse(
         neuron.number,

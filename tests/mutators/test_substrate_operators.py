@@ -27,6 +27,7 @@ from sqlalchemy import select
 
 from dxnn_db import catalog
 from dxnn_db.config import resolve
+from dxnn_db.errors import GenotypeError
 from dxnn_db.genotype import (
     ActuatorGene,
     Genotype,
@@ -252,6 +253,17 @@ def test_add_cpp_and_add_cep_refuse_a_neural_core(store):
             assert "neural core has no CPPs or CEPs" in refuses(
                 session, operator, neural, _config()
             )
+
+
+def test_add_cpp_names_a_substrate_core_loaded_without_its_substrate():
+    """Its CPPs depend on the substrate's dimensions: a genome without them is a caller's bug,
+    named, not a silent refusal."""
+    bare = dataclasses.replace(CPPN, substrate=None)
+    ctx = MutationContext(1, 4, _config(), np.random.default_rng(0), bare)
+    for operator in (ops.add_cpp, ops.add_cep):
+        with pytest.raises(GenotypeError, match="sub/0: a substrate core without its substrate"):
+            operator(ctx, bare)
+    assert ctx.edits == []
 
 
 def test_add_cpp_is_deterministic_for_a_seed(store):
