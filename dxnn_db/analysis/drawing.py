@@ -204,7 +204,8 @@ class _Canvas:
             y = (widest - 1) / 2 - band * band_rows + BAND_GAP_ROWS / 2
             self.axis.axhline(y, color="0.85", linewidth=0.8, linestyle=(0, (4, 4)), zorder=0)
         heading = title or (
-            f"{genotype.label}: {_plural(len(genotype.neurons), 'neuron')} in "
+            f"{genotype.label}{': the CPPN' if genotype.kind == 'substrate' else ''}: "
+            f"{_plural(len(genotype.neurons), 'neuron')} in "
             f"{_plural(len(lay.layers), 'layer')}, "
             f"{_plural(sum(1 for e in self.edges if e.kind != 'output'), 'link')}"
             + (f" (layers in {bands} bands, read like text)" if bands > 1 else "")
@@ -473,7 +474,7 @@ def _draw_nodes(axis, genotype: Genotype, nodes: dict[str, Node], sc: _Scale) ->
         axis.text(
             node.x,
             node.y,
-            f"{gene.name}\n{_plural(gene.vector_length, 'value')}",
+            f"{_role(genotype, sensor)}{gene.name}\n{_plural(gene.vector_length, 'value')}",
             fontsize=font,
             ha="right" if sensor else "left",  # the box's edge is where the links meet it
             va="center",
@@ -485,6 +486,13 @@ def _draw_nodes(axis, genotype: Genotype, nodes: dict[str, Node], sc: _Scale) ->
                 "ec": "#5d6d7e" if sensor else "#a04000",
             },
         )
+
+
+def _role(genotype: Genotype, sensor: bool) -> str:
+    """A substrate core's CPPN reads CPPs and feeds a CEP: its boxes say so."""
+    if genotype.kind != "substrate":
+        return ""
+    return "CPP " if sensor else "CEP "
 
 
 def _plural(count: int, word: str) -> str:
@@ -617,7 +625,10 @@ def to_dot(genotype: Genotype) -> str:
                 shape="box",
                 style='"rounded,filled"',
                 fillcolor=_quote(SENSOR_FILL),
-                label=_label(gene.name, _plural(gene.vector_length, "value")),
+                label=_label(
+                    _role(genotype, True) + gene.name,
+                    _plural(gene.vector_length, "value"),
+                ),
             )
         elif node.kind == "actuator":
             gene = next(a for a in genotype.actuators if a.number == node.number)
@@ -625,7 +636,10 @@ def to_dot(genotype: Genotype) -> str:
                 shape="box",
                 style='"rounded,filled"',
                 fillcolor=_quote(ACTUATOR_FILL),
-                label=_label(gene.name, _plural(gene.vector_length, "value")),
+                label=_label(
+                    _role(genotype, False) + gene.name,
+                    _plural(gene.vector_length, "value"),
+                ),
             )
         else:
             gene = neurons[node.number]

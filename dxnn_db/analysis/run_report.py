@@ -197,7 +197,6 @@ def write_run_report(store: Store, name: str, directory: str | Path) -> tuple[Pa
 
 def _generational_figures(data: RunData, png) -> None:
     from . import plots, trees
-    from .drawing import draw_network
 
     for x, label in (("evaluations", "evaluations"), ("generation", "generations")):
         plots.fitness_plot(
@@ -219,7 +218,7 @@ def _generational_figures(data: RunData, png) -> None:
     )
     label = data.summary["champion"]
     if data.champion is not None:
-        draw_network(data.champion, png("champion.png", f"The champion's network, {label}"))
+        _champion_figures(data.champion, label, "champion", png)
     if data.lineage:
         trees.lineage_plot(
             data.lineage,
@@ -238,9 +237,37 @@ def _generational_figures(data: RunData, png) -> None:
     )
 
 
+def _champion_figures(genotype, label: str, stem: str, png, species: str | None = None) -> None:
+    """The champion's network; for a substrate core, its CPPN, its decoded weights and its
+    output for a sample input (docs/substrate.md, "Pictures")."""
+    from .drawing import draw_network
+
+    whose = f"The {species} champion's" if species else "The champion's"
+    if genotype.kind != "substrate":
+        draw_network(genotype, png(f"{stem}.png", f"{whose} network, {label}"))
+        return
+    from . import substrate_drawing as pictures
+
+    draw_network(genotype, png(f"{stem}.png", f"{whose} CPPN (a substrate core), {label}"))
+    net, weights = pictures.decode(genotype)
+    pictures.draw_weights(
+        genotype,
+        png(f"{stem}-weights.png", f"{whose} substrate weights, decoded from its CPPN, {label}"),
+        weights=weights,
+    )
+    if pictures.has_plane_input(genotype):
+        pictures.draw_activation(
+            genotype,
+            png(
+                f"{stem}-activation.png",
+                f"{whose} substrate output for a sample input of two boxes, {label}",
+            ),
+            net=net,
+        )
+
+
 def _steady_figures(data: RunData, png) -> None:
     from . import plots, trees
-    from .drawing import draw_network
 
     stats = {each.species: each.stats for each in data.species}
     size = data.config.get("population_size")
@@ -290,13 +317,7 @@ def _steady_figures(data: RunData, png) -> None:
         genotype = data.champions.get(each.species)
         if genotype is not None:
             label = f"{data.name}/{each.champion_serial}"
-            draw_network(
-                genotype,
-                png(
-                    f"champion-{each.species}.png",
-                    f"The {each.species} champion's network, {label}",
-                ),
-            )
+            _champion_figures(genotype, label, f"champion-{each.species}", png, each.species)
     label = data.summary["champion"]
     if data.lineage:
         trees.lineage_plot(

@@ -52,7 +52,8 @@ def init(scape, name, seed, config_file, sets, db_url) -> None:
 @click.option(
     "--png",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Draw the network by layer to this PNG.",
+    help="Draw the network by layer to this PNG (a substrate core: its CPPN, and its decoded "
+    "weights and sample output beside it, FILE-weights.png and FILE-activation.png).",
 )
 @click.option(
     "--svg",
@@ -90,6 +91,12 @@ def show(agent, tuples, png, svg, dot, db_url) -> None:
             from ..analysis.drawing import draw_network, to_dot
 
             for path, kind in drawings:
+                if genotype.kind == "substrate":  # its CPPN, and its decoded weights beside it
+                    from ..analysis.substrate_drawing import draw_substrate
+
+                    written = draw_substrate(genotype, path, format=kind)
+                    click.echo(f"drew {label} to {', '.join(map(str, written))}", err=dot)
+                    continue
                 draw_network(genotype, path, format=kind)
                 click.echo(f"drew {label} to {path}", err=dot)
             if dot:
