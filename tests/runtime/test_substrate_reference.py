@@ -10,13 +10,23 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from substrate_genotypes import grid_port, substrate_genotype
 
+from dxnn_db import catalog
 from dxnn_db.catalog import CPPS
-from dxnn_db.genotype import PortGene
+from dxnn_db.genotype import (
+    ActuatorGene,
+    Genotype,
+    NeuronGene,
+    PortGene,
+    SensorGene,
+    SynapseGene,
+    check_genotype,
+)
 from dxnn_db.runtime import substrate as compiled
 from dxnn_db.runtime import substrate_reference as reference
 from dxnn_db.runtime.kernels import new_state, step
@@ -83,25 +93,47 @@ def test_the_layout_is_the_documented_one():
     assert layers[3] == [[1.0, 0.0, y, x] for y in (-1.0, 0.0, 1.0) for x in (-1.0, 1.0)]
 
 
+def _probe(genotype, cpp: str, index: int):
+    """The same substrate with a CPPN that passes element `index` of the CPP's vector, times
+    0.25 (exact), straight to the CEP, whose mapping (threshold 0, scale 1) keeps it as it is:
+    the weights are then that element of every pair's vector, through the public decode."""
+    substrate = replace(genotype.substrate, weight_threshold=0.0, weight_scale=1.0)
+    length = catalog.cpp_vector_length(cpp, substrate.dimensions)
+    probe = Genotype(
+        label="probe/0",
+        kind="substrate",
+        generation=0,
+        sensors=(SensorGene(1, cpp, length),),
+        actuators=(ActuatorGene(1, "set_weight", 1, (1,)),),
+        neurons=(NeuronGene(1, 0.0, "linear", "none", 0),),
+        synapses=(SynapseGene(1, 1, "single", (0.25,), from_sensor=1, sensor_index=index),),
+        substrate=substrate,
+    )
+    check_genotype(probe)
+    return probe, length
+
+
 @pytest.mark.parametrize("cpp", list(CPPS))
 def test_the_cpp_vectors_match(cpp):
     shape = "no_geo-depth1" if cpp == "spherical" else "image-depth1"
     genotype = _genotype(shape, (cpp,), "dxnn2")
-    layers = compiled.layout(genotype.substrate)
-    ours_all, theirs_all = [], []
-    for pre, post in itertools.pairwise(layers):
-        n = len(pre) * len(post)
-        x = np.zeros((genotype.sensors[0].vector_length, n))
-        compiled._features(compiled.cpp_codes(genotype.sensors), pre, post, 0, n, x)
-        ours_all.append(x.T)
-        theirs_all.append(
-            np.array([reference.cpp_vector(cpp, list(p), list(q)) for q in post for p in pre])
-        )
-    ours, theirs = np.concatenate(ours_all), np.concatenate(theirs_all)
-    if cpp in EXACT_CPPS:
-        assert np.array_equal(ours, theirs)
-    else:
-        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12)
+    layers = reference.layout(genotype.substrate)
+    _, length = _probe(genotype, cpp, 0)
+    for index in range(length):
+        probe, _ = _probe(genotype, cpp, index)
+        ours = compiled.layer_weights(probe.substrate, compile_genotype(probe).net, probe.sensors)
+        for k, mine in enumerate(ours):
+            theirs = np.array(
+                [
+                    [0.25 * reference.cpp_vector(cpp, p, q)[index] for p in layers[k]]
+                    for q in layers[k + 1]
+                ]
+            )
+            assert np.abs(theirs).max() <= 1.0  # within the CPPN's output clamp
+            if cpp in EXACT_CPPS:
+                assert np.array_equal(mine, theirs)
+            else:
+                np.testing.assert_allclose(mine, theirs, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize(("shape", "cpp", "mapping"), CASES)
