@@ -24,6 +24,7 @@ from dxnn_db.genotype import (
     NeuronGene,
     PortGene,
     SensorGene,
+    SubstrateGene,
     SynapseGene,
     check_genotype,
 )
@@ -184,3 +185,42 @@ def test_several_cpps_are_read_in_sensor_number_order():
 def test_the_cep_mapping(o, mapping, expected):
     genotype = _genotype("no_geo-depth1", ("cartesian",), mapping)
     assert reference.cep_weight(o, genotype.substrate) == pytest.approx(expected, abs=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("mapping", "weights", "output"),
+    [
+        ("dxnn2", (-0.8584302, 0.1971898), -0.5791883),
+        ("gauci", (-2.6443060, 0.9829393), -0.9304010),
+    ],
+)
+def test_the_worked_example_of_the_docs(mapping, weights, output):
+    """docs/substrate.md, "A worked example": 2 -> 1 no_geo at depth 0, one tanh CPPN neuron."""
+    threshold, scale = {"dxnn2": (0.33, 1.0), "gauci": (0.2, 3.0)}[mapping]
+    genotype = Genotype(
+        label="example/0",
+        kind="substrate",
+        generation=0,
+        sensors=(SensorGene(1, "cartesian", 6),),
+        actuators=(ActuatorGene(1, "set_weight", 1, (1,)),),
+        neurons=(NeuronGene(1, 0.0, "tanh", "none", 0),),
+        synapses=(SynapseGene(1, 1, "block", (0.5, 0.0, 1.0, 0.0, 0.0, 0.0), from_sensor=1),),
+        substrate=SubstrateGene(
+            densities=(0, 1, 1),
+            inputs=(PortGene(1, "s", 2),),
+            outputs=(PortGene(1, "a", 1),),
+            weight_threshold=threshold,
+            weight_scale=scale,
+        ),
+    )
+    check_genotype(genotype)
+    ref = reference.ReferenceSubstrate(genotype)
+    assert ref.layers == [[[-1.0, 0.0, -1.0], [-1.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]]]
+    assert ref.weights[0][0] == pytest.approx(list(weights), abs=5e-8)
+    assert ref.step([1.0, 1.0]) == pytest.approx([output], abs=5e-8)
+    net = compiled.decode(genotype.substrate, compile_genotype(genotype).net, genotype.sensors)
+    assert net.params.tolist() == pytest.approx(list(weights), abs=5e-8)
+    out = np.zeros(1)
+    state = new_state(net)
+    step(net, state.buf, state.w, np.ones(2), out)
+    assert out[0] == pytest.approx(output, abs=5e-8)
