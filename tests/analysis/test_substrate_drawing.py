@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from PIL import Image
-from substrate_genotypes import grid_port, substrate_genotype
+from substrate_cppns import grid_port, substrate_genotype
 
 from dxnn_db.analysis import substrate_drawing as pictures
 from dxnn_db.analysis.drawing import to_dot

@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from substrate_genotypes import grid_port, substrate_genotype
+from substrate_cppns import grid_port, substrate_genotype
 
 from dxnn_db import catalog
 from dxnn_db.catalog import CPPS
