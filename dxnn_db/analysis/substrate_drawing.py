@@ -32,6 +32,7 @@ __all__ = [
 WEIGHT_MAP = "RdBu_r"  # negative blue, positive red, 0 white: the network drawing's colours
 ACTIVATION_MAP = "viridis"
 ANNOTATED_UP_TO = 150  # a link layer of at most this many weights has each written in its cell
+MATRIX_PIXELS = 800  # a weight matrix wider than this is drawn as block means
 CELL_MAPS = 5  # output cells whose incoming weights are drawn as maps of the pre layer
 
 
@@ -142,6 +143,21 @@ def _cells(plane: tuple[int, int], count: int) -> list[int]:
     return cells
 
 
+def _pooled(w: np.ndarray) -> tuple[np.ndarray, int]:
+    """The matrix as drawn: a 55×55 substrate's 3,025 × 3,025 weights would cost matplotlib a
+    gigabyte for a picture some 500 pixels wide, so a matrix wider than MATRIX_PIXELS is drawn
+    as the means of k × k blocks (the last blocks of a side may be partial)."""
+    block = math.ceil(max(w.shape) / MATRIX_PIXELS)
+    if block <= 1:
+        return w, 1
+    rows, columns = (math.ceil(n / block) * block for n in w.shape)
+    padded = np.full((rows, columns), np.nan)
+    padded[: w.shape[0], : w.shape[1]] = w
+    blocks = padded.reshape(rows // block, block, columns // block, block)
+    counts = np.sum(~np.isnan(blocks), axis=(1, 3))
+    return np.nansum(blocks, axis=(1, 3)) / counts, block
+
+
 def _colour_limit(substrate: SubstrateGene, weights: list[np.ndarray]) -> float:
     """The colour scale's ±limit: the largest weight the mapping can give, so pictures of two
     agents with the same mapping compare (or the largest weight present, if that is larger)."""
@@ -170,14 +186,14 @@ def draw_weights(
     mapped = [(pre, post, w) for pre, post, w in links if pre.plane and post.plane]
     limit = _colour_limit(substrate, weights)
     width = max(4.2 * len(links), 3.0 * CELL_MAPS if mapped else 0, 7.0)
-    height = 0.9 + 4.4 + 3.1 * len(mapped)
+    height = 1.15 + 4.4 + 3.1 * len(mapped)
     figure = new_figure(width, height)
     ratios = [4.4] + [3.1] * len(mapped)
     grid = figure.add_gridspec(
         1 + len(mapped),
         1,
         height_ratios=ratios,
-        top=1 - 0.75 / height,
+        top=1 - 1.0 / height,
         bottom=0.55 / height,
         hspace=0.45,
     )
@@ -191,13 +207,15 @@ def draw_weights(
     for k, (pre, post, w) in enumerate(links):
         axis = figure.add_subplot(top[0, k])
         square = 0.25 <= w.shape[0] / max(w.shape[1], 1) <= 4
+        shown, block = _pooled(w)
         image = axis.imshow(
-            w,
+            shown,
             cmap=WEIGHT_MAP,
             vmin=-limit,
             vmax=limit,
             interpolation="nearest",
             aspect="equal" if square else "auto",
+            extent=(-0.5, w.shape[1] - 0.5, w.shape[0] - 0.5, -0.5),
         )
         if w.size <= ANNOTATED_UP_TO:  # a small matrix: every weight written in its cell
             for (j, i), value in np.ndenumerate(w):
@@ -218,7 +236,9 @@ def draw_weights(
             axis.set_xticks(range(w.shape[1]))
         nonzero = np.count_nonzero(w) / max(w.size, 1)
         axis.set_title(
-            f"{pre.name} →\n{post.name}: {w.size:,} links, {nonzero:.0%} non-zero", fontsize=8
+            f"{pre.name} →\n{post.name}: {w.size:,} links, {nonzero:.0%} non-zero"
+            + (f"\n(each pixel the mean of a {block}×{block} block)" if block > 1 else ""),
+            fontsize=8,
         )
         axis.set_xlabel(f"pre neurode (of {pre.size})", fontsize=8)
         axis.set_ylabel(f"post neurode (of {post.size})", fontsize=8)

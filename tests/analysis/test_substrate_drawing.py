@@ -171,3 +171,15 @@ def test_the_report_draws_a_substrate_champion_three_times(tmp_path):
     assert "CPPN" in captions[0][1] and "sample input" in captions[2][1]
     for file, _ in captions:
         _looks_drawn(tmp_path / file)
+
+
+def test_a_large_matrix_is_drawn_as_block_means(monkeypatch):
+    monkeypatch.setattr(pictures, "MATRIX_PIXELS", 2)
+    w = np.arange(25, dtype=float).reshape(5, 5)
+    shown, block = pictures._pooled(w)
+    assert block == 3 and shown.shape == (2, 2)
+    assert shown[0, 0] == w[:3, :3].mean() and shown[1, 1] == w[3:, 3:].mean()
+    assert shown[0, 1] == w[:3, 3:].mean()  # a partial block: the mean of what it holds
+    monkeypatch.setattr(pictures, "MATRIX_PIXELS", 800)
+    same, one = pictures._pooled(w)
+    assert one == 1 and same is w
