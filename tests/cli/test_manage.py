@@ -10,8 +10,8 @@ import pytest
 from sqlalchemy import select
 
 from dxnn_db.config import resolve
-from dxnn_db.evolution.initialize import new_population
 from dxnn_db.evolution import lease as lease_module
+from dxnn_db.evolution.initialize import new_population
 from dxnn_db.evolution.lease import Lease
 from dxnn_db.evolution.runs import make_driver
 from dxnn_db.models import Population
@@ -148,7 +148,7 @@ def test_a_running_population_is_neither_deleted_nor_renamed(store, dxnn_inproce
         population_id = session.scalar(select(Population.id).where(Population.name == "busy"))
     lease = Lease(store, population_id, "busy")
     lease.acquire()  # a live process (this one) holds the run
-    # ... and does not renew it meanwhile: the heartbeat's renewal would change the very row compared
+    # ... without renewing it: the heartbeat's renewal would change the very row compared
     lease_module._heartbeat.remove(lease)
     try:
         before = _dump(store)

@@ -71,7 +71,9 @@ MIXED = ["--set", 'core=["neural", "substrate"]']
 
 @pytest.mark.parametrize("cores", [[], MIXED], ids=["neural", "mixed"])
 def test_killed_runs_resume_to_the_uninterrupted_result(db_url, dxnn, cores):
-    whole = dxnn("run", "xor", "--name", "whole", *RUN, *cores, "--progress", "none", "--db", db_url)
+    whole = dxnn(
+        "run", "xor", "--name", "whole", *RUN, *cores, "--progress", "none", "--db", db_url
+    )
     assert whole.returncode == 0, whole.stderr
     rng = np.random.default_rng(20261212)
     kills = [
