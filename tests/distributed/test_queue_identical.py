@@ -18,11 +18,13 @@ from dxnn_db.store import open_store
 pytestmark = [pytest.mark.postgres, pytest.mark.slow]
 
 # (scape, settings, agents per job): one agent per job; jobs of two lockstep groups of two;
-# a solved run whose generation is one lockstep group (and one job).
+# a solved run whose generation is one lockstep group (and one job); a population of neural and
+# substrate agents.
 CASES = [
     ("xor", ["population_size=6", "max_generations=5", "lockstep_group=1"], 1),
     ("dpb-nv", ["population_size=5", "max_generations=3", "lockstep_group=2"], 3),
     ("xor", ["population_size=6", "max_generations=30"], 1),
+    ("dpb-nv", ["population_size=6", "max_generations=3", 'core=["neural", "substrate"]'], 2),
 ]
 SEED = 11
 

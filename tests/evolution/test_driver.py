@@ -111,6 +111,18 @@ def test_the_number_of_workers_does_not_change_the_run(sqlite_store, group):
     _same_run(snapshot(sqlite_store, "serial"), snapshot(sqlite_store, "parallel"))
 
 
+def test_a_mixed_population_runs_the_same_with_any_workers(sqlite_store):
+    """Neural and substrate agents in one population: two workers write the rows one does."""
+    sets = ["population_size=6", "max_generations=4", 'core=["neural", "substrate"]']
+    _start(sqlite_store, "serial", seed=8, sets=sets)
+    _start(sqlite_store, "parallel", seed=8, sets=sets)
+    GenerationalDriver(sqlite_store, "serial").run()
+    GenerationalDriver(sqlite_store, "parallel", workers=2).run()
+    serial = snapshot(sqlite_store, "serial")
+    assert {g.kind for g in serial["genotypes"].values()} == {"neural", "substrate"}
+    _same_run(serial, snapshot(sqlite_store, "parallel"))
+
+
 def _tunings(store, name: str) -> dict[int, dict[int, tuple[int, int | None]]]:
     """generation -> serial -> (evaluations, goal evaluation) of a run's tuning rows."""
     rows: dict[int, dict[int, tuple[int, int | None]]] = {}
