@@ -145,6 +145,20 @@ class Genotype:
     parameters: dict = field(default_factory=dict, compare=True, hash=False)
     substrate: SubstrateGene | None = None
 
+    @property
+    def scape_sensors(self) -> tuple[SensorGene | PortGene, ...]:
+        """The sensors the agent reads its scape through, in number order: a neural core's own,
+        a substrate core's input ports (its `sensors` are the CPPN's CPPs)."""
+        ports = self.sensors if self.substrate is None else self.substrate.inputs
+        return tuple(sorted(ports, key=lambda p: p.number))
+
+    @property
+    def scape_actuators(self) -> tuple[ActuatorGene | PortGene, ...]:
+        """The actuators the agent acts on its scape through, in number order (a substrate core's
+        output ports)."""
+        ports = self.actuators if self.substrate is None else self.substrate.outputs
+        return tuple(sorted(ports, key=lambda p: p.number))
+
     def neuron(self, number: int) -> NeuronGene:
         for gene in self.neurons:
             if gene.number == number:

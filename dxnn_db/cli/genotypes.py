@@ -115,9 +115,7 @@ def show(agent, tuples, png, svg, dot, db_url) -> None:
             + (f", parent {population.name}/{parent.serial}" if parent else ""),
             f"fitness {row.fitness if row.fitness is not None else '-'}, "
             f"{row.evaluations} evaluations, {len(parents) - 1} ancestors",
-            f"core generation {genotype.generation}: {len(genotype.sensors)} sensors, "
-            f"{len(genotype.actuators)} actuators, {len(genotype.neurons)} neurons, "
-            f"{len(genotype.synapses)} synapses",
+            _core_line(genotype),
         ]
 
         # Rows edited behind dxnn_db's back may hold a NULL layer: shown as stored.
@@ -194,3 +192,26 @@ def import_command(file, population, db_url) -> None:
         target, agent = import_agent(session, document, str(file), population)
         label = f"{target.name}/{agent.serial}"
     click.echo(f"imported {file} as {label}")
+
+
+def _core_line(genotype) -> str:
+    """The core in one line: its elements, and for a substrate core what its CPPN paints."""
+    counts = f"{len(genotype.neurons)} neurons, {len(genotype.synapses)} synapses"
+    substrate = genotype.substrate
+    if substrate is None:
+        return (
+            f"core generation {genotype.generation}: {len(genotype.sensors)} sensors, "
+            f"{len(genotype.actuators)} actuators, {counts}"
+        )
+    from ..runtime.substrate import link_count
+
+    ports = ", ".join(
+        f"{p.name} {'×'.join(map(str, p.geometry)) or p.vector_length}"
+        for p in (*substrate.inputs, *substrate.outputs)
+    )
+    return (
+        f"substrate core generation {genotype.generation}: densities {list(substrate.densities)}, "
+        f"{substrate.link_form}, {link_count(substrate):,} links over {ports}; its CPPN: "
+        f"{len(genotype.sensors)} CPPs ({', '.join(s.name for s in genotype.sensors)}), "
+        f"{len(genotype.actuators)} CEP, {counts}"
+    )

@@ -205,7 +205,7 @@ class SteadyDriver(RunDriver):
         step, where the world spawns it)."""
         agent.started = step
         net = agent.phenotype.with_params(agent.tuner.ask())
-        sensors = [s.name for s in sorted(agent.genome.sensors, key=lambda s: s.number)]
+        sensors = [s.name for s in agent.genome.scape_sensors]
         self.world.add_robot(agent.species, agent.serial, net, sensors=sensors)
         self.living[agent.serial] = agent
 

@@ -93,8 +93,8 @@ def import_agent(
         )
     sensors, actuators = spec.morphology(population.config.get("scape", {}))
     ports = (
-        [(s.name, s.vector_length) for s in genotype.sensors],
-        [(a.name, a.vector_length) for a in genotype.actuators],
+        [(s.name, s.vector_length) for s in genotype.scape_sensors],
+        [(a.name, a.vector_length) for a in genotype.scape_actuators],
     )
     expected = (
         [(p.name, p.vector_length) for p in sensors],

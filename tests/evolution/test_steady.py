@@ -260,6 +260,22 @@ def test_a_crash_before_the_first_checkpoint_replays_from_the_seeds(sqlite_store
     _crashed_and_resumed(sqlite_store, [], crash, budget=300)
 
 
+def test_a_world_of_neural_and_substrate_robots_resumes_after_a_crash_as_the_whole_run(
+    sqlite_store,
+):
+    """Robots of both core types share the world; a crash after the first checkpoint and a
+    restart end row for row as the uninterrupted run."""
+
+    def crash(event):
+        if event["event"] == "replacement" and event["evaluations"] >= 250:
+            raise _Crash
+
+    sets = ['core=["neural", "substrate"]']
+    _crashed_and_resumed(sqlite_store, sets, crash, budget=400)
+    kinds = {g.kind for g in world_snapshot(sqlite_store, "crashed")["genotypes"].values()}
+    assert kinds == {"neural", "substrate"}
+
+
 def test_a_restart_does_not_see_rows_rewritten_after_its_checkpoint(sqlite_store, monkeypatch):
     """A pool member re-enters and retires again between two checkpoints (its rows rewritten
     with the new phase's best), then the run crashes: the restart takes the pool member's

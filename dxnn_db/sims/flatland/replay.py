@@ -14,8 +14,8 @@ from .world import World
 
 def check_morphology(genotype: Genotype) -> None:
     """A Flatland robot's genotype: sensors among range/color (5 each), one two_wheels actuator."""
-    sensors = [(s.name, s.vector_length) for s in genotype.sensors]
-    actuators = [(a.name, a.vector_length) for a in genotype.actuators]
+    sensors = [(s.name, s.vector_length) for s in genotype.scape_sensors]
+    actuators = [(a.name, a.vector_length) for a in genotype.scape_actuators]
     if any(SENSOR_LENGTH.get(name) != length for name, length in sensors) or actuators != list(
         ACTUATORS
     ):
@@ -42,6 +42,6 @@ def world_of_genotypes(
         for serial, genotype in enumerate(genotypes):
             check_morphology(genotype)
             net = compile_genotype(genotype, weight_clamp).agent_net
-            sensors = [s.name for s in sorted(genotype.sensors, key=lambda s: s.number)]
+            sensors = [s.name for s in genotype.scape_sensors]
             world.add_robot(species, serial, net, sensors=sensors)
     return world
