@@ -57,6 +57,9 @@ CPPS: dict[str, object] = {
     "spherical": lambda d: 6 if d == 3 else None,  # [rho, theta, phi] of each endpoint
 }
 CEPS: dict[str, int] = {"set_weight": 1}
+# DXNN2's get_SubstrateCEPs: the CEPs of each substrate plasticity — one each, so add_cep never
+# finds one to add until a plasticity with several arrives.
+CEPS_OF_PLASTICITY: dict[str, tuple[str, ...]] = {"none": ("set_weight",)}
 
 
 def cpp_vector_length(cpp: str, dimensions: int) -> int | None:

@@ -340,15 +340,12 @@ def available_cpps(genome: Genotype) -> list[str]:
     ]
 
 
-# DXNN2's get_SubstrateCEPs: the CEPs of each substrate plasticity — one each, so add_cep never
-# finds one to add until a plasticity with several arrives.
-CEPS_OF_PLASTICITY: dict[str, tuple[str, ...]] = {"none": ("set_weight",)}
-
-
 def available_ceps(genome: Genotype) -> list[str]:
     """The CEPs of the substrate's plasticity that the core does not have yet."""
     used = {a.name for a in genome.actuators}
-    return [cep for cep in CEPS_OF_PLASTICITY[_substrate(genome).plasticity] if cep not in used]
+    return [
+        cep for cep in catalog.CEPS_OF_PLASTICITY[_substrate(genome).plasticity] if cep not in used
+    ]
 
 
 def add_cpp(ctx: MutationContext, genome: Genotype) -> Applied:

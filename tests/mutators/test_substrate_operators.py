@@ -285,7 +285,7 @@ def test_add_cep_adds_a_cep_of_the_plasticity_fed_by_one_cppn_neuron(store, monk
     """With a plasticity offering a second CEP (as DXNN2's would), add_cep adds it as a new
     actuator row gathering one random CPPN neuron, and then refuses."""
     monkeypatch.setitem(catalog.CEPS, "second_cep", 1)
-    monkeypatch.setitem(ops.CEPS_OF_PLASTICITY, "none", ("set_weight", "second_cep"))
+    monkeypatch.setitem(catalog.CEPS_OF_PLASTICITY, "none", ("set_weight", "second_cep"))
     sources = Counter()
     with store.transaction() as session:
         for seed in range(20):
