@@ -88,6 +88,6 @@ def test_a_substrate_core_without_its_substrate_is_refused_in_one_line(tmp_path)
     document["core"]["kind"] = "substrate"
     file = tmp_path / "substrate.json"
     file.write_text(json.dumps(document))
-    with pytest.raises(UserError, match="a substrate core needs its substrate"):
+    with pytest.raises(UserError, match=r"\$\.core\.substrate is missing"):
         dxnn_db.export_onnx(file, tmp_path / "s.onnx")
     assert not (tmp_path / "s.onnx").exists()
