@@ -1,8 +1,8 @@
 """The substrate decode (runtime/substrate.py): DXNN2's layout and pixel order, the CPP vectors,
 the CEP mapping for DXNN2's and Gauci's settings, the saturation, the decoded Net against a numpy
-forward pass of its layer matrices, and the compiled CPPN pass against `kernels.step` from reset (bit for
-bit: the same compiled arithmetic in the same order) and against a plain-Python reference decode
-written from the rules (to within libm: the reference calls Python's math module)."""
+forward pass of its layer matrices, and the compiled CPPN pass against `kernels.step` from reset
+(bit for bit: the same compiled arithmetic in the same order) and against a plain-Python
+reference decode written from the rules (to within libm: the reference calls Python's math)."""
 
 from __future__ import annotations
 
@@ -424,7 +424,9 @@ def test_chunk_boundaries(inputs, outputs):
     gene = SubstrateGene((0, 1, *([1] * (d - 2))), inputs, outputs)
     n_pairs = inputs[0].vector_length * outputs[0].vector_length
     assert n_pairs % substrate.CHUNK != 0
-    genotype = five_neurons(gene, seed=3, cpps=ALL_CPPS_4D if d == 4 else ALL_CPPS_4D[:4])
+    # CPPs whose vectors need no libm (sqrt is correctly rounded): the kernel's inputs are the
+    # reference's to the bit, so the weights must be too, whichever chunk a pair falls in.
+    genotype = five_neurons(gene, seed=3, cpps=ALL_CPPS_4D[:4])
     assert np.array_equal(decoded(genotype)[0], kernel_decode(genotype)[0])
 
 
