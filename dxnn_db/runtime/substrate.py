@@ -146,7 +146,7 @@ def _features(codes, pre_t, post, ends, first, count, x):
     pairs are filled a run of one post neurode at a time (its coordinates are constants there,
     the pre coordinates a contiguous slice of `pre_t`, the layer's coordinates transposed);
     `ends` holds the per-neurode parts (norms, spherical coordinates) of the pre and post side.
-    Rows are written through slices so that the loops are plain and vectorise."""
+    Each row of a run is written through a view by a plain loop, which vectorises."""
     pre_norm, pre_spherical, post_norm, post_spherical = ends
     d, n_pre = pre_t.shape
     done = 0
@@ -155,54 +155,64 @@ def _features(codes, pre_t, post, ends, first, count, x):
         q = k // n_pre
         p0 = k - q * n_pre
         run = min(n_pre - p0, count - done)
-        cols = slice(done, done + run)
-        pres = slice(p0, p0 + run)
         row = 0
         for code in codes:
             if code == 0:  # cartesian: P ++ Q
                 for i in range(d):
-                    x[row + i, cols] = pre_t[i, pres]
-                    x[row + d + i, cols] = post[q, i]
+                    _copy_row(pre_t[i, p0 : p0 + run], x[row + i, done : done + run])
+                    _set_row(post[q, i], x[row + d + i, done : done + run])
                 row += 2 * d
             elif code == 1:  # centripetal distances: |P|, |Q|
-                x[row, cols] = pre_norm[pres]
-                x[row + 1, cols] = post_norm[q]
+                _copy_row(pre_norm[p0 : p0 + run], x[row, done : done + run])
+                _set_row(post_norm[q], x[row + 1, done : done + run])
                 row += 2
             elif code == 2:  # cartesian distance: |Q - P|, the squares summed in axis order
-                sums = x[row, cols]
-                sums[:] = 0.0
+                out = x[row, done : done + run]
+                _set_row(0.0, out)
                 for i in range(d):
                     v = post[q, i]
-                    p = pre_t[i, pres]
+                    p = pre_t[i, p0 : p0 + run]
                     for t in range(run):
                         delta = v - p[t]
-                        sums[t] += delta * delta
+                        out[t] += delta * delta
                 for t in range(run):
-                    sums[t] = math.sqrt(sums[t])
+                    out[t] = math.sqrt(out[t])
                 row += 1
             elif code == 3:  # coordinate differences: Q - P
                 for i in range(d):
                     v = post[q, i]
-                    p = pre_t[i, pres]
-                    out = x[row + i, cols]
+                    p = pre_t[i, p0 : p0 + run]
+                    out = x[row + i, done : done + run]
                     for t in range(run):
                         out[t] = v - p[t]
                 row += d
             elif code == 4:  # gaussed differences: exp(-(q - p)^2), the difference clamped to ±10
                 for i in range(d):
                     v = post[q, i]
-                    p = pre_t[i, pres]
-                    out = x[row + i, cols]
+                    p = pre_t[i, p0 : p0 + run]
+                    out = x[row + i, done : done + run]
                     for t in range(run):
                         delta = min(max(v - p[t], -10.0), 10.0)
                         out[t] = math.exp(-delta * delta)
                 row += d
             else:  # spherical (D = 3): [rho, theta, phi] of P, then of Q
                 for i in range(3):
-                    x[row + i, cols] = pre_spherical[pres, i]
-                    x[row + 3 + i, cols] = post_spherical[q, i]
+                    _copy_row(pre_spherical[p0 : p0 + run, i], x[row + i, done : done + run])
+                    _set_row(post_spherical[q, i], x[row + 3 + i, done : done + run])
                 row += 6
         done += run
+
+
+@njit(cache=True)
+def _copy_row(source, target):
+    for t in range(target.shape[0]):
+        target[t] = source[t]
+
+
+@njit(cache=True)
+def _set_row(value, target):
+    for t in range(target.shape[0]):
+        target[t] = value
 
 
 @njit(cache=True)
