@@ -1,7 +1,7 @@
 """The substrate decode (runtime/substrate.py): DXNN2's layout and pixel order, the CPP vectors,
-the CEP mapping for DXNN2's and Gauci's settings, the saturation, the decoded Net against a numpy
-forward pass of its layer matrices, and the compiled CPPN pass against `kernels.step` from reset
-(bit for bit: the same compiled arithmetic in the same order) and against a plain-Python
+the CEP mapping for DXNN2's and Gauci's settings, the saturation, the decoded Net against a
+numpy forward pass of its layer matrices, and the compiled CPPN pass against `kernels.step` from
+reset (bit for bit: the same compiled arithmetic in the same order) and against a plain-Python
 reference decode written from the rules (to within libm: the reference calls Python's math)."""
 
 from __future__ import annotations
