@@ -397,7 +397,7 @@ def main() -> None:
                 ),
                 "limit": limit(activations, macs, pairs),
             },
-            max(3, args.repeats // 2),
+            max(3, args.repeats - 2),
         )
         target = "<=1000ms" if side == 55 else ""
         row(
