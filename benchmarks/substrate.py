@@ -5,7 +5,8 @@
 Needs the bench extra (`pip install -e .[bench]`: multineat). One core (nothing here is
 parallel). Every figure is the median of --repeats; the contestants of one row run interleaved,
 so they see the same machine load. Times are given twice: wall clock, and the CPU time of the
-thread (what a shared, busy machine inflates least); "ratio" and "x limit" are of CPU times.
+thread (what a shared, busy machine inflates least), of which "sys" is the kernel's (e.g. providing
+fresh memory); "ratio" and "x limit" are of CPU times.
 
 1. Decode of a 5-neuron CPPN over the 11×11 depth-0 substrate (14,641 links), the way every
    evaluation does it (`Phenotype.with_params`: the decode plus the Net), beside MultiNEAT 0.12's
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import statistics
 import subprocess
 import sys
@@ -180,22 +182,28 @@ def multineat_decoder(side: int, seed: int = 1):
 # ---- timing --------------------------------------------------------------------------------
 
 
-def timed(contestants: dict, repeats: int, calls: int = 1) -> dict[str, tuple[float, float]]:
-    """Median (wall s, CPU s) per call of each contestant, interleaved repeat by repeat."""
-    walls: dict[str, list[float]] = {name: [] for name in contestants}
-    cpus: dict[str, list[float]] = {name: [] for name in contestants}
+def timed(contestants: dict, repeats: int, calls: int = 1) -> dict[str, tuple[float, ...]]:
+    """Median (wall s, CPU s, of which system s) per call of each contestant, interleaved repeat
+    by repeat; CPU is the thread's (user + system)."""
+    samples: dict[str, list[tuple[float, float, float]]] = {name: [] for name in contestants}
     for function in contestants.values():
         function()  # compile, fill caches
     for _ in range(repeats):
         for name, function in contestants.items():
             wall, cpu = time.perf_counter(), time.thread_time()
+            system = resource.getrusage(resource.RUSAGE_THREAD).ru_stime
             for _ in range(calls):
                 function()
-            walls[name].append((time.perf_counter() - wall) / calls)
-            cpus[name].append((time.thread_time() - cpu) / calls)
+            samples[name].append(
+                (
+                    (time.perf_counter() - wall) / calls,
+                    (time.thread_time() - cpu) / calls,
+                    (resource.getrusage(resource.RUSAGE_THREAD).ru_stime - system) / calls,
+                )
+            )
     return {
-        name: (statistics.median(walls[name]), statistics.median(cpus[name]))
-        for name in contestants
+        name: tuple(statistics.median(column) for column in zip(*values, strict=True))
+        for name, values in samples.items()
     }
 
 
@@ -348,16 +356,19 @@ def main() -> None:
         f"pair; medians of {args.repeats}; limit = that work alone, timed beside each row"
     )
     header = (
-        f"{'what':<54}{'wall ms':>10}{'CPU ms':>10}{'ratio':>8}{'target':>10}"
+        f"{'what':<54}{'wall ms':>10}{'CPU ms':>10}{'sys ms':>8}{'ratio':>8}{'target':>10}"
         f"{'limit ms':>10}{'x limit':>9}"
     )
     print(header)
     print("-" * len(header))
 
     def row(what, times, ratio="", target="", floor=None):
-        wall, cpu = times
+        wall, cpu, system = times
         limits = f"{floor[1] * 1e3:>10.2f}{cpu / floor[1]:>9.2f}" if floor else ""
-        print(f"{what:<54}{wall * 1e3:>10.2f}{cpu * 1e3:>10.2f}{ratio:>8}{target:>10}{limits}")
+        print(
+            f"{what:<54}{wall * 1e3:>10.2f}{cpu * 1e3:>10.2f}{system * 1e3:>8.1f}{ratio:>8}"
+            f"{target:>10}{limits}"
+        )
 
     # 1. 11×11 beside MultiNEAT
     phenotype = compile_genotype(genotype)
