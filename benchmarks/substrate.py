@@ -351,6 +351,16 @@ def main() -> None:
 
     genotype = five_neuron_cppn(11)
     activations, macs = cppn_work(genotype)
+    pairs = 1_000_000
+    rates = timed(
+        {"multiply-add": limit([], 1, pairs)}
+        | {name: limit([name], 0, pairs) for name in sorted(set(activations))},
+        args.repeats,
+    )
+    print(
+        "this machine, ns per pair (CPU): "
+        + ", ".join(f"{name} {value[1] / pairs * 1e9:.2f}" for name, value in rates.items())
+    )
     print(
         f"CPPN: {len(activations)} neurons ({', '.join(activations)}), {macs} multiply-adds a "
         f"pair; medians of {args.repeats}; limit = that work alone, timed beside each row"
