@@ -22,7 +22,10 @@ from dxnn_db.genotype import (
     SubstrateGene,
     SynapseGene,
 )
+from dxnn_db.jit import njit
 from dxnn_db.runtime import substrate
+from dxnn_db.runtime.activations import ACTIVATIONS
+from dxnn_db.runtime.dispatch import activate, activate_many
 from dxnn_db.runtime.kernels import reset_many, step_many
 from dxnn_db.runtime.network import Network
 from dxnn_db.runtime.phenotype import compile_genotype
@@ -448,6 +451,24 @@ def test_every_activation_bias_learning_and_modulation():
     ours, kernel = decoded(genotype), kernel_decode(genotype)
     for a, b in zip(ours, kernel, strict=True):
         assert np.array_equal(a, b)
+
+
+@njit(cache=False)
+def _activate_each(code, x, out):
+    for c in range(x.shape[0]):
+        out[c] = activate(code, x[c])
+
+
+@pytest.mark.parametrize("name", ACTIVATIONS.tags)
+def test_activate_many_is_activate_per_value(name):
+    """The decode's row-at-a-time activation gives what the network step's scalar dispatch gives,
+    edge values included."""
+    x = np.array([-1e3, -20.0, -1.0, -0.33, -1e-300, 0.0, 0.33, 0.5, 1.0, 20.0, 1e3])
+    x = np.concatenate([x, np.linspace(-3, 3, 61), [np.nan, np.inf, -np.inf]])
+    one, many = np.empty_like(x), np.empty_like(x)
+    _activate_each(ACTIVATIONS.code(name), x, one)
+    activate_many(ACTIVATIONS.code(name), x, many, len(x))
+    assert np.array_equal(one, many, equal_nan=True)
 
 
 def test_a_recurrent_cppn_link_reads_zero():
