@@ -9,7 +9,8 @@ outputs mapped to weights, the substrate as a `Net` any scape runs (docs/substra
   edges in (post, pre) order, so one step of it is one pass through the layers. Its structure
   arrays are built once per shape and shared; a decode allocates only the weights.
 
-What a weight is, exactly (the arithmetic is fixed, so any machine gets the same bits):
+What a weight is, exactly (plain float64 in a fixed order; only the libm functions may differ
+in the last bit from one C library to another, docs/substrate.md "Reproducibility"):
 - pair k of a link layer is post neurode k // n_pre, pre neurode k % n_pre;
 - its CPPN inputs are the CPPs' vectors in sensor-number order (`_features`; a norm or a distance
   sums its squares in axis order, from 0.0);
