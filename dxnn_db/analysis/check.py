@@ -20,7 +20,20 @@ from sqlalchemy.orm import Session, aliased
 
 from ..catalog import ACTIVATIONS, LEARNING, parameter_count
 from ..config import Config
-from ..models import Actuator, ActuatorInput, Agent, Core, Neuron, Population, Sensor, Synapse
+from ..errors import GenotypeError
+from ..genotype import ActuatorGene, Genotype, PortGene, SensorGene, SubstrateGene, check_genotype
+from ..models import (
+    Actuator,
+    ActuatorInput,
+    Agent,
+    Core,
+    Neuron,
+    Population,
+    Sensor,
+    Substrate,
+    SubstratePort,
+    Synapse,
+)
 
 
 @dataclass(frozen=True)
@@ -409,6 +422,139 @@ def _weights_in_bounds(session: Session, scope: _Scope) -> Iterator[str]:
             yield f"{scope.core_label(core_id)}: neuron {number} has bias {bias!r} {why}"
 
 
+def _substrate_rows(session: Session, scope: _Scope) -> Iterator[str]:
+    kinds = dict(session.execute(scope.restrict(select(Core.id, Core.kind), Core.id)).all())
+    substrates = set(session.scalars(scope.restrict(select(Substrate.core_id), Substrate.core_id)))
+    for core_id, kind in sorted(kinds.items()):
+        if kind == "substrate" and core_id not in substrates:
+            yield f"{scope.core_label(core_id)} is a substrate core without its substrate row"
+        elif kind != "substrate" and core_id in substrates:
+            yield f"{scope.core_label(core_id)} is a {kind} core with a substrate row"
+    if not scope.narrow:
+        for core_id in sorted(substrates - set(kinds)):
+            yield f"substrate row of missing core {core_id}"
+    orphans = scope.restrict(
+        select(SubstratePort.core_id, SubstratePort.side, SubstratePort.number)
+        .distinct()
+        .where(SubstratePort.core_id.not_in(select(Substrate.core_id))),
+        SubstratePort.core_id,
+    )
+    for core_id, side, number in session.execute(orphans):
+        yield f"{scope.core_label(core_id)}: substrate {side} port {number} has no substrate row"
+    sides = scope.restrict(
+        select(SubstratePort.core_id, SubstratePort.side).where(
+            SubstratePort.side.not_in(("input", "output"))
+        ),
+        SubstratePort.core_id,
+    )
+    for core_id, side in session.execute(sides):
+        label = scope.core_label(core_id)
+        yield f"{label}: a substrate port has side {side!r}, not input or output"
+
+
+def _ints(value) -> bool:
+    return isinstance(value, list) and all(
+        isinstance(v, int) and not isinstance(v, bool) for v in value
+    )
+
+
+def _substrate_valid(session: Session, scope: _Scope) -> Iterator[str]:
+    """genotype.check_genotype's substrate rules, on each substrate core's substrate, ports,
+    CPP (sensor) and CEP (actuator) rows: the network's rules are the other invariants'."""
+    rows = {
+        row.core_id: row
+        for row in session.execute(
+            scope.restrict(
+                select(
+                    Substrate.core_id,
+                    _json_text(Substrate.densities),
+                    Substrate.link_form,
+                    Substrate.plasticity,
+                    Substrate.weight_threshold,
+                    Substrate.weight_scale,
+                    Substrate.weight_saturation,
+                )
+                .join(Core, Core.id == Substrate.core_id)
+                .where(Core.kind == "substrate"),
+                Substrate.core_id,
+            )
+        )
+    }
+    if not rows:
+        return
+    scope_cores = scope.core_ids if scope.core_ids is not None else select(Core.id)
+    ports: dict[int, dict[str, list]] = defaultdict(lambda: {"input": [], "output": []})
+    broken: dict[int, str] = {}
+    for core_id, side, number, name, length, geometry in session.execute(
+        select(
+            SubstratePort.core_id,
+            SubstratePort.side,
+            SubstratePort.number,
+            SubstratePort.name,
+            SubstratePort.vector_length,
+            _json_text(SubstratePort.geometry),
+        )
+        .join(Core, Core.id == SubstratePort.core_id)
+        .where(Core.kind == "substrate", SubstratePort.core_id.in_(scope_cores))
+        .order_by(SubstratePort.core_id, SubstratePort.side, SubstratePort.number)
+    ):
+        geometry = _decode(geometry)
+        if not _ints(geometry):
+            broken.setdefault(
+                core_id, f"substrate {side} port {number} has a geometry that is not integers"
+            )
+        elif side in ("input", "output"):
+            ports[core_id][side].append(PortGene(number, name, length, tuple(geometry)))
+    sensors: dict[int, list] = defaultdict(list)
+    for core_id, number, name, length in session.execute(
+        select(Sensor.core_id, Sensor.number, Sensor.name, Sensor.vector_length)
+        .join(Core, Core.id == Sensor.core_id)
+        .where(Core.kind == "substrate", Sensor.core_id.in_(scope_cores))
+        .order_by(Sensor.core_id, Sensor.number)
+    ):
+        sensors[core_id].append(SensorGene(number, name, length))
+    actuators: dict[int, list] = defaultdict(list)
+    for core_id, number, name, length in session.execute(
+        select(Actuator.core_id, Actuator.number, Actuator.name, Actuator.vector_length)
+        .join(Core, Core.id == Actuator.core_id)
+        .where(Core.kind == "substrate", Actuator.core_id.in_(scope_cores))
+        .order_by(Actuator.core_id, Actuator.number)
+    ):
+        actuators[core_id].append(ActuatorGene(number, name, length, ()))
+    for core_id, row in sorted(rows.items()):
+        label = scope.core_label(core_id)
+        densities = _decode(row.densities)
+        if core_id in broken:
+            yield f"{label}: {broken[core_id]}"
+            continue
+        if not _ints(densities) or not densities:
+            yield f"{label}: substrate densities {row.densities} are not a list of integers"
+            continue
+        genotype = Genotype(  # the network left out: only the substrate's own rules apply
+            label=label,
+            kind="substrate",
+            generation=0,
+            sensors=tuple(sensors[core_id]),
+            actuators=tuple(actuators[core_id]),
+            neurons=(),
+            synapses=(),
+            substrate=SubstrateGene(
+                densities=tuple(densities),
+                inputs=tuple(ports[core_id]["input"]),
+                outputs=tuple(ports[core_id]["output"]),
+                link_form=row.link_form,
+                plasticity=row.plasticity,
+                weight_threshold=row.weight_threshold,
+                weight_scale=row.weight_scale,
+                weight_saturation=row.weight_saturation,
+            ),
+        )
+        try:
+            check_genotype(genotype)
+        except GenotypeError as err:
+            yield f"{label}: {str(err).removeprefix(f'agent {label}: ')}"
+
+
 INVARIANTS: dict[str, tuple[str, Callable[[Session, _Scope], Iterator[str]]]] = {
     "serials-unique": ("agent serials are unique within a population", _serials_unique),
     "one-core-per-agent": (
@@ -434,6 +580,18 @@ INVARIANTS: dict[str, tuple[str, Callable[[Session, _Scope], Iterator[str]]]] = 
         "weights and biases are finite and within the population's weight_clamp (or "
         "init_weight_range, which new genes draw from, when larger)",
         _weights_in_bounds,
+    ),
+    "substrate-rows": (
+        "a substrate core has its substrate row, a neural core none; every substrate port "
+        "belongs to a substrate, on side input or output",
+        _substrate_rows,
+    ),
+    "substrate-valid": (
+        "a substrate core has input and output ports whose geometries hold their values, "
+        "densities of its dimensions, a known link form and plasticity, a weight mapping with "
+        "0 <= threshold < 1 and scale, saturation > 0, CPPs of the right length as its sensors "
+        "and exactly one CEP as its actuator",
+        _substrate_valid,
     ),
 }
 

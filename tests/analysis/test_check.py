@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import pytest
 from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
+from substrate_genotypes import substrate_genotype
 
 from dxnn_db.analysis.check import INVARIANTS
 from dxnn_db.config import resolve
@@ -60,7 +61,8 @@ def dxnn(dxnn_inprocess):
 
 
 def build_database(url: str) -> str:
-    """Populations xor-1 and xor-2 (two seed agents each) and rich-1 (one agent, RICH)."""
+    """Populations xor-1 and xor-2 (two seed agents each), rich-1 (one agent, RICH) and sub-1
+    (one substrate agent: CPP cartesian 0, CEP 0, input port 0 xor_input, output port 0)."""
     store = open_store(url)
     with store.transaction() as session:
         for name, seed in (("xor-1", 1), ("xor-2", 2)):
@@ -75,6 +77,15 @@ def build_database(url: str) -> str:
         session.add(agent)
         session.flush()
         insert_genotype(session, agent.id, RICH)
+        sub = Population(
+            name="sub-1", scape="xor", config=resolve("xor").to_dict(), seed=4, next_serial=1
+        )
+        session.add(sub)
+        session.flush()
+        agent = Agent(population_id=sub.id, serial=0)
+        session.add(agent)
+        session.flush()
+        insert_genotype(session, agent.id, substrate_genotype("sub-1/0"))
     store.dispose()
     return url
 
@@ -607,6 +618,141 @@ def _(db):
         "UPDATE neuron SET bias = -40 WHERE core_id = :core AND number = 2",
         core=db.core("rich-1/0"),
     )
+
+
+@corruption(
+    "substrate-rows",
+    "substrate-core-without-substrate",
+    "agent sub-1/0 is a substrate core without its substrate row",
+    "sub-1",
+)
+def _(db):
+    db.run("DELETE FROM substrate_port WHERE core_id = :core", core=db.core("sub-1/0"))
+    db.run("DELETE FROM substrate WHERE core_id = :core", core=db.core("sub-1/0"))
+
+
+@corruption(
+    "substrate-rows",
+    "neural-core-with-substrate",
+    "agent xor-1/0 is a neural core with a substrate row",
+)
+def _(db):
+    db.run(
+        "INSERT INTO substrate (core_id, densities, link_form, plasticity, weight_threshold,"
+        " weight_scale, weight_saturation)"
+        " SELECT :core, densities, link_form, plasticity, weight_threshold, weight_scale,"
+        " weight_saturation FROM substrate WHERE core_id = :sub",
+        core=db.core("xor-1/0"),
+        sub=db.core("sub-1/0"),
+    )
+
+
+@corruption(
+    "substrate-rows",
+    "port-without-substrate",
+    "agent sub-1/0: substrate input port 0 has no substrate row",
+    "sub-1",
+)
+def _(db):
+    db.run("DELETE FROM substrate WHERE core_id = :core", core=db.core("sub-1/0"))
+
+
+@corruption(
+    "substrate-rows",
+    "port-side",
+    "agent sub-1/0: a substrate port has side 'hidden', not input or output",
+    "sub-1",
+)
+def _(db):
+    db.ignore_checks("substrate_port")
+    db.run(
+        "INSERT INTO substrate_port (core_id, side, number, name, vector_length, geometry)"
+        " VALUES (:core, 'hidden', 0, 'h', 3, '[]')",
+        core=db.core("sub-1/0"),
+    )
+
+
+def _update_substrate(db, assignment: str, table: str = "substrate", where: str = "") -> None:
+    db.ignore_checks(table)
+    db.run(f"UPDATE {table} SET {assignment} WHERE core_id = :core{where}", core=db.core("sub-1/0"))
+
+
+for _name, _expected, _apply in (
+    (
+        "densities-of-other-dimensions",
+        "substrate densities [1, 1, 3, 3] must be 3 numbers (its dimensions)",
+        lambda db: _update_substrate(db, "densities = '[1, 1, 3, 3]'"),
+    ),
+    (
+        "densities-not-integers",
+        'substrate densities [1, "a", 3] are not a list of integers',
+        lambda db: _update_substrate(db, """densities = '[1, "a", 3]'"""),
+    ),
+    (
+        "zero-resolution",
+        "substrate densities [1, 0, 3] must be 3 numbers (its dimensions): depth >= 0",
+        lambda db: _update_substrate(db, "densities = '[1, 0, 3]'"),
+    ),
+    (
+        "link-form",
+        "unknown substrate link form 'l2l_recurrent'",
+        lambda db: _update_substrate(db, "link_form = 'l2l_recurrent'"),
+    ),
+    (
+        "threshold",
+        "substrate weight threshold 1.5 is not in [0, 1)",
+        lambda db: _update_substrate(db, "weight_threshold = 1.5"),
+    ),
+    (
+        "saturation",
+        "substrate weight saturation must be > 0",
+        lambda db: _update_substrate(db, "weight_saturation = 0"),
+    ),
+    (
+        "geometry-that-does-not-hold-its-values",
+        "substrate input port xor_input has geometry [3] for 2 values",
+        lambda db: _update_substrate(
+            db, "geometry = '[3]'", "substrate_port", " AND side = 'input'"
+        ),
+    ),
+    (
+        "no-output-port",
+        "a substrate needs at least one input port and one output port",
+        lambda db: db.run(
+            "DELETE FROM substrate_port WHERE core_id = :core AND side = 'output'",
+            core=db.core("sub-1/0"),
+        ),
+    ),
+    (
+        "sensor-not-a-cpp",
+        "sensor 0 of a substrate core must be a CPP of a 3-dimensional substrate",
+        lambda db: _update_substrate(db, "name = 'xor_input'", "sensor"),
+    ),
+    (
+        "cpp-of-the-wrong-length",
+        "CPP cartesian gives 6 values, not 4",
+        lambda db: db.run(
+            "INSERT INTO sensor (core_id, number, name, vector_length, parameters)"
+            " VALUES (:core, 5, 'cartesian', 4, '{}')",
+            core=db.core("sub-1/0"),
+        ),
+    ),
+    (
+        "two-ceps",
+        "a substrate core has exactly one CEP (set_weight), not 2",
+        lambda db: db.run(
+            "INSERT INTO actuator (core_id, number, name, vector_length, parameters)"
+            " VALUES (:core, 1, 'set_weight', 1, '{}')",
+            core=db.core("sub-1/0"),
+        ),
+    ),
+    (
+        "actuator-not-a-cep",
+        "actuator 0 of a substrate core must be a CEP (set_weight of 1), not 'xor_output' of 1",
+        lambda db: _update_substrate(db, "name = 'xor_output'", "actuator"),
+    ),
+):
+    corruption("substrate-valid", _name, f"agent sub-1/0: {_expected}", "sub-1")(_apply)
 
 
 # --- tests ----------------------------------------------------------------------------------------
