@@ -615,11 +615,11 @@ def test_every_ready_query_names_its_parameters_in_its_sql():
 # --- docs/queries.md ------------------------------------------------------------------------------
 
 
-def _load_migration():
+def _load_migration(name: str = "0005_queries"):
     import importlib.util
 
-    path = DOCS.parents[1] / "migrations" / "versions" / "0005_queries.py"
-    spec = importlib.util.spec_from_file_location("migration_0005", path)
+    path = DOCS.parents[1] / "migrations" / "versions" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"migration_{name}", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -629,6 +629,8 @@ def test_every_view_and_ready_query_is_documented_with_its_sql():
     page = DOCS.read_text()
     for name, select_sql in _load_migration().VIEWS:
         assert f"CREATE VIEW {name} AS\n{select_sql.strip()}\n```" in page, name
+    overview = _load_migration("0009_substrate").AGENT_OVERVIEW  # its newest definition
+    assert f"CREATE VIEW agent_overview AS\n{overview.strip()}\n```" in page
     for query in QUERIES.values():
         assert f"dxnn sql {query.name} -p" in page and query.sql.strip() in page, query.name
     assert set(re.findall(r"^### `(\w+)`", page, re.MULTILINE)) == set(VIEWS) | set(QUERIES)
