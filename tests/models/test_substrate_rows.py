@@ -139,3 +139,22 @@ def test_the_fingerprint_and_agent_overview_know_the_core_type(store):
         (100, "substrate", fingerprint_of(substrate)),
     ]
     assert not rows[0].fingerprint.startswith("substrate")
+
+
+def test_a_downgrade_to_0008_counts_the_substrate_rows_it_would_drop(store):
+    from dxnn_db.analysis.downgrade import downgrade_loss
+
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        add_agents(session, population, [image_substrate("a"), substrate_genotype("b")])
+    loss = downgrade_loss(store, "0008")
+    assert (loss.before, loss.after) == ("0009", "0008")
+    assert loss.tables == {"substrate": 2, "substrate_port": 4} and loss.columns == {}
+    assert loss.describe() == "2 substrate rows and 4 substrate_port rows"
+    with store.read() as session:  # a dry run: nothing changed
+        assert _count(session, SubstratePort) == 4
+    store.downgrade("0008")
+    with store.engine.connect() as connection:
+        columns = connection.execute(text("SELECT * FROM agent_overview")).keys()
+        assert "core_kind" not in columns and "mutation_count" in columns
+    store.upgrade()
