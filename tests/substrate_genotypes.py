@@ -3,6 +3,12 @@ way to store them as agents of a population: what the row, file, check and view 
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
+from genotype_strategies import genotypes
+from hypothesis import strategies as st
+
 from dxnn_db import catalog
 from dxnn_db.config import resolve
 from dxnn_db.evolution.initialize import create_population
@@ -100,3 +106,41 @@ def add_agents(session, population, genotypes, first_serial: int = 100) -> list[
         0,
         [(first_serial + i, None, g) for i, g in enumerate(genotypes)],
     )
+
+
+@st.composite
+def substrate_genotypes(draw, max_neurons: int = 5):
+    """A random valid substrate core: ports of random geometries, densities of their
+    dimensions, any mapping, random CPPs, one CEP, and a random CPPN over them."""
+
+    def ports(prefix: str):
+        made = []
+        for number in range(draw(st.integers(1, 2))):
+            geometry = tuple(draw(st.lists(st.integers(1, 4), max_size=3)))
+            length = math.prod(geometry) if geometry else draw(st.integers(1, 5))
+            made.append(PortGene(number, f"{prefix}{number}", length, geometry))
+        return tuple(made)
+
+    inputs, outputs = ports("in"), ports("out")
+    dimensions = substrate_dimensions([*inputs, *outputs])
+    cpps = [c for c in catalog.CPPS if catalog.cpp_vector_length(c, dimensions)]
+    chosen = draw(st.lists(st.sampled_from(cpps), min_size=1, max_size=3))
+    network = draw(
+        genotypes(
+            sensors=[(c, catalog.cpp_vector_length(c, dimensions)) for c in chosen],
+            actuators=[("set_weight", 1)],
+            max_neurons=max_neurons,
+        )
+    )
+    depth = draw(st.integers(0, 3))
+    substrate = SubstrateGene(
+        densities=(depth, 1, *(draw(st.integers(1, 6)) for _ in range(dimensions - 2))),
+        inputs=inputs,
+        outputs=outputs,
+        weight_threshold=draw(st.floats(0.0, 0.99)),
+        weight_scale=draw(st.floats(0.01, 10.0)),
+        weight_saturation=draw(st.floats(0.01, 10.0)),
+    )
+    genotype = dataclasses.replace(network, kind="substrate", substrate=substrate)
+    check_genotype(genotype)
+    return genotype

@@ -7,8 +7,15 @@ import copy
 import json
 
 import pytest
+from hypothesis import given
 from sqlalchemy import select
-from substrate_genotypes import add_agents, image_substrate, substrate_genotype, xor_population
+from substrate_genotypes import (
+    add_agents,
+    image_substrate,
+    substrate_genotype,
+    substrate_genotypes,
+    xor_population,
+)
 
 from dxnn_db.errors import GenotypeError
 from dxnn_db.evolution.transfer import export_agent
@@ -133,3 +140,9 @@ def test_a_bad_substrate_is_refused_in_one_line_naming_it(edit, words):
     message = str(raised.value)
     assert words in message and message.startswith("agent.json: "), message
     assert "\n" not in message
+
+
+@given(substrate_genotypes())
+def test_any_substrate_core_round_trips_exactly_through_the_file(genotype):
+    document = json.loads(json.dumps(genotype_to_dict(genotype)))
+    assert genotype_from_dict(document, genotype.label, "file") == genotype

@@ -5,9 +5,18 @@ on)."""
 from __future__ import annotations
 
 import dataclasses
+import uuid
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from sqlalchemy import event, func, select, text
-from substrate_genotypes import add_agents, image_substrate, substrate_genotype, xor_population
+from substrate_genotypes import (
+    add_agents,
+    image_substrate,
+    substrate_genotype,
+    substrate_genotypes,
+    xor_population,
+)
 
 from dxnn_db.analysis.check import check
 from dxnn_db.models import Agent, Core, Substrate, SubstratePort
@@ -158,3 +167,14 @@ def test_a_downgrade_to_0008_counts_the_substrate_rows_it_would_drop(store):
         columns = connection.execute(text("SELECT * FROM agent_overview")).keys()
         assert "core_kind" not in columns and "mutation_count" in columns
     store.upgrade()
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(substrate_genotypes(max_neurons=3), min_size=1, max_size=3))
+def test_any_substrate_cores_round_trip_through_their_rows(sqlite_store, genotypes):
+    with sqlite_store.transaction() as session:
+        population = xor_population(session, name=f"p-{uuid.uuid4().hex[:8]}", size=1)
+        made = add_agents(session, population, genotypes)
+    with sqlite_store.read() as session:
+        loaded = load_genotypes(session.connection(), {a: "random/0" for a, _ in made})
+    assert [loaded[agent][1] for agent, _ in made] == genotypes
