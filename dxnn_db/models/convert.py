@@ -182,8 +182,13 @@ def load_genotypes(connection, labels: dict[int, str]) -> dict[int, tuple[int, G
                     f"cannot be read ({err}): `dxnn db check` names what is broken"
                 ) from None
         genes[gene_class] = by_core
-    substrates = _load_substrates(
-        connection, where, lambda core_id: labels[cores[core_id].agent_id]
+    substrate_cores = [core_id for core_id, core in cores.items() if core.kind == "substrate"]
+    substrates = (  # a neural population asks nothing more
+        _load_substrates(
+            connection, {"cores": substrate_cores}, lambda c: labels[cores[c].agent_id]
+        )
+        if substrate_cores
+        else {}
     )
     return {
         core.agent_id: (
@@ -205,8 +210,8 @@ def load_genotypes(connection, labels: dict[int, str]) -> dict[int, tuple[int, G
 
 
 def _load_substrates(connection, where, label_of) -> dict[int, SubstrateGene]:
-    """core id -> its substrate, for the cores of `where` that have one: one query for the
-    substrate rows and one for their ports."""
+    """core id -> its substrate, for the cores of `where` (the substrate cores) that have one:
+    one query for the substrate rows and one for their ports."""
     ports: dict[tuple[int, str], list[PortGene]] = defaultdict(list)
     substrates = {}
     try:

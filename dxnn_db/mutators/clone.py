@@ -15,8 +15,8 @@ from sqlalchemy.engine import Connection
 from sqlalchemy.orm import Session
 
 from ..errors import UserError
-from ..models import GENOME_TABLES, Agent, Core
-from ..models.convert import CORE_IDS, core_of, insert_agents, returned_ids
+from ..models import GENOME_TABLES, Agent, Core, Substrate, SubstratePort
+from ..models.convert import core_of, insert_agents
 from ..store import pipelined
 
 _agent, _core = Agent.__table__, Core.__table__
@@ -28,7 +28,10 @@ _COPY_CORES = insert(_core).from_select(
     .join(_parent_core, _parent_core.c.agent_id == _agent.c.parent_id)
     .where(_agent.c.id.in_(_new)),
 )
-_COPY_CORES_RETURNING = _COPY_CORES.returning(_core.c.agent_id, _core.c.id)
+# The new cores with their kinds: a substrate core's own rows are copied only when there is one
+# (two statements fewer per batch of a neural population).
+_COPY_CORES_RETURNING = _COPY_CORES.returning(_core.c.agent_id, _core.c.id, _core.c.kind)
+_NEW_CORES = select(_core.c.agent_id, _core.c.id, _core.c.kind).where(_core.c.agent_id.in_(_new))
 
 
 def _copy_elements(table):
@@ -47,6 +50,8 @@ def _copy_elements(table):
 
 
 _COPY_ELEMENTS = [_copy_elements(table) for table in GENOME_TABLES]  # in foreign-key order
+_SUBSTRATE_TABLES = (Substrate, SubstratePort)
+_COPY_NETWORK = [_copy_elements(table) for table in GENOME_TABLES if table not in _SUBSTRATE_TABLES]
 
 
 def clone_offspring(
@@ -68,9 +73,15 @@ def clone_offspring(
         [(serial, parent, species) for serial, parent in offspring],
     )
     ids = {"agents": list(agents.values())}
-    cores = returned_ids(connection, _COPY_CORES, ids, _COPY_CORES_RETURNING, CORE_IDS, ids)
+    if connection.dialect.insert_returning:
+        made = connection.execute(_COPY_CORES_RETURNING, ids).all()
+    else:
+        connection.execute(_COPY_CORES, ids)
+        made = connection.execute(_NEW_CORES, ids).all()
+    cores = {agent: core for agent, core, _ in made}
+    substrates = any(kind == "substrate" for _, _, kind in made)
     with pipelined(connection):  # writes only: one round trip on PostgreSQL
-        for statement in _COPY_ELEMENTS:
+        for statement in _COPY_ELEMENTS if substrates else _COPY_NETWORK:
             connection.execute(statement, ids)
     return {serial: (agent, cores[agent]) for serial, agent in agents.items()}
 

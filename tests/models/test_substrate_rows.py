@@ -65,6 +65,12 @@ def test_many_cores_load_in_the_same_queries_whatever_their_kinds(store):
         statements.clear()
         one = load_genotypes(connection, labels | {a: "n" for a in neural})
         assert len(statements) == first == 8  # core, inputs, 4 element tables, ports, substrates
+    with store.engine.connect() as connection:
+        event.listen(connection, "before_cursor_execute", lambda *a: statements.append(a[2]))
+        load_genotypes(connection, {neural[0]: "n"})
+        statements.clear()
+        load_genotypes(connection, {a: "n" for a in neural})
+        assert len(statements) == 6  # neural cores only: no substrate query
     assert [one[agent][1] for agent, _ in made] == genotypes
     assert all(one[a][1].substrate is None and one[a][1].kind == "neural" for a in neural)
     assert one[made[3][0]][1].substrate.inputs[0].geometry == (11, 11)
