@@ -50,15 +50,18 @@ def damaged_json(store: Any) -> str | None:  # a Store
                 # (cid, name, declared type, …): the tables' JSON columns as SQLite declares them
                 columns = connection.exec_driver_sql(f'PRAGMA table_info("{table}")').all()
                 names = {c[1] for c in columns}
+                # a row named by its id, or by its core (the substrate tables' key)
+                key = "id" if "id" in names else "core_id" if "core_id" in names else None
                 for column in (c[1] for c in columns if str(c[2]).upper() == "JSON"):
-                    if "id" not in names:
+                    if key is None:
                         continue
                     row = connection.exec_driver_sql(
-                        f'SELECT id FROM "{table}" WHERE "{column}" IS NOT NULL '
+                        f'SELECT {key} FROM "{table}" WHERE "{column}" IS NOT NULL '
                         f'AND NOT json_valid("{column}") LIMIT 1'
                     ).scalar()
                     if row is not None:
-                        return f"{table} {row}'s {column}"
+                        where = f"{table} {row}" if key == "id" else f"core {row}'s {table}"
+                        return f"{where}'s {column}"
     except DBAPIError:
         return None
     return None

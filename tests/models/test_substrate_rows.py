@@ -184,3 +184,19 @@ def test_any_substrate_cores_round_trip_through_their_rows(sqlite_store, genotyp
     with sqlite_store.read() as session:
         loaded = load_genotypes(session.connection(), {a: "random/0" for a, _ in made})
     assert [loaded[agent][1] for agent, _ in made] == genotypes
+
+
+def test_damaged_json_in_a_substrate_row_is_named(sqlite_store):
+    import sqlite3
+
+    from dxnn_db.store import damaged_json
+
+    with sqlite_store.transaction() as session:
+        population = xor_population(session, size=1)
+        ((_, core),) = add_agents(session, population, [image_substrate("a")])
+    assert damaged_json(sqlite_store) is None
+    path = sqlite_store.engine.url.database
+    with sqlite3.connect(path) as connection:
+        connection.execute("UPDATE substrate_port SET geometry = '[11, 1' WHERE side = 'output'")
+    connection.close()
+    assert damaged_json(sqlite_store) == f"core {core}'s substrate_port's geometry"
