@@ -5,9 +5,18 @@ on)."""
 from __future__ import annotations
 
 import dataclasses
+import uuid
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from sqlalchemy import event, func, select, text
-from substrate_genotypes import add_agents, image_substrate, substrate_genotype, xor_population
+from substrate_genotypes import (
+    add_agents,
+    image_substrate,
+    substrate_genotype,
+    substrate_genotypes,
+    xor_population,
+)
 
 from dxnn_db.analysis.check import check
 from dxnn_db.models import Agent, Core, Substrate, SubstratePort
@@ -56,6 +65,12 @@ def test_many_cores_load_in_the_same_queries_whatever_their_kinds(store):
         statements.clear()
         one = load_genotypes(connection, labels | {a: "n" for a in neural})
         assert len(statements) == first == 8  # core, inputs, 4 element tables, ports, substrates
+    with store.engine.connect() as connection:
+        event.listen(connection, "before_cursor_execute", lambda *a: statements.append(a[2]))
+        load_genotypes(connection, {neural[0]: "n"})
+        statements.clear()
+        load_genotypes(connection, {a: "n" for a in neural})
+        assert len(statements) == 6  # neural cores only: no substrate query
     assert [one[agent][1] for agent, _ in made] == genotypes
     assert all(one[a][1].substrate is None and one[a][1].kind == "neural" for a in neural)
     assert one[made[3][0]][1].substrate.inputs[0].geometry == (11, 11)
@@ -139,3 +154,49 @@ def test_the_fingerprint_and_agent_overview_know_the_core_type(store):
         (100, "substrate", fingerprint_of(substrate)),
     ]
     assert not rows[0].fingerprint.startswith("substrate")
+
+
+def test_a_downgrade_to_0008_counts_the_substrate_rows_it_would_drop(store):
+    from dxnn_db.analysis.downgrade import downgrade_loss
+
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        add_agents(session, population, [image_substrate("a"), substrate_genotype("b")])
+    loss = downgrade_loss(store, "0008")
+    assert (loss.before, loss.after) == ("0009", "0008")
+    assert loss.tables == {"substrate": 2, "substrate_port": 4} and loss.columns == {}
+    assert loss.describe() == "2 substrate rows and 4 substrate_port rows"
+    with store.read() as session:  # a dry run: nothing changed
+        assert _count(session, SubstratePort) == 4
+    store.downgrade("0008")
+    with store.engine.connect() as connection:
+        columns = connection.execute(text("SELECT * FROM agent_overview")).keys()
+        assert "core_kind" not in columns and "mutation_count" in columns
+    store.upgrade()
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(substrate_genotypes(max_neurons=3), min_size=1, max_size=3))
+def test_any_substrate_cores_round_trip_through_their_rows(sqlite_store, genotypes):
+    with sqlite_store.transaction() as session:
+        population = xor_population(session, name=f"p-{uuid.uuid4().hex[:8]}", size=1)
+        made = add_agents(session, population, genotypes)
+    with sqlite_store.read() as session:
+        loaded = load_genotypes(session.connection(), {a: "random/0" for a, _ in made})
+    assert [loaded[agent][1] for agent, _ in made] == genotypes
+
+
+def test_damaged_json_in_a_substrate_row_is_named(sqlite_store):
+    import sqlite3
+
+    from dxnn_db.store import damaged_json
+
+    with sqlite_store.transaction() as session:
+        population = xor_population(session, size=1)
+        ((_, core),) = add_agents(session, population, [image_substrate("a")])
+    assert damaged_json(sqlite_store) is None
+    path = sqlite_store.engine.url.database
+    with sqlite3.connect(path) as connection:
+        connection.execute("UPDATE substrate_port SET geometry = '[11, 1' WHERE side = 'output'")
+    connection.close()
+    assert damaged_json(sqlite_store) == f"core {core}'s substrate_port's geometry"
