@@ -23,6 +23,7 @@ from dxnn_db.genotype import PortGene
 from dxnn_db.models import Agent, Population
 from dxnn_db.models.convert import load_genotype
 from dxnn_db.portable import genotype_from_dict, genotype_to_dict
+from dxnn_db.store import open_store
 
 SUBSTRATES = {
     "no_geo, depth 1": substrate_genotype("f"),
@@ -146,3 +147,31 @@ def test_a_bad_substrate_is_refused_in_one_line_naming_it(edit, words):
 def test_any_substrate_core_round_trips_exactly_through_the_file(genotype):
     document = json.loads(json.dumps(genotype_to_dict(genotype)))
     assert genotype_from_dict(document, genotype.label, "file") == genotype
+
+
+def test_a_substrate_champion_exported_and_imported_is_the_same_agent(tmp_path, dxnn_inprocess):
+    """dxnn export then dxnn import: the substrate agent arrives whole; a file whose port has
+    another geometry than the scape's is refused in one line, and nothing is written."""
+    url = f"sqlite:///{tmp_path / 'p.sqlite'}"
+    sets = ["--set", "core=substrate", "--set", "population_size=3", "--max-generations", "2"]
+    run = dxnn_inprocess("run", "dpb-nv", "--name", "p", "--seed", "2", *sets, "--db", url)
+    assert run.returncode == 0, run.stderr
+    path = tmp_path / "champion.json"
+    assert dxnn_inprocess("export", "p", "-o", str(path), "--db", url).returncode == 0
+    imported = dxnn_inprocess("import", str(path), "--db", url)
+    assert imported.returncode == 0, imported.stderr
+    document = json.loads(path.read_text())
+    document["core"]["substrate"]["inputs"][0]["geometry"] = [3]
+    bent = tmp_path / "bent.json"
+    bent.write_text(json.dumps(document))
+    refused = dxnn_inprocess("import", str(bent), "--db", url)
+    assert refused.returncode == 2 and refused.stderr.count("\n") == 1, refused.stderr
+    assert "substrate input port pole_angles 3 [3] is none of the ports" in refused.stderr
+    store = open_store(url)
+    with store.read() as session:
+        newest = session.scalar(select(Agent.id).order_by(Agent.id.desc()).limit(1))
+        arrived = load_genotype(session, newest, "x")  # the imported agent
+    store.dispose()
+    exported = genotype_from_dict(json.loads(path.read_text()), "x", str(path))
+    assert arrived.kind == "substrate"
+    assert genotype_to_dict(arrived) == genotype_to_dict(exported)

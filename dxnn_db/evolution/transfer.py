@@ -92,20 +92,41 @@ def import_agent(
             "whose weight_clamp admits it"
         )
     sensors, actuators = spec.morphology(population.config.get("scape", {}))
-    ports = (
-        [(s.name, s.vector_length) for s in genotype.scape_sensors],
-        [(a.name, a.vector_length) for a in genotype.scape_actuators],
-    )
-    expected = (
-        [(p.name, p.vector_length) for p in sensors],
-        [(p.name, p.vector_length) for p in actuators],
-    )
-    if ports != expected:
-        raise GenotypeError(
-            f"{origin}: its sensors and actuators {ports} do not match scape {scape!r} {expected}"
-        )
+    if problem := _port_problem(genotype, sensors, actuators):
+        raise GenotypeError(f"{origin}: {problem} scape {scape!r}")
     agent = add_agent(session, population.id, serial, population.generation)
     insert_genotype(session, agent.id, genotype)
     add_history(session, agent.id, history_of(file, origin))
     population.next_serial = serial + 1
     return population, agent
+
+
+def _port_problem(genotype, sensors, actuators) -> str | None:
+    """Why the genotype's sensors and actuators do not fit the scape's ports, else None. A neural
+    core has every port of the scape; a substrate core's sheets lie on some of them, each with
+    the port's geometry."""
+    if genotype.substrate is None:
+        ports = (
+            [(s.name, s.vector_length) for s in genotype.sensors],
+            [(a.name, a.vector_length) for a in genotype.actuators],
+        )
+        expected = (
+            [(p.name, p.vector_length) for p in sensors],
+            [(p.name, p.vector_length) for p in actuators],
+        )
+        if ports != expected:
+            return f"its sensors and actuators {ports} do not match"
+        return None
+    for side, mine, theirs in (
+        ("input", genotype.substrate.inputs, sensors),
+        ("output", genotype.substrate.outputs, actuators),
+    ):
+        known = {(p.name, p.vector_length, tuple(p.geometry)) for p in theirs}
+        for port in mine:
+            if (port.name, port.vector_length, tuple(port.geometry)) not in known:
+                offered = sorted(f"{n} {v} {list(g)}" for n, v, g in known)
+                return (
+                    f"its substrate {side} port {port.name} {port.vector_length} "
+                    f"{list(port.geometry)} is none of the ports ({', '.join(offered)}) of"
+                )
+    return None
