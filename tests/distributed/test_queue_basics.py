@@ -61,6 +61,8 @@ def test_the_queue_schema_is_its_own_and_installed_once(postgres_url):
     }
     assert not [t for t in inspect(store.engine).get_table_names() if "procrastinate" in t]
     # Run again over an installed schema (as after a hand-made install): skipped, not failed.
+    # (The later migrations go first, so that the upgrade after the downgrade makes them anew.)
+    store.downgrade("0007")
     with store.engine.begin() as connection:
         connection.execute(text(f"UPDATE {VERSION_TABLE} SET version_num = '0006'"))
     assert store.upgrade("0007") == ("0006", "0007")
