@@ -96,7 +96,7 @@ def cpp_vector(name: str, p: Point, q: Point) -> list[float]:
 def cep_weight(o: float, substrate: SubstrateGene) -> float:
     """set_weight: sign(o)·(|o| − t)/(1 − t)·scale when |o| > t, else 0; then saturated."""
     t = substrate.weight_threshold
-    if abs(o) <= t:
+    if not abs(o) > t:  # a NaN output too
         return 0.0
     magnitude = min((abs(o) - t) / (1.0 - t) * substrate.weight_scale, substrate.weight_saturation)
     return magnitude if o > 0.0 else -magnitude

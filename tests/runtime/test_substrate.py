@@ -24,12 +24,12 @@ from dxnn_db.genotype import (
 )
 from dxnn_db.jit import njit
 from dxnn_db.runtime import substrate
+from dxnn_db.runtime import substrate_reference as reference
 from dxnn_db.runtime.activations import ACTIVATIONS
 from dxnn_db.runtime.dispatch import activate, activate_many
 from dxnn_db.runtime.kernels import reset_many, step_many
 from dxnn_db.runtime.network import Network
 from dxnn_db.runtime.phenotype import compile_genotype
-from dxnn_db.runtime.reference import ReferenceNetwork
 
 GRID11 = [(i - 5) / 5 for i in range(11)]  # DXNN2's build_CoordList(11), Gauci's (i - 5)/5
 
@@ -116,90 +116,20 @@ def five_neurons(gene: SubstrateGene, seed: int = 1, cpps=("cartesian",)) -> Gen
     return cppn(gene, neurons, links, cpps)
 
 
-# ---- the plain-Python reference decode, from the rules alone --------------------------------
-
-
-def ref_coordinates(n: int) -> list[float]:
-    return [0.0] if n == 1 else [(2.0 * i - (n - 1)) / (n - 1) for i in range(n)]
-
-
-def ref_sheet(layer: float, ports, d: int) -> list[list[float]]:
-    """[layer, port depth, 0 …, grid coordinates], the port's first resolution varying fastest
-    and written last (an image's [y, x])."""
-    depths = ref_coordinates(len(ports))
-    points = []
-    for depth, p in zip(depths, sorted(ports, key=lambda p: p.number), strict=True):
-        resolutions = p.geometry or (p.vector_length,)
-        for k in range(p.vector_length):
-            tail = []
-            for r in resolutions:  # the first resolution is the fastest digit of k
-                tail.insert(0, ref_coordinates(r)[k % r])
-                k //= r
-            points.append([layer, depth] + [0.0] * (d - 2 - len(tail)) + tail)
-    return points
-
-
-def ref_layers(gene: SubstrateGene) -> list[list[list[float]]]:
-    d = gene.dimensions
-    layers = [ref_sheet(-1.0, gene.inputs, d)]
-    positions = ref_coordinates(gene.depth + 2)
-    plane = [[]]
-    for r in gene.hidden:  # the last hidden resolution varies fastest
-        plane = [point + [c] for point in plane for c in ref_coordinates(r)]
-    for h in range(1, gene.depth + 1):
-        layers.append([[positions[h], 0.0, *point] for point in plane])
-    layers.append(ref_sheet(1.0, gene.outputs, d))
-    return layers
-
-
-def ref_features(name: str, p: list[float], q: list[float]) -> list[float]:
-    if name == "cartesian":
-        return p + q
-    if name == "centripetal_distances":
-        return [math.sqrt(sum(v * v for v in p)), math.sqrt(sum(v * v for v in q))]
-    if name == "cartesian_distance":
-        return [math.sqrt(sum((b - a) * (b - a) for a, b in zip(p, q, strict=True)))]
-    if name == "cartesian_coord_diffs":
-        return [b - a for a, b in zip(p, q, strict=True)]
-    if name == "cartesian_gaussed_coord_diffs":
-        return [math.exp(-(min(max(b - a, -10.0), 10.0) ** 2)) for a, b in zip(p, q, strict=True)]
-    assert name == "spherical"
-
-    def spherical(v):
-        z, y, x = v
-        rho = math.sqrt(z * z + y * y + x * x)
-        return [rho, math.atan2(y, x), math.acos(z / rho) if rho > 0 else 0.0]
-
-    return spherical(p) + spherical(q)
-
-
-def ref_weight(o: float, gene: SubstrateGene) -> float:
-    t = gene.weight_threshold
-    if not abs(o) > t:  # "for |o| > t, else 0": a NaN output gives 0
-        return 0.0
-    return math.copysign(min((abs(o) - t) / (1 - t) * gene.weight_scale, gene.weight_saturation), o)
+# ---- the plain-Python reference decode (runtime/substrate_reference.py, docs/substrate.md) ----
 
 
 def ref_inputs(genotype: Genotype, pre: list[float], post: list[float]) -> list[float]:
-    x = []
+    """The CPPN's input for one pair, by the reference: every CPP's vector in sensor order."""
+    x: list[float] = []
     for sensor in sorted(genotype.sensors, key=lambda s: s.number):
-        x += ref_features(sensor.name, pre, post)
+        x += reference.cpp_vector(sensor.name, pre, post)
     return x
 
 
 def ref_decode(genotype: Genotype) -> list[np.ndarray]:
     """Per link layer, (n_post, n_pre): one reference step of the CPPN from reset per pair."""
-    gene = genotype.substrate
-    network = ReferenceNetwork(genotype)
-    weights = []
-    for pres, posts in itertools.pairwise(ref_layers(gene)):
-        w = np.empty((len(posts), len(pres)))
-        for i, q in enumerate(posts):
-            for k, p in enumerate(pres):
-                network.reset()
-                w[i, k] = ref_weight(network.step(ref_inputs(genotype, p, q))[0], gene)
-        weights.append(w)
-    return weights
+    return [np.array(w) for w in reference.ReferenceSubstrate(genotype).weights]
 
 
 def kernel_decode(genotype: Genotype, net=None) -> list[np.ndarray]:
@@ -209,7 +139,7 @@ def kernel_decode(genotype: Genotype, net=None) -> list[np.ndarray]:
     phenotype = compile_genotype(genotype)
     net = phenotype.net if net is None else net
     weights = []
-    for pres, posts in itertools.pairwise(ref_layers(gene)):
+    for pres, posts in itertools.pairwise(reference.layout(gene)):
         x = np.array([ref_inputs(genotype, p, q) for q in posts for p in pres]).T.copy()
         m = x.shape[1]
         buf = np.zeros((net.buffer_length, m))
@@ -217,7 +147,7 @@ def kernel_decode(genotype: Genotype, net=None) -> list[np.ndarray]:
         out = np.zeros((net.n_outputs, m))
         reset_many(net, buf, w, m)
         step_many(net, buf, w, m, x, out, np.zeros((2, m)))
-        mapped = [ref_weight(o, gene) for o in out[-1]]
+        mapped = [reference.cep_weight(o, gene) for o in out[-1]]
         weights.append(np.array(mapped).reshape(len(posts), len(pres)))
     return weights
 
@@ -281,7 +211,7 @@ def test_hidden_layers_sit_at_the_interior_points(depth):
         for k, point in enumerate(layer):
             expected = [position, 0.0, [-1.0, 0.0, 1.0][k // 5], [-1.0, -0.5, 0.0, 0.5, 1.0][k % 5]]
             assert point == pytest.approx(expected, abs=0, rel=1e-15)
-    for ours, theirs in zip(layers, ref_layers(gene), strict=True):
+    for ours, theirs in zip(layers, reference.layout(gene), strict=True):
         assert ours.tolist() == theirs
 
 
@@ -375,7 +305,7 @@ def test_cep_mapping(threshold, scale, expected):
     )
     genotype = cppn(gene, [(0.0, "linear", None)], [(1, "single", 1, 2, 0.4)])
     (w,) = decoded(genotype)
-    outputs = [0.4 * x for x in ref_coordinates(41)]
+    outputs = [0.4 * x for x in reference.coordinate_list(41)]
     assert w.shape == (1, 41)
     assert w[0] == pytest.approx([expected(o) for o in outputs], rel=1e-12, abs=1e-15)
     assert w[0, [10, 30]].tolist() == [0.0, 0.0]  # o = -0.2 and 0.2
