@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from PIL import Image
-from substrate_cppns import grid_port, substrate_genotype
+from substrate_genotypes import grid_port, random_cppn_substrate
 
 from dxnn_db.analysis import substrate_drawing as pictures
 from dxnn_db.analysis.drawing import to_dot
@@ -25,7 +25,7 @@ from dxnn_db.runtime.substrate import layout
 
 
 def boxes_like(width: int = 11, height: int = 11, densities=(0, 1, 1, 1)) -> Genotype:
-    return substrate_genotype(
+    return random_cppn_substrate(
         (grid_port(1, width, height, "field"),),
         (grid_port(1, width, height, "answer"),),
         densities,
@@ -81,7 +81,7 @@ def test_a_boxes_substrate_is_drawn_as_its_cppn_weights_and_sample_output(tmp_pa
 
 
 def test_a_no_geo_substrate_has_no_sample_output(tmp_path):
-    genotype = substrate_genotype((PortGene(1, "s", 3),), (PortGene(1, "a", 1),), (1, 1, 5))
+    genotype = random_cppn_substrate((PortGene(1, "s", 3),), (PortGene(1, "a", 1),), (1, 1, 5))
     written = pictures.draw_substrate(genotype, tmp_path / "dpb.png")
     assert written == [tmp_path / "dpb.png", tmp_path / "dpb-weights.png"]
     assert not (tmp_path / "dpb-activation.png").exists()

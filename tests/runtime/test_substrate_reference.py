@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from substrate_cppns import grid_port, substrate_genotype
+from substrate_genotypes import grid_port, random_cppn_substrate
 
 from dxnn_db import catalog
 from dxnn_db.catalog import CPPS
@@ -65,7 +65,7 @@ CASES = [
 
 def _genotype(shape: str, cpps: tuple[str, ...], mapping: str, seed: int = 3):
     inputs, outputs, densities = SHAPES[shape]
-    return substrate_genotype(inputs, outputs, densities, cpps=cpps, mapping=mapping, seed=seed)
+    return random_cppn_substrate(inputs, outputs, densities, cpps=cpps, mapping=mapping, seed=seed)
 
 
 @pytest.mark.parametrize("shape", SHAPES)
