@@ -275,7 +275,8 @@ def draw_weights(
             axis.set_xlabel("x", fontsize=7)
             axis.set_ylabel(f"y ({pre.short})", fontsize=7)
             axis.tick_params(labelsize=6)
-    figure.savefig(path, format=chosen, dpi=DPI)
+    # "tight": the colour bar sits outside its axes, and its label must not be cut off.
+    figure.savefig(path, format=chosen, dpi=DPI, bbox_inches="tight", pad_inches=0.2)
 
 
 # ---------------------------------------------------------------------------------------------
