@@ -282,6 +282,18 @@ for _name, _species, _poison, _budget, _doc in (
         )
     )
 
+register(
+    ScapeSpec(
+        "boxes",
+        (Port("boxes_field", 121, (11, 11)),),
+        (Port("boxes_answer", 121, (11, 11)),),
+        entry_point="dxnn_db.sims.boxes:Boxes",
+        defaults={"max_evaluations": 30_000},
+        doc="boxes visual discrimination (Gauci & Stanley 2007): point at the big box of two on "
+        "an 11×11 field; 75 fixed trials (docs/boxes.md)",
+    )
+)
+
 register_family("gym", "dxnn_db.sims.gym_scape:describe")
 register_family("function", "dxnn_db.sims.function:describe")
 

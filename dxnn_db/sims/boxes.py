@@ -1,0 +1,390 @@
+"""Boxes visual discrimination (Gauci & Stanley 2007), the 75 trials as the authors coded them.
+
+The field is an 11×11 grid (sensor `boxes_field`, 121 values, row-major: value k is the cell
+x = k % 11, y = k // 11); a small box (1 cell) and a big box (3×3) are lit (value 1), the rest is 0.
+The answer (`boxes_answer`, 121 values, same order) is the cell of the highest output, the first
+maximum in row-major order. A trial scores max(0, 30 - d²), d² the squared grid distance from the
+answer to the big box's centre; fitness = 10 + Σ over the 75 trials; the goal is Σ ≥ 0.95 · 2,250.
+
+Training set (Gauci's `processGroup`): the small box at x, y ∈ {1, 3, 5, 7, 9} (y outer, x inner),
+and for each position the big box "down" (x, (y+5) mod 11), "right" ((x+5) mod 11, y) and
+"diagonal" ((x+5) mod 11, (y+5) mod 11), a centre coordinate 0 moved to 1 and 10 to 9.
+
+Generalization set (`processIndividualPostHoc`): every (small, big) pair of the field with both
+boxes inside it and centres at least r_small + 1 + r_big + 1 apart.
+
+Scaling without re-evolution: a substrate's CPPN decoded again on a 33×33 or 55×55 field
+(multiplier m = 3 or 5), the boxes grown to radius 1/4 or 2/7, lit cells carrying (11/N)², each
+11×11 cell c placed at the centre m·c + (m-1)/2 of its m×m block, distances in 11×11 units
+(divided by m). docs/boxes.md says what is measured and how.
+
+`evaluate` runs any Net: a decoded layered substrate (tanh neurodes, no biases, one or more link
+layers) through a compiled kernel that skips the inputs of 0 (adding w·0 changes no sum, so it is
+bit for bit the Net's own step), any other network through `kernels.step_many` over the trials.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from ..jit import njit
+from ..runtime.activations import ACTIVATIONS
+from ..runtime.dispatch import activate
+from ..runtime.kernels import reset_many, step_many
+from .base import Evaluation, Scape
+
+SIDE = 11
+CELLS = SIDE * SIDE
+TRIAL_MAX = 30  # the score of a trial answered exactly
+TRIALS = 75
+FITNESS_BASE = 10.0  # "10 points just for entering the game" (Gauci's processGroup)
+GOAL = 0.95 * TRIALS * TRIAL_MAX  # Σ ≥ 2,137.5 solves; the base 10 is left out
+MULTIPLIERS = (1, 3, 5)  # 11×11, 33×33, 55×55
+SMALL_RADIUS = {1: 0, 3: 1, 5: 2}
+BIG_RADIUS = {1: 1, 3: 4, 5: 7}
+_TANH = ACTIVATIONS.code("tanh")
+# Trials of the generic path per step_many call (bounds its working arrays).
+_BATCH = 512
+
+
+def onto_field(c: int) -> int:
+    """A big box centre coordinate kept on the 11×11 field: 0 moves to 1, 10 to 9."""
+    return 1 if c == 0 else SIDE - 2 if c == SIDE - 1 else c
+
+
+def training_trials() -> np.ndarray:
+    """The 75 trials as (small x, small y, big x, big y) rows, in Gauci's order."""
+    rows = []
+    for y in range(1, SIDE, 2):
+        for x in range(1, SIDE, 2):
+            big_x = onto_field((x + SIDE // 2) % SIDE)
+            big_y = onto_field((y + SIDE // 2) % SIDE)
+            rows += [(x, y, x, big_y), (x, y, big_x, y), (x, y, big_x, big_y)]
+    return np.array(rows, dtype=np.int64)
+
+
+def generalization_trials() -> np.ndarray:
+    """The post-hoc set on the 11×11 field: every (small, big) pair that fits, centres at least
+    r_small + 1 + r_big + 1 = 3 apart, in Gauci's loop order (small y, x, then big y, x)."""
+    small, big = SMALL_RADIUS[1], BIG_RADIUS[1]
+    apart = (small + 1 + big + 1) ** 2
+    rows = [
+        (sx, sy, bx, by)
+        for sy in range(small, SIDE - small)
+        for sx in range(small, SIDE - small)
+        for by in range(big, SIDE - big)
+        for bx in range(big, SIDE - big)
+        if (sx - bx) ** 2 + (sy - by) ** 2 >= apart
+    ]
+    return np.array(rows, dtype=np.int64)
+
+
+def scaled(trials: np.ndarray, multiplier: int) -> np.ndarray:
+    """11×11 positions placed on the field of side 11·m, each at the centre of its m×m block."""
+    return trials * multiplier + (multiplier - 1) // 2
+
+
+def lit_cells(trial, multiplier: int = 1) -> np.ndarray:
+    """The input indices (y·N + x, ascending) a trial lights on the field of side N = 11·m,
+    `trial` given in that field's coordinates."""
+    side = SIDE * multiplier
+    sx, sy, bx, by = (int(v) for v in trial)
+    cells = set()
+    for cx, cy, r in ((sx, sy, SMALL_RADIUS[multiplier]), (bx, by, BIG_RADIUS[multiplier])):
+        for y in range(cy - r, cy + r + 1):
+            for x in range(cx - r, cx + r + 1):
+                if not (0 <= x < side and 0 <= y < side):
+                    raise ValueError(f"box at ({cx}, {cy}) radius {r} leaves the {side}-field")
+                cells.add(y * side + x)
+    return np.array(sorted(cells), dtype=np.int64)
+
+
+def lit_value(multiplier: int) -> float:
+    """What a lit cell carries: (11/N)², so the total input stays about the same."""
+    return (SIDE / (SIDE * multiplier)) ** 2
+
+
+def field(trial, multiplier: int = 1) -> np.ndarray:
+    """The sensor vector of a trial (row-major, y·N + x)."""
+    side = SIDE * multiplier
+    values = np.zeros(side * side)
+    values[lit_cells(trial, multiplier)] = lit_value(multiplier)
+    return values
+
+
+def _cell_table(trials: np.ndarray) -> np.ndarray:
+    """(T, 10) lit cells of 11×11 trials, ascending per row (the Net's summation order)."""
+    return np.stack([lit_cells(t) for t in trials])
+
+
+def scores(answers: np.ndarray, trials: np.ndarray, multiplier: int = 1) -> np.ndarray:
+    """Per trial: max(0, 30 - d²) and d, the distance from the answer to the big box's centre in
+    11×11 units; answers are output indices of the field of side 11·m."""
+    side = SIDE * multiplier
+    dx = (answers % side - trials[:, 2]) / multiplier
+    dy = (answers // side - trials[:, 3]) / multiplier
+    d2 = dx * dx + dy * dy
+    return np.maximum(0.0, TRIAL_MAX - d2), np.sqrt(d2)
+
+
+# ---- the forward pass --------------------------------------------------------------------------
+
+
+def layered_sizes(net) -> tuple[int, ...] | None:
+    """The layer sizes if `net` is a layered substrate as runtime.substrate.as_net builds it
+    (tanh, no biases, not plastic, each layer reading the whole previous one in order), else
+    None. Only the 121 → 121 shapes with at most one hidden layer are recognised."""
+    n_in, n, n_out = net.n_inputs, net.n_neurons, net.n_outputs
+    if net.plastic or n_in != CELLS or n_out != CELLS or n < n_out:
+        return None
+    hidden = n - n_out
+    sizes = (n_in, n_out) if hidden == 0 else (n_in, hidden, n_out)
+    if net.n_edges != sum(a * b for a, b in zip(sizes, sizes[1:], strict=False)):
+        return None
+    if not (np.all(net.act == _TANH) and np.all(net.bias < 0) and not np.any(net.edge_mod)):
+        return None
+    expected_ptr, expected_src, expected_out = _layered_structure(sizes)
+    if not (
+        np.array_equal(net.edge_ptr, expected_ptr)
+        and np.array_equal(net.edge_src, expected_src)
+        and np.array_equal(net.out_src, expected_out)
+    ):
+        return None
+    return sizes
+
+
+_STRUCTURES: dict[tuple[int, ...], tuple[np.ndarray, ...]] = {}
+
+
+def _layered_structure(sizes: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+    """edge_ptr, edge_src, out_src of a layered net (buffer: inputs, hidden, outputs)."""
+    if sizes not in _STRUCTURES:
+        ptr, src, first = [0], [], 0
+        for k in range(1, len(sizes)):
+            n_pre, n_post = sizes[k - 1], sizes[k]
+            for _ in range(n_post):
+                src.append(np.arange(first, first + n_pre))
+                ptr.append(ptr[-1] + n_pre)
+            first = sizes[0] + sum(sizes[1:k])
+        n = sum(sizes)
+        _STRUCTURES[sizes] = (
+            np.array(ptr, dtype=np.int64),
+            np.concatenate(src).astype(np.int64),
+            np.arange(n - sizes[-1], n, dtype=np.int64),
+        )
+    return _STRUCTURES[sizes]
+
+
+@njit(cache=True)
+def _layered_answers(params, n_hidden, cells, answers):
+    """The answer of each trial of a layered tanh substrate (inputs: `cells` lit with 1.0),
+    the same arithmetic in the same order as kernels.step, the inputs of 0 skipped."""
+    n_in = 121
+    n_out = 121
+    first_layer = n_hidden if n_hidden > 0 else n_out
+    h = np.zeros(first_layer)
+    outputs = np.zeros(n_out)
+    second = n_hidden * n_in  # where the output layer's weights start
+    for t in range(cells.shape[0]):
+        for j in range(first_layer):
+            total = 0.0
+            for c in range(cells.shape[1]):
+                total += params[j * n_in + cells[t, c]] * 1.0
+            o = activate(_TANH, total)
+            h[j] = min(max(o, -1.0), 1.0)
+        if n_hidden > 0:
+            for j in range(n_out):
+                total = 0.0
+                for i in range(n_hidden):
+                    total += params[second + j * n_hidden + i] * h[i]
+                o = activate(_TANH, total)
+                outputs[j] = min(max(o, -1.0), 1.0)
+        else:
+            for j in range(n_out):
+                outputs[j] = h[j]
+        best = 0
+        for j in range(1, n_out):
+            if outputs[j] > outputs[best]:
+                best = j
+        answers[t] = best
+
+
+def _generic_answers(net, trials: np.ndarray) -> np.ndarray:
+    """Any network: one step from reset per trial, step_many over a batch of trials at once."""
+    answers = np.empty(len(trials), dtype=np.int64)
+    width = min(_BATCH, len(trials))
+    buf = np.zeros((net.buffer_length, width))
+    w = np.zeros((net.n_edges, width))
+    out = np.zeros((net.n_outputs, width))
+    scratch = np.zeros((2, width))
+    for first in range(0, len(trials), width):
+        batch = trials[first : first + width]
+        m = len(batch)
+        x = np.zeros((net.n_inputs, width))
+        for c, trial in enumerate(batch):
+            x[lit_cells(trial), c] = 1.0
+        reset_many(net, buf, w, m)
+        step_many(net, buf, w, m, x, out, scratch)
+        answers[first : first + m] = np.argmax(out[:, :m], axis=0)  # the first maximum
+    return answers
+
+
+def answers(net, trials: np.ndarray, cells: np.ndarray | None = None) -> np.ndarray:
+    """The answer (output index) of `net` on each 11×11 trial."""
+    if net.n_inputs != CELLS or net.n_outputs != CELLS:
+        raise ValueError(
+            f"boxes needs a network of {CELLS} inputs and {CELLS} outputs, got "
+            f"{net.n_inputs} -> {net.n_outputs}"
+        )
+    sizes = layered_sizes(net)
+    if sizes is None:
+        return _generic_answers(net, trials)
+    result = np.empty(len(trials), dtype=np.int64)
+    cells = _cell_table(trials) if cells is None else cells
+    _layered_answers(net.params, sizes[1] if len(sizes) == 3 else 0, cells, result)
+    return result
+
+
+# ---- scaling: the same CPPN decoded on a bigger field ---------------------------------------------
+
+
+def scaled_substrate(substrate, multiplier: int):
+    """The substrate gene with its 11×11 ports at side 11·m (nothing else changes)."""
+    side = SIDE * multiplier
+
+    def grown(port):
+        return dataclasses.replace(port, vector_length=side * side, geometry=(side, side))
+
+    return dataclasses.replace(
+        substrate,
+        inputs=tuple(grown(p) for p in substrate.inputs),
+        outputs=tuple(grown(p) for p in substrate.outputs),
+    )
+
+
+# Output rows of the first link layer decoded at once: 256 rows of a 55×55 sheet are 6 MB.
+ROWS_PER_CHUNK = 256
+
+
+def scaled_answers(substrate, cppn, cpps, multiplier: int, trials: np.ndarray) -> np.ndarray:
+    """Answers of the substrate the CPPN encodes on the field of side 11·m, for 11×11 trials
+    (placed by `scaled`). The first link layer is decoded a chunk of rows at a time and only its
+    sums over each box are kept, since a trial's input is v·(small box + big box): a trial's
+    first-layer pre-activation is v·(Σ_small w + Σ_big w), in float64. Later layers are dense."""
+    from ..runtime.substrate import layer_weights, layout
+
+    grown = scaled_substrate(substrate, multiplier)
+    layers = layout(grown)
+    side = SIDE * multiplier
+    placed = scaled(trials, multiplier)
+    small_r, big_r = SMALL_RADIUS[multiplier], BIG_RADIUS[multiplier]
+    smalls, small_index = np.unique(placed[:, :2], axis=0, return_inverse=True)
+    bigs, big_index = np.unique(placed[:, 2:], axis=0, return_inverse=True)
+    pre, post = layers[0], layers[1]
+    small_sums = np.empty((len(post), len(smalls)))
+    big_sums = np.empty((len(post), len(bigs)))
+    for first in range(0, len(post), ROWS_PER_CHUNK):
+        rows = slice(first, first + ROWS_PER_CHUNK)
+        (w,) = layer_weights(grown, cppn, cpps, (pre, post[rows]))
+        image = w.reshape(-1, side, side)  # [row, y, x]
+        for target, centres, r in ((small_sums, smalls, small_r), (big_sums, bigs, big_r)):
+            for k, (cx, cy) in enumerate(centres):
+                box = image[:, cy - r : cy + r + 1, cx - r : cx + r + 1]
+                target[rows, k] = box.sum(axis=(1, 2))
+    value = lit_value(multiplier)
+    activity = np.tanh(
+        value * (small_sums[:, small_index.ravel()] + big_sums[:, big_index.ravel()])
+    )
+    if len(layers) > 2:
+        for weights in layer_weights(grown, cppn, cpps, layers[1:]):
+            activity = np.tanh(weights @ activity)
+    return np.argmax(activity, axis=0)  # the first maximum in row-major order
+
+
+# ---- the scape ---------------------------------------------------------------------------------
+
+
+class Boxes(Scape):
+    """The boxes task (see the module): one evaluation is the 75 trials."""
+
+    def __init__(self, options: dict[str, Any] | None = None):
+        super().__init__(options)
+        self.trials = training_trials()
+        self.cells = _cell_table(self.trials)
+
+    def total(self, net) -> float:
+        """Σ of the 75 trial scores (the fitness without its base of 10)."""
+        chosen = answers(net, self.trials, self.cells)
+        return float(scores(chosen, self.trials)[0].sum())
+
+    def evaluate(self, net, episode_seed: int) -> Evaluation:
+        total = self.total(net)
+        return Evaluation(fitness=FITNESS_BASE + total, goal=total >= GOAL)
+
+    def solution_report(self, net) -> dict[str, Any]:
+        """The champion's distance errors at 11×11 on the training and generalization sets."""
+        return measure_net(net)
+
+
+def _errors(chosen: np.ndarray, trials: np.ndarray, multiplier: int = 1) -> dict[str, float]:
+    score, distance = scores(chosen, trials, multiplier)
+    return {
+        "score": float(score.sum()),
+        "max_score": float(TRIAL_MAX * len(trials)),
+        "mean_distance": float(distance.mean()),
+        "trials": len(trials),
+    }
+
+
+def measure_net(net) -> dict[str, Any]:
+    """Training and generalization errors of a network at 11×11 (its own forward pass)."""
+    train = training_trials()
+    general = generalization_trials()
+    return {
+        "train": _errors(answers(net, train), train),
+        "generalization": _errors(answers(net, general), general),
+    }
+
+
+def measure_substrate(substrate, cppn, cpps, multipliers=MULTIPLIERS) -> dict[str, Any]:
+    """Per field side (11, 33, 55): training and generalization errors of the substrate the CPPN
+    encodes there, decoded anew without re-evolution (distances in 11×11 units)."""
+    train = training_trials()
+    general = generalization_trials()
+    both = np.concatenate([train, general])
+    report = {}
+    for m in multipliers:
+        chosen = scaled_answers(substrate, cppn, cpps, m, both)
+        report[str(SIDE * m)] = {
+            "train": _errors(chosen[: len(train)], scaled(train, m), m),
+            "generalization": _errors(chosen[len(train) :], scaled(general, m), m),
+            "links": _links(scaled_substrate(substrate, m)),
+        }
+    return report
+
+
+def _links(substrate) -> int:
+    from ..runtime.substrate import link_count
+
+    return link_count(substrate)
+
+
+def measure_genotype(genotype, weight_clamp: float) -> dict[str, Any]:
+    """What `dxnn eval` and `dxnn bench boxes` report of a boxes agent: fitness and errors at
+    11×11 through its own network; for a substrate core also the errors at 11, 33 and 55."""
+    from ..runtime.phenotype import compile_genotype
+
+    phenotype = compile_genotype(genotype, weight_clamp)
+    net = phenotype.agent_net
+    total = Boxes().total(net)
+    result: dict[str, Any] = {
+        "fitness": FITNESS_BASE + total,
+        "solved": total >= GOAL,
+        "11": measure_net(net),
+    }
+    if phenotype.substrate is not None:
+        result["scaled"] = measure_substrate(phenotype.substrate, phenotype.net, phenotype.cpps)
+    return result
