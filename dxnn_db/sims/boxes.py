@@ -248,7 +248,7 @@ def answers(net, trials: np.ndarray, cells: np.ndarray | None = None) -> np.ndar
     return result
 
 
-# ---- scaling: the same CPPN decoded on a bigger field ---------------------------------------------
+# ---- scaling: the same CPPN decoded on a bigger field ------------------------------------------
 
 
 def scaled_substrate(substrate, multiplier: int):
