@@ -329,7 +329,7 @@ class Boxes(Scape):
         return measure_net(net)
 
 
-def _errors(chosen: np.ndarray, trials: np.ndarray, multiplier: int = 1) -> dict[str, float]:
+def errors(chosen: np.ndarray, trials: np.ndarray, multiplier: int = 1) -> dict[str, float]:
     score, distance = scores(chosen, trials, multiplier)
     return {
         "score": float(score.sum()),
@@ -344,8 +344,8 @@ def measure_net(net) -> dict[str, Any]:
     train = training_trials()
     general = generalization_trials()
     return {
-        "train": _errors(answers(net, train), train),
-        "generalization": _errors(answers(net, general), general),
+        "train": errors(answers(net, train), train),
+        "generalization": errors(answers(net, general), general),
     }
 
 
@@ -359,8 +359,8 @@ def measure_substrate(substrate, cppn, cpps, multipliers=MULTIPLIERS) -> dict[st
     for m in multipliers:
         chosen = scaled_answers(substrate, cppn, cpps, m, both)
         report[str(SIDE * m)] = {
-            "train": _errors(chosen[: len(train)], scaled(train, m), m),
-            "generalization": _errors(chosen[len(train) :], scaled(general, m), m),
+            "train": errors(chosen[: len(train)], scaled(train, m), m),
+            "generalization": errors(chosen[len(train) :], scaled(general, m), m),
             "links": _links(scaled_substrate(substrate, m)),
         }
     return report
