@@ -313,3 +313,7 @@ def diversity(runs, sizes, workers, executor, seed, png, sets, db_url) -> None:
 from .flatland_bench import flatland  # noqa: E402 - after the group it joins
 
 bench.add_command(flatland)
+
+from .boxes_bench import boxes  # noqa: E402 - after the group it joins
+
+bench.add_command(boxes)
