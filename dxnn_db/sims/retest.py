@@ -10,6 +10,9 @@ No database here: the caller gives the genotype, the scape, its options and the 
   then at least 200 of the 625 starts), as the tuning phase ran it;
 - xor: the four outputs beside their targets, the fitness and whether every output is within
   0.5 of its target;
+- boxes: the fitness, and the mean distance errors on the 75 training trials and the 7,952-pair
+  generalization set at 11×11 through the agent's network; for a substrate core also at 11×11,
+  33×33 and 55×55 with its CPPN decoded again there (sims/boxes.py, docs/boxes.md);
 - any other private scape: the fitness of one evaluation (episode seed as given) and whether it
   reached the goal.
 
@@ -77,6 +80,12 @@ def retest(
         result["solved"] = bool(
             np.all([abs(o["output"] - o["target"]) <= TOLERANCE for o in outputs])
         )
+    elif scape == "boxes":
+        from .boxes import measure_genotype
+
+        measured = measure_genotype(genotype, weight_clamp)
+        result["boxes"] = {key: value for key, value in measured.items() if key != "fitness"}
+        result["solved"] = evaluation.goal
     else:
         result["solved"] = evaluation.goal
     return result

@@ -143,3 +143,17 @@ def test_the_same_cppn_decoded_at_33_answers_the_training_set():
     assert np.array_equal(at_11, boxes.answers(phenotype.agent_net, trials))
     at_33 = boxes.scaled_answers(phenotype.substrate, phenotype.net, phenotype.cpps, 3, trials)
     assert np.array_equal(at_33, (trials[:, 3] * 3 + 1) * 33 + trials[:, 2] * 3 + 1)
+
+
+def test_dxnn_eval_of_a_boxes_substrate_reports_every_side():
+    from dxnn_db.sims.retest import retest
+
+    result = retest(closeness_genotype(), "boxes", {}, 5.0)
+    assert result["fitness"] == 2260.0 and result["solved"] is True
+    scaled = result["boxes"]["scaled"]
+    assert [scaled[side]["links"] for side in ("11", "33", "55")] == [14641, 1185921, 9150625]
+    for side in ("11", "33"):
+        assert scaled[side]["train"]["mean_distance"] == 0.0
+        assert scaled[side]["generalization"]["trials"] == 7952
+    assert scaled["55"]["train"]["mean_distance"] == 0.0
+    assert result["boxes"]["11"]["generalization"]["mean_distance"] == 0.0

@@ -1,0 +1,54 @@
+"""`dxnn bench boxes` with tiny budgets: the runs it reports are the stored ones, every method's
+row is there, and a bad --methods is one line."""
+
+from __future__ import annotations
+
+import json
+
+from sqlalchemy import select
+
+from dxnn_db.models import Population
+from dxnn_db.store import open_store
+
+
+def test_bench_boxes_reports_the_stored_runs_and_the_peer(dxnn_inprocess, sqlite_url):
+    args = ["bench", "boxes", "--runs", "1", "--max-evaluations", "20", "--workers", "1"]
+    args += ["--seed", "3", "--methods", "neural,multineat", "--db", sqlite_url]
+    result = dxnn_inprocess(*args, "--format", "json")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert report["seeds"] == [3] and report["max_evaluations"] == 20
+    neural, peer = report["methods"]["neural"], report["methods"]["multineat"]
+    store = open_store(sqlite_url)
+    try:
+        with store.read() as session:
+            (population,) = session.scalars(select(Population)).all()
+            stored = (population.name, population.evaluations, population.outcome)
+    finally:
+        store.dispose()
+    (run,) = neural["runs"]
+    run_solved = run["solved"]
+    assert (run["name"], run["evaluations"], run["solved"]) == (
+        stored[0],
+        stored[1],
+        stored[2] == "solved",
+    )
+    for method in (neural, peer):
+        (run,) = method["runs"]
+        assert 1 <= run["evaluations"] <= 20 and 10.0 <= run["fitness"] <= 2260.0
+        assert method["summary"]["solved"] == int(run["solved"])
+        for kind in ("train", "generalization"):
+            assert 0.0 <= method["summary"]["errors"]["11"][kind] < 16
+    assert neural["summary"]["errors"]["33"]["train"] is None  # a neural core does not scale
+    assert peer["summary"]["errors"]["33"]["train"] is not None
+    # the DXNN part again reuses the stored run, and prints its table row
+    again = dxnn_inprocess(*args[:-4], "--methods", "neural", "--db", sqlite_url)
+    assert again.returncode == 0, again.stderr
+    (row,) = [line for line in again.stdout.splitlines() if line.startswith("DXNN neural")]
+    assert row.split()[5] == ("1/1" if run_solved else "0/1")
+
+
+def test_bench_boxes_refuses_an_unknown_method(dxnn_inprocess, sqlite_url):
+    result = dxnn_inprocess("bench", "boxes", "--methods", "neat", "--db", sqlite_url)
+    assert result.returncode == 2
+    assert "unknown method neat: choose from substrate, neural, multineat" in result.stderr
