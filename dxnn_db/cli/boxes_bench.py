@@ -85,7 +85,6 @@ def boxes(runs, max_evaluations, methods, workers, executor, seed, sets, output,
     """Boxes visual discrimination: RUNS seeded runs per method, champions scaled to 33 and 55."""
     from ..analysis.report import run_records
     from ..analysis.tables import format_table
-    from ..config import resolve
     from ..evolution import experiments
     from .bench import _run_batches
 
@@ -93,15 +92,7 @@ def boxes(runs, max_evaluations, methods, workers, executor, seed, sets, output,
     seeds = tuple(range(seed, seed + runs))
     quiet = output == "json"
     batches = {
-        method: experiments.Batch(
-            SCAPE,
-            resolve(
-                SCAPE,
-                sets=sets,
-                overrides={**OVERRIDES[method], "max_evaluations": max_evaluations},
-            ),
-            seeds,
-        )
+        method: experiments.Batch(SCAPE, method_config(method, sets, max_evaluations), seeds)
         for method in chosen
         if method in OVERRIDES
     }
@@ -155,6 +146,19 @@ def boxes(runs, max_evaluations, methods, workers, executor, seed, sets, output,
         "generalization set, decoded at 11×11, 33×33 and 55×55 (docs/boxes.md)"
     )
     click.echo(format_table(header, rows))
+
+
+def method_config(method: str, sets, max_evaluations: int):
+    """A DXNN method's configuration: its settings under --set (so --set can change them), the
+    budget over both."""
+    from ..config import resolve
+
+    return resolve(
+        SCAPE,
+        sets=sets,
+        overrides={"max_evaluations": max_evaluations},
+        first=[(f"bench boxes method {method}", OVERRIDES[method])],
+    )
 
 
 def _dxnn_results(store, batch, run_records, quiet: bool) -> list[dict[str, Any]]:

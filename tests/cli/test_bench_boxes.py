@@ -52,3 +52,13 @@ def test_bench_boxes_refuses_an_unknown_method(dxnn_inprocess, sqlite_url):
     result = dxnn_inprocess("bench", "boxes", "--methods", "neat", "--db", sqlite_url)
     assert result.returncode == 2
     assert "unknown method neat: choose from substrate, neural, multineat" in result.stderr
+
+
+def test_a_set_changes_a_methods_setting_and_the_budget_is_the_commands():
+    from dxnn_db.cli.boxes_bench import method_config
+
+    config = method_config("substrate", ("substrate_weight_scale=1.0",), 500)
+    assert config.core == ("substrate",) and config.substrate_depth == 0
+    assert (config.substrate_weight_threshold, config.substrate_weight_scale) == (0.2, 1.0)
+    assert config.max_evaluations == 500
+    assert method_config("neural", (), 30_000).core == ("neural",)
