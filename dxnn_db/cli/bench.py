@@ -6,7 +6,6 @@ benchmark resumes where it stopped when the same command is given again.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import click
@@ -14,16 +13,16 @@ import click
 from ..analysis import paper
 from ..sims.registry import scape_names, scape_spec
 from .common import batch_executor_option as executor_option
+from .common import batch_seed_option as seed_option
+from .common import batch_workers_option as workers_option
 from .common import (
-    batch_progress,
     db_option,
     echo_json,
     format_option,
     opened,
+    run_batches,
     set_option,
 )
-from .common import batch_seed_option as seed_option
-from .common import batch_workers_option as workers_option
 
 # The scapes that reproduce one of the paper's tables (their spec names it).
 TASKS = click.Choice([name for name in scape_names() if scape_spec(name).paper])
@@ -38,31 +37,6 @@ SUMMARY_HEADER = ["solved", "mean ev", "median", "std", "neurons (min-max)", "ge
 @click.group()
 def bench() -> None:
     """Benchmarks: the paper's tables and figures, run and printed beside its figures."""
-
-
-def _run_batches(store, batches, workers: int, quiet: bool, executor: str = "local") -> float:
-    """Run the batches with a progress bar; returns the wall time."""
-    from ..evolution import experiments
-
-    if executor == "queue":
-        from ..evolution.queue import require_queue
-
-        require_queue(store)
-    total = sum(len(b.seeds) for b in batches)
-    started = time.perf_counter()
-    solved = 0
-    with batch_progress(quiet) as bar:
-        task = bar.add_task("runs", total=total)
-        done_before = total - sum(len(experiments.prepare(store, batch)) for batch in batches)
-        bar.update(task, completed=done_before)
-
-        def on_done(summary, seconds):
-            nonlocal solved
-            solved += summary.outcome == "solved"
-            bar.update(task, advance=1, description=f"runs ({solved} solved)")
-
-        experiments.run(store, batches, workers, on_done, executor)
-    return time.perf_counter() - started
 
 
 @bench.command()
@@ -86,7 +60,7 @@ def dpb(task, runs, workers, executor, seed, sets, output, explain, db_url) -> N
     config = resolve(task, sets=sets)
     batch = experiments.Batch(task, config, tuple(range(seed, seed + runs)))
     store = opened(db_url)
-    seconds = _run_batches(store, [batch], workers, quiet=output == "json", executor=executor)
+    seconds = run_batches(store, [batch], workers, quiet=output == "json", executor=executor)
     with store.read() as session:
         records = run_records(session, batch.names)
         ours = summarise(records)
@@ -177,7 +151,7 @@ def ablation(study, task, runs, workers, executor, seed, sets, output, db_url) -
         for setting in settings
     ]
     store = opened(db_url)
-    seconds = _run_batches(store, batches, workers, quiet=output == "json", executor=executor)
+    seconds = run_batches(store, batches, workers, quiet=output == "json", executor=executor)
     with store.read() as session:
         results = [
             (setting, summarise(run_records(session, batch.names)))
@@ -282,7 +256,7 @@ def diversity(runs, sizes, workers, executor, seed, png, sets, db_url) -> None:
         for size, functions in settings
     ]
     store = opened(db_url)
-    _run_batches(store, batches, workers, quiet=False, executor=executor)
+    run_batches(store, batches, workers, quiet=False, executor=executor)
     with store.read() as session:
         curves = {
             setting: diversity_by_generation(session, batch.names)

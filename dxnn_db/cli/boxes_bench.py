@@ -26,6 +26,7 @@ from .common import (
     echo_json,
     format_option,
     opened,
+    run_batches,
     set_option,
 )
 
@@ -86,7 +87,6 @@ def boxes(runs, max_evaluations, methods, workers, executor, seed, sets, output,
     from ..analysis.report import run_records
     from ..analysis.tables import format_table
     from ..evolution import experiments
-    from .bench import _run_batches
 
     chosen = _methods(methods)
     seeds = tuple(range(seed, seed + runs))
@@ -100,7 +100,7 @@ def boxes(runs, max_evaluations, methods, workers, executor, seed, sets, output,
     results: dict[str, list[dict[str, Any]]] = {}
     if batches:
         store = opened(db_url)
-        _run_batches(store, list(batches.values()), workers, quiet=quiet, executor=executor)
+        run_batches(store, list(batches.values()), workers, quiet=quiet, executor=executor)
         for method, batch in batches.items():
             results[method] = _dxnn_results(store, batch, run_records, quiet)
     if "multineat" in chosen:

@@ -7,6 +7,7 @@ Command modules import only click at the top; what a command needs is imported w
 from __future__ import annotations
 
 import json
+import time
 from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -202,3 +203,28 @@ def db_hint(db_url: str | None) -> str:
         context.get_parameter_source("db_url") == ParameterSource.COMMANDLINE
     )
     return f" --db {shlex.quote(db_url)}" if given and db_url else ""
+
+
+def run_batches(store, batches, workers: int, quiet: bool, executor: str = "local") -> float:
+    """Run the batches (`dxnn bench`) with a progress bar; returns the wall time."""
+    from ..evolution import experiments
+
+    if executor == "queue":
+        from ..evolution.queue import require_queue
+
+        require_queue(store)
+    total = sum(len(b.seeds) for b in batches)
+    started = time.perf_counter()
+    solved = 0
+    with batch_progress(quiet) as bar:
+        task = bar.add_task("runs", total=total)
+        done_before = total - sum(len(experiments.prepare(store, batch)) for batch in batches)
+        bar.update(task, completed=done_before)
+
+        def on_done(summary, seconds):
+            nonlocal solved
+            solved += summary.outcome == "solved"
+            bar.update(task, advance=1, description=f"runs ({solved} solved)")
+
+        experiments.run(store, batches, workers, on_done, executor)
+    return time.perf_counter() - started
