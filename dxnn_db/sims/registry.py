@@ -288,7 +288,8 @@ register(
         (Port("boxes_field", 121, (11, 11)),),
         (Port("boxes_answer", 121, (11, 11)),),
         entry_point="dxnn_db.sims.boxes:Boxes",
-        defaults={"max_evaluations": 30_000},
+        # the budget is evaluations (as in HyperNEAT's boxes runs): no generation cap binds
+        defaults={"max_evaluations": 30_000, "max_generations": 1_000_000},
         doc="boxes visual discrimination (Gauci & Stanley 2007): point at the big box of two on "
         "an 11×11 field; 75 fixed trials (docs/boxes.md)",
     )
