@@ -212,8 +212,9 @@ def _layered_answers(params, n_hidden, cells, answers):
         answers[t] = best
 
 
-def _generic_answers(net, trials: np.ndarray) -> np.ndarray:
-    """Any network: one step from reset per trial, step_many over a batch of trials at once."""
+def _generic_answers(net, trials: np.ndarray, ties: bool = False) -> np.ndarray:
+    """Any network: one step from reset per trial, step_many over a batch of trials at once.
+    With `ties`, how many outputs share the highest value in each trial instead."""
     answers = np.empty(len(trials), dtype=np.int64)
     width = min(_BATCH, len(trials))
     buf = np.zeros((net.buffer_length, width))
@@ -228,7 +229,10 @@ def _generic_answers(net, trials: np.ndarray) -> np.ndarray:
             x[lit_cells(trial), c] = 1.0
         reset_many(net, buf, w, m)
         step_many(net, buf, w, m, x, out, scratch)
-        answers[first : first + m] = np.argmax(out[:, :m], axis=0)  # the first maximum
+        if ties:
+            answers[first : first + m] = (out[:, :m] == out[:, :m].max(axis=0)).sum(axis=0)
+        else:
+            answers[first : first + m] = np.argmax(out[:, :m], axis=0)  # the first maximum
     return answers
 
 
@@ -346,6 +350,9 @@ def measure_net(net) -> dict[str, Any]:
     return {
         "train": errors(answers(net, train), train),
         "generalization": errors(answers(net, general), general),
+        # the share of training trials whose highest output is shared by several (saturated
+        # tanh outputs tie at exactly 1.0; the first in row-major order is the answer)
+        "tied_train_answers": float(np.mean(_generic_answers(net, train, ties=True) > 1)),
     }
 
 

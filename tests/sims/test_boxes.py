@@ -157,3 +157,5 @@ def test_dxnn_eval_of_a_boxes_substrate_reports_every_side():
         assert scaled[side]["generalization"]["trials"] == 7952
     assert scaled["55"]["train"]["mean_distance"] == 0.0
     assert result["boxes"]["11"]["generalization"]["mean_distance"] == 0.0
+    # the closeness CPPN saturates the big box's centre only: no trial's answer is a tie
+    assert result["boxes"]["11"]["tied_train_answers"] == 0.0
