@@ -7,33 +7,33 @@ import json
 
 from sqlalchemy import select
 
+from dxnn_db.cli.boxes_bench import SIDES
 from dxnn_db.models import Population
 from dxnn_db.store import open_store
 
 
 def test_bench_boxes_reports_the_stored_runs_and_the_peer(dxnn_inprocess, sqlite_url):
     args = ["bench", "boxes", "--runs", "1", "--max-evaluations", "20", "--workers", "1"]
-    args += ["--seed", "3", "--methods", "neural,multineat", "--db", sqlite_url]
+    args += ["--seed", "3", "--methods", "substrate,neural,multineat", "--db", sqlite_url]
     result = dxnn_inprocess(*args, "--format", "json")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert report["seeds"] == [3] and report["max_evaluations"] == 20
-    neural, peer = report["methods"]["neural"], report["methods"]["multineat"]
+    methods = report["methods"]
+    substrate, neural, peer = methods["substrate"], methods["neural"], methods["multineat"]
     store = open_store(sqlite_url)
     try:
         with store.read() as session:
-            (population,) = session.scalars(select(Population)).all()
-            stored = (population.name, population.evaluations, population.outcome)
+            stored = {
+                p.name: (p.evaluations, p.outcome == "solved")
+                for p in session.scalars(select(Population)).all()
+            }
     finally:
         store.dispose()
-    (run,) = neural["runs"]
-    run_solved = run["solved"]
-    assert (run["name"], run["evaluations"], run["solved"]) == (
-        stored[0],
-        stored[1],
-        stored[2] == "solved",
-    )
-    for method in (neural, peer):
+    runs = [run for method in (substrate, neural) for run in method["runs"]]
+    assert {run["name"]: (run["evaluations"], run["solved"]) for run in runs} == stored
+    run_solved = neural["runs"][0]["solved"]
+    for method in (substrate, neural, peer):
         (run,) = method["runs"]
         assert 1 <= run["evaluations"] <= 20 and 10.0 <= run["fitness"] <= 2260.0
         assert method["summary"]["solved"] == int(run["solved"])
@@ -41,6 +41,9 @@ def test_bench_boxes_reports_the_stored_runs_and_the_peer(dxnn_inprocess, sqlite
             assert 0.0 <= method["summary"]["errors"]["11"][kind] < 16
     assert neural["summary"]["errors"]["33"]["train"] is None  # a neural core does not scale
     assert peer["summary"]["errors"]["33"]["train"] is not None
+    assert peer["summary"]["errors"]["55"]["train"] is None  # not measured (docs/boxes.md)
+    # the substrate champion decoded again at every side
+    assert all(substrate["summary"]["errors"][side]["train"] is not None for side in SIDES)
     # the DXNN part again reuses the stored run, and prints its table row
     again = dxnn_inprocess(*args[:-4], "--methods", "neural", "--db", sqlite_url)
     assert again.returncode == 0, again.stderr
