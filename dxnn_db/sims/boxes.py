@@ -358,13 +358,19 @@ def measure_net(net) -> dict[str, Any]:
 
 def measure_substrate(substrate, cppn, cpps, multipliers=MULTIPLIERS) -> dict[str, Any]:
     """Per field side (11, 33, 55): training and generalization errors of the substrate the CPPN
-    encodes there, decoded anew without re-evolution (distances in 11×11 units)."""
+    encodes there, decoded anew without re-evolution (distances in 11×11 units). At 11×11 the
+    decoded Net answers; at 33 and 55 `scaled_answers`, whose sums are in another order."""
     train = training_trials()
     general = generalization_trials()
     both = np.concatenate([train, general])
     report = {}
     for m in multipliers:
-        chosen = scaled_answers(substrate, cppn, cpps, m, both)
+        if m == 1:  # the Net itself, bit for bit what an evaluation sees
+            from ..runtime.substrate import decode
+
+            chosen = answers(decode(substrate, cppn, cpps), both)
+        else:
+            chosen = scaled_answers(substrate, cppn, cpps, m, both)
         report[str(SIDE * m)] = {
             "train": errors(chosen[: len(train)], scaled(train, m), m),
             "generalization": errors(chosen[len(train) :], scaled(general, m), m),
