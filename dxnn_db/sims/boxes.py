@@ -2,9 +2,11 @@
 
 The field is an 11×11 grid (sensor `boxes_field`, 121 values, row-major: value k is the cell
 x = k % 11, y = k // 11); a small box (1 cell) and a big box (3×3) are lit (value 1), the rest is 0.
-The answer (`boxes_answer`, 121 values, same order) is the cell of the highest output, the first
-maximum in row-major order. A trial scores max(0, 30 - d²), d² the squared grid distance from the
-answer to the big box's centre; fitness = 10 + Σ over the 75 trials; the goal is Σ ≥ 0.95 · 2,250.
+The answer (`boxes_answer`, 121 values, same order) is the cell of the highest output; outputs
+tied at the highest count alike (option `ties` = "mean", the expected score of a random pick
+among them) or the first in row-major order wins (`ties` = "first", Gauci's loop). A trial
+scores max(0, 30 - d²), d² the squared grid distance from the answer to the big box's centre;
+fitness = 10 + Σ over the 75 trials; the goal is Σ ≥ 0.95 · 2,250.
 
 Training set (Gauci's `processGroup`): the small box at x, y ∈ {1, 3, 5, 7, 9} (y outer, x inner),
 and for each position the big box "down" (x, (y+5) mod 11), "right" ((x+5) mod 11, y) and
@@ -179,14 +181,13 @@ def _layered_structure(sizes: tuple[int, ...]) -> tuple[np.ndarray, ...]:
 
 
 @njit(cache=True)
-def _layered_answers(params, n_hidden, cells, answers):
-    """The answer of each trial of a layered tanh substrate (inputs: `cells` lit with 1.0),
-    the same arithmetic in the same order as kernels.step, the inputs of 0 skipped."""
+def _layered_outputs(params, n_hidden, cells, outputs):
+    """The outputs (T, 121) of a layered tanh substrate on each trial (inputs: `cells` lit with
+    1.0), the same arithmetic in the same order as kernels.step, the inputs of 0 skipped."""
     n_in = 121
     n_out = 121
     first_layer = n_hidden if n_hidden > 0 else n_out
     h = np.zeros(first_layer)
-    outputs = np.zeros(n_out)
     second = n_hidden * n_in  # where the output layer's weights start
     for t in range(cells.shape[0]):
         for j in range(first_layer):
@@ -201,21 +202,16 @@ def _layered_answers(params, n_hidden, cells, answers):
                 for i in range(n_hidden):
                     total += params[second + j * n_hidden + i] * h[i]
                 o = activate(_TANH, total)
-                outputs[j] = min(max(o, -1.0), 1.0)
+                outputs[t, j] = min(max(o, -1.0), 1.0)
         else:
             for j in range(n_out):
-                outputs[j] = h[j]
-        best = 0
-        for j in range(1, n_out):
-            if outputs[j] > outputs[best]:
-                best = j
-        answers[t] = best
+                outputs[t, j] = h[j]
 
 
-def _generic_answers(net, trials: np.ndarray, ties: bool = False) -> np.ndarray:
-    """Any network: one step from reset per trial, step_many over a batch of trials at once.
-    With `ties`, how many outputs share the highest value in each trial instead."""
-    answers = np.empty(len(trials), dtype=np.int64)
+def _generic_outputs(net, trials: np.ndarray) -> np.ndarray:
+    """Any network: one step from reset per trial, step_many over a batch of trials at once;
+    the outputs (T, n_outputs)."""
+    result = np.empty((len(trials), net.n_outputs))
     width = min(_BATCH, len(trials))
     buf = np.zeros((net.buffer_length, width))
     w = np.zeros((net.n_edges, width))
@@ -229,15 +225,12 @@ def _generic_answers(net, trials: np.ndarray, ties: bool = False) -> np.ndarray:
             x[lit_cells(trial), c] = 1.0
         reset_many(net, buf, w, m)
         step_many(net, buf, w, m, x, out, scratch)
-        if ties:
-            answers[first : first + m] = (out[:, :m] == out[:, :m].max(axis=0)).sum(axis=0)
-        else:
-            answers[first : first + m] = np.argmax(out[:, :m], axis=0)  # the first maximum
-    return answers
+        result[first : first + m] = out[:, :m].T
+    return result
 
 
-def answers(net, trials: np.ndarray, cells: np.ndarray | None = None) -> np.ndarray:
-    """The answer (output index) of `net` on each 11×11 trial."""
+def outputs(net, trials: np.ndarray, cells: np.ndarray | None = None) -> np.ndarray:
+    """The outputs (T, 121) of `net` on each 11×11 trial."""
     if net.n_inputs != CELLS or net.n_outputs != CELLS:
         raise ValueError(
             f"boxes needs a network of {CELLS} inputs and {CELLS} outputs, got "
@@ -245,11 +238,36 @@ def answers(net, trials: np.ndarray, cells: np.ndarray | None = None) -> np.ndar
         )
     sizes = layered_sizes(net)
     if sizes is None:
-        return _generic_answers(net, trials)
-    result = np.empty(len(trials), dtype=np.int64)
+        return _generic_outputs(net, trials)
+    result = np.empty((len(trials), CELLS))
     cells = _cell_table(trials) if cells is None else cells
-    _layered_answers(net.params, sizes[1] if len(sizes) == 3 else 0, cells, result)
+    _layered_outputs(net.params, sizes[1] if len(sizes) == 3 else 0, cells, result)
     return result
+
+
+def answers(net, trials: np.ndarray, cells: np.ndarray | None = None) -> np.ndarray:
+    """The first highest output (row-major) of `net` on each 11×11 trial."""
+    return np.argmax(outputs(net, trials, cells), axis=1)
+
+
+def judge(
+    values: np.ndarray, trials: np.ndarray, multiplier: int = 1, ties: str = "mean"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per trial, (score, distance) of the answer the outputs `values` (T, cells) give.
+    `ties` = "first": the first highest output in row-major order (Gauci's loop); "mean": every
+    output tied at the highest counts alike — the expected score and distance of a pick at
+    random among them. tanh neurodes saturate to exactly 1.0, so ties are common; under "first"
+    evolution learns to saturate a region whose first cell is the answer, which no longer holds
+    when the substrate is decoded at another resolution (docs/boxes.md)."""
+    if ties == "first":
+        return scores(np.argmax(values, axis=1), trials, multiplier)
+    trial, cell = np.nonzero(values == values.max(axis=1, keepdims=True))
+    score, distance = scores(cell, trials[trial], multiplier)
+    count = np.bincount(trial, minlength=len(trials))
+    return (
+        np.bincount(trial, score, minlength=len(trials)) / count,
+        np.bincount(trial, distance, minlength=len(trials)) / count,
+    )
 
 
 # ---- scaling: the same CPPN decoded on a bigger field ------------------------------------------
@@ -273,11 +291,12 @@ def scaled_substrate(substrate, multiplier: int):
 ROWS_PER_CHUNK = 256
 
 
-def scaled_answers(substrate, cppn, cpps, multiplier: int, trials: np.ndarray) -> np.ndarray:
-    """Answers of the substrate the CPPN encodes on the field of side 11·m, for 11×11 trials
-    (placed by `scaled`). The first link layer is decoded a chunk of rows at a time and only its
-    sums over each box are kept, since a trial's input is v·(small box + big box): a trial's
-    first-layer pre-activation is v·(Σ_small w + Σ_big w), in float64. Later layers are dense."""
+def scaled_outputs(substrate, cppn, cpps, multiplier: int, trials: np.ndarray) -> np.ndarray:
+    """Outputs (T, cells) of the substrate the CPPN encodes on the field of side 11·m, for 11×11
+    trials (placed by `scaled`). The first link layer is decoded a chunk of rows at a time and
+    only its sums over each box are kept, since a trial's input is v·(small box + big box): a
+    trial's first-layer pre-activation is v·(Σ_small w + Σ_big w), in float64. Later layers are
+    dense."""
     from ..runtime.substrate import layer_weights, layout
 
     grown = scaled_substrate(substrate, multiplier)
@@ -305,7 +324,12 @@ def scaled_answers(substrate, cppn, cpps, multiplier: int, trials: np.ndarray) -
     if len(layers) > 2:
         for weights in layer_weights(grown, cppn, cpps, layers[1:]):
             activity = np.tanh(weights @ activity)
-    return np.argmax(activity, axis=0)  # the first maximum in row-major order
+    return activity.T
+
+
+def scaled_answers(substrate, cppn, cpps, multiplier: int, trials: np.ndarray) -> np.ndarray:
+    """The first highest output (row-major) of the substrate at side 11·m on each trial."""
+    return np.argmax(scaled_outputs(substrate, cppn, cpps, multiplier, trials), axis=1)
 
 
 # ---- the scape ---------------------------------------------------------------------------------
@@ -315,14 +339,14 @@ class Boxes(Scape):
     """The boxes task (see the module): one evaluation is the 75 trials."""
 
     def __init__(self, options: dict[str, Any] | None = None):
-        super().__init__(options)
+        super().__init__({"ties": "mean", **(options or {})})
         self.trials = training_trials()
         self.cells = _cell_table(self.trials)
 
     def total(self, net) -> float:
         """Σ of the 75 trial scores (the fitness without its base of 10)."""
-        chosen = answers(net, self.trials, self.cells)
-        return float(scores(chosen, self.trials)[0].sum())
+        values = outputs(net, self.trials, self.cells)
+        return float(judge(values, self.trials, 1, self.options["ties"])[0].sum())
 
     def evaluate(self, net, episode_seed: int) -> Evaluation:
         total = self.total(net)
@@ -330,11 +354,14 @@ class Boxes(Scape):
 
     def solution_report(self, net) -> dict[str, Any]:
         """The champion's distance errors at 11×11 on the training and generalization sets."""
-        return measure_net(net)
+        return measure_net(net, self.options["ties"])
 
 
-def errors(chosen: np.ndarray, trials: np.ndarray, multiplier: int = 1) -> dict[str, float]:
-    score, distance = scores(chosen, trials, multiplier)
+def errors(
+    values: np.ndarray, trials: np.ndarray, multiplier: int = 1, ties: str = "mean"
+) -> dict[str, float]:
+    """The score and mean distance error over `trials` of the outputs `values` (T, cells)."""
+    score, distance = judge(values, trials, multiplier, ties)
     return {
         "score": float(score.sum()),
         "max_score": float(TRIAL_MAX * len(trials)),
@@ -343,20 +370,25 @@ def errors(chosen: np.ndarray, trials: np.ndarray, multiplier: int = 1) -> dict[
     }
 
 
-def measure_net(net) -> dict[str, Any]:
+def measure_net(net, ties: str = "mean") -> dict[str, Any]:
     """Training and generalization errors of a network at 11×11 (its own forward pass)."""
     train = training_trials()
     general = generalization_trials()
+    values = outputs(net, train)
     return {
-        "train": errors(answers(net, train), train),
-        "generalization": errors(answers(net, general), general),
+        "train": errors(values, train, 1, ties),
+        "generalization": errors(outputs(net, general), general, 1, ties),
         # the share of training trials whose highest output is shared by several (saturated
-        # tanh outputs tie at exactly 1.0; the first in row-major order is the answer)
-        "tied_train_answers": float(np.mean(_generic_answers(net, train, ties=True) > 1)),
+        # tanh outputs tie at exactly 1.0)
+        "tied_train_answers": float(
+            np.mean((values == values.max(axis=1, keepdims=True)).sum(axis=1) > 1)
+        ),
     }
 
 
-def measure_substrate(substrate, cppn, cpps, multipliers=MULTIPLIERS) -> dict[str, Any]:
+def measure_substrate(
+    substrate, cppn, cpps, multipliers=MULTIPLIERS, ties: str = "mean"
+) -> dict[str, Any]:
     """Per field side (11, 33, 55): training and generalization errors of the substrate the CPPN
     encodes there, decoded anew without re-evolution (distances in 11×11 units). At 11×11 the
     decoded Net answers; at 33 and 55 `scaled_answers`, whose sums are in another order."""
@@ -368,12 +400,12 @@ def measure_substrate(substrate, cppn, cpps, multipliers=MULTIPLIERS) -> dict[st
         if m == 1:  # the Net itself, bit for bit what an evaluation sees
             from ..runtime.substrate import decode
 
-            chosen = answers(decode(substrate, cppn, cpps), both)
+            values = outputs(decode(substrate, cppn, cpps), both)
         else:
-            chosen = scaled_answers(substrate, cppn, cpps, m, both)
+            values = scaled_outputs(substrate, cppn, cpps, m, both)
         report[str(SIDE * m)] = {
-            "train": errors(chosen[: len(train)], scaled(train, m), m),
-            "generalization": errors(chosen[len(train) :], scaled(general, m), m),
+            "train": errors(values[: len(train)], scaled(train, m), m, ties),
+            "generalization": errors(values[len(train) :], scaled(general, m), m, ties),
             "links": _links(scaled_substrate(substrate, m)),
         }
     return report
@@ -385,19 +417,21 @@ def _links(substrate) -> int:
     return link_count(substrate)
 
 
-def measure_genotype(genotype, weight_clamp: float) -> dict[str, Any]:
+def measure_genotype(genotype, weight_clamp: float, ties: str = "mean") -> dict[str, Any]:
     """What `dxnn eval` and `dxnn bench boxes` report of a boxes agent: fitness and errors at
     11×11 through its own network; for a substrate core also the errors at 11, 33 and 55."""
     from ..runtime.phenotype import compile_genotype
 
     phenotype = compile_genotype(genotype, weight_clamp)
     net = phenotype.agent_net
-    total = Boxes().total(net)
+    total = Boxes({"ties": ties}).total(net)
     result: dict[str, Any] = {
         "fitness": FITNESS_BASE + total,
         "solved": total >= GOAL,
-        "11": measure_net(net),
+        "11": measure_net(net, ties),
     }
     if phenotype.substrate is not None:
-        result["scaled"] = measure_substrate(phenotype.substrate, phenotype.net, phenotype.cpps)
+        result["scaled"] = measure_substrate(
+            phenotype.substrate, phenotype.net, phenotype.cpps, ties=ties
+        )
     return result

@@ -147,18 +147,19 @@ class _Task:
         genome.BuildHyperNEATPhenotype(net, self.substrate, self.neat.RNG())
         return net
 
-    def answers(self, net, fields) -> np.ndarray:
-        chosen = np.empty(len(fields), dtype=np.int64)
+    def outputs(self, net, fields) -> np.ndarray:
+        """The network's outputs (T, 121), one activation from a flushed state per field."""
+        result = np.empty((len(fields), boxes.CELLS))
         for k, values in enumerate(fields):
             net.Flush()
             net.Input(values)
             net.Activate()
-            chosen[k] = int(np.argmax(net.Output()))  # the first maximum
-        return chosen
+            result[k] = net.Output()
+        return result
 
     def total(self, genome) -> float:
-        chosen = self.answers(self.network(genome), self.fields)
-        return float(boxes.scores(chosen, self.train)[0].sum())
+        values = self.outputs(self.network(genome), self.fields)
+        return float(boxes.judge(values, self.train)[0].sum())  # ties as DXNN's runs count them
 
 
 def run(seed: int, max_evaluations: int) -> Result:
@@ -207,24 +208,25 @@ def measure(task: _Task, genome) -> dict[str, Any]:
     net = task.network(genome)
     report: dict[str, Any] = {
         "11": {
-            "train": boxes.errors(task.answers(net, task.fields), train),
+            "train": boxes.errors(task.outputs(net, task.fields), train),
             "generalization": boxes.errors(
-                task.answers(net, [boxes.field(t).tolist() for t in general]), general
+                task.outputs(net, [boxes.field(t).tolist() for t in general]), general
             ),
         }
     }
     both = np.concatenate([train, general])
-    chosen = _scaled_answers(task, genome, 3, both)
+    values = _scaled_outputs(task, genome, 3, both)
     report["33"] = {
-        "train": boxes.errors(chosen[: len(train)], boxes.scaled(train, 3), 3),
-        "generalization": boxes.errors(chosen[len(train) :], boxes.scaled(general, 3), 3),
+        "train": boxes.errors(values[: len(train)], boxes.scaled(train, 3), 3),
+        "generalization": boxes.errors(values[len(train) :], boxes.scaled(general, 3), 3),
     }
     return report
 
 
-def _scaled_answers(task: _Task, genome, multiplier: int, trials: np.ndarray) -> np.ndarray:
-    """Answers on the field of side 11·m: MultiNEAT builds the substrate, its links are read
-    back as a dense (outputs, inputs) matrix and run as boxes.scaled_answers runs ours."""
+def _scaled_outputs(task: _Task, genome, multiplier: int, trials: np.ndarray) -> np.ndarray:
+    """Output pre-activations (T, cells) on the field of side 11·m: MultiNEAT builds the
+    substrate, its links are read back as a dense (outputs, inputs) matrix and run as
+    boxes.scaled_outputs runs ours."""
     side = boxes.SIDE * multiplier
     cells = side * side
     net = task.neat.NeuralNetwork()
@@ -242,4 +244,4 @@ def _scaled_answers(task: _Task, genome, multiplier: int, trials: np.ndarray) ->
         x[boxes.lit_cells(trial, multiplier), k] = value
     # The output sheet's activation is monotone: the highest pre-activation is the answer (a tie
     # the sigmoid's saturation would make is not reproduced).
-    return np.argmax(weights @ x, axis=0)
+    return (weights @ x).T

@@ -290,6 +290,14 @@ register(
         entry_point="dxnn_db.sims.boxes:Boxes",
         # the budget is evaluations (as in HyperNEAT's boxes runs): no generation cap binds
         defaults={"max_evaluations": 30_000, "max_generations": 1_000_000},
+        options={
+            "ties": Option(
+                "mean",
+                "outputs tied at the highest: 'mean' counts each alike (the expected score of a "
+                "random pick), 'first' takes the first in row-major order (Gauci's loop)",
+                choices=("mean", "first"),
+            )
+        },
         doc="boxes visual discrimination (Gauci & Stanley 2007): point at the big box of two on "
         "an 11×11 field; 75 fixed trials (docs/boxes.md)",
     )

@@ -86,7 +86,8 @@ def test_depth_1_substrates_and_any_other_net_take_the_same_answers_as_step_many
     net = compile_genotype(closeness_genotype(depth=1)).agent_net
     assert boxes.layered_sizes(net) == (121, 25, 121)
     trials = boxes.training_trials()
-    assert np.array_equal(boxes.answers(net, trials), boxes._generic_answers(net, trials))
+    generic = np.argmax(boxes._generic_outputs(net, trials), axis=1)
+    assert np.array_equal(boxes.answers(net, trials), generic)
     # a net the fast path does not recognise (one bias) goes through step_many
     biased = net._replace(bias=np.where(np.arange(net.n_neurons) == 0, 0, -1))
     assert boxes.layered_sizes(biased) is None
