@@ -160,3 +160,20 @@ def test_dxnn_eval_of_a_boxes_substrate_reports_every_side():
     assert result["boxes"]["11"]["generalization"]["mean_distance"] == 0.0
     # the closeness CPPN saturates the big box's centre only: no trial's answer is a tie
     assert result["boxes"]["11"]["tied_train_answers"] == 0.0
+
+
+def test_tied_highest_outputs_count_alike_or_the_first_wins():
+    """Three outputs tie at 1.0 on one trial (the big box's centre, one cell beside it, a far
+    corner): "mean" scores their average, "first" the first in row-major order."""
+    trial = boxes.training_trials()[:1]
+    big = int(trial[0, 3]) * boxes.SIDE + int(trial[0, 2])
+    values = np.zeros((1, boxes.CELLS))
+    values[0, [0, big, big + 1]] = 1.0
+    score_of = {cell: boxes.scores(np.array([cell]), trial)[0][0] for cell in (0, big, big + 1)}
+    mean_score, mean_distance = boxes.judge(values, trial, ties="mean")
+    assert mean_score[0] == pytest.approx(sum(score_of.values()) / 3)
+    distances = [boxes.scores(np.array([c]), trial)[1][0] for c in (0, big, big + 1)]
+    assert mean_distance[0] == pytest.approx(sum(distances) / 3)
+    first_score, _ = boxes.judge(values, trial, ties="first")
+    assert first_score[0] == score_of[0]  # cell 0 comes first
+    assert boxes.Boxes().options["ties"] == "mean"
