@@ -61,6 +61,45 @@ def test_api_and_cli_give_the_same_run(dxnn, sqlite_url):
     assert api.champion.reference == f"by-api/{serial}"
 
 
+def test_evolve_a_substrate_core_from_python_as_from_the_cli(dxnn, sqlite_url):
+    """evolve(..., core="substrate") is --set core=substrate: the same run; the champion's
+    network is its decoded substrate."""
+    limits = ["--max-generations", "3", "--set", "population_size=4"]
+    cli = dxnn(
+        "run",
+        "dpb-nv",
+        "--name",
+        "cli",
+        "--seed",
+        "4",
+        "--set",
+        "core=substrate",
+        *limits,
+        "--db",
+        sqlite_url,
+    )
+    assert cli.returncode == 0, cli.stderr
+    api = dxnn_db.evolve(
+        "dpb-nv",
+        name="api",
+        seed=4,
+        db=sqlite_url,
+        core="substrate",
+        max_generations=3,
+        population_size=4,
+    )
+    store = open_store(sqlite_url)
+    try:
+        run = snapshot(store, "api")
+        assert run == snapshot(store, "cli")
+        assert {g.kind for g in run["genotypes"].values()} == {"substrate"}
+    finally:
+        store.dispose()
+    network = api.champion.network
+    assert network.genotype.kind == "substrate"
+    assert (network.n_inputs, network.n_outputs, network.net.n_neurons) == (3, 1, 6)
+
+
 def test_a_fitness_function_runs_like_a_scape_and_resumes(sqlite_url):
     from fitness_functions import xor_fitness
 
