@@ -366,7 +366,7 @@ def _fill(substrate, cppn, codes, pre, post, out) -> None:
 
 
 @functools.lru_cache(maxsize=8)
-def _structure(sizes: tuple[int, ...]) -> dict[str, np.ndarray]:
+def layered_structure(sizes: tuple[int, ...]) -> dict[str, np.ndarray]:
     """The arrays of a layered substrate Net that depend only on its layer sizes, built once per
     shape and shared (read-only) by every Net of that shape: each decode allocates only its
     params."""
@@ -405,7 +405,7 @@ def _net(sizes: tuple[int, ...], params: np.ndarray, saturation: float) -> Net:
         params=params,
         weight_clamp=float(saturation),
         plastic=False,
-        **_structure(sizes),
+        **layered_structure(sizes),
     )
 
 

@@ -36,6 +36,7 @@ from ..jit import njit
 from ..runtime.activations import ACTIVATIONS
 from ..runtime.dispatch import activate
 from ..runtime.kernels import reset_many, step_many
+from ..runtime.substrate import decode, layer_weights, layered_structure, layout, link_count
 from .base import Evaluation, Scape
 
 SIDE = 11
@@ -148,36 +149,13 @@ def layered_sizes(net) -> tuple[int, ...] | None:
         return None
     if not (np.all(net.act == _TANH) and np.all(net.bias < 0) and not np.any(net.edge_mod)):
         return None
-    expected_ptr, expected_src, expected_out = _layered_structure(sizes)
-    if not (
-        np.array_equal(net.edge_ptr, expected_ptr)
-        and np.array_equal(net.edge_src, expected_src)
-        and np.array_equal(net.out_src, expected_out)
-    ):
-        return None
+    expected = layered_structure(sizes)
+    # A decoded Net shares its shape's structure arrays: the identity is the common answer.
+    for name in ("edge_ptr", "edge_src", "out_src"):
+        mine, theirs = getattr(net, name), expected[name]
+        if mine is not theirs and not np.array_equal(mine, theirs):
+            return None
     return sizes
-
-
-_STRUCTURES: dict[tuple[int, ...], tuple[np.ndarray, ...]] = {}
-
-
-def _layered_structure(sizes: tuple[int, ...]) -> tuple[np.ndarray, ...]:
-    """edge_ptr, edge_src, out_src of a layered net (buffer: inputs, hidden, outputs)."""
-    if sizes not in _STRUCTURES:
-        ptr, src, first = [0], [], 0
-        for k in range(1, len(sizes)):
-            n_pre, n_post = sizes[k - 1], sizes[k]
-            for _ in range(n_post):
-                src.append(np.arange(first, first + n_pre))
-                ptr.append(ptr[-1] + n_pre)
-            first = sizes[0] + sum(sizes[1:k])
-        n = sum(sizes)
-        _STRUCTURES[sizes] = (
-            np.array(ptr, dtype=np.int64),
-            np.concatenate(src).astype(np.int64),
-            np.arange(n - sizes[-1], n, dtype=np.int64),
-        )
-    return _STRUCTURES[sizes]
 
 
 @njit(cache=True)
@@ -297,8 +275,6 @@ def scaled_outputs(substrate, cppn, cpps, multiplier: int, trials: np.ndarray) -
     only its sums over each box are kept, since a trial's input is v·(small box + big box): a
     trial's first-layer pre-activation is v·(Σ_small w + Σ_big w), in float64. Later layers are
     dense."""
-    from ..runtime.substrate import layer_weights, layout
-
     grown = scaled_substrate(substrate, multiplier)
     layers = layout(grown)
     side = SIDE * multiplier
@@ -398,23 +374,15 @@ def measure_substrate(
     report = {}
     for m in multipliers:
         if m == 1:  # the Net itself, bit for bit what an evaluation sees
-            from ..runtime.substrate import decode
-
             values = outputs(decode(substrate, cppn, cpps), both)
         else:
             values = scaled_outputs(substrate, cppn, cpps, m, both)
         report[str(SIDE * m)] = {
             "train": errors(values[: len(train)], scaled(train, m), m, ties),
             "generalization": errors(values[len(train) :], scaled(general, m), m, ties),
-            "links": _links(scaled_substrate(substrate, m)),
+            "links": link_count(scaled_substrate(substrate, m)),
         }
     return report
-
-
-def _links(substrate) -> int:
-    from ..runtime.substrate import link_count
-
-    return link_count(substrate)
 
 
 def measure_genotype(genotype, weight_clamp: float, ties: str = "mean") -> dict[str, Any]:
