@@ -141,7 +141,8 @@ def boxes(runs, max_evaluations, methods, workers, executor, seed, sets, output,
         )
     click.echo(
         f"boxes: {runs} runs per method from seed {seed}, at most {max_evaluations:,} "
-        f"evaluations each, {workers} workers, {seconds:.0f} s wall time. Mean distance error of "
+        f"evaluations each, {workers} worker{'s' if workers != 1 else ''}, {seconds:.0f} s wall "
+        "time. Mean distance error of "
         "the champions (11×11 grid units) on the 75 training trials and the 7,952-pair "
         "generalization set, decoded at 11×11, 33×33 and 55×55 (docs/boxes.md)"
     )
