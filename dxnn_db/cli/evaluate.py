@@ -55,6 +55,8 @@ def _lines(result: dict) -> list[str]:
             "champion test (100,000 steps, then 200 of the 625 starts): "
             + ("passed" if test["passed"] else "failed")
         )
+    if "boxes" in result:
+        lines += _boxes_lines(result["boxes"])
     for o in result.get("outputs", []):
         inputs = ", ".join(f"{x:+g}" for x in o["inputs"])
         lines.append(f"  ({inputs}) -> {o['output']:+.6f}  target {o['target']:+g}")
@@ -67,4 +69,21 @@ def _lines(result: dict) -> list[str]:
         lines.append(f"against the figures {source}: {figures}")
         if not all(reproduced.values()):
             lines.append(f"stored: {stored}")
+    return lines
+
+
+def _boxes_lines(boxes: dict) -> list[str]:
+    """A boxes agent's mean distance errors (11×11 cells) per field side it was decoded at."""
+    sides = boxes.get("scaled") or {"11": boxes["11"]}
+    lines = ["mean distance to the big box (11×11 cells), training 75 / generalization set:"]
+    for side, measured in sides.items():
+        train, general = measured["train"], measured["generalization"]
+        lines.append(
+            f"  {side}×{side}: {train['mean_distance']:.3f} / {general['mean_distance']:.3f} "
+            f"({general['trials']:,} pairs)"
+        )
+    if "tied_train_answers" in boxes["11"]:
+        lines.append(
+            f"  training trials answered by tied outputs: {boxes['11']['tied_train_answers']:.0%}"
+        )
     return lines

@@ -160,6 +160,11 @@ def test_dxnn_eval_of_a_boxes_substrate_reports_every_side():
     assert result["boxes"]["11"]["generalization"]["mean_distance"] == 0.0
     # the closeness CPPN saturates the big box's centre only: no trial's answer is a tie
     assert result["boxes"]["11"]["tied_train_answers"] == 0.0
+    from dxnn_db.cli.evaluate import _boxes_lines
+
+    lines = _boxes_lines(result["boxes"])
+    assert [line.split(":")[0].strip() for line in lines[1:4]] == ["11×11", "33×33", "55×55"]
+    assert lines[1].endswith("0.000 / 0.000 (7,952 pairs)")
 
 
 def test_tied_highest_outputs_count_alike_or_the_first_wins():
