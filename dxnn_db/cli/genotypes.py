@@ -205,13 +205,15 @@ def _core_line(genotype) -> str:
         )
     from ..runtime.substrate import link_count
 
+    # A damaged substrate (db check flags it) is still shown: its links only when it has sheets.
+    links = link_count(substrate) if substrate.inputs and substrate.outputs else 0
     ports = ", ".join(
         f"{p.name} {'×'.join(map(str, p.geometry)) or p.vector_length}"
         for p in (*substrate.inputs, *substrate.outputs)
     )
     return (
         f"substrate core generation {genotype.generation}: densities {list(substrate.densities)}, "
-        f"{substrate.link_form}, {link_count(substrate):,} links over {ports}; its CPPN: "
+        f"{substrate.link_form}, {links:,} links over {ports}; its CPPN: "
         f"{len(genotype.sensors)} CPPs ({', '.join(s.name for s in genotype.sensors)}), "
         f"{len(genotype.actuators)} CEP, {counts}"
     )

@@ -117,8 +117,12 @@ def test_ctrl_c_on_a_terminal_says_nothing_is_lost_after_the_live_view(tmp_path)
             os.killpg(process.pid, signal.SIGINT)  # what the terminal's Ctrl-C sends
             sent.append(True)
 
+    # XOR with every weight clamped to ±1e-6 answers ~0 to every pattern and is never solved:
+    # the run is still going at the Ctrl-C, however fast the machine (a solvable run ended
+    # before it once, and the Ctrl-C then fell on the final table).
+    never_done = ["--set", "weight_clamp=1e-6", "--max-generations", "100000"]
     status, shown = on_a_terminal(
-        ["run", "dpb-nv", "--name", "c", "--seed", "3", "--db", url],
+        ["run", "xor", "--name", "c", "--seed", "3", *never_done, "--db", url],
         ctrl_c_a_second_after_the_view,
     )
     assert sent, shown
