@@ -48,7 +48,7 @@ def seed_genotype(
     sensor_ports, actuator_ports = spec.morphology(config.scape)
     sensors = tuple(SensorGene(i, p.name, p.vector_length) for i, p in enumerate(sensor_ports))
     actuators = [(i, p) for i, p in enumerate(actuator_ports)]
-    wanted = config.seed_sensors or (spec.seed_sensors(config.scape) if spec.seed_sensors else ())
+    wanted = _seed_sensor_names(spec, config)
     connected_sensors = [s for s in sensors if not wanted or s.name in wanted]
     connected_actuators = [
         (i, p) for i, p in actuators if not config.seed_actuators or p.name in config.seed_actuators
@@ -127,6 +127,12 @@ def seed_genotype(
     )
 
 
+def _seed_sensor_names(spec: ScapeSpec, config: Config) -> tuple[str, ...]:
+    """The sensors seed agents start connected to (empty: all): the configuration's, else the
+    scape's own choice for its options."""
+    return config.seed_sensors or (spec.seed_sensors(config.scape) if spec.seed_sensors else ())
+
+
 def seed_substrate(
     spec: ScapeSpec, config: Config, rng: np.random.Generator, label: str, generation: int = 0
 ) -> Genotype:
@@ -134,7 +140,7 @@ def seed_substrate(
     connected sensors, its output sheet every actuator; its CPPN is one neuron (the CEP's),
     fed by the whole vector of each of `config.substrate_cpps` (a block link each)."""
     sensor_ports, actuator_ports = spec.morphology(config.scape)
-    wanted = config.seed_sensors or (spec.seed_sensors(config.scape) if spec.seed_sensors else ())
+    wanted = _seed_sensor_names(spec, config)
     inputs = tuple(
         PortGene(i, p.name, p.vector_length, p.geometry)
         for i, p in enumerate(sensor_ports)

@@ -47,29 +47,9 @@ JOIN population p ON p.id = a.population_id
 LEFT JOIN agent parent ON parent.id = a.parent_id
 LEFT JOIN core c ON c.agent_id = a.id
 """
-AGENT_OVERVIEW = """
-SELECT
-    a.id AS agent_id,
-    p.name AS population,
-    a.serial,
-    a.status,
-    a.parent_id,
-    parent.serial AS parent_serial,
-    a.born_generation,
-    a.died_generation,
-    a.fitness,
-    a.evaluations,
-    a.neuron_count,
-    a.fingerprint,
-    c.generation AS core_generation,
-    (SELECT COUNT(*) FROM synapse s WHERE s.core_id = c.id) AS synapse_count,
-    (SELECT COUNT(*) FROM mutation m WHERE m.agent_id = a.id) AS mutation_count,
-    c.kind AS core_kind
-FROM agent a
-JOIN population p ON p.id = a.population_id
-LEFT JOIN agent parent ON parent.id = a.parent_id
-LEFT JOIN core c ON c.agent_id = a.id
-"""
+AGENT_OVERVIEW = AGENT_OVERVIEW_0002.replace(
+    "AS mutation_count\n", "AS mutation_count,\n    c.kind AS core_kind\n"
+)
 
 
 def upgrade() -> None:
