@@ -210,8 +210,10 @@ def test_the_issues_attacks_have_no_effect(sql_url, tmp_path, dxnn_inprocess):
         assert victim.execute("SELECT pg_conf_load_time()").fetchone()[0] == reload_time
         assert not list(listener.notifies(timeout=0.5, stop_after=1))
         assert victim.execute("SELECT count(*) FROM pg_largeobject_metadata").fetchone() == (0,)
+        # Only this database's lock 7: other tests' schema creation takes advisory locks too.
         assert victim.execute(
-            "SELECT count(*) FROM pg_locks WHERE locktype = 'advisory'"
+            "SELECT count(*) FROM pg_locks WHERE locktype = 'advisory' AND objid = 7 AND "
+            "database = (SELECT oid FROM pg_database WHERE datname = current_database())"
         ).fetchone() == (0,)
         assert not victim.execute(
             "SELECT 1 FROM pg_replication_slots WHERE slot_name = 'dxnn_slot'"
