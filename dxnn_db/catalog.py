@@ -46,8 +46,17 @@ TUNING_STRATEGIES: dict[str, tuple[str, str] | None] = {"rim": None, "cmaes": ("
 # vector length as a function of the substrate's dimensions D, or None where it does not exist)
 # and its CEPs (what the CPPN's outputs become: vector length).
 CORE_TYPES: tuple[str, ...] = ("neural", "substrate")
-SUBSTRATE_LINK_FORMS: tuple[str, ...] = ("l2l_feedforward",)
-SUBSTRATE_PLASTICITY: tuple[str, ...] = ("none",)
+SUBSTRATE_LINK_FORMS: tuple[str, ...] = (
+    "l2l_feedforward",  # each processing layer reads the previous layer
+    "jordan_recurrent",  # the first processing layer also reads last step's output layer
+    "neuronself_recurrent",  # each processing neurode also reads its own last output
+)
+SUBSTRATE_PLASTICITY: tuple[str, ...] = (
+    "none",  # weights decoded once per evaluation
+    "iterative",  # weights start at 0; every step each link's CPPN query gives its change
+    "abcn",  # decoded once with a learning rule per link: W += N(A·I·O + B·I + C·O)
+)
+PLASTIC_SUBSTRATES: tuple[str, ...] = ("iterative", "abcn")
 CPPS: dict[str, object] = {
     "cartesian": lambda d: 2 * d,  # P ++ Q
     "centripetal_distances": lambda d: 2,  # [|P|, |Q|] (DXNN2: centripital_distances)
@@ -55,11 +64,29 @@ CPPS: dict[str, object] = {
     "cartesian_coord_diffs": lambda d: d,  # Q - P (DXNN2: cartesian_CoordDiffs)
     "cartesian_gaussed_coord_diffs": lambda d: d,  # exp(-(q - p)^2) (cartesian_GaussedCoordDiffs)
     "spherical": lambda d: 6 if d == 3 else None,  # [rho, theta, phi] of each endpoint
+    # [I, O, W]: the link's presynaptic and postsynaptic outputs and its weight, only for a
+    # plastic substrate (DXNN2 prefixes every CPP's vector with them; here they are one CPP).
+    "iow": lambda d: 3,
 }
-CEPS: dict[str, int] = {"set_weight": 1}
-# DXNN2's get_SubstrateCEPs: the CEPs of each substrate plasticity — one each, so add_cep never
-# finds one to add until a plasticity with several arrives.
-CEPS_OF_PLASTICITY: dict[str, tuple[str, ...]] = {"none": ("set_weight",)}
+# CPPs only a plastic substrate's CPPN may read.
+PLASTIC_CPPS: tuple[str, ...] = ("iow",)
+CEPS: dict[str, int] = {
+    "set_weight": 1,  # o -> w (threshold, scale, saturation)
+    "weight_expression": 2,  # [W, E]: w from W where E > 0, else no link (LEO)
+    "delta_weight": 1,  # o -> the weight's change this step (iterative)
+    "set_abcn": 5,  # [W, A, B, C, N]: the weight and its learning rule (abcn)
+}
+# The CEPs a substrate of each plasticity may have (a substrate core has exactly one, so
+# DXNN2's add_cep never finds one to add).
+CEPS_OF_PLASTICITY: dict[str, tuple[str, ...]] = {
+    "none": ("set_weight", "weight_expression"),
+    "iterative": ("delta_weight",),
+    "abcn": ("set_abcn",),
+}
+# Link expression (LEO, Verbancsics & Stanley 2011) of a plasticity-none substrate's seed:
+# off (set_weight), on (weight_expression, its E output as random as W), or on with E seeded
+# toward local links (a Gaussian of the coordinate differences).
+LINK_EXPRESSION: tuple[str, ...] = ("none", "leo", "leo_local")
 
 
 def cpp_vector_length(cpp: str, dimensions: int) -> int | None:
