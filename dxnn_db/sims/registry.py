@@ -303,6 +303,43 @@ register(
     )
 )
 
+
+def _tmaze_ports(options: Mapping[str, Any]) -> tuple[tuple[Port, ...], tuple[Port, ...]]:
+    from .tmaze import ACTUATORS, SENSORS  # numpy and the kernels only, once a run needs them
+
+    ports = options.get("ports", "book")
+    return SENSORS[ports], ACTUATORS[ports]
+
+
+register(
+    ScapeSpec(
+        "tmaze",
+        (Port("tmaze_reward", 1), Port("tmaze_range", 3)),
+        (Port("tmaze_turn", 3),),
+        entry_point="dxnn_db.sims.tmaze:TMaze",
+        # Sher's benchmark: 5,000 evaluations, no generation cap, tuning of 10 attempts
+        defaults={"max_evaluations": 5_000, "max_generations": 1_000_000, "base_max_mistakes": 10},
+        options={
+            "ports": Option(
+                "book",
+                "'book': sensors reward (1) and range (3), actuator [left, forward, right] "
+                "(Sher's book, which made his curves); 'dxnn2': one sensor of 4, one output "
+                "thresholded at ±0.33 (docs/tmaze.md)",
+                choices=("book", "dxnn2"),
+            ),
+            "goal": Option(
+                "optimum",
+                "'optimum': a run stops at fitness 149.2; 'none': never (Sher's fitness_goal = "
+                "inf: the run spends its whole budget, as dxnn bench tmaze runs it)",
+                choices=("optimum", "none"),
+            ),
+        },
+        doc="Sher's discrete T-maze: 100 trials, rewards 1 and 0.2 swap at trial 35 + U{1..30}, "
+        "crash −0.4, start 50, optimum 149.2 (docs/tmaze.md)",
+        ports=_tmaze_ports,
+    )
+)
+
 register_family("gym", "dxnn_db.sims.gym_scape:describe")
 register_family("function", "dxnn_db.sims.function:describe")
 
