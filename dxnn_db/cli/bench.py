@@ -291,3 +291,7 @@ bench.add_command(flatland)
 from .boxes_bench import boxes  # noqa: E402 - after the group it joins
 
 bench.add_command(boxes)
+
+from .tmaze_bench import tmaze  # noqa: E402 - after the group it joins
+
+bench.add_command(tmaze)

@@ -1,0 +1,406 @@
+"""`dxnn bench tmaze`: Sher's discrete T-maze benchmark (docs/tmaze.md) — his two substrate settings
+at his 5,000-evaluation budget, beside his published figures, with DXNN's neural core on the same
+task as a row (and a feedforward substrate without plasticity, which cannot remember, as a control).
+
+Every run is an ordinary population (`bench-tmaze-KEY-SEED`): the same command again reuses the
+finished runs and resumes the others. Runs never stop at the optimum (scape option goal = "none",
+Sher's fitness_goal = inf), so each spends the whole budget and its population-average fitness
+at the budget is measured. bench.py registers this command.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import click
+
+from .common import (
+    batch_executor_option,
+    batch_workers_option,
+    db_option,
+    echo_json,
+    format_option,
+    opened,
+    run_batches,
+    set_option,
+)
+
+SCAPE = "tmaze"
+OPTIMUM = 149.2
+# Sher's Ch_16/Ch_17 benchmarker.erl (?INIT_CONSTRAINTS, #pmp, records.hrl's constraint defaults)
+# mapped onto our keys; docs/tmaze.md says what each comes from.
+SHER_COMMON = {
+    "activations": ["tanh", "cos", "gaussian", "absolute"],  # neural_afs
+    "perturbation": "dxnn2",  # dynamic_random tuning selection, perturbation uniform in ±Spread
+    "weight_limit": math.pi,  # Spread = perturbation_range (1) · π · annealing^age
+    "annealing": 1.0,  # annealing_parameters = [1]
+    "base_max_mistakes": 10,  # tuning_duration_f = {const, 10}
+    "survival_fraction": 0.5,  # survival_percentage
+    "max_generations": 1_000_000,  # generation_limit = inf
+    "scape": {"goal": "none"},  # fitness_goal = inf
+}
+SETTINGS = {
+    # Ch_16: substrate, plasticity none, jordan_recurrent, one species of 10
+    "jordan": {
+        "core": ["substrate"],
+        "substrate_plasticity": "none",
+        "substrate_link_form": "jordan_recurrent",
+        "population_size": 10,
+    },
+    # Ch_17: substrate, plasticity iterative, l2l_feedforward (the default link form), 20 agents
+    "iterative": {
+        "core": ["substrate"],
+        "substrate_plasticity": "iterative",
+        "substrate_link_form": "l2l_feedforward",
+        "population_size": 20,
+    },
+    # not Sher's: the neural core on the same task (Ch_16's population)
+    "neural": {"core": ["neural"], "population_size": 10},
+    # a control: a substrate that can neither remember nor learn (Ch_16's population)
+    "feedforward": {
+        "core": ["substrate"],
+        "substrate_plasticity": "none",
+        "substrate_link_form": "l2l_feedforward",
+        "population_size": 10,
+    },
+}
+LABELS = {
+    "jordan": "substrate, plasticity none, jordan_recurrent (Sher Ch_16)",
+    "iterative": "substrate, plasticity iterative, l2l_feedforward (Sher Ch_17)",
+    "neural": "neural core",
+    "feedforward": "substrate, plasticity none, l2l_feedforward (control)",
+}
+# Sher's published figures (BOOK Ch_16/Ch_17 benchmarks/graph_discrete_tmaze_report_Graphs, the
+# book's text): evaluations at which the best of 20 runs reached 149.2; population-average
+# fitness at 5,000 evaluations, mean ± sd over the 20 runs.
+SHER = {
+    "jordan": {"best_reaches": 3_500, "average": 117.3, "average_sd": 15.1},
+    "iterative": {"best_reaches": 1_500, "average": 126.9, "average_sd": 10.5},
+}
+# Seeds: the held-out seeds report; the selection seeds are for choosing any setting of ours
+# (none is tuned on the held-out ones). Run i of a set uses first + i.
+SEED_SETS = {"held-out": 1, "selection": 100_001}
+SHER_STEP = 500  # his benchmarker gathers the population's statistics every 500 evaluations
+CURVE_STEP = 100  # our curves' grid
+
+
+def _settings(text: str) -> tuple[str, ...]:
+    chosen = tuple(s.strip() for s in text.split(",") if s.strip())
+    unknown = [s for s in chosen if s not in SETTINGS]
+    if unknown or not chosen:
+        raise click.BadParameter(
+            f"unknown setting {', '.join(unknown) or '(none)'}: choose from {', '.join(SETTINGS)}",
+            param_hint="--settings",
+        )
+    return chosen
+
+
+def setting_config(setting: str, sets, max_evaluations: int):
+    """A setting's configuration: Sher's common values, then the setting's, then --set, and the
+    budget over all."""
+    from ..config import resolve
+
+    return resolve(
+        SCAPE,
+        sets=sets,
+        overrides={"max_evaluations": max_evaluations},
+        first=[
+            ("bench tmaze: Sher's configuration", SHER_COMMON),
+            (f"bench tmaze setting {setting}", SETTINGS[setting]),
+        ],
+    )
+
+
+@click.command("tmaze")
+@click.option("--runs", type=click.IntRange(1, 100_000), default=20, show_default=True)
+@click.option(
+    "--max-evaluations",
+    type=click.IntRange(1),
+    default=5_000,
+    show_default=True,
+    help="The budget of every run (Sher's: 5,000).",
+)
+@click.option(
+    "--settings",
+    "chosen",
+    default=",".join(SETTINGS),
+    show_default=True,
+    help="A subset of " + ", ".join(SETTINGS) + ".",
+)
+@click.option(
+    "--seeds",
+    "seed_set",
+    type=click.Choice(list(SEED_SETS)),
+    default="held-out",
+    show_default=True,
+    help="held-out: the seeds results are reported on (1, 2, …); selection: seeds for choosing "
+    "settings (100001, …).",
+)
+@click.option(
+    "--plots",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("tmaze-bench"),
+    show_default=True,
+    help="Directory of the two PNGs (best run and population average vs evaluations).",
+)
+@batch_workers_option
+@batch_executor_option
+@set_option
+@format_option
+@db_option
+def tmaze(
+    runs, max_evaluations, chosen, seed_set, plots, workers, executor, sets, output, db_url
+) -> None:
+    """Sher's discrete T-maze: RUNS runs per setting, beside his Ch_16/Ch_17 figures."""
+    from ..analysis.plots import require_plotting
+    from ..evolution import experiments
+
+    names = _settings(chosen)
+    require_plotting("dxnn bench tmaze")  # before any run: the curves are half the point
+    first = SEED_SETS[seed_set]
+    seeds = tuple(range(first, first + runs))
+    quiet = output == "json"
+    batches = {
+        s: experiments.Batch(SCAPE, setting_config(s, sets, max_evaluations), seeds) for s in names
+    }
+    store = opened(db_url)
+    started = time.perf_counter()
+    run_batches(store, list(batches.values()), workers, quiet=quiet, executor=executor)
+    seconds = time.perf_counter() - started
+    with store.read() as session:
+        histories = {s: run_histories(session, batch.names) for s, batch in batches.items()}
+    summaries = {s: summarise(histories[s], max_evaluations) for s in names}
+    plots.mkdir(parents=True, exist_ok=True)
+    best_png, average_png = plots / "tmaze-best.png", plots / "tmaze-average.png"
+    curves = {s: curve_of(histories[s], max_evaluations) for s in names}
+    draw_best(curves, best_png, max_evaluations)
+    draw_average(curves, average_png, max_evaluations)
+    if output == "json":
+        echo_json(
+            {
+                "task": SCAPE,
+                "max_evaluations": max_evaluations,
+                "seed_set": seed_set,
+                "seeds": list(seeds),
+                "wall_seconds": seconds,
+                "plots": [str(best_png), str(average_png)],
+                "settings": {
+                    s: {
+                        "label": LABELS[s],
+                        "sher": SHER.get(s),
+                        "summary": summaries[s],
+                        "runs": histories[s],
+                    }
+                    for s in names
+                },
+            }
+        )
+        return
+    click.echo(
+        f"tmaze: {runs} runs per setting on the {seed_set} seeds ({seeds[0]}…{seeds[-1]}), "
+        f"{max_evaluations:,} evaluations each, {workers} worker{'s' if workers != 1 else ''}, "
+        f"{seconds:.0f} s wall time. Population average = the mean fitness of a run's population "
+        f"at {max_evaluations:,} evaluations, then mean ± sd over runs (Sher's benchmarker); "
+        f"plots: {best_png}, {average_png}"
+    )
+    click.echo(table(names, summaries))
+
+
+def table(names, summaries) -> str:
+    from ..analysis.tables import format_table
+
+    header = [
+        "setting",
+        "runs",
+        "reach 149.2",
+        "best run ev",
+        "(500 grid)",
+        "Sher",
+        "pop. avg ± sd",
+        "min-max",
+        "Sher avg",
+    ]
+    rows = []
+    for s in names:
+        m, sher = summaries[s], SHER.get(s)
+        rows.append(
+            [
+                LABELS[s],
+                str(m["runs"]),
+                f"{m['reached']}/{m['runs']}",
+                _count(m["best_run_evaluations"]),
+                _count(m["best_run_grid"]),
+                _count(sher["best_reaches"]) if sher else "-",
+                f"{m['average']:.1f} ± {m['average_sd']:.1f}"
+                if m["average_sd"] is not None
+                else f"{m['average']:.1f}",
+                f"{m['average_min']:.1f}-{m['average_max']:.1f}",
+                f"{sher['average']} ± {sher['average_sd']}" if sher else "-",
+            ]
+        )
+    return format_table(header, rows)
+
+
+def run_histories(session, names) -> list[dict[str, Any]]:
+    """Per run: its seed and per generation (cumulative evaluations, best and mean fitness)."""
+    from sqlalchemy import select
+
+    from ..models import GenerationStat, Population
+
+    populations = session.scalars(select(Population).where(Population.name.in_(names))).all()
+    order = {name: i for i, name in enumerate(names)}
+    histories = []
+    for population in sorted(populations, key=lambda p: order[p.name]):
+        stats = session.execute(
+            select(
+                GenerationStat.evaluations, GenerationStat.best_fitness, GenerationStat.mean_fitness
+            )
+            .where(GenerationStat.population_id == population.id)
+            .order_by(GenerationStat.generation)
+        ).all()
+        histories.append(
+            {
+                "name": population.name,
+                "seed": population.seed,
+                "evaluations": population.evaluations,
+                "generations": [
+                    {"evaluations": int(e), "best": float(b), "mean": float(m)} for e, b, m in stats
+                ],
+            }
+        )
+    return histories
+
+
+def reached_at(history: dict[str, Any]) -> int | None:
+    """The cumulative evaluations at the end of the first generation whose best is 149.2."""
+    for g in history["generations"]:
+        if g["best"] >= OPTIMUM:  # fitness is exact in tenths (sims/tmaze.py)
+            return g["evaluations"]
+    return None
+
+
+def at(history: dict[str, Any], evaluations: int, key: str) -> float:
+    """`key` of the last generation that ended by `evaluations` (NaN before the first)."""
+    value = math.nan
+    for g in history["generations"]:
+        if g["evaluations"] > evaluations:
+            break
+        value = g[key]
+    return value
+
+
+def summarise(histories: list[dict[str, Any]], budget: int) -> dict[str, Any]:
+    reached = [r for r in (reached_at(h) for h in histories) if r is not None]
+    finals = [at(h, budget, "mean") for h in histories]
+    finals = [f for f in finals if not math.isnan(f)]
+    best = min(reached) if reached else None
+    return {
+        "runs": len(histories),
+        "reached": len(reached),
+        "best_run_evaluations": best,
+        # the first point of Sher's 500-evaluation grid at which the best run had reached it
+        "best_run_grid": -(-best // SHER_STEP) * SHER_STEP if best is not None else None,
+        "median_evaluations_of_reaching_runs": statistics.median(reached) if reached else None,
+        "average": statistics.fmean(finals) if finals else math.nan,
+        "average_sd": statistics.stdev(finals) if len(finals) > 1 else None,
+        "average_min": min(finals) if finals else math.nan,
+        "average_max": max(finals) if finals else math.nan,
+        "final_best": [at(h, budget, "best") for h in histories],
+    }
+
+
+def curve_of(histories: list[dict[str, Any]], budget: int) -> dict[str, list[float]]:
+    """On a grid of CURVE_STEP evaluations: the best fitness over runs (Sher's "Avg. Max
+    Fitness", a max over runs), the median run's best, and the population average's mean ± sd
+    over runs."""
+    xs = list(range(CURVE_STEP, budget + 1, CURVE_STEP)) or [budget]
+    curve: dict[str, list[float]] = {k: [] for k in ("x", "best", "median_best", "mean", "sd")}
+    for x in xs:
+        best = [v for v in (at(h, x, "best") for h in histories) if not math.isnan(v)]
+        mean = [v for v in (at(h, x, "mean") for h in histories) if not math.isnan(v)]
+        if not best:
+            continue
+        curve["x"].append(x)
+        curve["best"].append(max(best))
+        curve["median_best"].append(statistics.median(best))
+        curve["mean"].append(statistics.fmean(mean))
+        curve["sd"].append(statistics.stdev(mean) if len(mean) > 1 else 0.0)
+    return curve
+
+
+def _axes(title: str, budget: int):
+    from matplotlib.ticker import FuncFormatter
+
+    from ..analysis.plots import new_figure
+
+    figure = new_figure(8, 4.8)
+    axis = figure.add_subplot()
+    axis.set_xlabel("evaluations")
+    axis.set_ylabel("fitness")
+    axis.set_title(title)
+    axis.grid(alpha=0.3)
+    axis.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:,.0f}"))
+    axis.set_xlim(0, budget * 1.02)
+    axis.axhline(OPTIMUM, color="0.5", linewidth=1, linestyle="--", label="optimum 149.2")
+    return figure, axis
+
+
+def _save(figure, path: Path) -> None:
+    from ..analysis.plots import DPI
+
+    figure.tight_layout()
+    figure.savefig(path, dpi=DPI)
+
+
+def draw_best(curves, path: Path, budget: int) -> None:
+    figure, axis = _axes("T-maze: best run (max over runs), median run dotted", budget)
+    for index, (s, c) in enumerate(curves.items()):
+        colour = f"C{index % 10}"
+        axis.plot(c["x"], c["best"], color=colour, linewidth=1.8, label=LABELS[s])
+        axis.plot(c["x"], c["median_best"], color=colour, linewidth=1, linestyle=":")
+        if s in SHER:
+            axis.plot(
+                [SHER[s]["best_reaches"]],
+                [OPTIMUM],
+                marker="*",
+                markersize=13,
+                color=colour,
+                markeredgecolor="black",
+                linestyle="none",
+                label=f"Sher: best run at 149.2 by {SHER[s]['best_reaches']:,}",
+            )
+    axis.legend(loc="lower right", fontsize=8)
+    _save(figure, path)
+
+
+def draw_average(curves, path: Path, budget: int) -> None:
+    figure, axis = _axes("T-maze: population-average fitness, mean ± sd over runs", budget)
+    for index, (s, c) in enumerate(curves.items()):
+        colour = f"C{index % 10}"
+        low = [m - d for m, d in zip(c["mean"], c["sd"], strict=True)]
+        high = [m + d for m, d in zip(c["mean"], c["sd"], strict=True)]
+        axis.fill_between(c["x"], low, high, color=colour, alpha=0.12, linewidth=0)
+        axis.plot(c["x"], c["mean"], color=colour, linewidth=1.8, label=LABELS[s])
+        if s in SHER:
+            axis.errorbar(
+                [budget],
+                [SHER[s]["average"]],
+                yerr=[SHER[s]["average_sd"]],
+                marker="*",
+                markersize=12,
+                color=colour,
+                markeredgecolor="black",
+                capsize=4,
+                linestyle="none",
+                label=f"Sher at 5,000: {SHER[s]['average']} ± {SHER[s]['average_sd']}",
+            )
+    axis.legend(loc="lower right", fontsize=8)
+    _save(figure, path)
+
+
+def _count(value) -> str:
+    return "-" if value is None else f"{value:,.0f}"
