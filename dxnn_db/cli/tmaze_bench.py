@@ -83,6 +83,21 @@ SHER = {
 }
 # Seeds: the held-out seeds report; the selection seeds are for choosing any setting of ours
 # (none is tuned on the held-out ones). Run i of a set uses first + i.
+SHER_CHAPTER = {"jordan": "Ch_16", "iterative": "Ch_17"}
+# Sher's curves, the same files: at 500, 1,000, …, 5,000 evaluations, the population-average
+# fitness (mean, sd over runs) and the best fitness over runs.
+SHER_CURVES = {
+    "jordan": {
+        "mean": (112.53, 107.52, 111.44, 115.96, 112.41, 110.23, 116.00, 114.40, 116.37, 117.34),
+        "sd": (8.39, 11.18, 14.36, 13.18, 13.80, 14.07, 13.25, 14.95, 12.57, 15.14),
+        "best": (135.6, 142.0, 144.2, 144.2, 144.2, 148.4, 149.2, 149.2, 149.2, 149.2),
+    },
+    "iterative": {
+        "mean": (106.76, 108.59, 114.95, 117.84, 121.16, 118.66, 121.02, 122.93, 122.86, 126.89),
+        "sd": (9.16, 9.33, 9.82, 9.10, 9.78, 9.79, 11.12, 11.65, 10.83, 10.50),
+        "best": (148.4, 148.4, 149.2, 149.2, 149.2, 149.2, 149.2, 149.2, 149.2, 149.2),
+    },
+}
 SEED_SETS = {"held-out": 1, "selection": 100_001}
 SHER_STEP = 500  # his benchmarker gathers the population's statistics every 500 evaluations
 CURVE_STEP = 100  # our curves' grid
@@ -362,6 +377,17 @@ def draw_best(curves, path: Path, budget: int) -> None:
         colour = f"C{index % 10}"
         axis.plot(c["x"], c["best"], color=colour, linewidth=1.8, label=LABELS[s])
         axis.plot(c["x"], c["median_best"], color=colour, linewidth=1, linestyle=":")
+        if s in SHER_CURVES:
+            axis.plot(
+                _sher_x(),
+                SHER_CURVES[s]["best"],
+                color=colour,
+                linewidth=1,
+                linestyle="--",
+                marker="s",
+                markersize=3,
+                label=f"Sher {SHER_CHAPTER[s]}, best of his 20 runs",
+            )
         if s in SHER:
             axis.plot(
                 [SHER[s]["best_reaches"]],
@@ -385,21 +411,26 @@ def draw_average(curves, path: Path, budget: int) -> None:
         high = [m + d for m, d in zip(c["mean"], c["sd"], strict=True)]
         axis.fill_between(c["x"], low, high, color=colour, alpha=0.12, linewidth=0)
         axis.plot(c["x"], c["mean"], color=colour, linewidth=1.8, label=LABELS[s])
-        if s in SHER:
+        if s in SHER_CURVES:
             axis.errorbar(
-                [budget],
-                [SHER[s]["average"]],
-                yerr=[SHER[s]["average_sd"]],
-                marker="*",
-                markersize=12,
+                _sher_x(),
+                SHER_CURVES[s]["mean"],
+                yerr=SHER_CURVES[s]["sd"],
                 color=colour,
-                markeredgecolor="black",
-                capsize=4,
-                linestyle="none",
-                label=f"Sher at 5,000: {SHER[s]['average']} ± {SHER[s]['average_sd']}",
+                linewidth=1,
+                linestyle="--",
+                marker="s",
+                markersize=3,
+                capsize=2,
+                alpha=0.8,
+                label=f"Sher {SHER_CHAPTER[s]}, mean ± sd over his 20 runs",
             )
     axis.legend(loc="lower right", fontsize=8)
     _save(figure, path)
+
+
+def _sher_x() -> list[int]:
+    return [SHER_STEP * (k + 1) for k in range(10)]
 
 
 def _count(value) -> str:
