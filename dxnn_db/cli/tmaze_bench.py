@@ -187,7 +187,9 @@ def tmaze(
     run_batches(store, list(batches.values()), workers, quiet=quiet, executor=executor)
     seconds = time.perf_counter() - started
     with store.read() as session:
-        histories = {s: run_histories(session, batch.names) for s, batch in batches.items()}
+        histories = {
+            s: run_histories(session, batch.names, batch.config) for s, batch in batches.items()
+        }
     summaries = {s: summarise(histories[s], max_evaluations) for s in names}
     plots.mkdir(parents=True, exist_ok=True)
     best_png, average_png = plots / "tmaze-best.png", plots / "tmaze-average.png"
@@ -219,8 +221,9 @@ def tmaze(
         f"tmaze: {runs} runs per setting on the {seed_set} seeds ({seeds[0]}…{seeds[-1]}), "
         f"{max_evaluations:,} evaluations each, {workers} worker{'s' if workers != 1 else ''}, "
         f"{seconds:.0f} s wall time. Population average = the mean fitness of a run's population "
-        f"at {max_evaluations:,} evaluations, then mean ± sd over runs (Sher's benchmarker); "
-        f"plots: {best_png}, {average_png}"
+        f"at {max_evaluations:,} evaluations, then mean ± sd over runs (Sher's benchmarker). "
+        "adapting: runs whose champion scores 149.2 at every one of the 30 possible swap trials; "
+        f"sweep: the champions' mean fitness over them. Plots: {best_png}, {average_png}"
     )
     click.echo(table(names, summaries))
 
@@ -238,6 +241,8 @@ def table(names, summaries) -> str:
         "pop. avg ± sd",
         "min-max",
         "Sher avg",
+        "adapting",
+        "sweep",
     ]
     rows = []
     for s in names:
@@ -255,16 +260,24 @@ def table(names, summaries) -> str:
                 else f"{m['average']:.1f}",
                 f"{m['average_min']:.1f}-{m['average_max']:.1f}",
                 f"{sher['average']} ± {sher['average_sd']}" if sher else "-",
+                f"{m['adapting_champions']}/{m['runs']}",
+                f"{m['champion_sweep_mean']:.1f}",
             ]
         )
     return format_table(header, rows)
 
 
-def run_histories(session, names) -> list[dict[str, Any]]:
-    """Per run: its seed and per generation (cumulative evaluations, best and mean fitness)."""
+def run_histories(session, names, config) -> list[dict[str, Any]]:
+    """Per run: its seed, per generation (cumulative evaluations, best and mean fitness), and its
+    champion at every possible swap trial (sims/tmaze.py `sweep`)."""
     from sqlalchemy import select
 
     from ..models import GenerationStat, Population
+    from ..models.convert import load_genotype
+    from ..models.populations import champion
+    from ..runtime.phenotype import compile_genotype
+    from ..sims.tmaze import OPTIMUM as SCAPE_OPTIMUM
+    from ..sims.tmaze import sweep
 
     populations = session.scalars(select(Population).where(Population.name.in_(names))).all()
     order = {name: i for i, name in enumerate(names)}
@@ -277,11 +290,19 @@ def run_histories(session, names) -> list[dict[str, Any]]:
             .where(GenerationStat.population_id == population.id)
             .order_by(GenerationStat.generation)
         ).all()
+        agent = champion(session, population)
+        scores = []
+        if agent is not None:
+            genotype = load_genotype(session, agent.id, population.name)
+            net = compile_genotype(genotype, config.weight_clamp).agent_net
+            scores = sweep(net, config.scape["ports"])
         histories.append(
             {
                 "name": population.name,
                 "seed": population.seed,
                 "evaluations": population.evaluations,
+                "champion_sweep": scores,
+                "champion_adapts": bool(scores) and min(scores) >= SCAPE_OPTIMUM,
                 "generations": [
                     {"evaluations": int(e), "best": float(b), "mean": float(m)} for e, b, m in stats
                 ],
@@ -325,6 +346,12 @@ def summarise(histories: list[dict[str, Any]], budget: int) -> dict[str, Any]:
         "average_min": min(finals) if finals else math.nan,
         "average_max": max(finals) if finals else math.nan,
         "final_best": [at(h, budget, "best") for h in histories],
+        # champions that score 149.2 whatever the swap trial: they adapt, not count
+        "adapting_champions": sum(h.get("champion_adapts", False) for h in histories),
+        "champion_sweep_mean": statistics.fmean(
+            [statistics.fmean(h["champion_sweep"]) for h in histories if h.get("champion_sweep")]
+            or [math.nan]
+        ),
     }
 
 

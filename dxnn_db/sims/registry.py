@@ -333,6 +333,13 @@ register(
                 "inf: the run spends its whole budget, as dxnn bench tmaze runs it)",
                 choices=("optimum", "none"),
             ),
+            "swap": Option(
+                "phase",
+                "the swap trial: 'phase' drawn from the episode seed (every evaluation of a "
+                "tuning phase alike); 'evaluation' also from the network's parameters, a new "
+                "draw per network evaluated (Sher's, whose tuning keeps the luckiest draw)",
+                choices=("phase", "evaluation"),
+            ),
         },
         doc="Sher's discrete T-maze: 100 trials, rewards 1 and 0.2 swap at trial 35 + U{1..30}, "
         "crash −0.4, start 50, optimum 149.2 (docs/tmaze.md)",

@@ -23,6 +23,7 @@ Fitness is accumulated in tenths as an integer, so 149.2 is exactly the float 14
 
 from __future__ import annotations
 
+import hashlib
 from typing import Any
 
 import numpy as np
@@ -82,11 +83,21 @@ POSITION, HEADING, TRIAL, FITNESS, SWAP, RIGHT_REWARD, LEFT_REWARD, CRASHES, HIG
 STATE_LENGTH = 10
 
 
-def swap_trial(episode_seed: int) -> int:
+def swap_trial(episode_seed: int, network_key: int | None = None) -> int:
     """The first trial (0-based) with the rewards exchanged: 35 + U{1..30}, from the episode seed
-    (Sher draws it anew per evaluation; an evaluation here is keyed by its episode seed)."""
-    rng = np.random.default_rng(np.random.SeedSequence([episode_seed % 2**63, 0x7A]))
+    (option swap = "phase": every evaluation of a tuning phase gets the same), or from it and
+    `network_key`, a digest of the network's parameters (swap = "evaluation": as Sher, a new draw
+    for every network evaluated, yet the same for the same network in any process)."""
+    words = [episode_seed % 2**63, 0x7A] + ([] if network_key is None else [network_key])
+    rng = np.random.default_rng(np.random.SeedSequence(words))
     return SWAP_AFTER + int(rng.integers(1, SWAP_SPAN + 1))
+
+
+def network_key(net) -> int:
+    """A digest of the network's parameters (their float64 bytes, little-endian): never Python's
+    salted hash()."""
+    data = np.ascontiguousarray(net.params, dtype="<f8").tobytes()
+    return int.from_bytes(hashlib.blake2b(data, digest_size=8).digest(), "little")
 
 
 @njit
@@ -198,8 +209,14 @@ def episode(net, buf, w, ports, state, x, out):
         act(state, action_of(out, ports))
 
 
-def run(net, episode_seed: int, ports: str = "book") -> np.ndarray:
+def run(net, episode_seed: int, ports: str = "book", swap: str = "phase") -> np.ndarray:
     """The final maze state of one evaluation of `net` (fitness in tenths at FITNESS)."""
+    key = network_key(net) if swap == "evaluation" else None
+    return run_swap(net, swap_trial(episode_seed, key), ports)
+
+
+def run_swap(net, swap: int, ports: str = "book") -> np.ndarray:
+    """The final maze state of one evaluation of `net` whose rewards swap at trial `swap`."""
     inputs = sum(p.vector_length for p in SENSORS[ports])
     outputs = sum(p.vector_length for p in ACTUATORS[ports])
     if net.n_inputs != inputs or net.n_outputs != outputs:
@@ -208,7 +225,7 @@ def run(net, episode_seed: int, ports: str = "book") -> np.ndarray:
             f"got {net.n_inputs} -> {net.n_outputs}"
         )
     state = np.zeros(STATE_LENGTH, dtype=np.int64)
-    start(state, swap_trial(episode_seed))
+    start(state, swap)
     buffers = new_state(net)
     code = BOOK if ports == "book" else DXNN2
     episode(net, buffers.buf, buffers.w, code, state, np.zeros(inputs), np.zeros(outputs))
@@ -219,13 +236,31 @@ def fitness_of(state: np.ndarray) -> float:
     return int(state[FITNESS]) / 10
 
 
+SWAPS = tuple(range(SWAP_AFTER + 1, SWAP_AFTER + SWAP_SPAN + 1))  # every possible swap trial
+
+
+def sweep(net, ports: str = "book") -> list[float]:
+    """The fitness of `net` at every possible swap trial (36 … 65): a network that adapts scores
+    149.2 at all 30; one tuned to a single swap trial (e.g. by counting trials) does not."""
+    return [fitness_of(run_swap(net, swap, ports)) for swap in SWAPS]
+
+
 class TMaze(Scape):
     """The discrete T-maze (see the module); one evaluation is the 100 trials."""
 
     def __init__(self, options: dict[str, Any] | None = None):
-        super().__init__({"ports": "book", "goal": "optimum", **(options or {})})
+        super().__init__({"ports": "book", "goal": "optimum", "swap": "phase", **(options or {})})
 
     def evaluate(self, net, episode_seed: int) -> Evaluation:
-        state = run(net, episode_seed, self.options["ports"])
+        state = run(net, episode_seed, self.options["ports"], self.options["swap"])
         goal = self.options["goal"] == "optimum" and state[FITNESS] >= OPTIMUM_TENTHS
         return Evaluation(fitness=fitness_of(state), goal=bool(goal))
+
+    def solution_report(self, net) -> dict[str, Any]:
+        """The run's champion at every possible swap trial: whether it adapts or was lucky."""
+        tenths = [int(run_swap(net, s, self.options["ports"])[FITNESS]) for s in SWAPS]
+        return {
+            "swap_sweep_mean": sum(tenths) / (10 * len(tenths)),  # exact for exact tenths
+            "swap_sweep_optimal": sum(t >= OPTIMUM_TENTHS for t in tenths),
+            "swap_sweep_trials": len(tenths),
+        }

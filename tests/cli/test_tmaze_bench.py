@@ -39,6 +39,12 @@ def test_bench_tmaze_reports_the_stored_runs_and_draws_the_curves(
     final = run["generations"][-1]
     assert final["evaluations"] == 40 and summary["average"] == final["mean"]
     assert 10.0 <= final["mean"] <= final["best"] <= 149.2
+    # the champion measured at every possible swap trial
+    assert len(run["champion_sweep"]) == 30 and all(
+        10.0 <= f <= 149.2 for f in run["champion_sweep"]
+    )
+    assert summary["adapting_champions"] == int(run["champion_adapts"])
+    assert run["champion_adapts"] == (min(run["champion_sweep"]) == 149.2)
     for name in ("tmaze-best.png", "tmaze-average.png"):
         assert (plots / name).read_bytes()[:4] == b"\x89PNG"
     # the table again reuses the stored run
@@ -88,6 +94,10 @@ def test_the_settings_are_sher_s_configuration_on_our_keys():
     assert iterative.substrate_plasticity == "iterative" and iterative.population_size == 30
     assert iterative.max_evaluations == 1_000
     neural = tmaze_bench.setting_config("neural", (), 5_000)
-    assert neural.core == ("neural",) and neural.scape == {"ports": "book", "goal": "none"}
+    assert neural.core == ("neural",) and neural.scape == {
+        "ports": "book",
+        "goal": "none",
+        "swap": "phase",
+    }
     assert neural.activations == ("tanh", "cos", "gaussian", "absolute")
     assert (neural.perturbation, neural.annealing, neural.base_max_mistakes) == ("dxnn2", 1.0, 10)

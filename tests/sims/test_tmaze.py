@@ -261,3 +261,42 @@ def test_the_spec_follows_the_ports_option():
     ]
     sensors, actuators = spec.morphology({})
     assert [p.vector_length for p in sensors] == [1, 3] and actuators[0].vector_length == 3
+
+
+def test_swap_evaluation_draws_per_network_and_repeats_for_the_same_one():
+    # the junction-right network scores 70 + 0.8·S: its fitness shows which swap trial it met
+    neurons = [neuron(1, 0.5), neuron(2, 0.5), neuron(3, 0.5)]
+
+    def net_with(weight):
+        synapses = [single(10, 2, 1, 1, 1.0), single(11, 3, 1, 2, weight)]
+        return net_of(book_genotype(neurons, synapses, (1, 2, 3)))
+
+    nets = [net_with(0.5 + k / 100) for k in range(40)]
+    phase = make_scape("tmaze")
+    per_network = make_scape("tmaze", {"swap": "evaluation"})
+    # "phase": one swap trial for the episode seed, whatever the network
+    assert len({phase.evaluate(net, 7).fitness for net in nets}) == 1
+    scores = [per_network.evaluate(net, 7).fitness for net in nets]
+    assert len(set(scores)) > 10
+    for net, score in zip(nets, scores, strict=True):
+        swap = tmaze.swap_trial(7, tmaze.network_key(net))
+        assert score == (500 + 10 * swap + 2 * (100 - swap)) / 10
+        assert per_network.evaluate(net, 7).fitness == score  # the same network: the same draw
+    # a network that adapts scores the optimum under either
+    assert per_network.evaluate(net_of(latch_genotype()), 7).fitness == 149.2
+
+
+def test_the_sweep_tells_an_adapting_network_from_a_lucky_one():
+    adapting = net_of(latch_genotype())
+    assert tmaze.sweep(adapting) == [149.2] * 30
+    report = make_scape("tmaze").solution_report(adapting)
+    assert report == {"swap_sweep_mean": 149.2, "swap_sweep_optimal": 30, "swap_sweep_trials": 30}
+    neurons = [neuron(1, 0.5), neuron(2, 0.5), neuron(3, 0.5)]
+    synapses = [single(10, 2, 1, 1, 1.0), single(11, 3, 1, 2, 1.0)]
+    always_right = net_of(book_genotype(neurons, synapses, (1, 2, 3)))
+    scores = tmaze.sweep(always_right)
+    assert scores == [(500 + 10 * s + 2 * (100 - s)) / 10 for s in range(36, 66)]
+    assert (
+        max(scores) == 122.0
+        and make_scape("tmaze").solution_report(always_right)["swap_sweep_optimal"] == 0
+    )
