@@ -270,44 +270,21 @@ def table(names, summaries) -> str:
 def run_histories(session, names, config) -> list[dict[str, Any]]:
     """Per run: its seed, per generation (cumulative evaluations, best and mean fitness), and its
     champion at every possible swap trial (sims/tmaze.py `sweep`)."""
-    from sqlalchemy import select
-
-    from ..models import GenerationStat, Population
+    from ..analysis.fitness_curves import generation_histories
     from ..models.convert import load_genotype
-    from ..models.populations import champion
     from ..runtime.phenotype import compile_genotype
     from ..sims.tmaze import OPTIMUM as SCAPE_OPTIMUM
     from ..sims.tmaze import sweep
 
-    populations = session.scalars(select(Population).where(Population.name.in_(names))).all()
-    order = {name: i for i, name in enumerate(names)}
-    histories = []
-    for population in sorted(populations, key=lambda p: order[p.name]):
-        stats = session.execute(
-            select(
-                GenerationStat.evaluations, GenerationStat.best_fitness, GenerationStat.mean_fitness
-            )
-            .where(GenerationStat.population_id == population.id)
-            .order_by(GenerationStat.generation)
-        ).all()
-        agent = champion(session, population)
+    histories = generation_histories(session, names)
+    for history in histories:
         scores = []
-        if agent is not None:
-            genotype = load_genotype(session, agent.id, population.name)
+        if history["champion_id"] is not None:
+            genotype = load_genotype(session, history["champion_id"], history["name"])
             net = compile_genotype(genotype, config.weight_clamp).agent_net
             scores = sweep(net, config.scape["ports"])
-        histories.append(
-            {
-                "name": population.name,
-                "seed": population.seed,
-                "evaluations": population.evaluations,
-                "champion_sweep": scores,
-                "champion_adapts": bool(scores) and min(scores) >= SCAPE_OPTIMUM,
-                "generations": [
-                    {"evaluations": int(e), "best": float(b), "mean": float(m)} for e, b, m in stats
-                ],
-            }
-        )
+        history["champion_sweep"] = scores
+        history["champion_adapts"] = bool(scores) and min(scores) >= SCAPE_OPTIMUM
     return histories
 
 
