@@ -163,16 +163,22 @@ def random_cppn_substrate(
     seed: int = 0,
     recurrent: bool = True,
     label: str = "substrate/0",
+    link_form: str = "l2l_feedforward",
+    plasticity: str = "none",
+    cep: str = "set_weight",
 ) -> Genotype:
     """A random CPPN over these CPPs: `hidden` neurons (tanh, sin, gaussian, …) reading every
-    CPP's whole vector, one tanh output neuron (the CEP's) reading them, with biases and, when
-    `recurrent`, a self-loop on the output (it reads 0 in a decode) and a backward link."""
+    CPP's whole vector, one tanh output neuron per element of the CEP's vector reading them,
+    with biases and, when `recurrent`, a self-loop on the first output (it reads 0 in a query)
+    and a backward link."""
     rng = np.random.default_rng(seed)
     threshold, scale = MAPPINGS[mapping]
     substrate = SubstrateGene(
         densities=densities,
         inputs=inputs,
         outputs=outputs,
+        link_form=link_form,
+        plasticity=plasticity,
         weight_threshold=threshold,
         weight_scale=scale,
     )
@@ -194,7 +200,10 @@ def random_cppn_substrate(
         for n in range(1, hidden + 1)
     ]
     out = hidden + 1
-    neurons.append(NeuronGene(out, 0.5, "tanh", "none", 0, bias=float(rng.uniform(-0.5, 0.5))))
+    outs = list(range(out, out + catalog.CEPS[cep]))
+    neurons += [
+        NeuronGene(n, 0.5, "tanh", "none", 0, bias=float(rng.uniform(-0.5, 0.5))) for n in outs
+    ]
     synapses = []
 
     def add(**fields):
@@ -208,7 +217,9 @@ def random_cppn_substrate(
                 from_sensor=sensor.number,
                 weights=tuple(float(w) for w in rng.uniform(-2, 2, sensor.vector_length)),
             )
-        add(to_neuron=out, link_type="neuron", from_neuron=n, weights=(float(rng.uniform(-2, 2)),))
+        for o in outs:
+            weight = float(rng.uniform(-2, 2))
+            add(to_neuron=o, link_type="neuron", from_neuron=n, weights=(weight,))
     first = sensors[0]
     add(to_neuron=out, link_type="single", from_sensor=first.number, sensor_index=0, weights=(0.7,))
     if recurrent:
@@ -219,7 +230,7 @@ def random_cppn_substrate(
         kind="substrate",
         generation=0,
         sensors=sensors,
-        actuators=(ActuatorGene(1, "set_weight", 1, (out,)),),
+        actuators=(ActuatorGene(1, cep, len(outs), tuple(outs)),),
         neurons=tuple(neurons),
         synapses=tuple(synapses),
         substrate=substrate,

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..jit import njit
 from .dispatch import activate, learn
-from .net import Net
+from .net import ABCN, FIXED, Net
 
 # The kernels allocate nothing, so they run without numba's reference counting (NRT): with it,
 # every call would increment and decrement the count of each of the Net's arrays, which costs
@@ -57,6 +57,8 @@ def step(net, buf, w, x, out):
         if net.plastic:  # M only matters to learning; tanh is most of a small network's cost
             buf[modulation + j] = math.tanh(modulating)
     if net.plastic:
+        if net.rule.mode != FIXED:
+            substrate_learning(net, buf, w)
         clamp = net.weight_clamp
         for j in range(n):
             code = net.lm[j]
@@ -71,6 +73,67 @@ def step(net, buf, w, x, out):
     for k in range(out.shape[0]):
         source = net.out_src[k]
         out[k] = buf[source] if source >= 0 else 0.0
+
+
+@njit(**_NO_REFCOUNTS)
+def substrate_learning(net, buf, w):
+    """A plastic substrate's weight changes after a step (net.rule; docs/substrate.md,
+    "Plasticity"): link e into neurode j reads I = the value it read, O = j's new output, W =
+    its weight, and W becomes clamp(W + change, ±weight_clamp). Each neurode's links change only
+    its own sum, so changing them all after the step is changing each after its neurode's
+    output, as DXNN2 does. `buf` and `w` are one copy's (a column of step_many's)."""
+    rule = net.rule
+    n_in = net.n_inputs
+    n = net.n_neurons
+    clamp = net.weight_clamp
+    scratch = buf[n_in + 3 * n :]  # iterative: [CPPN inputs | CPPN neurons | 0]
+    n_features = rule.features.shape[0]
+    for j in range(n):
+        o = buf[n_in + j]
+        for e in range(net.edge_ptr[j], net.edge_ptr[j + 1]):
+            i = buf[net.edge_src[e]]
+            if rule.mode == ABCN:
+                change = rule.abcn[e, 3] * (
+                    rule.abcn[e, 0] * i * o + rule.abcn[e, 1] * i + rule.abcn[e, 2] * o
+                )
+            else:
+                for r in range(n_features):
+                    scratch[r] = rule.features[r, e]
+                if rule.iow >= 0:
+                    scratch[rule.iow] = i
+                    scratch[rule.iow + 1] = o
+                    scratch[rule.iow + 2] = w[e]
+                change = weight_of(cppn_value(rule, scratch), rule.threshold, rule.scale, clamp)
+            w[e] = min(max(w[e] + change, -clamp), clamp)
+
+
+@njit(**_NO_REFCOUNTS)
+def cppn_value(rule, v):
+    """The CEP's value of one step of the CPPN from reset on v[:F] (its inputs): per neuron in
+    order, the sum from +0.0 of its terms in order, + its bias, the activation, the clamp to
+    [-1, 1] (runtime.substrate's `_cppn_pass` for one column, bit for bit). v's last row is 0."""
+    n_features = rule.features.shape[0]
+    n_cppn = rule.cppn_act.shape[0]
+    v[n_features + n_cppn] = 0.0
+    for j in range(n_cppn):
+        total = 0.0
+        for t in range(rule.cppn_ptr[j], rule.cppn_ptr[j + 1]):
+            total += rule.cppn_weights[t] * v[rule.cppn_rows[t]]
+        total += rule.cppn_bias[j]
+        o = activate(rule.cppn_act[j], total)
+        v[n_features + j] = min(max(o, -1.0), 1.0)
+    return v[rule.cep]
+
+
+@njit(**_NO_REFCOUNTS)
+def weight_of(o, threshold, scale, saturation):
+    """The CEP mapping (docs/substrate.md §4): sign(o)·min((|o| - t)/(1 - t)·s, S) where
+    |o| > t, else 0 (a NaN too)."""
+    a = abs(o)
+    if a > threshold:
+        weight = min((a - threshold) / (1.0 - threshold) * scale, saturation)
+        return weight if o > 0.0 else -weight
+    return 0.0
 
 
 # ---- many copies of one network at once -------------------------------------------------------
@@ -131,6 +194,9 @@ def step_many(net, buf, w, m, x, out, scratch):
             for c in range(m):
                 buf[modulation + j, c] = math.tanh(modulating[c])
     if net.plastic:
+        if net.rule.mode != FIXED:
+            for c in range(m):
+                substrate_learning(net, buf[:, c], w[:, c])
         clamp = net.weight_clamp
         for j in range(n):
             code = net.lm[j]

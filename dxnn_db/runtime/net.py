@@ -1,12 +1,61 @@
 """`Net`: a network as the compiled kernels read it — flat arrays, picklable, cheap to send to a
 process. `runtime/phenotype.py` makes one of a neural core, `runtime/substrate.py` one of a
-decoded substrate."""
+decoded substrate; a plastic substrate also carries its `SubstrateRule`."""
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
 import numpy as np
+
+# SubstrateRule.mode: how a decoded substrate's weights change while it runs (catalog order).
+FIXED, ITERATIVE, ABCN = 0, 1, 2
+
+
+class SubstrateRule(NamedTuple):
+    """How a plastic substrate learns (docs/substrate.md, "Plasticity"), for the kernels.
+
+    `abcn`: after each step, link e into neurode j gets W += N·(A·I·O + B·I + C·O), [A, B, C, N]
+    = abcn[e], I the value it read, O neurode j's output. `iterative`: after each step, link e
+    gets W += the CEP mapping of its CPPN's output on [I, O, W] and its fixed CPP features
+    (`features[:, e]`, the [I, O, W] rows from `iow`). Both saturate at ±Net.weight_clamp. The
+    CPPN is compacted as `runtime.substrate` queries it (terms per neuron, bias 0.0 where none)."""
+
+    mode: int
+    abcn: np.ndarray  # float64[E, 4]: abcn only
+    features: np.ndarray  # float64[F, E]: iterative only, the CPPN's inputs per link
+    iow: int  # the row of features where [I, O, W] go (-1: the CPPN does not read them)
+    cppn_ptr: np.ndarray  # int64[NC + 1]: each CPPN neuron's terms
+    cppn_weights: np.ndarray  # float64[T]
+    cppn_rows: np.ndarray  # int64[T]: scratch row each term reads
+    cppn_bias: np.ndarray  # float64[NC]
+    cppn_act: np.ndarray  # int64[NC]
+    cep: int  # the scratch row the CEP reads
+    threshold: float
+    scale: float
+
+    @property
+    def scratch_length(self) -> int:
+        """Values an iterative substrate's step needs besides its own (CPPN inputs, neurons, 0)."""
+        if self.mode != ITERATIVE:
+            return 0
+        return self.features.shape[0] + len(self.cppn_act) + 1
+
+
+NO_RULE = SubstrateRule(
+    FIXED,
+    np.zeros((0, 4)),
+    np.zeros((0, 0)),
+    -1,
+    np.zeros(1, np.int64),
+    np.zeros(0),
+    np.zeros(0, np.int64),
+    np.zeros(0),
+    np.zeros(0, np.int64),
+    0,
+    0.0,
+    0.0,
+)
 
 
 class Net(NamedTuple):
@@ -24,7 +73,8 @@ class Net(NamedTuple):
     lp: np.ndarray  # int64[N]: index of the first learning parameter in params, or -1
     out_src: np.ndarray  # int64[K]: buffer index feeding each actuator element, or -1
     weight_clamp: float
-    plastic: bool  # whether any neuron learns
+    plastic: bool  # whether any neuron learns (or the substrate's rule changes its weights)
+    rule: SubstrateRule = NO_RULE
 
     @property
     def n_edges(self) -> int:
@@ -36,4 +86,4 @@ class Net(NamedTuple):
 
     @property
     def buffer_length(self) -> int:
-        return self.n_inputs + 3 * self.n_neurons
+        return self.n_inputs + 3 * self.n_neurons + self.rule.scratch_length

@@ -44,6 +44,7 @@ class Phenotype:
     # A substrate core: `net` is its CPPN (what is tuned), the agent's network is decoded from it.
     substrate: SubstrateGene | None = None
     cpps: tuple[SensorGene, ...] = ()
+    cep: str = "set_weight"  # what the CPPN's outputs become (its one actuator)
 
     @property
     def params(self) -> np.ndarray:
@@ -56,7 +57,7 @@ class Phenotype:
         net = self.net._replace(params=params)
         if self.substrate is None:
             return net
-        return decode(self.substrate, net, self.cpps)
+        return decode(self.substrate, net, self.cpps, self.cep)
 
     @property
     def agent_net(self) -> Net:
@@ -197,4 +198,5 @@ def flatten(genotype: Genotype, weight_clamp: float = DEFAULT_WEIGHT_CLAMP) -> P
         param_kind=owners[:, 3].astype(np.int8),
         substrate=genotype.substrate,
         cpps=genotype.sensors if genotype.substrate is not None else (),
+        cep=genotype.actuators[0].name if genotype.substrate is not None else "set_weight",
     )

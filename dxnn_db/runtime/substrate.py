@@ -33,6 +33,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -42,7 +43,8 @@ from ..genotype import SensorGene, SubstrateGene
 from ..jit import njit
 from .activations import ACTIVATIONS
 from .dispatch import activate_many
-from .net import Net
+from .kernels import weight_of
+from .net import ABCN, FIXED, ITERATIVE, NO_RULE, Net, SubstrateRule
 
 # CPP codes of the compiled feature kernel, in catalog order.
 CPP_CODES = {name: code for code, name in enumerate(CPPS)}
@@ -52,6 +54,10 @@ CPPS_BY_CODE = tuple(CPPS)
 # a 55×55 decode needs no 9-million-column arrays.
 CHUNK = 512
 _TANH = ACTIVATIONS.code("tanh")
+# What the CPPN's outputs become (catalog.CEPS): the codes of the compiled mapping.
+CEP_CODES = {name: code for code, name in enumerate(catalog.CEPS)}
+_WEIGHT_EXPRESSION = CEP_CODES["weight_expression"]
+_SET_ABCN = CEP_CODES["set_abcn"]
 
 
 def coordinate_list(n: int) -> np.ndarray:
@@ -196,11 +202,15 @@ def _features(codes, pre_t, post, ends, first, count, x):
                         delta = min(max(v - p[t], -10.0), 10.0)
                         out[t] = math.exp(-delta * delta)
                 row += d
-            else:  # spherical (D = 3): [rho, theta, phi] of P, then of Q
+            elif code == 5:  # spherical (D = 3): [rho, theta, phi] of P, then of Q
                 for i in range(3):
                     _copy_row(pre_spherical[p0 : p0 + run, i], x[row + i, done : done + run])
                     _set_row(post_spherical[q, i], x[row + 3 + i, done : done + run])
                 row += 6
+            else:  # iow: [I, O, W], 0 before the substrate runs (a plastic step writes them)
+                for i in range(3):
+                    _set_row(0.0, x[row + i, done : done + run])
+                row += 3
         done += run
 
 
@@ -287,9 +297,22 @@ def _cppn_pass(cppn, terms, buf, total, m):
 
 
 @njit(cache=True)
-def _query(cppn, codes, pre, post, threshold, scale, saturation, out):
-    """Every weight of one link layer into `out` (flat, n_post·n_pre, pair k at k), a chunk of
-    pairs at a time; the working arrays are (inputs + neurons + 1) × CHUNK, whatever the layer."""
+def _cep_rows(cppn):
+    """The buffer rows the CEP reads (its vector, in order): a missing input reads the zero row."""
+    n_rows = cppn.n_inputs + cppn.n_neurons
+    rows = np.empty(cppn.out_src.shape[0], dtype=np.int64)
+    for k in range(rows.shape[0]):
+        source = cppn.out_src[k]
+        rows[k] = source if 0 <= source < n_rows else n_rows
+    return rows
+
+
+@njit(cache=True)
+def _query(cppn, codes, pre, post, cep, threshold, scale, saturation, out, abcn):
+    """Every weight of one block of links into `out` (flat, n_post·n_pre, pair k at k), a chunk
+    of pairs at a time; the working arrays are (inputs + neurons + 1) × CHUNK, whatever the
+    block. `cep` (CEP_CODES) says what the CPPN's outputs become: set_weight maps o; LEO maps W
+    where E > 0, else 0; set_abcn saturates W and writes [A, B, C, N] to abcn[k]."""
     n_pairs = pre.shape[0] * post.shape[0]
     width = min(CHUNK, n_pairs)
     n_in = cppn.n_inputs
@@ -300,25 +323,27 @@ def _query(cppn, codes, pre, post, threshold, scale, saturation, out):
     pre_norm, pre_spherical = _endpoint_features(pre)
     post_norm, post_spherical = _endpoint_features(post)
     ends = (pre_norm, pre_spherical, post_norm, post_spherical)
-    cep = cppn.out_src[cppn.out_src.shape[0] - 1]  # the CEP reads this buffer value
-    if not 0 <= cep < n_in + cppn.n_neurons:
-        cep = n_in + cppn.n_neurons  # 0 after one step from reset: the zero row
+    rows = _cep_rows(cppn)
     first = 0
     while first < n_pairs:
         m = min(width, n_pairs - first)
         _features(codes, pre_t, post, ends, first, m, buf)
         _cppn_pass(cppn, terms, buf, total, m)
-        values = buf[cep, :m]
+        values = buf[rows[0], :m]
         weights = out[first : first + m]
-        for c in range(m):
-            v = values[c]
-            a = abs(v)
-            if a > threshold:
-                weight = (a - threshold) / (1.0 - threshold) * scale
-                weight = min(weight, saturation)
-                weights[c] = weight if v > 0.0 else -weight
-            else:
-                weights[c] = 0.0
+        if cep == _SET_ABCN:
+            for c in range(m):
+                weights[c] = min(max(values[c], -saturation), saturation)
+                for r in range(4):
+                    abcn[first + c, r] = buf[rows[r + 1], c]
+        elif cep == _WEIGHT_EXPRESSION:
+            expressed = buf[rows[1], :m]
+            for c in range(m):
+                w = weight_of(values[c], threshold, scale, saturation)
+                weights[c] = w if expressed[c] > 0.0 else 0.0
+        else:
+            for c in range(m):
+                weights[c] = weight_of(values[c], threshold, scale, saturation)
         first += m
 
 
@@ -331,45 +356,227 @@ def _check_inputs(cppn: Net, codes: np.ndarray, dimensions: int) -> None:
         )
 
 
+def _cep_code(substrate: SubstrateGene, cppn: Net, cep: str) -> int:
+    if cep not in catalog.CEPS_OF_PLASTICITY[substrate.plasticity]:
+        raise ValueError(f"a substrate of plasticity {substrate.plasticity} has no CEP {cep}")
+    if cppn.n_outputs != catalog.CEPS[cep]:
+        raise ValueError(f"the CEP {cep} reads {catalog.CEPS[cep]} values, not {cppn.n_outputs}")
+    return CEP_CODES[cep]
+
+
+def _query_block(substrate, cppn, codes, cep, pre, post, out, abcn) -> None:
+    """`_query` of every (pre, post) pair of two lists of neurodes, pair k = (post k // n_pre,
+    pre k % n_pre), into the flat `out` (and `abcn` for set_abcn)."""
+    _query(
+        cppn,
+        codes,
+        np.ascontiguousarray(pre, dtype=np.float64),
+        np.ascontiguousarray(post, dtype=np.float64),
+        cep,
+        substrate.weight_threshold,
+        substrate.weight_scale,
+        substrate.weight_saturation,
+        out,
+        abcn,
+    )
+
+
+_NO_ABCN = np.zeros((0, 4))
+
+
 def layer_weights(
     substrate: SubstrateGene,
     cppn: Net,
     cpps: tuple[SensorGene, ...],
     layers: tuple[np.ndarray, ...] | None = None,
     dtype=np.float64,
+    cep: str = "set_weight",
 ) -> list[np.ndarray]:
-    """Per link layer, its (n_post, n_pre) weights: the CPPN (`cppn`, reading `cpps`) queried
-    on every pair of `layers` (default: the substrate's own `layout`). A weight is computed in
-    float64 and stored in `dtype` (float32 halves the memory of a large substrate)."""
+    """Per feed-forward link layer, its (n_post, n_pre) weights as decoded before a run: the
+    CPPN (`cppn`, reading `cpps`, its outputs read by `cep`) queried on every pair of `layers`
+    (default: the substrate's own `layout`). A weight is computed in float64 and stored in
+    `dtype` (float32 halves the memory of a large substrate). An iterative substrate's weights
+    start at 0; set_abcn's are its W. The recurrent links of a recurrent link form are in
+    `link_layer_weights`."""
     layers = layout(substrate) if layers is None else layers
     codes = cpp_codes(cpps)
     _check_inputs(cppn, codes, layers[0].shape[1])
+    code = _cep_code(substrate, cppn, cep)
     weights = []
     for pre, post in itertools.pairwise(layers):
-        out = np.empty((len(post), len(pre)), dtype=dtype)
-        _fill(substrate, cppn, codes, pre, post, out.reshape(-1))
+        out = np.zeros((len(post), len(pre)), dtype=dtype)
+        if substrate.plasticity != "iterative":
+            block = out.reshape(-1) if dtype == np.float64 else np.empty(out.size)
+            abcn = np.empty((out.size, 4)) if code == _SET_ABCN else _NO_ABCN
+            _query_block(substrate, cppn, codes, code, pre, post, block, abcn)
+            out.reshape(-1)[:] = block
         weights.append(out)
     return weights
 
 
-def _fill(substrate, cppn, codes, pre, post, out) -> None:
-    _query(
-        cppn,
-        codes,
-        np.ascontiguousarray(pre, dtype=np.float64),
-        np.ascontiguousarray(post, dtype=np.float64),
-        substrate.weight_threshold,
-        substrate.weight_scale,
-        substrate.weight_saturation,
-        out,
+# ---- the wiring of each link form ---------------------------------------------------------------
+
+
+class LinkLayer(NamedTuple):
+    """The links into one processing layer: each of its neurodes (`post`) reads, in this order,
+    its own last output (`self_link`: neuronself_recurrent), then every neurode of `pre`: the
+    layer below (this step's values), and for jordan_recurrent's first processing layer also
+    the output sheet's last values (`pre_sources` are their buffer indices in the Net)."""
+
+    post: np.ndarray
+    pre: np.ndarray
+    pre_sources: np.ndarray
+    self_link: bool
+
+    @property
+    def fan_in(self) -> int:
+        return len(self.pre) + int(self.self_link)
+
+
+def link_layers(substrate: SubstrateGene) -> tuple[LinkLayer, ...]:
+    """The substrate's link layers, input side first (docs/substrate.md §2)."""
+    return _link_layers(
+        substrate.densities, substrate.inputs, substrate.outputs, substrate.link_form
     )
+
+
+@functools.lru_cache(maxsize=64)
+def _link_layers(densities, inputs, outputs, link_form) -> tuple[LinkLayer, ...]:
+    layers = _layout(densities, inputs, outputs)
+    sizes = [len(layer) for layer in layers]
+    n_inputs, n = sizes[0], sum(sizes[1:])
+    starts = [0] + [n_inputs + sum(sizes[1:k]) for k in range(1, len(sizes))]
+    last_outputs = np.arange(n_inputs + n - sizes[-1], n_inputs + n) + n  # "last cycle" block
+    wiring = []
+    for k in range(1, len(layers)):
+        pre = layers[k - 1]
+        sources = np.arange(starts[k - 1], starts[k - 1] + sizes[k - 1], dtype=np.int64)
+        if link_form == "jordan_recurrent" and k == 1:
+            pre = np.concatenate([pre, layers[-1]])
+            sources = np.concatenate([sources, last_outputs])
+        pre.setflags(write=False)
+        sources.setflags(write=False)
+        wiring.append(LinkLayer(layers[k], pre, sources, link_form == "neuronself_recurrent"))
+    return tuple(wiring)
+
+
+def link_layer_weights(
+    substrate: SubstrateGene, cppn: Net, cpps: tuple[SensorGene, ...], cep: str = "set_weight"
+) -> list[np.ndarray]:
+    """Per link layer, its (n_post, fan_in) weights as decoded before a run, columns in the
+    link order of `LinkLayer` (its own last output first where there is one). For
+    l2l_feedforward this is `layer_weights`."""
+    weights, _ = _decode_links(substrate, cppn, cpps, cep)
+    return weights
+
+
+def _decode_links(substrate, cppn, cpps, cep):
+    """The weights of every link layer (and set_abcn's [A, B, C, N] per link, in Net edge
+    order), as `link_layer_weights` says."""
+    wiring = link_layers(substrate)
+    codes = cpp_codes(cpps)
+    _check_inputs(cppn, codes, wiring[0].pre.shape[1])
+    code = _cep_code(substrate, cppn, cep)
+    queried = substrate.plasticity != "iterative"  # iterative weights start at 0
+    weights, rules = [], []
+    for links in wiring:
+        n_post, n_self = len(links.post), int(links.self_link)
+        matrix = np.zeros((n_post, links.fan_in))
+        abcn = np.zeros((n_post, links.fan_in, 4))
+        if queried:
+            block = np.empty(n_post * len(links.pre))
+            block_abcn = np.empty((block.size, 4)) if code == _SET_ABCN else _NO_ABCN
+            _query_block(substrate, cppn, codes, code, links.pre, links.post, block, block_abcn)
+            matrix[:, n_self:] = block.reshape(n_post, -1)
+            if code == _SET_ABCN:
+                abcn[:, n_self:] = block_abcn.reshape(n_post, -1, 4)
+            if n_self:
+                for j in range(n_post):  # each neurode with itself
+                    one = links.post[j : j + 1]
+                    cell = matrix[j, :1]
+                    cell_abcn = abcn[j, :1] if code == _SET_ABCN else _NO_ABCN
+                    _query_block(substrate, cppn, codes, code, one, one, cell, cell_abcn)
+        weights.append(matrix)
+        rules.append(abcn.reshape(-1, 4))
+    return weights, (np.concatenate(rules) if code == _SET_ABCN else None)
+
+
+@functools.lru_cache(maxsize=16)
+def _features_of_links(densities, inputs, outputs, link_form, codes: tuple) -> np.ndarray:
+    """An iterative substrate's fixed CPPN inputs per link, (F, E) in Net edge order, the
+    [I, O, W] rows 0 (the CPPN's weights do not change them, so they are cached per shape)."""
+    wiring = _link_layers(densities, inputs, outputs, link_form)
+    code_array = np.array(codes, dtype=np.int64)
+    dimensions = len(densities)
+    width = sum(catalog.cpp_vector_length(CPPS_BY_CODE[c], dimensions) for c in codes)
+    columns = []
+    for links in wiring:
+        n_post, n_pre = len(links.post), len(links.pre)
+        block = np.zeros((width, n_post * n_pre))
+        _pair_features(code_array, np.ascontiguousarray(links.pre), links.post, block)
+        block = block.reshape(width, n_post, n_pre)
+        if links.self_link:
+            own = np.zeros((width, n_post, 1))
+            for j in range(n_post):
+                one = np.ascontiguousarray(links.post[j : j + 1])
+                cell = np.zeros((width, 1))
+                _pair_features(code_array, one, one, cell)
+                own[:, j] = cell
+            block = np.concatenate([own, block], axis=2)
+        columns.append(block.reshape(width, -1))
+    features = np.concatenate(columns, axis=1)
+    features.setflags(write=False)
+    return features
+
+
+@njit(cache=True)
+def _pair_features(codes, pre, post, x):
+    """The CPP features of every (pre, post) pair (pair k = post k // n_pre, pre k % n_pre)
+    into the columns of x, as `_query` computes them."""
+    pre_t = np.ascontiguousarray(pre.T)
+    pre_norm, pre_spherical = _endpoint_features(pre)
+    post_norm, post_spherical = _endpoint_features(post)
+    ends = (pre_norm, pre_spherical, post_norm, post_spherical)
+    _features(codes, pre_t, post, ends, 0, pre.shape[0] * post.shape[0], x)
+
+
+@functools.lru_cache(maxsize=16)
+def _structure(densities, inputs, outputs, link_form) -> dict[str, np.ndarray]:
+    """The arrays of a substrate Net that depend only on its shape and link form (shared,
+    read-only): neurodes hidden layers then outputs, each one's edges in `LinkLayer` order."""
+    layers = _layout(densities, inputs, outputs)
+    if link_form == "l2l_feedforward":
+        return layered_structure(tuple(len(layer) for layer in layers))
+    wiring = _link_layers(densities, inputs, outputs, link_form)
+    n_inputs = len(layers[0])
+    n = sum(len(links.post) for links in wiring)
+    edge_ptr, edge_src = [0], []
+    first = n_inputs  # this layer's first neurode in the buffer
+    for links in wiring:
+        for j in range(len(links.post)):
+            if links.self_link:
+                edge_src.append(np.array([first + j + n], dtype=np.int64))  # its last output
+            edge_src.append(links.pre_sources)
+            edge_ptr.append(edge_ptr[-1] + links.fan_in)
+        first += len(links.post)
+    arrays = dict(layered_structure(tuple(len(layer) for layer in layers)))
+    arrays["edge_ptr"] = np.array(edge_ptr, dtype=np.int64)
+    arrays["edge_src"] = np.concatenate(edge_src)
+    arrays["edge_mod"] = np.zeros(edge_ptr[-1], dtype=np.bool_)
+    for array in arrays.values():
+        array.setflags(write=False)
+    return arrays
 
 
 @functools.lru_cache(maxsize=8)
 def layered_structure(sizes: tuple[int, ...]) -> dict[str, np.ndarray]:
-    """The arrays of a layered substrate Net that depend only on its layer sizes, built once per
-    shape and shared (read-only) by every Net of that shape: each decode allocates only its
-    params."""
+    """The arrays of an l2l_feedforward substrate Net that depend only on its layer sizes,
+    built once per shape and shared (read-only) by every Net of that shape: each decode
+    allocates only its params (and the boxes scape recognises a layered Net by them)."""
+    return _chain_structure(sizes)
+
+
+def _chain_structure(sizes: tuple[int, ...]) -> dict[str, np.ndarray]:
     n_inputs = sizes[0]
     n = sum(sizes[1:])
     edge_ptr = [0]
@@ -398,41 +605,67 @@ def layered_structure(sizes: tuple[int, ...]) -> dict[str, np.ndarray]:
     return arrays
 
 
-def _net(sizes: tuple[int, ...], params: np.ndarray, saturation: float) -> Net:
+def _net(n_inputs: int, structure, params: np.ndarray, saturation: float, rule=NO_RULE) -> Net:
     return Net(
-        n_inputs=sizes[0],
-        n_neurons=sum(sizes[1:]),
+        n_inputs=n_inputs,
+        n_neurons=len(structure["act"]),
         params=params,
         weight_clamp=float(saturation),
-        plastic=False,
-        **layered_structure(sizes),
+        plastic=rule.mode != FIXED,
+        rule=rule,
+        **structure,
     )
 
 
 def as_net(sizes: tuple[int, ...], weights: list[np.ndarray], saturation: float) -> Net:
-    """A layered substrate as a Net: tanh neurodes without biases, hidden layers then outputs,
-    each reading the whole previous layer (this cycle's values), its edges in pre order."""
+    """A layered (l2l_feedforward, fixed) substrate as a Net: tanh neurodes without biases,
+    hidden layers then outputs, each reading the whole previous layer (this cycle's values),
+    its edges in pre order."""
     params = np.concatenate([np.asarray(w, dtype=np.float64).ravel() for w in weights])
-    return _net(tuple(sizes), params, saturation)
+    return _net(sizes[0], layered_structure(tuple(sizes)), params, saturation)
 
 
-def decode(substrate: SubstrateGene, cppn: Net, cpps: tuple[SensorGene, ...]) -> Net:
-    """The substrate a CPPN encodes, as a Net (one step of it is one pass through the layers).
-    The weights are written straight into the Net's params, layer after layer."""
-    layers = layout(substrate)
-    sizes = tuple(len(layer) for layer in layers)
-    codes = cpp_codes(cpps)
-    _check_inputs(cppn, codes, layers[0].shape[1])
-    params = np.empty(sum(a * b for a, b in itertools.pairwise(sizes)))
-    offset = 0
-    for pre, post in itertools.pairwise(layers):
-        count = len(pre) * len(post)
-        _fill(substrate, cppn, codes, pre, post, params[offset : offset + count])
-        offset += count
-    return _net(sizes, params, substrate.weight_saturation)
+def decode(
+    substrate: SubstrateGene, cppn: Net, cpps: tuple[SensorGene, ...], cep: str = "set_weight"
+) -> Net:
+    """The substrate a CPPN encodes, as a Net (one step of it is one pass through the layers,
+    recurrent links reading the last step's values). A plastic substrate's Net carries its rule:
+    abcn its [A, B, C, N] per link; iterative its CPPN and each link's fixed CPP features (its
+    weights start at 0)."""
+    key = (substrate.densities, substrate.inputs, substrate.outputs, substrate.link_form)
+    structure = _structure(*key)
+    n_inputs = len(_layout(*key[:3])[0])
+    weights, abcn = _decode_links(substrate, cppn, cpps, cep)
+    params = np.concatenate([matrix.reshape(-1) for matrix in weights])
+    rule = NO_RULE
+    if substrate.plasticity == "abcn":
+        rule = NO_RULE._replace(mode=ABCN, abcn=abcn)
+    elif substrate.plasticity == "iterative":
+        codes = cpp_codes(cpps)
+        ptr, term_weights, rows = _terms(cppn)
+        dimensions = len(substrate.densities)
+        names = [s.name for s in sorted(cpps, key=lambda s: s.number)]
+        iow = -1
+        if "iow" in names:
+            before = names[: names.index("iow")]
+            iow = sum(catalog.cpp_vector_length(name, dimensions) for name in before)
+        rule = SubstrateRule(
+            mode=ITERATIVE,
+            abcn=NO_RULE.abcn,
+            features=_features_of_links(*key, tuple(int(c) for c in codes)),
+            iow=iow,
+            cppn_ptr=ptr,
+            cppn_weights=term_weights,
+            cppn_rows=rows,
+            cppn_bias=np.where(cppn.bias >= 0, cppn.params[np.maximum(cppn.bias, 0)], 0.0),
+            cppn_act=np.asarray(cppn.act, dtype=np.int64),
+            cep=int(_cep_rows(cppn)[0]),
+            threshold=float(substrate.weight_threshold),
+            scale=float(substrate.weight_scale),
+        )
+    return _net(n_inputs, structure, params, substrate.weight_saturation, rule)
 
 
 def link_count(substrate: SubstrateGene) -> int:
     """How many links the substrate has (one CPPN query each)."""
-    sizes = [len(layer) for layer in layout(substrate)]
-    return sum(a * b for a, b in itertools.pairwise(sizes))
+    return sum(len(links.post) * links.fan_in for links in link_layers(substrate))

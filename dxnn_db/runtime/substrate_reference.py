@@ -1,4 +1,4 @@
-"""The plain-Python reference decode of a substrate core: docs/substrate.md, read literally.
+"""The plain-Python reference decode and run of a substrate core: docs/substrate.md, read literally.
 
 The yardstick runtime/substrate.py's compiled decode is tested against, written from the page
 alone: lists and the math module, one pair of neurodes and one weight at a time. It shares no
@@ -90,6 +90,8 @@ def cpp_vector(name: str, p: Point, q: Point) -> list[float]:
         return [math.exp(-(d * d)) for d in clamped]
     if name == "spherical":
         return _spherical(p) + _spherical(q)
+    if name == "iow":
+        return [0.0, 0.0, 0.0]  # the link's [I, O, W]: `features` writes them while it runs
     raise ValueError(f"unknown CPP {name!r}")
 
 
@@ -102,6 +104,23 @@ def cep_weight(o: float, substrate: SubstrateGene) -> float:
     return magnitude if o > 0.0 else -magnitude
 
 
+def _saturate(w: float, substrate: SubstrateGene) -> float:
+    return min(max(w, -substrate.weight_saturation), substrate.weight_saturation)
+
+
+class Link:
+    """One link into a neurode: what it reads (`source`: ("below", i) the layer below's value
+    i this step, ("outputs", i) the output sheet's value i last step, ("self",) the neurode's
+    own last value), its pre neurode's coordinates, its weight and abcn's [A, B, C, N]."""
+
+    def __init__(self, source: tuple, pre: Point):
+        self.source = source
+        self.pre = pre
+        self.weight = 0.0
+        self.rule = [0.0, 0.0, 0.0, 0.0]
+        self.start = (0.0, [0.0, 0.0, 0.0, 0.0])  # what reset restores
+
+
 class ReferenceSubstrate:
     """A substrate core decoded and run exactly as docs/substrate.md says."""
 
@@ -111,41 +130,113 @@ class ReferenceSubstrate:
         self.substrate = genotype.substrate
         self.cppn = ReferenceNetwork(genotype)  # its sensors are the CPPs, its actuator the CEP
         self.cpps = sorted(genotype.sensors, key=lambda s: s.number)
+        self.cep = genotype.actuators[0].name
         self.layers = layout(self.substrate) if layers is None else layers
-        self.weights = [
-            self._layer_weights(self.layers[k - 1], self.layers[k])
-            for k in range(1, len(self.layers))
-        ]
+        # links[k][j]: the links into neurode j of processing layer k + 1, in their sum's order.
+        self.links = [self._links(k) for k in range(1, len(self.layers))]
+        for k, layer in enumerate(self.links):
+            for j, links in enumerate(layer):
+                q = self.layers[k + 1][j]
+                for link in links:
+                    link.start = self._decode(link.pre, q)
+        self.reset()
 
-    def features(self, p: Point, q: Point) -> list[float]:
-        """The CPPN's input for one pair: every CPP's vector, in sensor-number order."""
+    def _links(self, k: int) -> list[list[Link]]:
+        """The links into processing layer k (docs/substrate.md §2, the link forms)."""
+        form = self.substrate.link_form
+        layer = []
+        for q in self.layers[k]:
+            links = [Link(("self",), q)] if form == "neuronself_recurrent" else []
+            links += [Link(("below", i), p) for i, p in enumerate(self.layers[k - 1])]
+            if form == "jordan_recurrent" and k == 1:
+                links += [Link(("outputs", i), p) for i, p in enumerate(self.layers[-1])]
+            layer.append(links)
+        return layer
+
+    @property
+    def weights(self) -> list[list[list[float]]]:
+        """weights[k][j][i]: the current weight of link i into neurode j of processing layer
+        k + 1 (links in their sum's order)."""
+        return [[[link.weight for link in links] for links in layer] for layer in self.links]
+
+    def features(self, p: Point, q: Point, iow: Sequence[float] = (0.0, 0.0, 0.0)) -> list[float]:
+        """The CPPN's input for one pair: every CPP's vector, in sensor-number order (the iow
+        CPP gives the link's [I, O, W])."""
         values: list[float] = []
         for cpp in self.cpps:
-            values.extend(cpp_vector(cpp.name, p, q))
+            values.extend(list(iow) if cpp.name == "iow" else cpp_vector(cpp.name, p, q))
         return values
 
-    def query(self, p: Point, q: Point) -> float:
-        """The weight of the link P -> Q: one CPPN step from reset, its CEP output mapped."""
+    def outputs(self, p: Point, q: Point, iow: Sequence[float] = (0.0, 0.0, 0.0)) -> list[float]:
+        """The CEP's vector for one pair: one CPPN step from reset."""
         self.cppn.reset()
-        (o,) = self.cppn.step(self.features(p, q))
-        return cep_weight(o, self.substrate)
+        return list(self.cppn.step(self.features(p, q, iow)))
 
-    def _layer_weights(self, pre: list[Point], post: list[Point]) -> list[list[float]]:
-        """weights[j][i]: the link from pre neurode i to post neurode j."""
-        return [[self.query(p, q) for p in pre] for q in post]
+    def query(self, p: Point, q: Point) -> float:
+        """The weight of the link P -> Q as decoded before a run."""
+        return self._decode(p, q)[0]
+
+    def _decode(self, p: Point, q: Point) -> tuple[float, list[float]]:
+        """(weight, [A, B, C, N]) of the link P -> Q before a run, by the CEP (§4)."""
+        if self.substrate.plasticity == "iterative":
+            return 0.0, [0.0] * 4  # weights start at 0
+        o = self.outputs(p, q)
+        if self.cep == "set_abcn":
+            return _saturate(o[0], self.substrate), o[1:5]
+        if self.cep == "weight_expression":
+            return (cep_weight(o[0], self.substrate) if o[1] > 0.0 else 0.0), [0.0] * 4
+        return cep_weight(o[0], self.substrate), [0.0] * 4
+
+    def reset(self) -> None:
+        """Every neurode's last value to 0, every weight back to its decoded one."""
+        self.last = [[0.0] * len(layer) for layer in self.layers[1:]]
+        for layer in self.links:
+            for links in layer:
+                for link in links:
+                    link.weight, rule = link.start
+                    link.rule = list(rule)
 
     def step(self, inputs: Sequence[float]) -> list[float]:
-        """One pass through the layers: each neurode tanh(Σ w·x over the previous layer, in
-        neurode order, from 0.0), no bias; the output sheet's values in neurode order."""
+        """One pass through the layers: each neurode tanh(Σ w·x over its links, in order, from
+        0.0), no bias, x what its link reads; then a plastic substrate's links change (§6)."""
         values = [float(v) for v in inputs]
         if len(values) != len(self.layers[0]):
             raise ValueError(f"expected {len(self.layers[0])} input values, got {len(values)}")
-        for weights in self.weights:
+        read: list[list[tuple[Link, float]]] = []  # per neurode: (link, the value it read)
+        now: list[list[float]] = []
+        for k, layer in enumerate(self.links):
             outputs = []
-            for row in weights:
+            for j, links in enumerate(layer):
+                pairs = [(link, self._read(link, values, k, j)) for link in links]
                 total = 0.0
-                for w, x in zip(row, values, strict=True):
-                    total += w * x
+                for link, x in pairs:
+                    total += link.weight * x
                 outputs.append(min(max(math.tanh(total), -1.0), 1.0))
+                read.append(pairs)
+            now.append(outputs)
             values = outputs
+        if self.substrate.plasticity != "none":
+            posts = [q for layer in self.layers[1:] for q in layer]
+            outs = [o for layer in now for o in layer]
+            for pairs, q, o in zip(read, posts, outs, strict=True):
+                for link, i in pairs:
+                    link.weight = self._learn(link, i, o, q)
+        self.last = now
         return values
+
+    def _read(self, link: Link, below: list[float], k: int, j: int) -> float:
+        kind = link.source[0]
+        if kind == "below":
+            return below[link.source[1]]
+        if kind == "outputs":
+            return self.last[-1][link.source[1]]
+        return self.last[k][j]  # self
+
+    def _learn(self, link: Link, i: float, o: float, q: Point) -> float:
+        """The link's new weight after a step that read i into a neurode that output o."""
+        w = link.weight
+        if self.substrate.plasticity == "abcn":
+            a, b, c, n = link.rule
+            return _saturate(w + n * (a * i * o + b * i + c * o), self.substrate)
+        (delta,) = self.outputs(link.pre, q, (i, o, w))[:1]
+        return _saturate(w + cep_weight(delta, self.substrate), self.substrate)

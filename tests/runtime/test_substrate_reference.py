@@ -52,7 +52,8 @@ SHAPES = {
 
 def _cpps_for(densities: tuple[int, ...]) -> list[str]:
     d = len(densities)
-    return [name for name in CPPS if name != "spherical" or d == 3]
+    # iow (a plastic substrate's [I, O, W]) is tested in test_substrate_plastic.py
+    return [name for name in CPPS if (name != "spherical" or d == 3) and name != "iow"]
 
 
 CASES = [

@@ -21,7 +21,7 @@ import numpy as np
 
 from dxnn_db.jit import njit
 from dxnn_db.runtime.kernels import State, step
-from dxnn_db.runtime.phenotype import Net
+from dxnn_db.runtime.net import FIXED, Net, SubstrateRule
 
 from .config import OBSERVATION_LENGTH, SENSOR_LENGTH, SENSOR_OFFSET
 
@@ -48,6 +48,20 @@ def think(table, ints, params, clamps, memory, feed, n_feed, obs, actions):
     """Network j (table row j) drives robot table[j, ROW]: it reads
     obs[row, feed[j, :n_feed[j]]] and writes actions[row]."""
     x = np.empty(obs.shape[1])
+    fixed = SubstrateRule(  # the packed networks' weights change only by their neurons' learning
+        FIXED,
+        np.zeros((0, 4)),
+        np.zeros((0, 0)),
+        -1,
+        np.zeros(1, np.int64),
+        np.zeros(0),
+        np.zeros(0, np.int64),
+        np.zeros(0),
+        np.zeros(0, np.int64),
+        0,
+        0.0,
+        0.0,
+    )
     for j in range(table.shape[0]):
         t = table[j]
         i0 = INTS
@@ -65,6 +79,7 @@ def think(table, ints, params, clamps, memory, feed, n_feed, obs, actions):
             ints[t[i0 + 7] : t[i0 + 8]],
             clamps[j],
             t[PLASTIC] != 0,
+            fixed,
         )
         k = t[ROW]
         for i in range(n_feed[j]):
@@ -84,6 +99,8 @@ class Piece(NamedTuple):
 
 
 def piece_of(net: Net) -> Piece:
+    if net.rule.mode != FIXED:  # config validation refuses these before a run starts
+        raise ValueError("Flatland robots cannot run a plastic substrate (iterative or abcn)")
     parts = [np.asarray(getattr(net, name)).astype(np.int64) for name in _INT_FIELDS]
     starts = np.concatenate([[0], np.cumsum([len(p) for p in parts])]).astype(np.int64)
     return Piece(
