@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import itertools
 
+from ..catalog import PLASTIC_SUBSTRATES
+from ..errors import UserError
 from ..genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from .phenotype import compile_genotype
-from .substrate import layer_weights, layout
+from .substrate import layout, link_layer_weights
 
 
 def decoded_genotype(genotype: Genotype) -> Genotype:
@@ -17,17 +19,31 @@ def decoded_genotype(genotype: Genotype) -> Genotype:
     the substrate's processing layers (hidden ones, then the output sheet) sits at layer
     k / (depth + 1), so each reads the one below in the same cycle; the first reads each input
     port through one block link, later layers each neurode of the one below through its own link,
-    in neurode order (the order of the substrate's sums)."""
+    in neurode order (the order of the substrate's sums). A recurrent link form's links are
+    recurrent synapses: a neurode's own last output (neuronself_recurrent, its first synapse),
+    the output sheet's last values after the input ports (jordan_recurrent). A plastic substrate
+    has no fixed network: a UserError says so."""
     substrate = genotype.substrate
     if substrate is None:
         return genotype
+    if substrate.plasticity in PLASTIC_SUBSTRATES:
+        raise UserError(
+            f"agent {genotype.label} is a {substrate.plasticity} substrate: its weights change "
+            "as it runs, so it has no fixed network to write out (use plasticity none)"
+        )
     phenotype = compile_genotype(genotype)
-    weights = layer_weights(substrate, phenotype.net, phenotype.cpps)
+    weights = link_layer_weights(substrate, phenotype.net, phenotype.cpps, phenotype.cep)
     sizes = [len(layer) for layer in layout(substrate)]
     inputs = sorted(substrate.inputs, key=lambda p: p.number)
     sensors = tuple(SensorGene(p.number, p.name, p.vector_length) for p in inputs)
+    own = int(substrate.link_form == "neuronself_recurrent")
+    outputs = list(range(sum(sizes[1:-1]), sum(sizes[1:])))  # the output sheet's neuron numbers
     neurons: list[NeuronGene] = []
     synapses: list[SynapseGene] = []
+
+    def link(to: int, w: float, pre: int) -> None:
+        synapses.append(SynapseGene(len(synapses), to, "neuron", (w,), from_neuron=pre))
+
     below: list[int] = []  # the neuron numbers of the layer below (empty: the input ports)
     for k, matrix in enumerate(weights):
         layer = [len(neurons) + j for j in range(sizes[k + 1])]
@@ -36,6 +52,9 @@ def decoded_genotype(genotype: Genotype) -> Genotype:
         ]
         for j, n in enumerate(layer):
             row = matrix[j].tolist()
+            if own:
+                link(n, row[0], n)
+            row = row[own:]
             if not below:
                 offsets = itertools.accumulate([0] + [p.vector_length for p in inputs])
                 for port, start in zip(inputs, offsets, strict=False):
@@ -48,11 +67,11 @@ def decoded_genotype(genotype: Genotype) -> Genotype:
                             from_sensor=port.number,
                         )
                     )
+                for pre, w in zip(outputs, row[sizes[0] :], strict=False):  # jordan_recurrent
+                    link(n, w, pre)
             else:
-                synapses += [
-                    SynapseGene(len(synapses) + i, n, "neuron", (w,), from_neuron=pre)
-                    for i, (pre, w) in enumerate(zip(below, row, strict=True))
-                ]
+                for pre, w in zip(below, row, strict=True):
+                    link(n, w, pre)
         below = layer
     actuators = []
     position = 0

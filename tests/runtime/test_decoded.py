@@ -67,3 +67,72 @@ def test_a_substrate_core_exports_to_onnx_as_its_decoded_substrate():
         (got,) = session.run(None, {"image": image, "bias": bias})
         network.reset()
         np.testing.assert_allclose(got, network.step(np.concatenate([image, bias])), rtol=1e-12)
+
+
+def _random(link_form: str, cep: str = "set_weight", plasticity: str = "none", depth: int = 1):
+    from substrate_genotypes import random_cppn_substrate
+
+    from dxnn_db.genotype import PortGene
+
+    return random_cppn_substrate(
+        (PortGene(1, "s", 3), PortGene(2, "t", 2)),
+        (PortGene(1, "a", 2),),
+        (depth, 1, 3),
+        link_form=link_form,
+        plasticity=plasticity,
+        cep=cep,
+        cpps=("cartesian",) if plasticity == "none" else ("iow", "cartesian"),
+        seed=depth,
+    )
+
+
+@pytest.mark.parametrize("link_form", ["jordan_recurrent", "neuronself_recurrent"])
+@pytest.mark.parametrize("cep", ["set_weight", "weight_expression"])
+@pytest.mark.parametrize("depth", [0, 1, 2])
+def test_a_recurrent_substrate_is_a_recurrent_neural_genotype_bit_for_bit(link_form, cep, depth):
+    genotype = _random(link_form, cep, depth=depth)
+    decoded = compile_genotype(genotype).agent_net
+    net = compile_genotype(decoded_genotype(genotype)).agent_net
+    for field in ("n_inputs", "n_neurons", "params", "edge_ptr", "edge_src", "act", "out_src"):
+        assert np.array_equal(getattr(net, field), getattr(decoded, field)), field
+    rng = np.random.default_rng(4)
+    a, b = new_state(net), new_state(decoded)
+    out_a, out_b = np.zeros(net.n_outputs), np.zeros(decoded.n_outputs)
+    for _ in range(10):
+        x = rng.uniform(-1, 1, net.n_inputs)
+        step(net, a.buf, a.w, x, out_a)
+        step(decoded, b.buf, b.w, x, out_b)
+        assert np.array_equal(out_a, out_b)
+
+
+@pytest.mark.parametrize(
+    ("plasticity", "cep"), [("abcn", "set_abcn"), ("iterative", "delta_weight")]
+)
+def test_a_plastic_substrate_has_no_fixed_network_to_write_out(plasticity, cep):
+    from dxnn_db.errors import UserError
+
+    with pytest.raises(UserError, match=f"is a {plasticity} substrate: its weights change"):
+        decoded_genotype(_random("l2l_feedforward", cep, plasticity))
+
+
+def test_a_jordan_substrate_exports_to_onnx_with_its_state():
+    ort = pytest.importorskip("onnxruntime")
+    pytest.importorskip("onnx")
+    from dxnn_db.runtime.network import Network
+    from dxnn_db.runtime.onnx_export import build_model
+
+    genotype = _random("jordan_recurrent")
+    session = ort.InferenceSession(
+        build_model(genotype).SerializeToString(), providers=["CPUExecutionProvider"]
+    )
+    names = [i.name for i in session.get_inputs()]
+    assert names[:2] == ["s", "t"] and len(names) == 3  # the output sheet's last values
+    state = np.zeros(2)
+    network = Network.from_genotype(genotype)
+    network.reset()
+    rng = np.random.default_rng(5)
+    for _ in range(6):
+        s, t = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 2)
+        got, *rest = session.run(None, {"s": s, "t": t, names[2]: state})
+        state = rest[0]
+        np.testing.assert_allclose(got, network.step(np.concatenate([s, t])), rtol=1e-12)
