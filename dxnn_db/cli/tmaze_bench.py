@@ -296,9 +296,13 @@ def reached_at(history: dict[str, Any]) -> int | None:
     return None
 
 
-def at(history: dict[str, Any], evaluations: int, key: str) -> float:
-    """`key` of the last generation that ended by `evaluations` (NaN before the first)."""
+def at(history: dict[str, Any], evaluations: int, key: str, budget: int | None = None) -> float:
+    """`key` of the last generation that ended by `evaluations` (NaN before the first); at the
+    `budget`, of the run's last generation (the lockstep count may end it a few evaluations past
+    the budget: it is still the population at the budget)."""
     value = math.nan
+    if budget is not None and evaluations >= budget and history["generations"]:
+        return history["generations"][-1][key]
     for g in history["generations"]:
         if g["evaluations"] > evaluations:
             break
@@ -308,7 +312,7 @@ def at(history: dict[str, Any], evaluations: int, key: str) -> float:
 
 def summarise(histories: list[dict[str, Any]], budget: int) -> dict[str, Any]:
     reached = [r for r in (reached_at(h) for h in histories) if r is not None]
-    finals = [at(h, budget, "mean") for h in histories]
+    finals = [at(h, budget, "mean", budget) for h in histories]
     finals = [f for f in finals if not math.isnan(f)]
     best = min(reached) if reached else None
     return {
@@ -322,7 +326,7 @@ def summarise(histories: list[dict[str, Any]], budget: int) -> dict[str, Any]:
         "average_sd": statistics.stdev(finals) if len(finals) > 1 else None,
         "average_min": min(finals) if finals else math.nan,
         "average_max": max(finals) if finals else math.nan,
-        "final_best": [at(h, budget, "best") for h in histories],
+        "final_best": [at(h, budget, "best", budget) for h in histories],
         # champions that score 149.2 whatever the swap trial: they adapt, not count
         "adapting_champions": sum(h.get("champion_adapts", False) for h in histories),
         "champion_sweep_mean": statistics.fmean(
@@ -339,8 +343,8 @@ def curve_of(histories: list[dict[str, Any]], budget: int) -> dict[str, list[flo
     xs = list(range(CURVE_STEP, budget + 1, CURVE_STEP)) or [budget]
     curve: dict[str, list[float]] = {k: [] for k in ("x", "best", "median_best", "mean", "sd")}
     for x in xs:
-        best = [v for v in (at(h, x, "best") for h in histories) if not math.isnan(v)]
-        mean = [v for v in (at(h, x, "mean") for h in histories) if not math.isnan(v)]
+        best = [v for v in (at(h, x, "best", budget) for h in histories) if not math.isnan(v)]
+        mean = [v for v in (at(h, x, "mean", budget) for h in histories) if not math.isnan(v)]
         if not best:
             continue
         curve["x"].append(x)

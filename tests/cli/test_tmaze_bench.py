@@ -80,6 +80,11 @@ def test_the_summary_is_sher_s_population_average_and_best_run():
     # at 500 evaluations a run is where its last generation ended by then
     assert [tmaze_bench.at(r, 500, "mean") for r in runs] == [100.0, 80.0, 95.0]
     assert math.isnan(tmaze_bench.at(runs[1], 299, "mean"))
+    # a last generation that ends past the budget is still the population at the budget
+    late = history((300, 110.0, 80.0), (709, 140.0, 111.0))
+    assert tmaze_bench.at(late, 700, "mean") == 80.0
+    assert tmaze_bench.at(late, 700, "mean", 700) == 111.0
+    assert tmaze_bench.summarise([late], 700)["average"] == 111.0
     curve = tmaze_bench.curve_of(runs, 700)
     assert curve["x"][0] == 200 and curve["best"][0] == 120.0  # only run 1 has a generation
     assert curve["best"][-1] == 149.2 and curve["median_best"][-1] == 149.2
