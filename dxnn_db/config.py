@@ -204,7 +204,15 @@ class Config:
         choices=catalog.SUBSTRATE_LINK_FORMS,
     )
     substrate_plasticity: str = _field(
-        "none", "substrate cores: when weights are queried", choices=catalog.SUBSTRATE_PLASTICITY
+        "none",
+        "substrate cores: when weights are queried and how they learn (iterative, abcn: plastic)",
+        choices=catalog.SUBSTRATE_PLASTICITY,
+    )
+    substrate_link_expression: str = _field(
+        "none",
+        "substrate cores of plasticity none: a CPPN output that decides where links exist (LEO): "
+        "'leo', or 'leo_local' seeded toward local links",
+        choices=catalog.LINK_EXPRESSION,
     )
     substrate_weight_threshold: float = _field(
         0.33,
@@ -485,6 +493,28 @@ def _scape_options(
     return problems
 
 
+def _substrate_problems(values: Mapping[str, Any], defaults: Config) -> list[str]:
+    """The substrate keys between themselves: a plastic substrate's CPPN reads a link's [I, O, W]
+    (the CPP iow, which its seed always has) and decides every weight itself, so it has no link
+    expression."""
+    problems = []
+    plasticity = values.get("substrate_plasticity", defaults.substrate_plasticity)
+    plastic = [c for c in values.get("substrate_cpps", ()) if c in catalog.PLASTIC_CPPS]
+    if plastic:
+        problems.append(
+            f"substrate_cpps: {', '.join(map(repr, plastic))} (a link's [I, O, W]) is not "
+            "listed: a plastic substrate's seed reads it by itself, as its first CPP, and a "
+            "substrate of plasticity 'none' cannot: remove it"
+        )
+    expression = values.get("substrate_link_expression", defaults.substrate_link_expression)
+    if expression != "none" and plasticity in catalog.PLASTIC_SUBSTRATES:
+        problems.append(
+            f"substrate_link_expression = {expression!r} needs substrate_plasticity = 'none', "
+            f"got {plasticity!r}: a plastic substrate's CPPN sets every weight itself; drop one"
+        )
+    return problems
+
+
 def _cross_checks(
     values: Mapping[str, Any],
     spec: ScapeSpec,
@@ -514,6 +544,7 @@ def _cross_checks(
             f"are 32-bit integers in the database), got {agents:,}: lower either"
         )
     sensors, actuators = spec.morphology(scape_options)
+    problems += _substrate_problems(values, defaults)
     if "substrate" in values.get("core", defaults.core):
         dimensions = substrate_dimensions([*sensors, *actuators])
         absent = [

@@ -372,7 +372,8 @@ def _values_read(synapse: SynapseGene, neurons, sensor_length, fail) -> int:
 def _check_substrate(genotype: Genotype, fail) -> None:
     """A substrate core's own rules: a substrate exactly when the kind says so, its ports with
     geometries that hold their values, densities of its dimensions, known link form, plasticity,
-    CPPs (of the right length for its dimensions) and CEPs, a weight mapping that makes sense."""
+    CPPs (of the right length for its dimensions; a link's [I, O, W] only on a plastic substrate),
+    exactly one CEP, its plasticity's, and a weight mapping that makes sense."""
     substrate = genotype.substrate
     if genotype.kind != "substrate":
         if substrate is not None:
@@ -412,6 +413,7 @@ def _check_substrate(genotype: Genotype, fail) -> None:
     for name in ("weight_scale", "weight_saturation"):
         if not getattr(substrate, name) > 0.0:
             raise fail(f"substrate {name.replace('_', ' ')} must be > 0")
+    plastic = substrate.plasticity in catalog.PLASTIC_SUBSTRATES
     for sensor in genotype.sensors:
         expected = catalog.cpp_vector_length(sensor.name, dimensions)
         if expected is None:
@@ -423,14 +425,23 @@ def _check_substrate(genotype: Genotype, fail) -> None:
             )
         if sensor.vector_length != expected:
             raise fail(f"CPP {sensor.name} gives {expected} values, not {sensor.vector_length}")
+        if sensor.name in catalog.PLASTIC_CPPS and not plastic:
+            raise fail(
+                f"CPP {sensor.name} (sensor {sensor.number}) reads a link's state, which only a "
+                f"plastic substrate ({', '.join(catalog.PLASTIC_SUBSTRATES)}) has, not one of "
+                f"plasticity {substrate.plasticity!r}: remove it or make the substrate plastic"
+            )
+    ceps = catalog.CEPS_OF_PLASTICITY[substrate.plasticity]
+    known = ", ".join(f"{name} of {catalog.CEPS[name]}" for name in ceps)
     if len(genotype.actuators) != 1:
         raise fail(
-            f"a substrate core has exactly one CEP (set_weight), not {len(genotype.actuators)}"
+            f"a substrate core has exactly one CEP (one of {', '.join(ceps)} for plasticity "
+            f"{substrate.plasticity!r}), not {len(genotype.actuators)}"
         )
     for actuator in genotype.actuators:
-        if catalog.CEPS.get(actuator.name) != actuator.vector_length:
+        if actuator.name not in ceps or catalog.CEPS[actuator.name] != actuator.vector_length:
             raise fail(
-                f"actuator {actuator.number} of a substrate core must be a CEP "
-                f"({', '.join(f'{k} of {v}' for k, v in catalog.CEPS.items())}), not "
+                f"actuator {actuator.number} of a substrate core of plasticity "
+                f"{substrate.plasticity!r} must be its CEP ({known}), not "
                 f"{actuator.name!r} of {actuator.vector_length}"
             )

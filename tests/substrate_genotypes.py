@@ -79,6 +79,71 @@ def substrate_genotype(
     return genotype
 
 
+def substrate_of_mode(
+    label: str = "mode/1",
+    *,
+    link_form: str = "l2l_feedforward",
+    plasticity: str = "none",
+    cep: str | None = None,
+    cpps: tuple[str, ...] = ("cartesian",),
+    inputs: tuple[PortGene, ...] = (PortGene(0, "xor_input", 2),),
+    outputs: tuple[PortGene, ...] = (PortGene(0, "xor_output", 1),),
+) -> Genotype:
+    """A valid substrate core of any link form and plasticity: its CPPs (a plastic one's `iow`
+    first) feed neuron 0 (tanh) by block links; one output neuron per element of the CEP's
+    vector (1, 2, …) reads neuron 0; the CEP (its plasticity's first unless given) gathers them."""
+    dimensions = substrate_dimensions([*inputs, *outputs])
+    if plasticity in catalog.PLASTIC_SUBSTRATES:
+        cpps = (*catalog.PLASTIC_CPPS, *cpps)
+    cep = cep or catalog.CEPS_OF_PLASTICITY[plasticity][0]
+    width = catalog.CEPS[cep]
+    sensors = tuple(
+        SensorGene(number, name, catalog.cpp_vector_length(name, dimensions))
+        for number, name in enumerate(cpps)
+    )
+    synapses = [
+        SynapseGene(
+            number,
+            0,
+            "block",
+            tuple(0.1 * (i + 1) * (-1) ** i for i in range(sensor.vector_length)),
+            from_sensor=sensor.number,
+        )
+        for number, sensor in enumerate(sensors)
+    ]
+    for k in range(1, width + 1):
+        synapses.append(SynapseGene(len(synapses), k, "neuron", (0.5 * k,), from_neuron=0))
+    genotype = Genotype(
+        label=label,
+        kind="substrate",
+        generation=0,
+        sensors=sensors,
+        actuators=(ActuatorGene(0, cep, width, tuple(range(1, width + 1))),),
+        neurons=(
+            NeuronGene(0, 0.0, "tanh", "none", 0, bias=0.25),
+            *(NeuronGene(k, 0.5, "tanh", "none", 0, bias=-0.1 * k) for k in range(1, width + 1)),
+        ),
+        synapses=tuple(synapses),
+        substrate=SubstrateGene(
+            densities=(1, 1, *([3] * (dimensions - 2))),
+            inputs=inputs,
+            outputs=outputs,
+            link_form=link_form,
+            plasticity=plasticity,
+        ),
+    )
+    check_genotype(genotype)
+    return genotype
+
+
+# One core of each new mode (issue 26), for the row, file and check tests.
+MODE_SUBSTRATES = {
+    "jordan_recurrent, iterative": dict(link_form="jordan_recurrent", plasticity="iterative"),
+    "neuronself_recurrent, abcn": dict(link_form="neuronself_recurrent", plasticity="abcn"),
+    "leo": dict(cep="weight_expression", cpps=("cartesian", "cartesian_gaussed_coord_diffs")),
+}
+
+
 def image_substrate(label: str = "img/1", resolution: int = 11) -> Genotype:
     """HyperNEAT's boxes layout: an N×N input sheet straight to an N×N output sheet (depth 0)."""
     size, grid = resolution * resolution, (resolution, resolution)
@@ -112,7 +177,8 @@ def add_agents(session, population, genotypes, first_serial: int = 100) -> list[
 @st.composite
 def substrate_genotypes(draw, max_neurons: int = 5):
     """A random valid substrate core: ports of random geometries, densities of their
-    dimensions, any mapping, random CPPs, one CEP, and a random CPPN over them."""
+    dimensions, any link form, plasticity and mapping, random CPPs (iow only when plastic), the
+    one CEP (one of its plasticity's), and a random CPPN over them."""
 
     def ports(prefix: str):
         made = []
@@ -124,12 +190,19 @@ def substrate_genotypes(draw, max_neurons: int = 5):
 
     inputs, outputs = ports("in"), ports("out")
     dimensions = substrate_dimensions([*inputs, *outputs])
-    cpps = [c for c in catalog.CPPS if catalog.cpp_vector_length(c, dimensions)]
+    plasticity = draw(st.sampled_from(catalog.SUBSTRATE_PLASTICITY))
+    plastic = plasticity in catalog.PLASTIC_SUBSTRATES
+    cpps = [
+        c
+        for c in catalog.CPPS
+        if catalog.cpp_vector_length(c, dimensions) and (plastic or c not in catalog.PLASTIC_CPPS)
+    ]
     chosen = draw(st.lists(st.sampled_from(cpps), min_size=1, max_size=3))
+    cep = draw(st.sampled_from(catalog.CEPS_OF_PLASTICITY[plasticity]))
     network = draw(
         genotypes(
             sensors=[(c, catalog.cpp_vector_length(c, dimensions)) for c in chosen],
-            actuators=[("set_weight", 1)],
+            actuators=[(cep, catalog.CEPS[cep])],
             max_neurons=max_neurons,
         )
     )
@@ -138,6 +211,8 @@ def substrate_genotypes(draw, max_neurons: int = 5):
         densities=(depth, 1, *(draw(st.integers(1, 6)) for _ in range(dimensions - 2))),
         inputs=inputs,
         outputs=outputs,
+        link_form=draw(st.sampled_from(catalog.SUBSTRATE_LINK_FORMS)),
+        plasticity=plasticity,
         weight_threshold=draw(st.floats(0.0, 0.99)),
         weight_scale=draw(st.floats(0.01, 10.0)),
         weight_saturation=draw(st.floats(0.01, 10.0)),

@@ -100,7 +100,18 @@ BAD = [
     (lambda d: _substrate(d).update(densities=[1, 0, 3]), "then resolutions >= 1"),
     (lambda d: _substrate(d).update(densities=[1, 1.5, 3]), "densities[1] must be an integer"),
     (lambda d: _substrate(d).update(link_form="jordan"), "unknown substrate link form 'jordan'"),
-    (lambda d: _substrate(d).update(plasticity="abcn"), "unknown substrate plasticity 'abcn'"),
+    (
+        lambda d: _substrate(d).update(plasticity="hebbian"),
+        "unknown substrate plasticity 'hebbian'",
+    ),
+    (
+        lambda d: _substrate(d).update(plasticity="abcn"),
+        "of plasticity 'abcn' must be its CEP (set_abcn of 5), not 'set_weight' of 1",
+    ),
+    (
+        lambda d: d["sensors"].append(dict(number=1, name="iow", vector_length=3)),
+        "CPP iow (sensor 1) reads a link's state, which only a plastic substrate",
+    ),
     (lambda d: _substrate(d).update(weight_threshold=1.0), "threshold 1.0 is not in [0, 1)"),
     (lambda d: _substrate(d).update(weight_scale=0), "weight scale must be > 0"),
     (lambda d: _substrate(d).update(weight_saturation="pi"), "must be a finite number"),
@@ -125,7 +136,7 @@ BAD = [
     (lambda d: d["sensors"][0].update(vector_length=4), "CPP cartesian gives 6 values, not 4"),
     (
         lambda d: d["actuators"][0].update(name="xor_output"),
-        "must be a CEP (set_weight of 1), not 'xor_output' of 1",
+        "must be its CEP (set_weight of 1, weight_expression of 2), not 'xor_output' of 1",
     ),
     (lambda d: d["core"].update(kind="neural"), "$.core.substrate must be absent"),
 ]

@@ -133,12 +133,40 @@ def _seed_sensor_names(spec: ScapeSpec, config: Config) -> tuple[str, ...]:
     return config.seed_sensors or (spec.seed_sensors(config.scape) if spec.seed_sensors else ())
 
 
+# The CPP a link-local E output reads (leo_local): exp(-(q - p)^2) per coordinate.
+LOCALITY_CPP = "cartesian_gaussed_coord_diffs"
+
+
+def seed_cep(config: Config) -> str:
+    """The one CEP of a seed substrate core: its plasticity's, or for plasticity none the link
+    expression's (set_weight without, weight_expression with)."""
+    if config.substrate_plasticity != "none":
+        (cep,) = catalog.CEPS_OF_PLASTICITY[config.substrate_plasticity]
+        return cep
+    return "set_weight" if config.substrate_link_expression == "none" else "weight_expression"
+
+
+def seed_cpps(config: Config) -> tuple[str, ...]:
+    """The CPPs a seed CPPN reads, in sensor-number order: a plastic substrate's [I, O, W]
+    first (DXNN2 prefixes every CPP with them), then `config.substrate_cpps`, then for leo_local
+    the Gaussian coordinate differences its E output reads, unless already among them."""
+    cpps = tuple(config.substrate_cpps)
+    if config.substrate_plasticity in catalog.PLASTIC_SUBSTRATES:
+        cpps = tuple(catalog.PLASTIC_CPPS) + cpps
+    if config.substrate_link_expression == "leo_local" and LOCALITY_CPP not in cpps:
+        cpps += (LOCALITY_CPP,)
+    return cpps
+
+
 def seed_substrate(
     spec: ScapeSpec, config: Config, rng: np.random.Generator, label: str, generation: int = 0
 ) -> Genotype:
     """A seed substrate core (DXNN2's construct_Cortex): the substrate's input sheet holds the
-    connected sensors, its output sheet every actuator; its CPPN is one neuron (the CEP's),
-    fed by the whole vector of each of `config.substrate_cpps` (a block link each)."""
+    connected sensors, its output sheet every actuator; its CPPN is one layer of output neurons,
+    one per element of the CEP's vector (its W, A, B, C, N …), each fed by the whole vector of
+    every CPP (a block link each, random weights), except leo_local's E neuron, which reads only
+    the Gaussian coordinate differences with fixed weights that make it positive on local links
+    (docs/substrate.md)."""
     sensor_ports, actuator_ports = spec.morphology(config.scape)
     wanted = _seed_sensor_names(spec, config)
     inputs = tuple(
@@ -165,28 +193,49 @@ def seed_substrate(
     )
     cpps = tuple(
         SensorGene(i, name, catalog.cpp_vector_length(name, dimensions))
-        for i, name in enumerate(config.substrate_cpps)
+        for i, name in enumerate(seed_cpps(config))
     )
-    # The CPPN's neurons do not learn: each weight is one step of it from reset.
-    output = NeuronGene(0, 0.0, choose(rng, config.activations), "none", generation)
-    synapses = tuple(
+    cep = seed_cep(config)
+    local = config.substrate_link_expression == "leo_local"
+    # The CPPN's neurons do not learn: each weight is one step of it from reset. Activations are
+    # drawn first, then the weights neuron by neuron (a set_weight seed draws as it always did).
+    neurons = [
+        NeuronGene(k, 0.0, choose(rng, config.activations), "none", generation)
+        for k in range(catalog.CEPS[cep] - local)
+    ]
+    synapses = [
         SynapseGene(
-            number=i,
-            to_neuron=0,
+            number=len(cpps) * neuron.number + i,
+            to_neuron=neuron.number,
             link_type="block",
             weights=new_weights(rng, cpp.vector_length, config),
             from_sensor=cpp.number,
         )
+        for neuron in neurons
         for i, cpp in enumerate(cpps)
-    )
+    ]
+    if local:  # E: sum of exp(-dx^2) over the grid axes > D - 2.5, i.e. every grid step small
+        gaussed = next(cpp for cpp in cpps if cpp.name == LOCALITY_CPP)
+        neurons.append(
+            NeuronGene(len(neurons), 0.0, "tanh", "none", generation, bias=0.5 - (dimensions - 2))
+        )
+        synapses.append(
+            SynapseGene(
+                number=len(synapses),
+                to_neuron=neurons[-1].number,
+                link_type="block",
+                weights=(0.0, 0.0) + (1.0,) * (dimensions - 2),
+                from_sensor=gaussed.number,
+            )
+        )
     return Genotype(
         label=label,
         kind="substrate",
         generation=generation,
         sensors=cpps,
-        actuators=(ActuatorGene(0, "set_weight", catalog.CEPS["set_weight"], (0,)),),
-        neurons=(output,),
-        synapses=synapses,
+        actuators=(ActuatorGene(0, cep, catalog.CEPS[cep], tuple(n.number for n in neurons)),),
+        neurons=tuple(neurons),
+        synapses=tuple(synapses),
         substrate=substrate,
     )
 

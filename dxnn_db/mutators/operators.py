@@ -330,22 +330,26 @@ def _substrate(genome: Genotype) -> SubstrateGene:
 
 def available_cpps(genome: Genotype) -> list[str]:
     """DXNN2's get_SubstrateCPPs(Dimensions, Plasticity) minus the CPPs the core has: those that
-    exist for the substrate's dimensions (catalog order; plasticity "none" changes no vector)."""
-    dimensions = _substrate(genome).dimensions
+    exist for the substrate's dimensions (catalog order), a link's [I, O, W] only for a plastic
+    substrate."""
+    substrate = _substrate(genome)
+    dimensions = substrate.dimensions
+    plastic = substrate.plasticity in catalog.PLASTIC_SUBSTRATES
     used = {s.name for s in genome.sensors}
     return [
         cpp
         for cpp in catalog.CPPS
-        if cpp not in used and catalog.cpp_vector_length(cpp, dimensions) is not None
+        if cpp not in used
+        and catalog.cpp_vector_length(cpp, dimensions) is not None
+        and (plastic or cpp not in catalog.PLASTIC_CPPS)
     ]
 
 
 def available_ceps(genome: Genotype) -> list[str]:
-    """The CEPs of the substrate's plasticity that the core does not have yet."""
-    used = {a.name for a in genome.actuators}
-    return [
-        cep for cep in catalog.CEPS_OF_PLASTICITY[_substrate(genome).plasticity] if cep not in used
-    ]
+    """The CEPs of the substrate's plasticity a core may gain: none once it has its one CEP
+    (a substrate core has exactly one, so add_cep never applies to a valid core)."""
+    plasticity = _substrate(genome).plasticity
+    return [] if genome.actuators else list(catalog.CEPS_OF_PLASTICITY[plasticity])
 
 
 def add_cpp(ctx: MutationContext, genome: Genotype) -> Applied:
@@ -374,11 +378,12 @@ def add_cpp(ctx: MutationContext, genome: Genotype) -> Applied:
 
 
 def add_cep(ctx: MutationContext, genome: Genotype) -> Applied:
-    """A substrate core's new CEP (one of its plasticity it does not use yet), fed by a random
-    CPPN neuron, as DXNN2's add_cep. Each plasticity has one CEP today, so it never applies."""
+    """A substrate core's CEP, fed by a random CPPN neuron, as DXNN2's add_cep: only for a core
+    without one (available_ceps). A valid core has exactly one CEP (one of its plasticity's,
+    catalog.CEPS_OF_PLASTICITY), so for every valid core it refuses, as DXNN2's does."""
     options = available_ceps(genome)
     if not options:
-        raise NothingToDo("already using all CEPs")
+        raise NothingToDo("already has its one CEP")
     name = choose(ctx.rng, options)
     neuron = _choose_neuron(ctx, genome)
     actuator = ctx.new_actuator(name, catalog.CEPS[name])

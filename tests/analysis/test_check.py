@@ -738,8 +738,19 @@ for _name, _expected, _apply in (
         ),
     ),
     (
+        "iow-without-plasticity",
+        "CPP iow (sensor 5) reads a link's state, which only a plastic substrate (iterative, "
+        "abcn) has, not one of plasticity 'none'",
+        lambda db: db.run(
+            "INSERT INTO sensor (core_id, number, name, vector_length, parameters)"
+            " VALUES (:core, 5, 'iow', 3, '{}')",
+            core=db.core("sub-1/0"),
+        ),
+    ),
+    (
         "two-ceps",
-        "a substrate core has exactly one CEP (set_weight), not 2",
+        "a substrate core has exactly one CEP (one of set_weight, weight_expression for "
+        "plasticity 'none'), not 2",
         lambda db: db.run(
             "INSERT INTO actuator (core_id, number, name, vector_length, parameters)"
             " VALUES (:core, 1, 'set_weight', 1, '{}')",
@@ -748,8 +759,15 @@ for _name, _expected, _apply in (
     ),
     (
         "actuator-not-a-cep",
-        "actuator 0 of a substrate core must be a CEP (set_weight of 1), not 'xor_output' of 1",
+        "actuator 0 of a substrate core of plasticity 'none' must be its CEP (set_weight of 1, "
+        "weight_expression of 2), not 'xor_output' of 1",
         lambda db: _update_substrate(db, "name = 'xor_output'", "actuator"),
+    ),
+    (
+        "cep-of-another-plasticity",
+        "actuator 0 of a substrate core of plasticity 'abcn' must be its CEP (set_abcn of 5), "
+        "not 'set_weight' of 1",
+        lambda db: _update_substrate(db, "plasticity = 'abcn'"),
     ),
 ):
     corruption("substrate-valid", _name, f"agent sub-1/0: {_expected}", "sub-1")(_apply)

@@ -163,7 +163,7 @@ def test_a_downgrade_to_0008_counts_the_substrate_rows_it_would_drop(store):
         population = xor_population(session, size=1)
         add_agents(session, population, [image_substrate("a"), substrate_genotype("b")])
     loss = downgrade_loss(store, "0008")
-    assert (loss.before, loss.after) == ("0009", "0008")
+    assert (loss.before, loss.after) == ("0010", "0008")
     assert loss.tables == {"substrate": 2, "substrate_port": 4} and loss.columns == {}
     assert loss.describe() == "2 substrate rows and 4 substrate_port rows"
     with store.read() as session:  # a dry run: nothing changed

@@ -3,8 +3,9 @@
 A substrate core is mutated as its CPPN: its sensors are its CPPs, its one actuator the CEP.
 
 1. add_cpp: a CPP the core does not use yet, as a new sensor row read whole ("block") by a CPPN
-   neuron; refused once every CPP of the substrate's dimensions is in use. add_cep: refused
-   while each plasticity has one CEP, and adds the CEP when a plasticity offers one more.
+   neuron; refused once every CPP of the substrate's dimensions is in use; iow only for a
+   plastic substrate. add_cep: refused for every core with its one CEP (every valid core);
+   gives a core lacking it one of its plasticity's.
 2. The other operators keep the CPPN feedforward (neuron links go strictly upwards), never add a
    scape port, and leave the CEP its one input.
 3. The phase: add_cpp and add_cep drawn for substrate cores only, their History rows, determinism.
@@ -275,38 +276,94 @@ def test_add_cpp_is_deterministic_for_a_seed(store):
 # --- add_cep ------------------------------------------------------------------------------------
 
 
-def test_add_cep_refuses_while_each_plasticity_has_one_cep(store):
-    assert ops.available_ceps(CPPN) == []
+def _with_cep(genome: Genotype, plasticity: str, cep: str) -> Genotype:
+    """`genome` with another plasticity and its CEP, gathering neuron 2 (plastic: also iow)."""
+    sensors = genome.sensors
+    if plasticity in catalog.PLASTIC_SUBSTRATES:
+        sensors = (*sensors, SensorGene(len(sensors), "iow", 3))
+    changed = dataclasses.replace(
+        genome,
+        sensors=sensors,
+        actuators=(ActuatorGene(0, cep, catalog.CEPS[cep], (2,)),),
+        substrate=dataclasses.replace(genome.substrate, plasticity=plasticity),
+    )
+    check_genotype(changed)
+    return changed
+
+
+EVERY_CEP = [(p, cep) for p, ceps in catalog.CEPS_OF_PLASTICITY.items() for cep in ceps]
+
+
+@pytest.mark.parametrize("plasticity, cep", EVERY_CEP)
+def test_add_cep_refuses_a_core_with_its_one_cep(store, plasticity, cep):
+    """A substrate core has exactly one CEP, whatever its plasticity: add_cep never applies
+    (weight_expression is not offered beside set_weight: that would be two CEPs)."""
+    genome = _with_cep(CPPN, plasticity, cep)
+    assert ops.available_ceps(genome) == []
     with store.transaction() as session:
-        assert refuses(session, ops.add_cep, CPPN, _config()) == "already using all CEPs"
+        assert refuses(session, ops.add_cep, genome, _config()) == "already has its one CEP"
 
 
-def test_add_cep_adds_a_cep_of_the_plasticity_fed_by_one_cppn_neuron(store, monkeypatch):
-    """With a plasticity offering a second CEP (as DXNN2's would), add_cep adds it as a new
-    actuator row gathering one random CPPN neuron, and then refuses."""
-    monkeypatch.setitem(catalog.CEPS, "second_cep", 1)
-    monkeypatch.setitem(catalog.CEPS_OF_PLASTICITY, "none", ("set_weight", "second_cep"))
-    sources = Counter()
+def test_add_cep_gives_a_core_without_a_cep_one_of_its_plasticity_fed_by_one_cppn_neuron(store):
+    """DXNN2's add_cep on a core lacking its CEP (not a valid core: check_genotype wants one):
+    a new actuator row of the plasticity's CEP gathering one random CPPN neuron, then refusal."""
+    bare = dataclasses.replace(CPPN, actuators=())
+    assert ops.available_ceps(bare) == ["set_weight", "weight_expression"]
+    plastic = dataclasses.replace(
+        bare, substrate=dataclasses.replace(CPPN.substrate, plasticity="abcn")
+    )
+    assert ops.available_ceps(plastic) == ["set_abcn"]
+    sources, names = Counter(), Counter()
     with store.transaction() as session:
         for seed in range(20):
-            before, applied, after = apply(session, ops.add_cep, CPPN, _config(), seed)
-            assert after.actuators[0] == before.actuators[0]
-            new = after.actuators[1]
-            assert (new.number, new.name, new.vector_length, len(new.inputs)) == (
-                1,
-                "second_cep",
-                1,
+            before, applied, after = apply(session, ops.add_cep, bare, _config(), seed)
+            (new,) = after.actuators
+            assert (new.number, new.vector_length, len(new.inputs)) == (
+                0,
+                catalog.CEPS[new.name],
                 1,
             )
             (neuron,) = new.inputs
-            assert applied == Applied(
-                "actuator 1", {"cep": "second_cep", "from": f"neuron {neuron}"}
-            )
+            assert applied == Applied("actuator 0", {"cep": new.name, "from": f"neuron {neuron}"})
             assert after.synapses == before.synapses and after.sensors == before.sensors
             assert after.neuron(neuron).generation == before.generation + 1
             sources[neuron] += 1
+            names[new.name] += 1
         assert set(sources) == {0, 1, 2}
-        assert refuses(session, ops.add_cep, after, _config()) == "already using all CEPs"
+        assert set(names) == {"set_weight", "weight_expression"}
+        assert refuses(session, ops.add_cep, after, _config()) == "already has its one CEP"
+
+
+def test_add_cpp_offers_iow_only_to_a_plastic_substrate():
+    """A link's [I, O, W] exists only where weights change during the evaluation: never
+    offered to plasticity none; offered to a plastic core that lacks it, not to one that has it."""
+    everything = dataclasses.replace(
+        CPPN, sensors=tuple(SensorGene(k, c, LENGTH_3D[c]) for k, c in enumerate(CPPS_3D))
+    )
+    assert ops.available_cpps(everything) == []
+    for plasticity in catalog.PLASTIC_SUBSTRATES:
+        plastic = dataclasses.replace(
+            everything, substrate=dataclasses.replace(CPPN.substrate, plasticity=plasticity)
+        )
+        assert ops.available_cpps(plastic) == ["iow"]
+        (cep,) = catalog.CEPS_OF_PLASTICITY[plasticity]
+        assert ops.available_cpps(_with_cep(CPPN, plasticity, cep)) == list(CPPS_3D[1:])
+
+
+def test_add_cpp_adds_iow_to_a_plastic_core_lacking_it(store):
+    genome = dataclasses.replace(
+        CPPN,
+        sensors=tuple(SensorGene(k, c, LENGTH_3D[c]) for k, c in enumerate(CPPS_3D)),
+        actuators=(ActuatorGene(0, "delta_weight", 1, (2,)),),
+        substrate=dataclasses.replace(CPPN.substrate, plasticity="iterative"),
+    )
+    check_genotype(genome)
+    with store.transaction() as session:
+        _, applied, after = apply(session, ops.add_cpp, genome, _config(), 0)
+        assert applied.info["cpp"] == "iow"
+        assert after.sensors[-1] == SensorGene(len(CPPS_3D), "iow", 3)
+        check_genotype(after)
+        assert refuses(session, ops.add_cpp, after, _config()) == "already using all CPPs"
 
 
 # --- the CPPN operators on a substrate core -------------------------------------------------------
