@@ -195,6 +195,15 @@ def test_a_mixed_population_draws_each_agents_core_type_and_a_single_type_draws_
         ("substrate_weight_threshold=1.0", "substrate_weight_threshold must be <= 0.99"),
         ("substrate_weight_scale=0", "substrate_weight_scale must be > 0.0"),
         ('substrate_cpps=["polar"]', "substrate_cpps: unknown 'polar'"),
+        ("substrate_link_form=jordan", "substrate_link_form must be one of 'l2l_feedforward', "),
+        ("substrate_plasticity=hebbian", "must be one of 'none', 'iterative', 'abcn', got"),
+        ("substrate_link_expression=on", "must be one of 'none', 'leo', 'leo_local', got 'on'"),
+        (
+            'substrate_cpps=["cartesian", "iow"]',
+            "substrate_cpps: 'iow' (a link's [I, O, W]) is not listed: a plastic substrate's "
+            "seed reads it by itself, as its first CPP, and a substrate of plasticity 'none' "
+            "cannot: remove it",
+        ),
     ],
 )
 def test_bad_substrate_keys_are_named(assignment, problem):
@@ -220,3 +229,157 @@ def test_a_cpp_the_substrate_has_no_dimensions_for_is_refused():
         assert "do not exist on this scape's 4-dimensional substrate" in str(raised.value)
     finally:
         registry._SPECS.pop("image")
+
+
+def test_iow_in_substrate_cpps_and_link_expression_on_a_plastic_substrate_are_refused():
+    from dxnn_db.errors import ConfigError
+
+    with pytest.raises(ConfigError) as raised:
+        resolve(
+            "xor",
+            sets=[
+                "core=substrate",
+                "substrate_plasticity=iterative",
+                'substrate_cpps=["iow"]',
+                "substrate_link_expression=leo_local",
+            ],
+        )
+    assert raised.value.problems == [
+        "substrate_cpps: 'iow' (a link's [I, O, W]) is not listed: a plastic substrate's seed "
+        "reads it by itself, as its first CPP, and a substrate of plasticity 'none' cannot: "
+        "remove it",
+        "substrate_link_expression = 'leo_local' needs substrate_plasticity = 'none', got "
+        "'iterative': a plastic substrate's CPPN sets every weight itself; drop one",
+    ]
+    for plasticity in ("none", "iterative", "abcn"):  # each alone is fine
+        resolve("xor", sets=["core=substrate", f"substrate_plasticity={plasticity}"])
+    for expression in ("none", "leo", "leo_local"):
+        resolve("xor", sets=["core=substrate", f"substrate_link_expression={expression}"])
+
+
+def _block_links(genotype) -> dict[int, list[tuple[int, int]]]:
+    """neuron -> [(CPP sensor number, weight count)] of its block links, in synapse order."""
+    links: dict[int, list[tuple[int, int]]] = {}
+    for s in genotype.synapses:
+        assert s.link_type == "block"
+        links.setdefault(s.to_neuron, []).append((s.from_sensor, len(s.weights)))
+    return links
+
+
+@pytest.mark.parametrize(
+    "plasticity, cep, outputs",
+    [("none", "set_weight", 1), ("iterative", "delta_weight", 1), ("abcn", "set_abcn", 5)],
+)
+@pytest.mark.parametrize(
+    "link_form", ["l2l_feedforward", "jordan_recurrent", "neuronself_recurrent"]
+)
+def test_a_substrate_seed_has_one_cppn_output_per_element_of_its_plasticitys_cep(
+    plasticity, cep, outputs, link_form
+):
+    """DXNN2's construct_Cortex: one output neuron per element of the CEP's vector ([W, A, B,
+    C, N] for abcn), each reading every CPP whole; a plastic seed reads iow (3 values) first."""
+    genotype = _seed(
+        "dpb-nv",
+        core="substrate",
+        substrate_plasticity=plasticity,
+        substrate_link_form=link_form,
+        substrate_cpps=["cartesian", "cartesian_distance"],
+    )
+    substrate = genotype.substrate
+    assert (substrate.plasticity, substrate.link_form) == (plasticity, link_form)
+    expected = [("cartesian", 6), ("cartesian_distance", 1)]
+    if plasticity != "none":
+        expected = [("iow", 3), *expected]
+    assert [(s.number, s.name, s.vector_length) for s in genotype.sensors] == [
+        (k, name, length) for k, (name, length) in enumerate(expected)
+    ]
+    assert [(a.name, a.vector_length, a.inputs) for a in genotype.actuators] == [
+        (cep, outputs, tuple(range(outputs)))
+    ]
+    assert [(n.number, n.layer, n.learning, n.bias) for n in genotype.neurons] == [
+        (k, 0.0, "none", None) for k in range(outputs)
+    ]
+    every_cpp = [(k, length) for k, (_, length) in enumerate(expected)]
+    assert _block_links(genotype) == {k: every_cpp for k in range(outputs)}
+    assert [s.number for s in genotype.synapses] == list(range(len(genotype.synapses)))
+    assert all(abs(w) <= math.pi / 2 for s in genotype.synapses for w in s.weights)
+
+
+def test_a_set_weight_seed_draws_as_before_the_new_modes():
+    """The draws of a plasticity-none, no-LEO seed: its activation, then its weights, CPP by
+    CPP (the stream a seed had before plastic seeds existed, so old runs replay)."""
+    genotype = _seed("xor", serial=5, core="substrate", activations=["tanh", "sin", "gaussian"])
+    rng = generator(1, 0, 5, Purpose.SEED_AGENT)
+    activation = ("tanh", "sin", "gaussian")[rng.integers(3)]
+    weights = rng.uniform(-math.pi / 2, math.pi / 2, 6)
+    (neuron,) = genotype.neurons
+    (synapse,) = genotype.synapses
+    assert neuron.activation == activation
+    assert synapse.weights == tuple(float(w) for w in weights)
+
+
+def test_a_leo_seed_has_w_and_e_outputs_both_reading_every_cpp_at_random():
+    genotype = _seed("xor", core="substrate", substrate_link_expression="leo")
+    assert genotype.substrate.plasticity == "none"
+    assert [(s.name, s.vector_length) for s in genotype.sensors] == [("cartesian", 6)]
+    assert [(a.name, a.vector_length, a.inputs) for a in genotype.actuators] == [
+        ("weight_expression", 2, (0, 1))
+    ]
+    assert _block_links(genotype) == {0: [(0, 6)], 1: [(0, 6)]}
+    w, e = genotype.synapses
+    assert w.weights != e.weights and len(set(e.weights)) == 6  # random, not a seeded locality
+
+
+@pytest.mark.parametrize(
+    "scape, cpps, gaussed, dimensions",
+    [
+        ("xor", ["cartesian"], 1, 3),  # added after the configured CPPs
+        ("boxes", ["cartesian_gaussed_coord_diffs", "cartesian"], 0, 4),  # already there
+    ],
+)
+def test_a_leo_local_seeds_e_toward_local_links(scape, cpps, gaussed, dimensions):
+    """E reads only cartesian_gaussed_coord_diffs: 0 from the layer and depth entries, 1 from
+    each grid entry, bias 0.5 - (D - 2), tanh; W reads every CPP at random."""
+    genotype = _seed(
+        scape, core="substrate", substrate_link_expression="leo_local", substrate_cpps=cpps
+    )
+    names = [s.name for s in genotype.sensors]
+    assert names.count("cartesian_gaussed_coord_diffs") == 1
+    assert names.index("cartesian_gaussed_coord_diffs") == gaussed
+    assert genotype.substrate.dimensions == dimensions
+    (cep,) = genotype.actuators
+    assert (cep.name, cep.inputs) == ("weight_expression", (0, 1))
+    w_neuron, e_neuron = genotype.neurons
+    assert (e_neuron.activation, e_neuron.bias, e_neuron.learning) == (
+        "tanh",
+        0.5 - (dimensions - 2),
+        "none",
+    )
+    assert w_neuron.bias is None
+    e_links = genotype.inputs_of(1)
+    assert [(s.link_type, s.from_sensor) for s in e_links] == [("block", gaussed)]
+    assert e_links[0].weights == (0.0, 0.0) + (1.0,) * (dimensions - 2)
+    assert [s.from_sensor for s in genotype.inputs_of(0)] == list(range(len(names)))
+
+    # E's input, by hand: positive where every grid coordinate is the same (each exp(0) = 1),
+    # negative once one grid coordinate differs by 0.9 (exp(-0.81) = 0.445 loses 0.555 > 0.5);
+    # the layer and depth entries do not count.
+    def e_of(diffs):
+        gaussed_diffs = np.exp(-np.square(diffs))
+        return math.tanh(float(np.dot(e_links[0].weights, gaussed_diffs)) + e_neuron.bias)
+
+    grid = dimensions - 2
+    assert e_of([2.0, 1.0] + [0.0] * grid) > 0
+    assert e_of([0.0, 0.0, 0.9] + [0.0] * (grid - 1)) < 0
+
+
+def test_seed_substrates_pass_the_genotype_check_in_every_mode():
+    from dxnn_db.genotype import check_genotype
+
+    for plasticity in ("none", "iterative", "abcn"):
+        for serial in range(3):
+            check_genotype(
+                _seed("boxes", serial=serial, core="substrate", substrate_plasticity=plasticity)
+            )
+    for expression in ("leo", "leo_local"):
+        check_genotype(_seed("boxes", core="substrate", substrate_link_expression=expression))
