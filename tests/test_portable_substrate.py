@@ -10,10 +10,12 @@ import pytest
 from hypothesis import given
 from sqlalchemy import select
 from substrate_genotypes import (
+    MODE_SUBSTRATES,
     add_agents,
     image_substrate,
     substrate_genotype,
     substrate_genotypes,
+    substrate_of_mode,
     xor_population,
 )
 
@@ -47,6 +49,7 @@ SUBSTRATES = {
         hidden=4,
     ),
 }
+SUBSTRATES.update({name: substrate_of_mode("f", **mode) for name, mode in MODE_SUBSTRATES.items()})
 
 
 @pytest.mark.parametrize("genotype", SUBSTRATES.values(), ids=SUBSTRATES.keys())
@@ -186,3 +189,48 @@ def test_a_substrate_champion_exported_and_imported_is_the_same_agent(tmp_path, 
     exported = genotype_from_dict(json.loads(path.read_text()), "x", str(path))
     assert arrived.kind == "substrate"
     assert genotype_to_dict(arrived) == genotype_to_dict(exported)
+
+
+def test_recurrent_plastic_and_leo_agents_export_import_and_check_whole(tmp_path, dxnn_inprocess):
+    """Issue 26's modes through the commands: stored agents pass `dxnn db check`, `dxnn export`
+    writes their link form, plasticity, iow CPP and CEP, `dxnn import` brings each back equal,
+    and the database still passes the check; `dxnn show` prints the modes."""
+    url = f"sqlite:///{tmp_path / 'p.sqlite'}"
+    genotypes = [
+        substrate_of_mode(f"xor-1/{100 + i}", **mode)
+        for i, mode in enumerate(MODE_SUBSTRATES.values())
+    ]
+    store = open_store(url)
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        add_agents(session, population, genotypes)
+    checked = dxnn_inprocess("db", "check", "--db", url)
+    assert checked.returncode == 0, checked.stdout + checked.stderr
+    for genotype in genotypes:
+        path = tmp_path / f"{genotype.label.replace('/', '-')}.json"
+        exported = dxnn_inprocess("export", genotype.label, "-o", str(path), "--db", url)
+        assert exported.returncode == 0 and exported.stderr == "", exported.stderr
+        document = json.loads(path.read_text())
+        substrate = document["core"]["substrate"]
+        assert (substrate["link_form"], substrate["plasticity"]) == (
+            genotype.substrate.link_form,
+            genotype.substrate.plasticity,
+        )
+        assert [s["name"] for s in document["sensors"]] == [s.name for s in genotype.sensors]
+        assert document["actuators"][0]["name"] == genotype.actuators[0].name
+        imported = dxnn_inprocess("import", str(path), "--db", url)
+        assert imported.returncode == 0, imported.stderr
+        with store.read() as session:
+            newest = session.scalar(select(Agent.id).order_by(Agent.id.desc()).limit(1))
+            arrived = load_genotype(session, newest, genotype.label)
+        assert arrived == genotype
+        shown = dxnn_inprocess("show", genotype.label, "--db", url)
+        assert shown.returncode == 0, shown.stderr
+        assert (
+            f"{genotype.substrate.link_form}, plasticity {genotype.substrate.plasticity}, "
+            in shown.stdout
+        )
+        assert f"CEP {genotype.actuators[0].name}, " in shown.stdout
+    checked = dxnn_inprocess("db", "check", "--db", url)
+    assert checked.returncode == 0, checked.stdout + checked.stderr
+    store.dispose()

@@ -213,7 +213,8 @@ def _core_line(genotype) -> str:
     )
     return (
         f"substrate core generation {genotype.generation}: densities {list(substrate.densities)}, "
-        f"{substrate.link_form}, {links:,} links over {ports}; its CPPN: "
-        f"{len(genotype.sensors)} CPPs ({', '.join(s.name for s in genotype.sensors)}), "
-        f"{len(genotype.actuators)} CEP, {counts}"
+        f"{substrate.link_form}, plasticity {substrate.plasticity}, {links:,} links over "
+        f"{ports}; its CPPN: {len(genotype.sensors)} CPPs "
+        f"({', '.join(s.name for s in genotype.sensors)}), "
+        f"CEP {', '.join(a.name for a in genotype.actuators) or 'none'}, {counts}"
     )

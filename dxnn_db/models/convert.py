@@ -431,6 +431,16 @@ def fingerprint_of(genotype: Genotype) -> str:
     if genotype.substrate is None:
         return shape
     # A substrate agent is another species than a neural one with the same CPPN, and than one
-    # decoding its CPPN onto another substrate.
-    densities = "x".join(str(d) for d in genotype.substrate.densities)
-    return f"substrate {densities} {shape}"
+    # decoding its CPPN onto another substrate, or with another link form or plasticity (named
+    # only when not the defaults, so a feedforward, non-plastic agent's is as it always was).
+    substrate = genotype.substrate
+    densities = "x".join(str(d) for d in substrate.densities)
+    modes = "".join(
+        f" {value}"
+        for value, default in (
+            (substrate.link_form, "l2l_feedforward"),
+            (substrate.plasticity, "none"),
+        )
+        if value != default
+    )
+    return f"substrate {densities}{modes} {shape}"

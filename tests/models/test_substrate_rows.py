@@ -7,14 +7,18 @@ from __future__ import annotations
 import dataclasses
 import uuid
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from sqlalchemy import event, func, select, text
+from sqlalchemy.exc import IntegrityError
 from substrate_genotypes import (
+    MODE_SUBSTRATES,
     add_agents,
     image_substrate,
     substrate_genotype,
     substrate_genotypes,
+    substrate_of_mode,
     xor_population,
 )
 
@@ -43,6 +47,107 @@ def test_a_substrate_core_round_trips_through_its_rows(store):
             select(SubstratePort.side, SubstratePort.geometry).where(SubstratePort.core_id == core)
         ).all()
         assert sorted(sides) == [("input", []), ("output", [])]
+        assert check(session) == []
+
+
+def test_recurrent_plastic_and_leo_cores_round_trip_through_rows_clone_and_check(store):
+    """Issue 26's modes (jordan_recurrent + iterative, neuronself_recurrent + abcn, a LEO CEP)
+    stored, loaded, cloned, checked and fingerprinted as any substrate core."""
+    genotypes = [
+        substrate_of_mode(f"xor-1/{100 + i}", **m) for i, m in enumerate(MODE_SUBSTRATES.values())
+    ]
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        made = add_agents(session, population, genotypes)
+        clones = [
+            clone_agent(session, agent, serial=200 + i, born_generation=1)
+            for i, (agent, _) in enumerate(made)
+        ]
+    with store.read() as session:
+        for (agent, core), clone, genotype in zip(made, clones, genotypes, strict=True):
+            assert load_genotype(session, agent, genotype.label) == genotype
+            assert load_genotype(session, clone, genotype.label) == genotype
+            row = session.get(Substrate, core)
+            assert (row.link_form, row.plasticity) == (
+                genotype.substrate.link_form,
+                genotype.substrate.plasticity,
+            )
+        assert check(session) == []
+    assert [fingerprint_of(g) for g in genotypes] == [
+        "substrate 1x1x3 jordan_recurrent iterative in=2 out=1 neurons=2 af=tanh",
+        "substrate 1x1x3 neuronself_recurrent abcn in=2 out=5 neurons=6 af=tanh",
+        "substrate 1x1x3 in=2 out=2 neurons=3 af=tanh",
+    ]
+    assert [g.actuators[0].name for g in genotypes] == [
+        "delta_weight",
+        "set_abcn",
+        "weight_expression",
+    ]
+
+
+def test_the_substrate_checks_refuse_a_value_the_catalogue_lacks(store):
+    """The CHECKs hold 0010's catalogue: every link form and plasticity is stored, another
+    value is refused by the database itself."""
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        ((_, core),) = add_agents(session, population, [substrate_genotype("a")])
+    for column, values in (
+        ("link_form", ("jordan_recurrent", "neuronself_recurrent", "l2l_feedforward")),
+        ("plasticity", ("iterative", "abcn", "none")),
+    ):
+        for value in values:
+            with store.transaction() as session:
+                session.execute(
+                    text(f"UPDATE substrate SET {column} = :v WHERE core_id = :c"),
+                    {"v": value, "c": core},
+                )
+        with pytest.raises(IntegrityError), store.transaction() as session:
+            session.execute(
+                text(f"UPDATE substrate SET {column} = 'hebbian' WHERE core_id = :c"), {"c": core}
+            )
+
+
+def test_a_downgrade_below_0010_is_refused_while_a_substrate_uses_its_values(store):
+    """Its CHECKs could not hold the rows: refused in one line naming how many; nothing
+    changes. Without such rows the downgrade runs, and the port rows survive it (SQLite
+    rebuilds the substrate table) and the upgrade back."""
+    from dxnn_db.analysis.downgrade import downgrade_loss
+    from dxnn_db.errors import UserError
+
+    plain = [substrate_genotype("a"), image_substrate("b")]
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        plain_made = add_agents(session, population, plain)
+        (mode_made,) = add_agents(
+            session, population, [substrate_of_mode("c", plasticity="abcn")], first_serial=300
+        )
+    for attempt in (lambda: store.downgrade("0009"), lambda: downgrade_loss(store, "0009")):
+        with pytest.raises(UserError) as refused:
+            attempt()
+        assert str(refused.value) == (
+            "cannot downgrade below 0010: 1 substrate core(s) have a recurrent link form or "
+            "plasticity, which 0009 does not know: `dxnn delete` their populations first "
+            "(`dxnn export` keeps a copy of an agent)"
+        )
+        assert store.revision() == "0010"
+    with store.transaction() as session:
+        session.execute(Agent.__table__.delete().where(Agent.id == mode_made[0]))
+    loss = downgrade_loss(store, "0009")
+    assert (loss.before, loss.after, loss.rows) == ("0010", "0009", 0)
+    store.downgrade("0009")
+    with store.read() as session:
+        assert _count(session, SubstratePort) == 4
+        assert [
+            load_genotype(session, a, g.label) for (a, _), g in zip(plain_made, plain, strict=True)
+        ] == plain
+    with pytest.raises(IntegrityError), store.transaction() as session:  # 0009's CHECK is back
+        session.execute(text("UPDATE substrate SET plasticity = 'abcn'"))
+    store.upgrade()
+    with store.read() as session:
+        assert _count(session, SubstratePort) == 4
+        assert [
+            load_genotype(session, a, g.label) for (a, _), g in zip(plain_made, plain, strict=True)
+        ] == plain
         assert check(session) == []
 
 
