@@ -196,3 +196,27 @@ def test_a_database_with_data_written_at_0001_upgrades_to_head_row_for_row(db_ur
     store.dispose()
     target.dispose()
     source.dispose()
+
+
+def test_a_downgrade_below_0010_with_plastic_substrates_is_one_line(dxnn, sqlite_url):
+    """0009's CHECKs cannot hold a plastic substrate: `dxnn db downgrade` refuses in one line,
+    exit 2, and the database stays at head (tests/models/test_substrate_rows.py has the rest)."""
+    from substrate_genotypes import add_agents, substrate_of_mode, xor_population
+
+    store = open_store(sqlite_url)
+    with store.transaction() as session:
+        population = xor_population(session, size=1)
+        add_agents(
+            session,
+            population,
+            [
+                substrate_of_mode("a", plasticity="iterative"),
+                substrate_of_mode("b", plasticity="abcn"),
+            ],
+        )
+    store.dispose()
+    refused = dxnn("db", "downgrade", "0009", "--yes", "--db", sqlite_url)
+    assert refused.returncode == 2 and refused.stderr.count("\n") == 1, refused.stderr
+    assert "cannot downgrade below 0010: 2 substrate core(s) have a recurrent" in refused.stderr
+    current = dxnn("db", "current", "--db", sqlite_url)
+    assert f"revision {SCHEMA_HEAD} (current)" in current.stdout
