@@ -269,12 +269,15 @@ def scaled_substrate(substrate, multiplier: int):
 ROWS_PER_CHUNK = 256
 
 
-def scaled_outputs(substrate, cppn, cpps, multiplier: int, trials: np.ndarray) -> np.ndarray:
+def scaled_outputs(
+    substrate, cppn, cpps, multiplier: int, trials: np.ndarray, cep: str = "set_weight"
+) -> np.ndarray:
     """Outputs (T, cells) of the substrate the CPPN encodes on the field of side 11·m, for 11×11
-    trials (placed by `scaled`). The first link layer is decoded a chunk of rows at a time and
-    only its sums over each box are kept, since a trial's input is v·(small box + big box): a
-    trial's first-layer pre-activation is v·(Σ_small w + Σ_big w), in float64. Later layers are
-    dense."""
+    trials (placed by `scaled`), one step from reset. The first link layer is decoded a chunk of
+    rows at a time and only its sums over each box are kept, since a trial's input is v·(small
+    box + big box): a trial's first-layer pre-activation is v·(Σ_small w + Σ_big w), in float64.
+    Later layers are dense. A recurrent link reads 0 in a first step, and a plastic substrate's
+    first step uses its decoded weights, so every substrate's first step is this one."""
     grown = scaled_substrate(substrate, multiplier)
     layers = layout(grown)
     side = SIDE * multiplier
@@ -287,7 +290,7 @@ def scaled_outputs(substrate, cppn, cpps, multiplier: int, trials: np.ndarray) -
     big_sums = np.empty((len(post), len(bigs)))
     for first in range(0, len(post), ROWS_PER_CHUNK):
         rows = slice(first, first + ROWS_PER_CHUNK)
-        (w,) = layer_weights(grown, cppn, cpps, (pre, post[rows]))
+        (w,) = layer_weights(grown, cppn, cpps, (pre, post[rows]), cep=cep)
         image = w.reshape(-1, side, side)  # [row, y, x]
         for target, centres, r in ((small_sums, smalls, small_r), (big_sums, bigs, big_r)):
             for k, (cx, cy) in enumerate(centres):
@@ -298,14 +301,16 @@ def scaled_outputs(substrate, cppn, cpps, multiplier: int, trials: np.ndarray) -
         value * (small_sums[:, small_index.ravel()] + big_sums[:, big_index.ravel()])
     )
     if len(layers) > 2:
-        for weights in layer_weights(grown, cppn, cpps, layers[1:]):
+        for weights in layer_weights(grown, cppn, cpps, layers[1:], cep=cep):
             activity = np.tanh(weights @ activity)
     return activity.T
 
 
-def scaled_answers(substrate, cppn, cpps, multiplier: int, trials: np.ndarray) -> np.ndarray:
+def scaled_answers(
+    substrate, cppn, cpps, multiplier: int, trials: np.ndarray, cep: str = "set_weight"
+) -> np.ndarray:
     """The first highest output (row-major) of the substrate at side 11·m on each trial."""
-    return np.argmax(scaled_outputs(substrate, cppn, cpps, multiplier, trials), axis=1)
+    return np.argmax(scaled_outputs(substrate, cppn, cpps, multiplier, trials, cep), axis=1)
 
 
 # ---- the scape ---------------------------------------------------------------------------------
@@ -363,7 +368,7 @@ def measure_net(net, ties: str = "mean") -> dict[str, Any]:
 
 
 def measure_substrate(
-    substrate, cppn, cpps, multipliers=MULTIPLIERS, ties: str = "mean"
+    substrate, cppn, cpps, multipliers=MULTIPLIERS, ties: str = "mean", cep: str = "set_weight"
 ) -> dict[str, Any]:
     """Per field side (11, 33, 55): training and generalization errors of the substrate the CPPN
     encodes there, decoded anew without re-evolution (distances in 11×11 units). At 11×11 the
@@ -374,9 +379,9 @@ def measure_substrate(
     report = {}
     for m in multipliers:
         if m == 1:  # the Net itself, bit for bit what an evaluation sees
-            values = outputs(decode(substrate, cppn, cpps), both)
+            values = outputs(decode(substrate, cppn, cpps, cep), both)
         else:
-            values = scaled_outputs(substrate, cppn, cpps, m, both)
+            values = scaled_outputs(substrate, cppn, cpps, m, both, cep)
         report[str(SIDE * m)] = {
             "train": errors(values[: len(train)], scaled(train, m), m, ties),
             "generalization": errors(values[len(train) :], scaled(general, m), m, ties),
@@ -400,6 +405,6 @@ def measure_genotype(genotype, weight_clamp: float, ties: str = "mean") -> dict[
     }
     if phenotype.substrate is not None:
         result["scaled"] = measure_substrate(
-            phenotype.substrate, phenotype.net, phenotype.cpps, ties=ties
+            phenotype.substrate, phenotype.net, phenotype.cpps, ties=ties, cep=phenotype.cep
         )
     return result
