@@ -255,6 +255,15 @@ def _champion_figures(genotype, label: str, stem: str, png, species: str | None 
         png(f"{stem}-weights.png", f"{whose} substrate weights, decoded from its CPPN, {label}"),
         weights=weights,
     )
+    if genotype.substrate.plasticity != "none":
+        pictures.draw_plasticity(
+            genotype,
+            png(
+                f"{stem}-plasticity.png",
+                f"{whose} substrate weights over a run from reset, {label}",
+            ),
+            net=net,
+        )
     if pictures.has_plane_input(genotype):
         pictures.draw_activation(
             genotype,

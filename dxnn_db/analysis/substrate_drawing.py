@@ -22,11 +22,13 @@ __all__ = [
     "SampleField",
     "decode",
     "draw_activation",
+    "draw_plasticity",
     "draw_substrate",
     "draw_weights",
     "has_plane_input",
     "sample_field",
     "sample_output",
+    "weights_over_time",
 ]
 
 WEIGHT_MAP = "RdBu_r"  # negative blue, positive red, 0 white: the network drawing's colours
@@ -42,10 +44,15 @@ def sibling(path: Path, name: str) -> Path:
 
 
 def draw_substrate(
-    genotype: Genotype, path: str | Path, *, format: str | None = None
+    genotype: Genotype,
+    path: str | Path,
+    *,
+    format: str | None = None,
+    inputs: np.ndarray | None = None,
 ) -> list[Path]:
-    """Draw a substrate agent: its CPPN to `path`, its decoded weights beside it and, when an
-    input port has a 2-D geometry, its output for a sample input. Returns the files written."""
+    """Draw a substrate agent: its CPPN to `path`, its decoded weights beside it, when an input
+    port has a 2-D geometry its output for a sample input, and for a plastic substrate its
+    weights as they change over `inputs` (`draw_plasticity`). Returns the files written."""
     path = Path(path)
     draw_network(genotype, path, format=format)
     written = [path]
@@ -56,6 +63,10 @@ def draw_substrate(
     activation_path = sibling(path, "activation")
     if draw_activation(genotype, activation_path, format=format, net=net):
         written.append(activation_path)
+    if _substrate(genotype).plasticity != "none":
+        plasticity_path = sibling(path, "plasticity")
+        draw_plasticity(genotype, plasticity_path, inputs, format=format, net=net)
+        written.append(plasticity_path)
     return written
 
 
@@ -69,14 +80,17 @@ def has_plane_input(genotype: Genotype) -> bool:
 
 
 def decode(genotype: Genotype):
-    """The agent's network and its per-link-layer weights, decoded as the runtime does."""
+    """The agent's network and its per-link-layer feed-forward weights as decoded before a run
+    (a recurrent link form's other links are in the Net; an iterative substrate's start at 0)."""
     from ..runtime.phenotype import compile_genotype
     from ..runtime.substrate import as_net, layer_weights, layout
 
     substrate = _substrate(genotype)
-    cppn = compile_genotype(genotype).net
+    phenotype = compile_genotype(genotype)
     layers = layout(substrate)
-    weights = layer_weights(substrate, cppn, genotype.sensors, layers)
+    weights = layer_weights(substrate, phenotype.net, phenotype.cpps, layers, cep=phenotype.cep)
+    if substrate.link_form != "l2l_feedforward" or substrate.plasticity != "none":
+        return phenotype.agent_net, weights
     net = as_net(tuple(len(layer) for layer in layers), weights, substrate.weight_saturation)
     return net, weights
 
@@ -420,3 +434,106 @@ def _axes_labels(axis) -> None:
     axis.set_ylabel("y (row)")
     axis.tick_params(labelsize=7)
     _integer_ticks(axis)
+
+
+# ---------------------------------------------------------------------------------------------
+# a plastic substrate's weights over time
+
+SNAPSHOTS = 8  # steps drawn in the strip (the first, the last and evenly between)
+GENERIC_STEPS = 40  # steps of the generic input sequence
+
+
+def _link_order(substrate: SubstrateGene) -> str:
+    if substrate.link_form == "neuronself_recurrent":
+        return "its own last output first"
+    if substrate.link_form == "jordan_recurrent":
+        return "the first layer's last ones the output sheet's last values"
+    return "the layer below"
+
+
+def generic_inputs(n_inputs: int, steps: int = GENERIC_STEPS) -> np.ndarray:
+    """A fixed input sequence for a plastic substrate when no episode's inputs are given:
+    values uniform in [-1, 1] from a generator seeded 0 (the same picture every time)."""
+    return np.random.default_rng(0).uniform(-1.0, 1.0, (steps, n_inputs))
+
+
+def weights_over_time(net, inputs: np.ndarray) -> np.ndarray:
+    """The Net's weights (its working copy w, edge order) before the first step and after each
+    step over `inputs` from reset: (steps + 1, edges)."""
+    from ..runtime.kernels import new_state, step
+
+    state = new_state(net)
+    out = np.zeros(net.n_outputs)
+    history = [state.w.copy()]
+    for x in np.asarray(inputs, dtype=np.float64):
+        step(net, state.buf, state.w, x, out)
+        history.append(state.w.copy())
+    return np.array(history)
+
+
+def draw_plasticity(
+    genotype: Genotype,
+    path: str | Path,
+    inputs: np.ndarray | None = None,
+    *,
+    format: str | None = None,
+    net=None,
+) -> None:
+    """A strip of heat maps: per link layer (rows), its (post, links-in) weight matrix at a few
+    steps (columns) of a run from reset over `inputs` (an episode's inputs, or
+    `generic_inputs`), beside the change of every weight over all the steps."""
+    from ..runtime.substrate import link_layers
+    from .plots import DPI, new_figure
+
+    path = Path(path)
+    chosen = _format(path, format)
+    substrate = _substrate(genotype)
+    if net is None:
+        net, _ = decode(genotype)
+    generic = inputs is None
+    inputs = generic_inputs(net.n_inputs) if generic else np.asarray(inputs, dtype=np.float64)
+    history = weights_over_time(net, inputs)
+    steps = len(history) - 1
+    shown = sorted({round(k * steps / (SNAPSHOTS - 1)) for k in range(SNAPSHOTS)})
+    wiring = link_layers(substrate)
+    names = _layers(substrate)
+    limit = max(float(np.abs(history).max()), 1e-9)
+    figure = new_figure(2.0 * (len(shown) + 1) + 1.0, 0.9 + 2.3 * len(wiring))
+    source = "a generic input sequence (uniform in [-1, 1], seed 0)" if generic else "an episode"
+    figure.suptitle(
+        f"{genotype.label}: an {substrate.plasticity} substrate's weights over {steps} steps "
+        f"of {source} (columns: each neurode's links in order, {_link_order(substrate)})",
+        fontsize=10,
+    )
+    grid = figure.add_gridspec(len(wiring), len(shown) + 1, wspace=0.35, hspace=0.6)
+    first = 0
+    image = None
+    for row, links in enumerate(wiring):
+        count = len(links.post) * links.fan_in
+        block = history[:, first : first + count].reshape(-1, len(links.post), links.fan_in)
+        first += count
+        for column, k in enumerate(shown):
+            axis = figure.add_subplot(grid[row, column])
+            image = axis.imshow(
+                block[k],
+                cmap=WEIGHT_MAP,
+                vmin=-limit,
+                vmax=limit,
+                interpolation="nearest",
+                aspect="auto",
+            )
+            axis.set_title(f"step {k}" if k else "step 0 (decoded)", fontsize=7)
+            _integer_ticks(axis)
+            if len(links.post) <= 12:
+                axis.set_yticks(range(len(links.post)))
+            axis.tick_params(labelsize=5)
+            if column == 0:
+                axis.set_ylabel(f"into {names[row + 1].short}", fontsize=7)
+        axis = figure.add_subplot(grid[row, len(shown)])
+        axis.plot(np.arange(steps + 1), block.reshape(steps + 1, -1), lw=0.6)
+        axis.set_title("every weight", fontsize=7)
+        axis.set_xlabel("step", fontsize=6)
+        axis.tick_params(labelsize=5)
+    bar = figure.add_axes((0.92, 0.15, 0.012, 0.7))
+    figure.colorbar(image, cax=bar, label="weight")
+    figure.savefig(path, format=chosen, dpi=DPI, bbox_inches="tight", pad_inches=0.2)

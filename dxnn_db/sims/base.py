@@ -58,6 +58,12 @@ class Scape:
         (`solution_report`), which costs once per run."""
         return None
 
+    def episode_inputs(self, net: Net, episode_seed: int) -> Any:
+        """The input vectors `net` reads in one episode from reset, in order (steps, inputs),
+        or None where the scape cannot say: what a picture of a plastic substrate's weights
+        over time replays (analysis/substrate_drawing.py)."""
+        return None
+
     def solution_report(self, net: Net) -> dict[str, Any] | None:
         """Measurements of the run's final champion (not evaluations), merged into its tuning
         row when the run ends: e.g. the double pole generalization score."""
