@@ -545,6 +545,16 @@ def _cross_checks(
         )
     sensors, actuators = spec.morphology(scape_options)
     problems += _substrate_problems(values, defaults)
+    plasticity = values.get("substrate_plasticity", defaults.substrate_plasticity)
+    if (
+        spec.driver == "steady"
+        and "substrate" in values.get("core", defaults.core)
+        and plasticity in catalog.PLASTIC_SUBSTRATES
+    ):
+        problems.append(
+            f"substrate_plasticity = {plasticity!r}: the {spec.name} world runs fixed-weight "
+            "networks (a plastic substrate's rule is not packed with its robot): use 'none'"
+        )
     if "substrate" in values.get("core", defaults.core):
         dimensions = substrate_dimensions([*sensors, *actuators])
         absent = [

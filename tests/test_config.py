@@ -432,3 +432,12 @@ def test_a_stored_run_beyond_todays_bounds_of_reason_still_loads():
         resolve("xor", sets=["max_generations=1000000000"])
     with pytest.raises(ConfigError, match="max_evaluations must be <="):
         resolve("xor", sets=["max_evaluations=10000000000"])
+
+
+@pytest.mark.parametrize("plasticity", ["iterative", "abcn"])
+def test_a_steady_state_world_refuses_a_plastic_substrate(plasticity):
+    """Flatland packs its robots' networks without a substrate's learning rule."""
+    sets = ["core=substrate", f"substrate_plasticity={plasticity}"]
+    with pytest.raises(ConfigError, match="world runs fixed-weight networks"):
+        resolve("flatland-food", sets=sets)
+    assert resolve("flatland-food", sets=["core=substrate"]).substrate_plasticity == "none"
