@@ -334,11 +334,12 @@ register(
                 choices=("optimum", "none"),
             ),
             "swap": Option(
-                "phase",
-                "the swap trial: 'phase' drawn from the episode seed (every evaluation of a "
-                "tuning phase alike); 'evaluation' also from the network's parameters, a new "
-                "draw per network evaluated (Sher's, whose tuning keeps the luckiest draw)",
-                choices=("phase", "evaluation"),
+                "evaluation",
+                "the swap trial: 'evaluation' drawn from the episode seed and a digest of the "
+                "network, a new draw per network evaluated (Sher's); 'phase' from the episode "
+                "seed alone, every evaluation of a tuning phase alike (tuning can then fit a "
+                "network to that one trial: docs/tmaze.md)",
+                choices=("evaluation", "phase"),
             ),
         },
         doc="Sher's discrete T-maze: 100 trials, rewards 1 and 0.2 swap at trial 35 + U{1..30}, "

@@ -80,24 +80,33 @@ ACTUATORS = {"book": (Port("tmaze_turn", 3),), "dxnn2": (Port("tmaze_move", 1),)
 FORWARD, RIGHT, LEFT = 0, 1, 2
 # The maze's state: one int64 array, so compiled code and a Python policy share every rule.
 POSITION, HEADING, TRIAL, FITNESS, SWAP, RIGHT_REWARD, LEFT_REWARD, CRASHES, HIGHS, LOWS = range(10)
-STATE_LENGTH = 10
+STEPS = 10  # set by run_swap: the evaluation's steps
+STATE_LENGTH = 11
 
 
 def swap_trial(episode_seed: int, network_key: int | None = None) -> int:
     """The first trial (0-based) with the rewards exchanged: 35 + U{1..30}, from the episode seed
-    (option swap = "phase": every evaluation of a tuning phase gets the same), or from it and
-    `network_key`, a digest of the network's parameters (swap = "evaluation": as Sher, a new draw
-    for every network evaluated, yet the same for the same network in any process)."""
+    and `network_key`, a digest of the network (option swap = "evaluation", the default: as Sher,
+    a new draw for every network evaluated, yet the same for the same network in any process), or
+    from the episode seed alone (swap = "phase": every evaluation of a tuning phase gets the same,
+    which lets tuning fit a network to that one swap trial, e.g. by counting trials)."""
     words = [episode_seed % 2**63, 0x7A] + ([] if network_key is None else [network_key])
     rng = np.random.default_rng(np.random.SeedSequence(words))
     return SWAP_AFTER + int(rng.integers(1, SWAP_SPAN + 1))
 
 
 def network_key(net) -> int:
-    """A digest of the network's parameters (their float64 bytes, little-endian): never Python's
-    salted hash()."""
-    data = np.ascontiguousarray(net.params, dtype="<f8").tobytes()
-    return int.from_bytes(hashlib.blake2b(data, digest_size=8).digest(), "little")
+    """A digest of what the network computes with: its parameters and, for a plastic substrate,
+    its rule (an iterative substrate's weights start at 0: its CPPN is in the rule), as
+    little-endian bytes; never Python's salted hash()."""
+    digest = hashlib.blake2b(digest_size=8)
+    digest.update(np.ascontiguousarray(net.params, dtype="<f8").tobytes())
+    for value in getattr(net, "rule", ()):
+        if isinstance(value, np.ndarray):
+            digest.update(np.ascontiguousarray(value, dtype="<f8").tobytes())
+        else:
+            digest.update(repr(value).encode())
+    return int.from_bytes(digest.digest(), "little")
 
 
 @njit
@@ -199,24 +208,35 @@ def act(state, action):
     return False
 
 
+MAX_STEPS = 3 * TRIALS  # a trial ends within 3 steps
+
+
 @njit
-def episode(net, buf, w, ports, state, x, out):
-    """One evaluation: the network reset once, then stepped through all the trials."""
+def episode(net, buf, w, ports, state, x, out, record):
+    """One evaluation: the network reset once, then stepped through all the trials; the inputs
+    of each step go to the rows of `record` while it has rows (none: nothing recorded). Returns
+    the number of steps."""
     reset(net, buf, w)
+    steps = 0
     while state[TRIAL] < TRIALS:
         sense(state, ports, x)
+        if steps < record.shape[0]:
+            record[steps, :] = x
         step(net, buf, w, x, out)
         act(state, action_of(out, ports))
+        steps += 1
+    return steps
 
 
-def run(net, episode_seed: int, ports: str = "book", swap: str = "phase") -> np.ndarray:
+def run(net, episode_seed: int, ports: str = "book", swap: str = "evaluation") -> np.ndarray:
     """The final maze state of one evaluation of `net` (fitness in tenths at FITNESS)."""
     key = network_key(net) if swap == "evaluation" else None
     return run_swap(net, swap_trial(episode_seed, key), ports)
 
 
-def run_swap(net, swap: int, ports: str = "book") -> np.ndarray:
-    """The final maze state of one evaluation of `net` whose rewards swap at trial `swap`."""
+def run_swap(net, swap: int, ports: str = "book", record: np.ndarray | None = None) -> np.ndarray:
+    """The final maze state of one evaluation of `net` whose rewards swap at trial `swap` (the
+    inputs of its steps into `record`, (MAX_STEPS, inputs), when given)."""
     inputs = sum(p.vector_length for p in SENSORS[ports])
     outputs = sum(p.vector_length for p in ACTUATORS[ports])
     if net.n_inputs != inputs or net.n_outputs != outputs:
@@ -228,7 +248,12 @@ def run_swap(net, swap: int, ports: str = "book") -> np.ndarray:
     start(state, swap)
     buffers = new_state(net)
     code = BOOK if ports == "book" else DXNN2
-    episode(net, buffers.buf, buffers.w, code, state, np.zeros(inputs), np.zeros(outputs))
+    if record is None:
+        record = np.zeros((0, inputs))
+    steps = episode(
+        net, buffers.buf, buffers.w, code, state, np.zeros(inputs), np.zeros(outputs), record
+    )
+    state[STEPS] = steps
     return state
 
 
@@ -249,12 +274,22 @@ class TMaze(Scape):
     """The discrete T-maze (see the module); one evaluation is the 100 trials."""
 
     def __init__(self, options: dict[str, Any] | None = None):
-        super().__init__({"ports": "book", "goal": "optimum", "swap": "phase", **(options or {})})
+        super().__init__(
+            {"ports": "book", "goal": "optimum", "swap": "evaluation", **(options or {})}
+        )
 
     def evaluate(self, net, episode_seed: int) -> Evaluation:
         state = run(net, episode_seed, self.options["ports"], self.options["swap"])
         goal = self.options["goal"] == "optimum" and state[FITNESS] >= OPTIMUM_TENTHS
         return Evaluation(fitness=fitness_of(state), goal=bool(goal))
+
+    def episode_inputs(self, net, episode_seed: int) -> np.ndarray:
+        """The inputs `net` reads, step by step, in the evaluation `evaluate` would run."""
+        ports = self.options["ports"]
+        key = network_key(net) if self.options["swap"] == "evaluation" else None
+        record = np.zeros((MAX_STEPS, sum(p.vector_length for p in SENSORS[ports])))
+        state = run_swap(net, swap_trial(episode_seed, key), ports, record)
+        return record[: state[STEPS]]
 
     def solution_report(self, net) -> dict[str, Any]:
         """The run's champion at every possible swap trial: whether it adapts or was lucky."""

@@ -102,7 +102,7 @@ def test_the_settings_are_sher_s_configuration_on_our_keys():
     assert neural.core == ("neural",) and neural.scape == {
         "ports": "book",
         "goal": "none",
-        "swap": "phase",
+        "swap": "evaluation",
     }
     assert neural.activations == ("tanh", "cos", "gaussian", "absolute")
     assert (neural.perturbation, neural.annealing, neural.base_max_mistakes) == ("dxnn2", 1.0, 10)

@@ -230,10 +230,14 @@ def test_a_network_that_turns_right_at_the_junction(seed):
     neurons = [neuron(1, 0.5), neuron(2, 0.5), neuron(3, 0.5)]
     synapses = [single(10, 2, 1, 1, 1.0), single(11, 3, 1, 2, 1.0)]
     net = net_of(book_genotype(neurons, synapses, (1, 2, 3)))
-    swap = tmaze.swap_trial(seed)
+    # the default (swap = "evaluation"): the swap trial from the episode seed and the network
+    swap = tmaze.swap_trial(seed, tmaze.network_key(net))
     expected = (500 + 10 * swap + 2 * (100 - swap)) / 10
     assert make_scape("tmaze").evaluate(net, seed).fitness == expected
     assert not make_scape("tmaze").evaluate(net, seed).goal
+    swap = tmaze.swap_trial(seed)  # swap = "phase": from the episode seed alone
+    expected = (500 + 10 * swap + 2 * (100 - swap)) / 10
+    assert make_scape("tmaze", {"swap": "phase"}).evaluate(net, seed).fitness == expected
 
 
 def test_the_dxnn2_ports_with_a_constant_right_turn():
@@ -272,8 +276,8 @@ def test_swap_evaluation_draws_per_network_and_repeats_for_the_same_one():
         return net_of(book_genotype(neurons, synapses, (1, 2, 3)))
 
     nets = [net_with(0.5 + k / 100) for k in range(40)]
-    phase = make_scape("tmaze")
-    per_network = make_scape("tmaze", {"swap": "evaluation"})
+    phase = make_scape("tmaze", {"swap": "phase"})
+    per_network = make_scape("tmaze")  # the default
     # "phase": one swap trial for the episode seed, whatever the network
     assert len({phase.evaluate(net, 7).fitness for net in nets}) == 1
     scores = [per_network.evaluate(net, 7).fitness for net in nets]
@@ -300,3 +304,33 @@ def test_the_sweep_tells_an_adapting_network_from_a_lucky_one():
         max(scores) == 122.0
         and make_scape("tmaze").solution_report(always_right)["swap_sweep_optimal"] == 0
     )
+
+
+def test_the_network_key_covers_a_plastic_substrate_s_rule():
+    """An iterative substrate's weights start at 0 for every CPPN: its key must read the rule."""
+    from dxnn_db.config import resolve
+    from dxnn_db.evolution.initialize import seed_genotype
+
+    config = resolve("tmaze", sets=["core=substrate", "substrate_plasticity=iterative"])
+    nets = [
+        compile_genotype(
+            seed_genotype(scape_spec("tmaze"), config, np.random.default_rng(k), f"t/{k}")
+        ).agent_net
+        for k in range(2)
+    ]
+    assert np.array_equal(nets[0].params, nets[1].params)  # all zero
+    assert tmaze.network_key(nets[0]) != tmaze.network_key(nets[1])
+    assert tmaze.network_key(nets[0]) == tmaze.network_key(nets[0]._replace())
+
+
+def test_episode_inputs_are_what_the_network_reads():
+    net = net_of(latch_genotype())
+    scape = make_scape("tmaze")
+    inputs = scape.episode_inputs(net, 5)
+    assert inputs.shape == (300, 4)  # the optimal network: 3 steps a trial, no crash
+    assert inputs[0].tolist() == [0.0, 0.0, 1.0, 0.0] and inputs[1].tolist() == [0.0, 1.0, 0.0, 1.0]
+    assert inputs[2].tolist() == [1.0, 0.0, 0.0, 0.0]
+    assert sum(row[0] == 0.2 for row in inputs) == 1  # the one exploratory trial
+    swap = tmaze.swap_trial(5, tmaze.network_key(net))
+    assert inputs[3 * swap].tolist() == [0.0, 0.0, 1.0, 0.0]
+    assert inputs[3 * swap + 2].tolist() == [0.2, 0.0, 0.0, 0.0]
