@@ -65,11 +65,16 @@ def _unfinished_with_a_committed_generation(url: str, name: str) -> None:
     assert generations >= 1
 
 
-# A neural population, and one whose agents draw their core type: neural or substrate.
+# A neural population, one whose agents draw their core type (neural or substrate), and a
+# substrate that learns as it runs and remembers its last outputs.
 MIXED = ["--set", 'core=["neural", "substrate"]']
+PLASTIC = [
+    *("--set", "core=substrate", "--set", "substrate_plasticity=iterative"),
+    *("--set", "substrate_link_form=jordan_recurrent"),
+]
 
 
-@pytest.mark.parametrize("cores", [[], MIXED], ids=["neural", "mixed"])
+@pytest.mark.parametrize("cores", [[], MIXED, PLASTIC], ids=["neural", "mixed", "plastic"])
 def test_killed_runs_resume_to_the_uninterrupted_result(db_url, dxnn, cores):
     whole = dxnn(
         "run", "xor", "--name", "whole", *RUN, *cores, "--progress", "none", "--db", db_url
@@ -92,7 +97,7 @@ def test_killed_runs_resume_to_the_uninterrupted_result(db_url, dxnn, cores):
     store = open_store(db_url)
     killed = snapshot(store, "killed")
     assert killed == snapshot(store, "whole")
-    if cores:
+    if cores == MIXED:
         kinds = {genotype.kind for genotype in killed["genotypes"].values()}
         assert kinds == {"neural", "substrate"}, kinds
     store.dispose()

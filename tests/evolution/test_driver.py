@@ -123,6 +123,29 @@ def test_a_mixed_population_runs_the_same_with_any_workers(sqlite_store):
     _same_run(serial, snapshot(sqlite_store, "parallel"))
 
 
+@pytest.mark.parametrize(
+    "substrate",
+    [
+        ["substrate_plasticity=iterative", "substrate_link_form=jordan_recurrent"],
+        ["substrate_plasticity=abcn", "substrate_link_form=neuronself_recurrent"],
+        ["substrate_link_expression=leo_local"],
+    ],
+    ids=["iterative-jordan", "abcn-neuronself", "leo-local"],
+)
+def test_a_plastic_or_recurrent_substrate_runs_the_same_with_any_workers(sqlite_store, substrate):
+    """The substrate's rule travels inside its Net to a worker and back: the same rows."""
+    sets = ["population_size=4", "max_generations=3", "core=substrate", *substrate]
+    _start(sqlite_store, "serial", seed=5, sets=sets)
+    _start(sqlite_store, "parallel", seed=5, sets=sets)
+    GenerationalDriver(sqlite_store, "serial").run()
+    GenerationalDriver(sqlite_store, "parallel", workers=2).run()
+    serial = snapshot(sqlite_store, "serial")
+    assert {g.substrate.plasticity for g in serial["genotypes"].values()} == {
+        substrate[0].split("=")[1] if "plasticity" in substrate[0] else "none"
+    }
+    _same_run(serial, snapshot(sqlite_store, "parallel"))
+
+
 def _tunings(store, name: str) -> dict[int, dict[int, tuple[int, int | None]]]:
     """generation -> serial -> (evaluations, goal evaluation) of a run's tuning rows."""
     rows: dict[int, dict[int, tuple[int, int | None]]] = {}
