@@ -30,13 +30,17 @@ def test_the_decoded_genotype_is_the_decoded_substrate_bit_for_bit(scape, depth)
     decoded = compile_genotype(genotype).agent_net
     neural = decoded_genotype(genotype)
     assert neural.kind == "neural" and neural.substrate is None
-    net = compile_genotype(neural).agent_net
+    _same_network(compile_genotype(neural).agent_net, decoded, steps=20)
+
+
+def _same_network(net, decoded, steps: int) -> None:
+    """The same arrays, and the same outputs bit for bit over `steps` random steps."""
     for field in ("n_inputs", "n_neurons", "params", "edge_ptr", "edge_src", "act", "out_src"):
         assert np.array_equal(getattr(net, field), getattr(decoded, field)), field
     rng = np.random.default_rng(2)
     a, b = new_state(net), new_state(decoded)
     out_a, out_b = np.zeros(net.n_outputs), np.zeros(decoded.n_outputs)
-    for _ in range(20):
+    for _ in range(steps):
         x = rng.uniform(-1, 1, net.n_inputs)
         step(net, a.buf, a.w, x, out_a)
         step(decoded, b.buf, b.w, x, out_b)
@@ -92,17 +96,7 @@ def _random(link_form: str, cep: str = "set_weight", plasticity: str = "none", d
 def test_a_recurrent_substrate_is_a_recurrent_neural_genotype_bit_for_bit(link_form, cep, depth):
     genotype = _random(link_form, cep, depth=depth)
     decoded = compile_genotype(genotype).agent_net
-    net = compile_genotype(decoded_genotype(genotype)).agent_net
-    for field in ("n_inputs", "n_neurons", "params", "edge_ptr", "edge_src", "act", "out_src"):
-        assert np.array_equal(getattr(net, field), getattr(decoded, field)), field
-    rng = np.random.default_rng(4)
-    a, b = new_state(net), new_state(decoded)
-    out_a, out_b = np.zeros(net.n_outputs), np.zeros(decoded.n_outputs)
-    for _ in range(10):
-        x = rng.uniform(-1, 1, net.n_inputs)
-        step(net, a.buf, a.w, x, out_a)
-        step(decoded, b.buf, b.w, x, out_b)
-        assert np.array_equal(out_a, out_b)
+    _same_network(compile_genotype(decoded_genotype(genotype)).agent_net, decoded, steps=10)
 
 
 @pytest.mark.parametrize(

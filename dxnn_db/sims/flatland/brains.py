@@ -21,7 +21,7 @@ import numpy as np
 
 from dxnn_db.jit import njit
 from dxnn_db.runtime.kernels import State, step
-from dxnn_db.runtime.net import FIXED, Net, SubstrateRule
+from dxnn_db.runtime.net import FIXED, NO_RULE, Net
 
 from .config import OBSERVATION_LENGTH, SENSOR_LENGTH, SENSOR_OFFSET
 
@@ -48,20 +48,7 @@ def think(table, ints, params, clamps, memory, feed, n_feed, obs, actions):
     """Network j (table row j) drives robot table[j, ROW]: it reads
     obs[row, feed[j, :n_feed[j]]] and writes actions[row]."""
     x = np.empty(obs.shape[1])
-    fixed = SubstrateRule(  # the packed networks' weights change only by their neurons' learning
-        FIXED,
-        np.zeros((0, 4)),
-        np.zeros((0, 0)),
-        -1,
-        np.zeros(1, np.int64),
-        np.zeros(0),
-        np.zeros(0, np.int64),
-        np.zeros(0),
-        np.zeros(0, np.int64),
-        0,
-        0.0,
-        0.0,
-    )
+    fixed = NO_RULE  # the packed networks' weights change only by their neurons' learning
     for j in range(table.shape[0]):
         t = table[j]
         i0 = INTS
