@@ -61,8 +61,10 @@ def _port(side: str, port: PortGene) -> str:
 
 def _substrate_tuple(genotype: Genotype, core_id: int, substrate: SubstrateGene) -> str:
     cpp, cep = _kinds(genotype)
+    # The mapping is the CEP's (set_weight, weight_expression, delta_weight, set_abcn …).
+    ceps = ",".join(a.name for a in genotype.actuators) or "none"
     mapping = (
-        f"{{set_weight, Threshold: {_number(substrate.weight_threshold)}, "
+        f"{{{ceps}, Threshold: {_number(substrate.weight_threshold)}, "
         f"Scale: {_number(substrate.weight_scale)}, "
         f"Saturation: {_number(substrate.weight_saturation)}}}"
     )

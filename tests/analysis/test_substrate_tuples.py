@@ -3,7 +3,7 @@ substrate's ports, a Substrate tuple follows it, and the CPPN's own are CPPs and
 
 from __future__ import annotations
 
-from substrate_genotypes import add_agents, image_substrate, xor_population
+from substrate_genotypes import add_agents, image_substrate, substrate_of_mode, xor_population
 
 from dxnn_db.analysis.tuples import render
 from dxnn_db.store import open_store
@@ -51,3 +51,14 @@ def test_dxnn_show_tuples_of_a_stored_substrate_agent(sqlite_url, dxnn_inprocess
     assert lines[2:] == render(image_substrate("xor-1/100"), core_id, []).splitlines()[2:]
     neural = dxnn_inprocess("show", "xor-1/0", "--tuples", "--db", sqlite_url)
     assert "substrate" not in neural.stdout and "{{-1,0},sensor}" in neural.stdout
+
+
+def test_the_substrate_tuple_names_a_recurrent_plastic_substrates_modes_and_cep():
+    genotype = substrate_of_mode("xor-1/4", link_form="jordan_recurrent", plasticity="abcn")
+    _, core, substrate, *_ = render(genotype, 9, []).splitlines()
+    assert "CPPList: [{{{-1,0},cpp}, iow, 3}, {{{-1,1},cpp}, cartesian, 6}], " in core
+    assert "CEPList: [{{{1,0},cep}, set_abcn, 5, [{{0.5,1},neuron}, {{0.5,2},neuron}, " in core
+    assert substrate.startswith(
+        "{Id: {9,substrate}, Densities: [1, 1, 3], Dimensions: 3, LinkForm: jordan_recurrent, "
+        "Plasticity: abcn, Mapping: {set_abcn, Threshold: 0.33, Scale: 1.0, Saturation: 3.1415}, "
+    )
