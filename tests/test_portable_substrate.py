@@ -142,6 +142,25 @@ BAD = [
         "must be its CEP (set_weight of 1, weight_expression of 2), not 'xor_output' of 1",
     ),
     (lambda d: d["core"].update(kind="neural"), "$.core.substrate must be absent"),
+    (
+        lambda d: d["actuators"].append(dict(d["actuators"][0], number=1)),
+        "exactly one CEP (one of set_weight, weight_expression for plasticity 'none'), not 2",
+    ),
+    (
+        lambda d: d["actuators"][0].update(name="delta_weight"),
+        "of plasticity 'none' must be its CEP (set_weight of 1, weight_expression of 2), not "
+        "'delta_weight' of 1",
+    ),
+    (
+        lambda d: d["actuators"][0].update(name="weight_expression"),
+        "not 'weight_expression' of 1",
+    ),
+    (
+        lambda d: d["actuators"][0].update(
+            name="weight_expression", vector_length=2, inputs=[1, 1, 0]
+        ),
+        "actuator 0 has 3 inputs for a vector of 2",
+    ),
 ]
 
 

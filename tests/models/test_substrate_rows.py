@@ -22,6 +22,7 @@ from substrate_genotypes import (
     xor_population,
 )
 
+from dxnn_db import catalog
 from dxnn_db.analysis.check import check
 from dxnn_db.models import Agent, Core, Substrate, SubstratePort
 from dxnn_db.models.convert import fingerprint_of, load_genotype, load_genotypes
@@ -86,14 +87,15 @@ def test_recurrent_plastic_and_leo_cores_round_trip_through_rows_clone_and_check
 
 
 def test_the_substrate_checks_refuse_a_value_the_catalogue_lacks(store):
-    """The CHECKs hold 0010's catalogue: every link form and plasticity is stored, another
-    value is refused by the database itself."""
+    """The CHECKs the migrations made hold the catalogue: every link form and plasticity is
+    stored (a name added to the catalogue without a migration fails here), another value is
+    refused by the database itself."""
     with store.transaction() as session:
         population = xor_population(session, size=1)
         ((_, core),) = add_agents(session, population, [substrate_genotype("a")])
-    for column, values in (
-        ("link_form", ("jordan_recurrent", "neuronself_recurrent", "l2l_feedforward")),
-        ("plasticity", ("iterative", "abcn", "none")),
+    for column, values in (  # the catalogue's, last its default (the row stays valid)
+        ("link_form", catalog.SUBSTRATE_LINK_FORMS[::-1]),
+        ("plasticity", catalog.SUBSTRATE_PLASTICITY[::-1]),
     ):
         for value in values:
             with store.transaction() as session:
