@@ -590,7 +590,8 @@ INVARIANTS: dict[str, tuple[str, Callable[[Session, _Scope], Iterator[str]]]] = 
         "a substrate core has input and output ports whose geometries hold their values, "
         "densities of its dimensions, a known link form and plasticity, a weight mapping with "
         "0 <= threshold < 1 and scale, saturation > 0, CPPs of the right length as its sensors "
-        "and exactly one CEP as its actuator",
+        "(iow only on a plastic substrate) and exactly one CEP, one of its plasticity's, as its "
+        "actuator",
         _substrate_valid,
     ),
 }
