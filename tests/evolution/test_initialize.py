@@ -383,3 +383,30 @@ def test_seed_substrates_pass_the_genotype_check_in_every_mode():
             )
     for expression in ("leo", "leo_local"):
         check_genotype(_seed("boxes", core="substrate", substrate_link_expression=expression))
+
+
+@pytest.mark.parametrize("scape", ["xor", "boxes"])
+def test_a_leo_local_seed_decodes_to_links_only_between_nearby_neurodes(scape):
+    """Through the runtime's own decode: a link exists only where E's input is positive, which
+    the layout's coordinates give by hand (grid axes only); W decides the rest."""
+    from dxnn_db.runtime.phenotype import compile_genotype
+    from dxnn_db.runtime.substrate import layer_weights, layout
+
+    far, near = 0, 0
+    for serial in range(4):
+        genotype = _seed(
+            scape, serial=serial, core="substrate", substrate_link_expression="leo_local"
+        )
+        phenotype = compile_genotype(genotype)
+        substrate = genotype.substrate
+        weights = layer_weights(substrate, phenotype.net, phenotype.cpps, cep="weight_expression")
+        bias = 0.5 - (substrate.dimensions - 2)
+        for (pre, post), w in zip(
+            zip(layout(substrate)[:-1], layout(substrate)[1:], strict=True), weights, strict=True
+        ):
+            grid = np.exp(-np.square(post[:, None, 2:] - pre[None, :, 2:])).sum(axis=2)
+            local = grid + bias > 0
+            assert np.all(w[~local] == 0.0)
+            far += int((~local).sum())
+            near += int(np.count_nonzero(w[local]))
+    assert far > 0 and near > 0  # both kinds of pair occur, and local pairs do get links
