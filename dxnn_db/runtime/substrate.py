@@ -49,6 +49,21 @@ from .net import ABCN, FIXED, ITERATIVE, NO_RULE, Net, SubstrateRule
 # CPP codes of the compiled feature kernel, in catalog order.
 CPP_CODES = {name: code for code, name in enumerate(CPPS)}
 CPPS_BY_CODE = tuple(CPPS)
+# `_features` has one branch per code, in this order: a CPP added to the catalogue needs its own
+# branch (an unknown code would write the wrong number of rows), so the order is checked here.
+_FEATURE_KERNEL = (
+    "cartesian",
+    "centripetal_distances",
+    "cartesian_distance",
+    "cartesian_coord_diffs",
+    "cartesian_gaussed_coord_diffs",
+    "spherical",
+    "iow",
+)
+if CPPS_BY_CODE != _FEATURE_KERNEL:
+    raise ImportError(
+        f"runtime/substrate.py's _features computes {_FEATURE_KERNEL}, not {CPPS_BY_CODE}"
+    )
 # Pairs queried per chunk: large enough to amortise the per-neuron loop set-up, small enough
 # that a chunk's rows (CPPN inputs + neurons, 8 bytes a pair each) stay in the core's cache, and
 # a 55×55 decode needs no 9-million-column arrays.
