@@ -183,3 +183,52 @@ def test_a_large_matrix_is_drawn_as_block_means(monkeypatch):
     monkeypatch.setattr(pictures, "MATRIX_PIXELS", 800)
     same, one = pictures._pooled(w)
     assert one == 1 and same is w
+
+
+def _plastic(plasticity: str, link_form: str = "l2l_feedforward") -> Genotype:
+    cep = {"iterative": "delta_weight", "abcn": "set_abcn", "none": "set_weight"}[plasticity]
+    cpps = ("cartesian",) if plasticity == "none" else ("iow", "cartesian")
+    return random_cppn_substrate(
+        (PortGene(1, "s", 4),),
+        (PortGene(1, "a", 2),),
+        (1, 1, 3),
+        cpps=cpps,
+        link_form=link_form,
+        plasticity=plasticity,
+        cep=cep,
+        seed=4,
+        label="plastic/3",
+    )
+
+
+@pytest.mark.parametrize("plasticity", ["iterative", "abcn"])
+def test_a_plastic_substrates_weights_are_followed_through_its_steps(plasticity):
+    genotype = _plastic(plasticity, "jordan_recurrent")
+    net, _ = pictures.decode(genotype)
+    inputs = pictures.generic_inputs(net.n_inputs, steps=6)
+    history = pictures.weights_over_time(net, inputs)
+    assert history.shape == (7, net.n_edges)
+    assert np.array_equal(history[0], net.params[: net.n_edges])  # step 0: as decoded
+    assert not np.array_equal(history[1], history[-1])  # they do change
+    if plasticity == "iterative":
+        assert not history[0].any()  # an iterative substrate starts at 0
+    # the same run again from reset gives the same weights
+    assert np.array_equal(history, pictures.weights_over_time(net, inputs))
+
+
+def test_a_fixed_substrates_weights_do_not_change():
+    genotype = _plastic("none", "neuronself_recurrent")
+    net, _ = pictures.decode(genotype)
+    history = pictures.weights_over_time(net, pictures.generic_inputs(net.n_inputs, steps=4))
+    assert (history == history[0]).all()
+
+
+def test_a_plastic_substrate_gets_its_strip_of_heat_maps(tmp_path):
+    genotype = _plastic("iterative")
+    written = pictures.draw_substrate(genotype, tmp_path / "p.png")
+    assert [path.name for path in written] == ["p.png", "p-weights.png", "p-plasticity.png"]
+    strip = Image.open(tmp_path / "p-plasticity.png")
+    assert strip.width > 3 * strip.height  # a strip: the snapshots side by side
+    assert len(np.unique(np.asarray(strip.convert("RGB")).reshape(-1, 3), axis=0)) > 20
+    fixed = pictures.draw_substrate(_plastic("none"), tmp_path / "f.png")
+    assert "f-plasticity.png" not in [path.name for path in fixed]
