@@ -27,6 +27,7 @@ FLOORS: list[tuple[str, tuple[str, ...]]] = [
         "dxnn_db.genotype", "dxnn_db.portable", "dxnn_db.records", "dxnn_db.events",
         "dxnn_db.optional",
         "dxnn_db.sims.ports",
+        "dxnn_db.analysis.modularity",  # numpy only: the retina scape stores its champion's Q
     )),
     # the hot loop: below the store, so it cannot know the database (DESIGN.md)
     ("runtime", ("dxnn_db.runtime",)),

@@ -303,6 +303,25 @@ register(
     )
 )
 
+register(
+    ScapeSpec(
+        "retina",
+        (Port("retina", 8, (4, 2)), Port("retina_bias", 1)),
+        (Port("retina_answer", 2, (2,)),),
+        entry_point="dxnn_db.sims.retina:Retina",
+        defaults={"max_evaluations": 10_000, "max_generations": 1_000_000},
+        options={
+            "encoding": Option(
+                "binary",
+                "pixel values: 'binary' (on 1, off 0, as goESHyperNEAT) or 'signed' (1, -1)",
+                choices=("binary", "signed"),
+            )
+        },
+        doc="the left & right retina (Kashtan & Alon 2005), goESHyperNEAT's objects, all 256 "
+        "retinas; F = 1000/(1 + wrong answers), solved when all are right (docs/retina.md)",
+    )
+)
+
 register_family("gym", "dxnn_db.sims.gym_scape:describe")
 register_family("function", "dxnn_db.sims.function:describe")
 
