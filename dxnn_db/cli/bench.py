@@ -291,3 +291,7 @@ bench.add_command(flatland)
 from .boxes_bench import boxes  # noqa: E402 - after the group it joins
 
 bench.add_command(boxes)
+
+from .retina_bench import retina  # noqa: E402 - after the group it joins
+
+bench.add_command(retina)

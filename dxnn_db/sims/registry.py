@@ -315,7 +315,13 @@ register(
                 "binary",
                 "pixel values: 'binary' (on 1, off 0, as goESHyperNEAT) or 'signed' (1, -1)",
                 choices=("binary", "signed"),
-            )
+            ),
+            "error": Option(
+                "thresholded",
+                "E of F = 1000/(1 + E): 'thresholded' (goESHyperNEAT's: the wrong answers) or "
+                "'squared' (HANDS's raw squared error, targets ±1); solved is all right either way",
+                choices=("thresholded", "squared"),
+            ),
         },
         doc="the left & right retina (Kashtan & Alon 2005), goESHyperNEAT's objects, all 256 "
         "retinas; F = 1000/(1 + wrong answers), solved when all are right (docs/retina.md)",

@@ -98,9 +98,11 @@ def with_bias(inputs: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def retina_errors(net, buf, w, inputs, targets, out, wrong):
-    """E: the wrong thresholded answers over every retina, each from a reset network and one
-    step; `wrong[k]` gets retina k's count (0, 1 or 2)."""
+    """(E, S): the wrong thresholded answers over every retina, each from a reset network and
+    one step, and HANDS's raw squared error Σ (o - t)² with targets ±1; `wrong[k]` gets retina
+    k's count of wrong answers (0, 1 or 2)."""
     total = 0
+    squared = 0.0
     for k in range(inputs.shape[0]):
         reset(net, buf, w)
         step(net, buf, w, inputs[k], out)
@@ -109,25 +111,30 @@ def retina_errors(net, buf, w, inputs, targets, out, wrong):
             answer = 1.0 if out[i] >= 0.5 else 0.0
             if answer != targets[k, i]:
                 count += 1
+            d = out[i] - (2.0 * targets[k, i] - 1.0)
+            squared += d * d
         wrong[k] = count
         total += count
-    return total
+    return total, squared
 
 
-def fitness(errors: int) -> float:
-    return MAX_FITNESS / (1.0 + errors)
+def fitness(error: float) -> float:
+    return MAX_FITNESS / (1.0 + error)
 
 
 class Retina(Scape):
     """The retina task (see the module): one evaluation is the 256 retinas."""
 
     def __init__(self, options: dict[str, Any] | None = None):
-        super().__init__({"encoding": "binary", **(options or {})})
+        super().__init__({"encoding": "binary", "error": "thresholded", **(options or {})})
         pixels, self.targets = retinas(self.options["encoding"])
         self.inputs = with_bias(pixels)
 
     def wrong_answers(self, net) -> np.ndarray:
         """Per retina, how many of its two answers are wrong."""
+        return self._run(net)[0]
+
+    def _run(self, net) -> tuple[np.ndarray, float]:
         if net.n_inputs != 9 or net.n_outputs != 2:
             raise ValueError(
                 f"retina needs a network of 9 inputs (8 pixels, the bias) and 2 outputs, got "
@@ -135,21 +142,26 @@ class Retina(Scape):
             )
         state = new_state(net)
         wrong = np.zeros(len(self.inputs), dtype=np.int64)
-        retina_errors(net, state.buf, state.w, self.inputs, self.targets, np.zeros(2), wrong)
-        return wrong
+        _, squared = retina_errors(
+            net, state.buf, state.w, self.inputs, self.targets, np.zeros(2), wrong
+        )
+        return wrong, squared
 
     def evaluate(self, net, episode_seed: int) -> Evaluation:
-        errors = int(self.wrong_answers(net).sum())
-        return Evaluation(fitness=fitness(errors), goal=errors == 0)
+        wrong, squared = self._run(net)
+        errors = int(wrong.sum())
+        error = errors if self.options["error"] == "thresholded" else squared
+        return Evaluation(fitness=fitness(error), goal=errors == 0)
 
     def solution_report(self, net) -> dict[str, Any]:
         """The champion's errors and the modularity of its network (analysis/modularity.py)."""
         from ..analysis.modularity import retina_modularity
 
-        wrong = self.wrong_answers(net)
+        wrong, squared = self._run(net)
         return {
             "task": TASK_ID,
             "errors": int(wrong.sum()),
+            "squared_error": squared,
             "retinas_right": int((wrong == 0).sum()),
             **retina_modularity(net),
         }

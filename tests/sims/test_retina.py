@@ -134,3 +134,13 @@ def test_the_hand_solution_is_modular_and_a_crossed_one_is_not():
 def test_a_network_of_the_wrong_shape_is_refused():
     with pytest.raises(ValueError, match="9 inputs"):
         make_scape("retina").evaluate(as_net((8, 2), [np.zeros((2, 8))], 3.0), 0)
+
+
+def test_the_squared_error_option_is_hands_raw_error_with_targets_plus_minus_one():
+    scape = make_scape("retina", {"error": "squared"})
+    # outputs of 0 against targets ±1: 512 squared errors of 1
+    silent = as_net((9, 2), [np.zeros((2, 9))], 3.0)
+    assert scape.evaluate(silent, 0).fitness == pytest.approx(1000 / 513)
+    # the hand solution: every answer right, each output within 1 - tanh(5)·… of its target
+    solved = scape.evaluate(hand_solution(), 0)
+    assert solved.goal and 1000 / 1.01 < solved.fitness < 1000.0
