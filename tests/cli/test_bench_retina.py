@@ -70,3 +70,33 @@ def test_a_set_changes_a_methods_setting_and_the_budget_is_the_commands():
     assert config.core == ("substrate",) and config.substrate_depth == 1
     assert config.substrate_density == 3 and config.max_evaluations == 500
     assert retina_bench.method_config("neural", (), 700).core == ("neural",)
+
+
+def _champions_query() -> str:
+    """The retina query of docs/queries.md (the test runs what the page shows)."""
+    from pathlib import Path
+
+    page = (Path(__file__).parents[2] / "docs" / "queries.md").read_text()
+    section = page[page.index("## Retina: the champion's modularity") :]
+    return section.split("```sql\n", 1)[1].split("```", 1)[0]
+
+
+def test_the_docs_query_lists_the_runs_with_their_champions_q(dxnn_inprocess, db_url):
+    run = dxnn_inprocess(
+        "run", "retina", "--seed", "4", "--max-evaluations", "15", "--progress", "none",
+        "--db", db_url,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    result = dxnn_inprocess("sql", _champions_query(), "--format", "json", "--db", db_url)
+    assert result.returncode == 0, result.stderr
+    (row,) = json.loads(result.stdout)
+    assert row["outcome"] == "max_evaluations" and 0 <= row["errors"] <= 512
+    assert -0.5 <= row["q"] <= 1.0 and str(row["separate"]) in ("true", "false", "1", "0")
+    # the stored Q is the champion's, as the scape measures it
+    from dxnn_db.api import load
+    from dxnn_db.sims.retina import Retina
+
+    network = load(row["population"], db=db_url)
+    report = Retina().solution_report(network.net)
+    assert row["q"] == pytest.approx(report["modularity_q"])
+    assert row["errors"] == report["errors"]
