@@ -72,13 +72,13 @@ def test_a_set_changes_a_methods_setting_and_the_budget_is_the_commands():
     assert retina_bench.method_config("neural", (), 700).core == ("neural",)
 
 
-def _champions_query() -> str:
-    """The retina query of docs/queries.md (the test runs what the page shows)."""
+def _retina_queries() -> list[str]:
+    """The retina queries of docs/queries.md (the test runs what the page shows)."""
     from pathlib import Path
 
     page = (Path(__file__).parents[2] / "docs" / "queries.md").read_text()
     section = page[page.index("## Retina: the champion's modularity") :]
-    return section.split("```sql\n", 1)[1].split("```", 1)[0]
+    return [block.split("```", 1)[0] for block in section.split("```sql\n")[1:]]
 
 
 def test_the_docs_query_lists_the_runs_with_their_champions_q(dxnn_inprocess, db_url):
@@ -87,7 +87,8 @@ def test_the_docs_query_lists_the_runs_with_their_champions_q(dxnn_inprocess, db
         "--db", db_url,
     )  # fmt: skip
     assert run.returncode == 0, run.stderr
-    result = dxnn_inprocess("sql", _champions_query(), "--format", "json", "--db", db_url)
+    per_run, per_batch = _retina_queries()
+    result = dxnn_inprocess("sql", per_run, "--format", "json", "--db", db_url)
     assert result.returncode == 0, result.stderr
     (row,) = json.loads(result.stdout)
     assert row["outcome"] == "max_evaluations" and 0 <= row["errors"] <= 512
@@ -100,3 +101,9 @@ def test_the_docs_query_lists_the_runs_with_their_champions_q(dxnn_inprocess, db
     report = Retina().solution_report(network.net)
     assert row["q"] == pytest.approx(report["modularity_q"])
     assert row["errors"] == report["errors"]
+    result = dxnn_inprocess("sql", per_batch, "--format", "json", "--db", db_url)
+    assert result.returncode == 0, result.stderr
+    (batch,) = json.loads(result.stdout)
+    assert batch["batch"] == "retina" and batch["runs"] == 1 and batch["solved"] == 0
+    assert batch["mean_q"] == pytest.approx(row["q"])
+    assert batch["separate"] == (1 if str(row["separate"]) in ("true", "1") else 0)
