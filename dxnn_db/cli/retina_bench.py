@@ -160,14 +160,15 @@ def retina(
             }
         )
         return
-    header = ["method", "solved", "95% interval", "median ev", "range", "Q solved", "L|R", "Q all"]
+    header = ["method", "solved", "95% interval", "median ev", "range", "Q solved", "L|R"]
+    header += ["E all", "Q all", "L|R all"]
     rows = [[LABELS[m], *_cells(summaries[m])] for m in chosen]
     click.echo(
         f"retina: {runs} runs per method from seed {seed}, at most {max_evaluations:,} "
         f"evaluations each, {workers} worker{'s' if workers != 1 else ''}, {seconds:.0f} s wall "
         "time. Evaluations to solve over the solved runs; Q: Newman's modularity of the "
-        "champions' networks (median; 'L|R': solved champions whose best split separates the "
-        "two sides; docs/retina.md)"
+        "champions' networks (median), 'L|R': champions whose best split separates the two "
+        "sides, of the solved runs and of all; E: wrong answers of 512 (median; docs/retina.md)"
     )
     click.echo(format_table(header, rows))
     for path in pictures:
@@ -287,7 +288,13 @@ def summary(results: list[dict[str, Any]]) -> dict[str, Any]:
         "q_solved_median": median([r["modularity_q"] for r in solved]),
         "q_solved": [r["modularity_q"] for r in solved],
         "separate_solved": sum(r["left_right_separate"] for r in solved),
+        "errors_all_median": median([r["errors"] for r in results]),
         "q_all_median": median([r["modularity_q"] for r in results]),
+        "q_all_range": [
+            min((r["modularity_q"] for r in results), default=None),
+            max((r["modularity_q"] for r in results), default=None),
+        ],
+        "separate_all": sum(r["left_right_separate"] for r in results),
     }
 
 
@@ -312,34 +319,33 @@ def _cells(s: dict[str, Any]) -> list[str]:
         span,
         q(s["q_solved_median"]),
         f"{s['separate_solved']}/{s['solved']}" if s["solved"] else "-",
+        "-" if s["errors_all_median"] is None else f"{s['errors_all_median']:g}",
         q(s["q_all_median"]),
+        f"{s['separate_all']}/{s['runs']}",
     ]
 
 
 def draw_extremes(folder: Path, results, champions) -> list[Path]:
-    """The most and the least modular champion among the substrate methods' solved runs (or,
-    when none solved, among all their champions), drawn to FOLDER."""
+    """The most modular champion among the substrate methods' solved runs (or, when none solved,
+    among all their champions) whose best split separates the sides (the most modular of all
+    when none does), and the least modular one, drawn to FOLDER."""
     from ..analysis.retina_drawing import draw_retina_substrate
 
-    candidates = [
-        (r["modularity_q"], method, k)
+    runs = [
+        (r["modularity_q"], method, k, r["left_right_separate"])
         for method in ("substrate-leo", "substrate")
         if method in results
         for k, r in enumerate(results[method])
-        if r["solved"]
     ]
-    if not candidates:
-        candidates = [
-            (r["modularity_q"], method, k)
-            for method in ("substrate-leo", "substrate")
-            if method in results
-            for k, r in enumerate(results[method])
-        ]
+    solved = [c for c in runs if results[c[1]][c[2]]["solved"]]
+    candidates = solved or runs
     if not candidates:
         return []
+    # the modular one: the highest Q among those whose split separates the sides, if any does
+    separate = [c for c in candidates if c[3]] or candidates
     folder.mkdir(parents=True, exist_ok=True)
     drawn = []
-    for kind, (_, method, k) in (("modular", max(candidates)), ("non-modular", min(candidates))):
+    for kind, (_, method, k, _) in (("modular", max(separate)), ("non-modular", min(candidates))):
         run = results[method][k]
         path = folder / f"retina-{kind}-{method}-seed{run['seed']}.png"
         title = (
