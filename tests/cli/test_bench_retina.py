@@ -17,7 +17,8 @@ from dxnn_db.store import open_store
 def test_bench_retina_reports_the_stored_runs_and_the_peer(dxnn_inprocess, sqlite_url, tmp_path):
     pytest.importorskip("abrain")  # in the test extras (pyproject.toml)
     args = ["bench", "retina", "--runs", "1", "--max-evaluations", "20", "--workers", "1"]
-    args += ["--seed", "3", "--methods", "substrate,neural,abrain", "--db", sqlite_url]
+    args += ["--seed", "3", "--methods", "substrate,substrate-leo,neural,abrain"]
+    args += ["--db", sqlite_url]
     result = dxnn_inprocess(*args, "--png", str(tmp_path), "--format", "json")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
@@ -32,9 +33,9 @@ def test_bench_retina_reports_the_stored_runs_and_the_peer(dxnn_inprocess, sqlit
             }
     finally:
         store.dispose()
-    runs = [run for m in ("substrate", "neural") for run in methods[m]["runs"]]
+    runs = [run for m in ("substrate", "substrate-leo", "neural") for run in methods[m]["runs"]]
     assert {run["name"]: (run["evaluations"], run["solved"]) for run in runs} == stored
-    for name in ("substrate", "neural", "abrain"):
+    for name in ("substrate", "substrate-leo", "neural", "abrain"):
         (run,) = methods[name]["runs"]
         assert 1 <= run["evaluations"] <= 20 + 100  # abrain stops at the end of a generation
         assert run["fitness"] == pytest.approx(1000 / (1 + run["errors"]))
@@ -43,7 +44,7 @@ def test_bench_retina_reports_the_stored_runs_and_the_peer(dxnn_inprocess, sqlit
         assert summary["solved"] == int(run["solved"]) and summary["runs"] == 1
         low, high = summary["interval_95"]
         assert 0.0 <= low < high <= 1.0
-    # the most and the least modular substrate champion (here the same one, drawn twice)
+    # the most and the least modular substrate champion
     assert len(report["pictures"]) == 2
     assert all(
         p.endswith(".png") and (tmp_path / p.split("/")[-1]).exists() for p in report["pictures"]
