@@ -7,6 +7,9 @@ the champions.
 The DXNN runs are ordinary batches (`bench-retina-KEY-SEED`): the same command again reuses the
 finished runs and resumes the others; the abrain runs are run again each time (not stored).
 bench.py registers this command.
+
+Seeds: the settings below were chosen on SELECTION_SEEDS; docs/retina.md's figures come from the
+held-out seeds HELD_OUT_SEEDS (`--seed 101 --runs 20`), on which nothing was chosen.
 """
 
 from __future__ import annotations
@@ -58,6 +61,8 @@ OVERRIDES: dict[str, dict[str, Any]] = {
     "neural": {"core": ["neural"], "activations": ["tanh", "gaussian", "sin", "absolute"]},
 }
 DEFAULT_EVALUATIONS = 10_000
+SELECTION_SEEDS = (1, 2)
+HELD_OUT_SEEDS = tuple(range(101, 121))
 
 
 def leo_available() -> bool:

@@ -108,3 +108,8 @@ def test_the_docs_query_lists_the_runs_with_their_champions_q(dxnn_inprocess, db
     assert batch["batch"] == "retina" and batch["runs"] == 1 and batch["solved"] == 0
     assert batch["mean_q"] == pytest.approx(row["q"])
     assert batch["separate"] == (1 if str(row["separate"]) in ("true", "1") else 0)
+
+
+def test_the_selection_and_held_out_seeds_are_apart():
+    assert not set(retina_bench.SELECTION_SEEDS) & set(retina_bench.HELD_OUT_SEEDS)
+    assert len(retina_bench.HELD_OUT_SEEDS) == 20
