@@ -295,3 +295,7 @@ bench.add_command(boxes)
 from .tmaze_bench import tmaze  # noqa: E402 - after the group it joins
 
 bench.add_command(tmaze)
+
+from .retina_bench import retina  # noqa: E402 - after the group it joins
+
+bench.add_command(retina)
