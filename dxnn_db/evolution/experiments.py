@@ -16,7 +16,6 @@ import re
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from multiprocessing import get_context
 from typing import Any
 
 from ..config import Config, from_stored, resolve
@@ -24,7 +23,7 @@ from ..models.populations import populations_named, populations_starting
 from ..records import Summary
 from ..store import Store, open_store
 from .initialize import create_population
-from .processes import interrupts_ignored, stop
+from .processes import helper_context, interrupts_ignored, stop
 from .runs import make_driver
 
 
@@ -142,22 +141,26 @@ def run(
             for name, seconds in run_batch(store, names)
         )
     else:
-        results = _results(store, names, workers)
+        warm = {(batch.scape, batch.key): (batch.scape, batch.config) for batch in batches}
+        results = _results(store, names, workers, list(warm.values()))
     for summary, seconds in results:
         if on_done is not None:
             on_done(summary, seconds)
 
 
-def _results(store: Store, names: list[str], workers: int) -> Iterator[tuple[Summary, float]]:
+def _results(
+    store: Store, names: list[str], workers: int, warm: Sequence[tuple[str, Config]] = ()
+) -> Iterator[tuple[Summary, float]]:
     """Each run's (summary, wall seconds), as they finish. With several workers this process is
     one of them: it and `workers - 1` helper processes take the next run from one shared queue
     whenever they are free, so nobody waits while runs are left (a long run at the end of the
-    queue costs only itself)."""
+    queue costs only itself). Helpers are forked from a server preloaded with `warm`'s scapes
+    (processes.helper_context)."""
     if workers <= 1 or len(names) <= 1:
         for name in names:
             yield _run_one(store, name)
         return
-    context = get_context("spawn")
+    context = helper_context(warm)
     todo, done = context.Queue(), context.Queue()
     todo.cancel_join_thread()  # names left unsent when the batch stops must not block the exit
     helpers = [

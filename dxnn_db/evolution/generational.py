@@ -36,7 +36,6 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import AbstractContextManager
 from dataclasses import replace
-from multiprocessing import get_context
 from typing import Any, ClassVar
 
 from ..config import Config
@@ -51,7 +50,7 @@ from ..runtime.phenotype import compile_genotype
 from ..sims.registry import make_scape, scape_spec
 from .decision import decide, generation_stat, plan_selection, stalled
 from .initialize import seed_genotype, seed_genotypes
-from .processes import interrupts_ignored, stop
+from .processes import helper_context, interrupts_ignored, stop
 from .shell import RunDriver
 from .tuning import TuningJob, TuningResult, lockstep_groups, run_group, tuning_write
 
@@ -420,7 +419,8 @@ class _InlinePool:
 
 
 def _warm_up(scape: str, config: Config) -> None:
-    """Load the compiled kernels in a new worker before its first job arrives."""
+    """Load the compiled kernels in a new worker before its first job arrives (at once when it
+    was forked from a server that loaded them)."""
     import numpy as np
 
     genome = seed_genotype(scape_spec(scape), config, np.random.default_rng(0), "warm-up/0")
@@ -432,20 +432,20 @@ def _tune_chunk(groups: list[Sequence[TuningJob]]) -> list[list[TuningResult]]:
 
 
 class _ProcessPool:
-    """Tuning in worker processes, started once per run (spawned: no inherited engine or numba
-    state) and warmed up while the parent loads the first generation; this process is one of the
-    workers too. Lockstep groups go in chunks, a few per worker; results are written back as
-    they arrive — their order does not change the run."""
+    """Tuning in worker processes, started once per run (forked from a preloaded server, or
+    spawned: no inherited engine) and warmed up while the parent loads the first generation;
+    this process is one of the workers too. Lockstep groups go in chunks, a few per worker;
+    results are written back as they arrive — their order does not change the run."""
 
     def __init__(self, workers: int, scape: str, config: Config):
         self.workers = workers
         self.executor = ProcessPoolExecutor(
             workers - 1,
-            mp_context=get_context("spawn"),
+            mp_context=helper_context([(scape, config)]),
             initializer=_warm_up,
             initargs=(scape, config),
         )
-        with interrupts_ignored():  # spawned at submit: start them all now, Ctrl-C left to us
+        with interrupts_ignored():  # started at submit: start them all now, Ctrl-C left to us
             for _ in range(workers - 1):
                 self.executor.submit(int)
 

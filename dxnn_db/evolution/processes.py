@@ -6,14 +6,51 @@ the parent, which then cannot say its one line. So helpers start with SIGINT ign
 ignored signal stays ignored in the new interpreter), and the parent, which does handle it,
 stops them: `stop` terminates what is still running (its uncommitted work is lost; a resume
 redoes it, and the run ends as an uninterrupted one).
+
+Helpers are forked from a fork server that has imported and loaded what they need
+(evolution/preload.py): a helper starts in a few milliseconds instead of paying the imports and
+numba's cache loads again. The server is an interpreter started afresh (no inherited engine,
+connection or thread) and started with SIGINT ignored, which its forks keep. Where there is no
+fork server (Windows), helpers are spawned.
 """
 
 from __future__ import annotations
 
+import json
+import multiprocessing
+import os
 import signal
 import threading
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
+from multiprocessing.context import BaseContext
+from typing import Any
+
+PRELOAD = "dxnn_db.evolution.preload"
+WARM_VARIABLE = "DXNN_HELPER_WARM_UP"  # read by the preload module: which scapes to load
+
+
+def helper_context(warm: Sequence[tuple[str, Any]] = ()) -> BaseContext:
+    """The multiprocessing context helpers are started from: the fork server (started now if it
+    is not running, preloaded and warmed up on `warm`'s (scape, Config) pairs), else spawn."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    from multiprocessing import forkserver
+
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload([PRELOAD])
+    pairs = [[scape, config.to_dict()] for scape, config in warm]
+    previous = os.environ.get(WARM_VARIABLE)
+    os.environ[WARM_VARIABLE] = json.dumps(pairs)
+    try:
+        with interrupts_ignored():  # the server's forks keep its SIGINT disposition
+            forkserver.ensure_running()
+    finally:
+        if previous is None:
+            del os.environ[WARM_VARIABLE]
+        else:
+            os.environ[WARM_VARIABLE] = previous
+    return context
 
 
 @contextmanager
