@@ -1,11 +1,12 @@
 """What a helper process needs, loaded once into the fork server its helpers are forked from.
 
 `processes.helper_context` starts a multiprocessing fork server with this module preloaded: the
-server imports the driver, the store's modules and SQLAlchemy's dialects, and runs one episode
+server imports the driver and the store's modules (SQLAlchemy, the ORM), and runs one episode
 and one solution report of a seeded network of each scape the parent names (the variable
 WARM_VARIABLE: a JSON list of [scape, stored configuration]), so numba's compiled kernels are
 loaded from its cache there. Every helper is then a fork of that process and starts with all of
-it in memory, instead of paying the imports and the cache loads again as a spawned one does.
+it in memory, instead of paying the imports and the cache loads again as a spawned one does
+(what is left is the database driver's dialect, imported when the helper opens its store).
 
 The server must stay safe to fork: nothing here opens a database, an engine or a thread, and
 nothing here may fail the server (a warm-up that raises is skipped: helpers load it themselves).
@@ -28,16 +29,6 @@ from .initialize import seed_genotype
 from .processes import WARM_VARIABLE
 
 
-def _dialects() -> None:
-    import sqlalchemy.dialects.sqlite  # noqa: F401
-
-    try:  # PostgreSQL stores, when its driver is installed
-        import psycopg  # noqa: F401
-        import sqlalchemy.dialects.postgresql.psycopg  # noqa: F401
-    except ImportError:
-        pass
-
-
 def warm_up(scape: str, config) -> None:
     """Load a scape's compiled kernels: one episode and one solution report of a seed network."""
     genome = seed_genotype(scape_spec(scape), config, np.random.default_rng(0), "warm-up/0")
@@ -58,5 +49,4 @@ def _warm_named() -> None:
             warm_up(scape, from_stored(scape, stored))
 
 
-_dialects()
 _warm_named()
