@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import pickle
 import queue
 import re
@@ -23,7 +24,7 @@ from ..models.populations import populations_named, populations_starting
 from ..records import Summary
 from ..store import Store, open_store
 from .initialize import create_population
-from .processes import helper_context, interrupts_ignored, stop
+from .processes import adopt_environment, helper_context, interrupts_ignored, stop
 from .runs import make_driver
 
 
@@ -94,9 +95,10 @@ def _run_one(store: Store, name: str) -> tuple[Summary, float]:
     return summary, time.perf_counter() - started
 
 
-def _helper(url: str, todo, done) -> None:
+def _helper(url: str, todo, done, environment: dict[str, str]) -> None:
     """A helper process: run the names it takes from `todo` until the end mark, reporting each
     (summary, seconds), or the error that stopped it, on `done`."""
+    adopt_environment(environment)
     try:
         store = open_store(url)
     except BaseException as err:  # e.g. the server refused one more connection
@@ -164,7 +166,7 @@ def _results(
     todo, done = context.Queue(), context.Queue()
     todo.cancel_join_thread()  # names left unsent when the batch stops must not block the exit
     helpers = [
-        context.Process(target=_helper, args=(store.url, todo, done), daemon=True)
+        context.Process(target=_helper, args=(store.url, todo, done, dict(os.environ)), daemon=True)
         for _ in range(min(workers, len(names)) - 1)
     ]
     for name in names:

@@ -30,6 +30,7 @@ A generation is one write transaction and no read (tests/evolution/test_driver.p
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -50,7 +51,7 @@ from ..runtime.phenotype import compile_genotype
 from ..sims.registry import make_scape, scape_spec
 from .decision import decide, generation_stat, plan_selection, stalled
 from .initialize import seed_genotype, seed_genotypes
-from .processes import helper_context, interrupts_ignored, stop
+from .processes import adopt_environment, helper_context, interrupts_ignored, stop
 from .shell import RunDriver
 from .tuning import TuningJob, TuningResult, lockstep_groups, run_group, tuning_write
 
@@ -418,11 +419,13 @@ class _InlinePool:
             yield run_group(group)
 
 
-def _warm_up(scape: str, config: Config) -> None:
+def _warm_up(scape: str, config: Config, environment: dict[str, str] | None = None) -> None:
     """Load the compiled kernels in a new worker before its first job arrives (at once when it
-    was forked from a server that loaded them)."""
+    was forked from a server that loaded them); a helper takes its parent's `environment`."""
     import numpy as np
 
+    if environment is not None:
+        adopt_environment(environment)
     genome = seed_genotype(scape_spec(scape), config, np.random.default_rng(0), "warm-up/0")
     make_scape(scape, config.scape).evaluate(compile_genotype(genome).agent_net, 0)
 
@@ -443,7 +446,7 @@ class _ProcessPool:
             workers - 1,
             mp_context=helper_context([(scape, config)]),
             initializer=_warm_up,
-            initargs=(scape, config),
+            initargs=(scape, config, dict(os.environ)),
         )
         with interrupts_ignored():  # started at submit: start them all now, Ctrl-C left to us
             for _ in range(workers - 1):

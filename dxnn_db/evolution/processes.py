@@ -10,8 +10,9 @@ redoes it, and the run ends as an uninterrupted one).
 Helpers are forked from a fork server that has imported and loaded what they need
 (evolution/preload.py): a helper starts in a few milliseconds instead of paying the imports and
 numba's cache loads again. The server is an interpreter started afresh (no inherited engine,
-connection or thread) and started with SIGINT ignored, which its forks keep. Where there is no
-fork server (Windows), helpers are spawned.
+connection or thread) and started with SIGINT ignored, which its forks keep; each helper then
+adopts its parent's environment of the moment (`adopt_environment`), as a spawned one had it.
+Where there is no fork server (Windows), helpers are spawned.
 """
 
 from __future__ import annotations
@@ -64,6 +65,14 @@ def interrupts_ignored() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def adopt_environment(environment: dict[str, str]) -> None:
+    """In a helper: take the parent's environment of now (a fork server's forks inherit the
+    server's, fixed when it started; a spawned helper always had its parent's)."""
+    if environment != os.environ:
+        os.environ.clear()
+        os.environ.update(environment)
 
 
 def stop(processes: Iterable) -> None:
