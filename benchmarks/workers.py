@@ -9,7 +9,9 @@
    (as every helper after the first, and the first when the parent's own first run outlasts the
    server's preload).
 2. batch: `dxnn bench dpb --task TASK --runs N --workers W --db NEW.sqlite` as a user runs it
-   (whole processes, a new SQLite database each), W = 1 and 2 interleaved for --rounds rounds
+   (whole processes, a new SQLite database each), and the same batch's `experiments.run` timed
+   inside a fresh process (the command's fixed cost left out, the helpers' start counted),
+   W = 1 and 2 interleaved for --rounds rounds
    (which goes first alternates), beside the machine's ceiling measured in the same rounds: two
    copies of a pure CPU loop in two processes at once against one copy alone. Medians. Target:
    workers 2 >= 1.7x workers 1; the ceiling should be >= 1.9x for the target to be fair (a
@@ -139,13 +141,38 @@ def _batch(task: str, runs: int, workers: int, folder: str) -> tuple[float, list
     return wall, _counts(json.loads(out))
 
 
+_IN_PROCESS = """
+import json, sys, time
+from dxnn_db.config import resolve
+from dxnn_db.evolution import experiments
+from dxnn_db.store import open_store
+task, runs, workers, url = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+store = open_store(url)
+batch = experiments.Batch(task, resolve(task), tuple(range(1, runs + 1)))
+started = time.perf_counter()
+experiments.run(store, batch, workers)
+wall = time.perf_counter() - started
+print(json.dumps(wall))
+"""
+
+
+def _batch_in_process(task: str, runs: int, workers: int, folder: str) -> float:
+    """`experiments.run` of the same batch in a fresh process, timed inside it: the command's
+    fixed cost (interpreter, imports, a new database) left out; its helpers' start counted."""
+    db = Path(folder) / f"p{workers}-{time.monotonic_ns()}.sqlite"
+    command = [sys.executable, "-c", _IN_PROCESS, task, str(runs), str(workers), f"sqlite:///{db}"]
+    out = subprocess.run(command, check=True, capture_output=True, text=True).stdout
+    db.unlink()
+    return json.loads(out.splitlines()[-1])
+
+
 def _counts(report) -> list:
     runs = report["runs"] if isinstance(report, dict) else report
     return sorted((run["seed"], run["evaluations"]) for run in runs)
 
 
 def batch_section(task: str, runs: int, rounds: int) -> None:
-    walls: dict[str, list[float]] = {"1": [], "2": [], "ceiling": []}
+    walls: dict[str, list[float]] = {"1": [], "2": [], "p1": [], "p2": [], "ceiling": []}
     loads = [os.getloadavg()[0]]
     counts = {}
     with tempfile.TemporaryDirectory() as folder:
@@ -155,11 +182,14 @@ def batch_section(task: str, runs: int, rounds: int) -> None:
             for workers in order:
                 wall, counts[workers] = _batch(task, runs, workers, folder)
                 walls[str(workers)].append(wall)
+            for workers in order:
+                walls[f"p{workers}"].append(_batch_in_process(task, runs, workers, folder))
             walls["ceiling"].append(ceiling())
             loads.append(os.getloadavg()[0])
             print(
                 f"  round {round_ + 1}: workers 1 {walls['1'][-1]:.1f} s, workers 2 "
-                f"{walls['2'][-1]:.1f} s, ceiling {walls['ceiling'][-2]:.2f}x / "
+                f"{walls['2'][-1]:.1f} s, in process {walls['p1'][-1]:.1f} / "
+                f"{walls['p2'][-1]:.1f} s, ceiling {walls['ceiling'][-2]:.2f}x / "
                 f"{walls['ceiling'][-1]:.2f}x, load {loads[-1]:.1f}",
                 flush=True,
             )
@@ -174,6 +204,11 @@ def batch_section(task: str, runs: int, rounds: int) -> None:
     print(f"  {'workers 2 wall (s)':<34} {two:8.1f}")
     verdict = "met" if speedup >= 1.7 else "MISSED"
     print(f"  {'workers 2 speed-up':<34} {speedup:7.2f}x   >= 1.7x  {verdict}")
+    inside = statistics.median(walls["p1"]) / statistics.median(walls["p2"])
+    verdict = "met" if inside >= 1.7 else "MISSED"
+    print(f"  {'in process: workers 1 wall (s)':<34} {statistics.median(walls['p1']):8.1f}")
+    print(f"  {'in process: workers 2 wall (s)':<34} {statistics.median(walls['p2']):8.1f}")
+    print(f"  {'in process: workers 2 speed-up':<34} {inside:7.2f}x   >= 1.7x  {verdict}")
     print(f"  {'ceiling (2 CPU loops vs 1)':<34} {top:7.2f}x   >= 1.9x to judge")
     print(f"  {'speed-up / ceiling':<34} {speedup / top:8.2f}")
     low, high = min(loads), max(loads)
