@@ -17,6 +17,9 @@ class ConfigError(UserError):
         self.problems = problems
         super().__init__("\n".join(problems))
 
+    def __reduce__(self):  # pickled (a helper process's error): the problems, not the message
+        return type(self), (self.problems,)
+
 
 class GenotypeError(UserError):
     """A genotype (a row, or a file being imported) breaks a rule of the encoding."""

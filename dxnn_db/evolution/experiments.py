@@ -24,7 +24,7 @@ from ..models.populations import populations_named, populations_starting
 from ..records import Summary
 from ..store import Store, open_store
 from .initialize import create_population
-from .processes import adopt_environment, helper_context, interrupts_ignored, stop
+from .processes import adopt_environment, helper_context, start, stop
 from .runs import make_driver
 
 
@@ -173,9 +173,7 @@ def _results(
         todo.put(name)
     for _ in range(len(helpers) + 1):  # one end mark for each taker, this process included
         todo.put(None)
-    with interrupts_ignored():
-        for helper in helpers:
-            helper.start()
+    starter = start(helpers, context)  # this process begins its first run meanwhile
     left, working = len(names), True
     try:
         while left:
@@ -190,7 +188,7 @@ def _results(
                     left -= 1
                     yield _run_one(store, name)
     finally:
-        stop(helpers)
+        stop(helpers, starter)
 
 
 def _finished(done, block: bool, helpers) -> Iterator[tuple[Summary, float]]:

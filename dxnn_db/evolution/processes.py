@@ -75,9 +75,27 @@ def adopt_environment(environment: dict[str, str]) -> None:
         os.environ.update(environment)
 
 
-def stop(processes: Iterable) -> None:
-    """Terminate and reap helper processes (multiprocessing.Process objects)."""
-    processes = list(processes)
+def start(processes: Sequence, context: BaseContext) -> threading.Thread | None:
+    """Start helper processes (multiprocessing.Process objects of `context`). A fork of
+    the server is started in a thread of its own: its start waits until the server has finished
+    its preload, which this process need not wait for (the forks ignore SIGINT whichever thread
+    asks for them); the thread is returned, for `stop`. Spawned ones start here, SIGINT ignored."""
+    if context.get_start_method() == "forkserver":
+        starter = threading.Thread(target=lambda: [p.start() for p in processes], daemon=True)
+        starter.start()
+        return starter
+    with interrupts_ignored():
+        for process in processes:
+            process.start()
+    return None
+
+
+def stop(processes: Iterable, starter: threading.Thread | None = None) -> None:
+    """Terminate and reap helper processes (multiprocessing.Process objects), once the thread
+    that `start` returned has started them all (or failed to)."""
+    if starter is not None:
+        starter.join()
+    processes = [process for process in processes if process.pid is not None]
     for process in processes:
         if process.is_alive():
             process.terminate()

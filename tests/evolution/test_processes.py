@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import os
+import pickle
 import signal
 import sys
 
 import pytest
 
+from dxnn_db.errors import ConfigError
 from dxnn_db.evolution.processes import adopt_environment, helper_context
 
 pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="no fork server on Windows")
@@ -36,3 +38,11 @@ def test_a_helper_is_forked_warm_ignores_ctrl_c_and_takes_the_parents_environmen
     finally:
         helper.join(timeout=30)
     assert helper.exitcode == 0
+
+
+def test_a_configuration_error_comes_back_from_a_helper_as_it_was_raised():
+    """A helper sends its error to the parent pickled: the problems, not their joined text."""
+    sent = ConfigError(["population_size must be an integer", "max_generations is unknown"])
+    back = pickle.loads(pickle.dumps(sent))
+    assert type(back) is ConfigError and back.problems == sent.problems
+    assert str(back) == str(sent)
