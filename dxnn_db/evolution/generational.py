@@ -51,7 +51,7 @@ from ..runtime.phenotype import compile_genotype
 from ..sims.registry import make_scape, scape_spec
 from .decision import decide, generation_stat, plan_selection, stalled
 from .initialize import seed_genotype, seed_genotypes
-from .processes import adopt_environment, helper_context, interrupts_ignored, stop
+from .processes import adopt_environment, helper_context, starting, stop
 from .shell import RunDriver
 from .tuning import TuningJob, TuningResult, lockstep_groups, run_group, tuning_write
 
@@ -442,20 +442,26 @@ class _ProcessPool:
 
     def __init__(self, workers: int, scape: str, config: Config):
         self.workers = workers
+        context = helper_context([(scape, config)])
         self.executor = ProcessPoolExecutor(
             workers - 1,
-            mp_context=helper_context([(scape, config)]),
+            mp_context=context,
             initializer=_warm_up,
             initargs=(scape, config, dict(os.environ)),
         )
-        with interrupts_ignored():  # started at submit: start them all now, Ctrl-C left to us
+
+        def start_all() -> None:  # started at submit: start them all now, Ctrl-C left to us
             for _ in range(workers - 1):
                 self.executor.submit(int)
+
+        self.starter = starting(start_all, context)
 
     def __enter__(self):
         return self
 
     def __exit__(self, kind, *exc) -> None:
+        if self.starter is not None:  # every helper started (or failed to) before the shutdown
+            self.starter.join()
         if kind is None:
             self.executor.shutdown(cancel_futures=True)
             return

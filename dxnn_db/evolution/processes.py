@@ -22,7 +22,7 @@ import multiprocessing
 import os
 import signal
 import threading
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from multiprocessing.context import BaseContext
 from typing import Any
@@ -75,19 +75,23 @@ def adopt_environment(environment: dict[str, str]) -> None:
         os.environ.update(environment)
 
 
-def start(processes: Sequence, context: BaseContext) -> threading.Thread | None:
-    """Start helper processes (multiprocessing.Process objects of `context`). A fork of
-    the server is started in a thread of its own: its start waits until the server has finished
-    its preload, which this process need not wait for (the forks ignore SIGINT whichever thread
-    asks for them); the thread is returned, for `stop`. Spawned ones start here, SIGINT ignored."""
+def starting(begin: Callable[[], Any], context: BaseContext) -> threading.Thread | None:
+    """Call `begin`, which starts helper processes of `context`. Forks of the fork server are
+    started in a thread of its own: a start waits until the server has finished its preload,
+    which this process need not wait for (the forks ignore SIGINT whichever thread asks for
+    them); the thread is returned, for `stop`. Spawned ones start here, SIGINT ignored."""
     if context.get_start_method() == "forkserver":
-        starter = threading.Thread(target=lambda: [p.start() for p in processes], daemon=True)
+        starter = threading.Thread(target=begin, daemon=True)
         starter.start()
         return starter
     with interrupts_ignored():
-        for process in processes:
-            process.start()
+        begin()
     return None
+
+
+def start(processes: Sequence, context: BaseContext) -> threading.Thread | None:
+    """Start helper processes (multiprocessing.Process objects of `context`), as `starting`."""
+    return starting(lambda: [process.start() for process in processes], context)
 
 
 def stop(processes: Iterable, starter: threading.Thread | None = None) -> None:
