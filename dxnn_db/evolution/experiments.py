@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import pickle
 import queue
 import re
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from multiprocessing import get_context
 from typing import Any
 
 from ..config import Config, from_stored, resolve
@@ -24,7 +24,7 @@ from ..models.populations import populations_named, populations_starting
 from ..records import Summary
 from ..store import Store, open_store
 from .initialize import create_population
-from .processes import interrupts_ignored, stop
+from .processes import adopt_environment, helper_context, start, stop
 from .runs import make_driver
 
 
@@ -95,9 +95,10 @@ def _run_one(store: Store, name: str) -> tuple[Summary, float]:
     return summary, time.perf_counter() - started
 
 
-def _helper(url: str, todo, done) -> None:
+def _helper(url: str, todo, done, environment: dict[str, str]) -> None:
     """A helper process: run the names it takes from `todo` until the end mark, reporting each
     (summary, seconds), or the error that stopped it, on `done`."""
+    adopt_environment(environment)
     try:
         store = open_store(url)
     except BaseException as err:  # e.g. the server refused one more connection
@@ -142,35 +143,37 @@ def run(
             for name, seconds in run_batch(store, names)
         )
     else:
-        results = _results(store, names, workers)
+        warm = {(batch.scape, batch.key): (batch.scape, batch.config) for batch in batches}
+        results = _results(store, names, workers, list(warm.values()))
     for summary, seconds in results:
         if on_done is not None:
             on_done(summary, seconds)
 
 
-def _results(store: Store, names: list[str], workers: int) -> Iterator[tuple[Summary, float]]:
+def _results(
+    store: Store, names: list[str], workers: int, warm: Sequence[tuple[str, Config]] = ()
+) -> Iterator[tuple[Summary, float]]:
     """Each run's (summary, wall seconds), as they finish. With several workers this process is
     one of them: it and `workers - 1` helper processes take the next run from one shared queue
     whenever they are free, so nobody waits while runs are left (a long run at the end of the
-    queue costs only itself)."""
+    queue costs only itself). Helpers are forked from a server preloaded with `warm`'s scapes
+    (processes.helper_context)."""
     if workers <= 1 or len(names) <= 1:
         for name in names:
             yield _run_one(store, name)
         return
-    context = get_context("spawn")
+    context = helper_context(warm)
     todo, done = context.Queue(), context.Queue()
     todo.cancel_join_thread()  # names left unsent when the batch stops must not block the exit
     helpers = [
-        context.Process(target=_helper, args=(store.url, todo, done), daemon=True)
+        context.Process(target=_helper, args=(store.url, todo, done, dict(os.environ)), daemon=True)
         for _ in range(min(workers, len(names)) - 1)
     ]
     for name in names:
         todo.put(name)
     for _ in range(len(helpers) + 1):  # one end mark for each taker, this process included
         todo.put(None)
-    with interrupts_ignored():
-        for helper in helpers:
-            helper.start()
+    starter = start(helpers, context)  # this process begins its first run meanwhile
     left, working = len(names), True
     try:
         while left:
@@ -185,7 +188,7 @@ def _results(store: Store, names: list[str], workers: int) -> Iterator[tuple[Sum
                     left -= 1
                     yield _run_one(store, name)
     finally:
-        stop(helpers)
+        stop(helpers, starter)
 
 
 def _finished(done, block: bool, helpers) -> Iterator[tuple[Summary, float]]:

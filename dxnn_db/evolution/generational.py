@@ -30,13 +30,13 @@ A generation is one write transaction and no read (tests/evolution/test_driver.p
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import AbstractContextManager
 from dataclasses import replace
-from multiprocessing import get_context
 from typing import Any, ClassVar
 
 from ..config import Config
@@ -51,7 +51,7 @@ from ..runtime.phenotype import compile_genotype
 from ..sims.registry import make_scape, scape_spec
 from .decision import decide, generation_stat, plan_selection, stalled
 from .initialize import seed_genotype, seed_genotypes
-from .processes import interrupts_ignored, stop
+from .processes import adopt_environment, helper_context, starting, stop
 from .shell import RunDriver
 from .tuning import TuningJob, TuningResult, lockstep_groups, run_group, tuning_write
 
@@ -419,10 +419,13 @@ class _InlinePool:
             yield run_group(group)
 
 
-def _warm_up(scape: str, config: Config) -> None:
-    """Load the compiled kernels in a new worker before its first job arrives."""
+def _warm_up(scape: str, config: Config, environment: dict[str, str] | None = None) -> None:
+    """Load the compiled kernels in a new worker before its first job arrives (at once when it
+    was forked from a server that loaded them); a helper takes its parent's `environment`."""
     import numpy as np
 
+    if environment is not None:
+        adopt_environment(environment)
     genome = seed_genotype(scape_spec(scape), config, np.random.default_rng(0), "warm-up/0")
     make_scape(scape, config.scape).evaluate(compile_genotype(genome).agent_net, 0)
 
@@ -432,27 +435,33 @@ def _tune_chunk(groups: list[Sequence[TuningJob]]) -> list[list[TuningResult]]:
 
 
 class _ProcessPool:
-    """Tuning in worker processes, started once per run (spawned: no inherited engine or numba
-    state) and warmed up while the parent loads the first generation; this process is one of the
-    workers too. Lockstep groups go in chunks, a few per worker; results are written back as
-    they arrive — their order does not change the run."""
+    """Tuning in worker processes, started once per run (forked from a preloaded server, or
+    spawned: no inherited engine) and warmed up while the parent loads the first generation;
+    this process is one of the workers too. Lockstep groups go in chunks, a few per worker;
+    results are written back as they arrive — their order does not change the run."""
 
     def __init__(self, workers: int, scape: str, config: Config):
         self.workers = workers
+        context = helper_context([(scape, config)])
         self.executor = ProcessPoolExecutor(
             workers - 1,
-            mp_context=get_context("spawn"),
+            mp_context=context,
             initializer=_warm_up,
-            initargs=(scape, config),
+            initargs=(scape, config, dict(os.environ)),
         )
-        with interrupts_ignored():  # spawned at submit: start them all now, Ctrl-C left to us
+
+        def start_all() -> None:  # started at submit: start them all now, Ctrl-C left to us
             for _ in range(workers - 1):
                 self.executor.submit(int)
+
+        self.starter = starting(start_all, context)
 
     def __enter__(self):
         return self
 
     def __exit__(self, kind, *exc) -> None:
+        if self.starter is not None:  # every helper started (or failed to) before the shutdown
+            self.starter.join()
         if kind is None:
             self.executor.shutdown(cancel_futures=True)
             return
