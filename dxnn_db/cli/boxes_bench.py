@@ -22,6 +22,7 @@ from .common import (
     batch_progress,
     batch_seed_option,
     batch_workers_option,
+    comma_choices,
     db_option,
     echo_json,
     format_option,
@@ -48,17 +49,6 @@ OVERRIDES = {
     "neural": {"core": ["neural"]},
 }
 SIDES = ("11", "33", "55")
-
-
-def _methods(text: str) -> tuple[str, ...]:
-    chosen = tuple(m.strip() for m in text.split(",") if m.strip())
-    unknown = [m for m in chosen if m not in METHODS]
-    if unknown or not chosen:
-        raise click.BadParameter(
-            f"unknown method {', '.join(unknown) or '(none)'}: choose from {', '.join(METHODS)}",
-            param_hint="--methods",
-        )
-    return chosen
 
 
 @click.command("boxes")
@@ -88,7 +78,7 @@ def boxes(runs, max_evaluations, methods, workers, executor, seed, sets, output,
     from ..analysis.tables import format_table
     from ..evolution import experiments
 
-    chosen = _methods(methods)
+    chosen = comma_choices(methods, METHODS, "method", "--methods")
     seeds = tuple(range(seed, seed + runs))
     quiet = output == "json"
     batches = {

@@ -205,6 +205,19 @@ def db_hint(db_url: str | None) -> str:
     return f" --db {shlex.quote(db_url)}" if given and db_url else ""
 
 
+def comma_choices(text: str, known, what: str, option: str) -> tuple[str, ...]:
+    """A bench's comma-separated subset of `known` (its methods or settings), in the order
+    given; a click usage error names the unknown ones and the choices."""
+    chosen = tuple(item.strip() for item in text.split(",") if item.strip())
+    unknown = [item for item in chosen if item not in known]
+    if unknown or not chosen:
+        raise click.BadParameter(
+            f"unknown {what} {', '.join(unknown) or '(none)'}: choose from {', '.join(known)}",
+            param_hint=option,
+        )
+    return chosen
+
+
 def run_batches(store, batches, workers: int, quiet: bool, executor: str = "local") -> float:
     """Run the batches (`dxnn bench`) with a progress bar; returns the wall time."""
     from ..evolution import experiments

@@ -191,7 +191,8 @@ def _command_of(args: list[str]) -> str | None:
 def _signals_interrupt(command: str | None) -> Iterator[None]:
     """SIGTERM and SIGHUP stop a command as Ctrl-C does (KeyboardInterrupt: transactions roll
     back, a run says how to resume), with exit status 128 + N. Helper processes (forked from the
-    fork server or spawned, so without this handler) are sent the same signal, as a terminal's Ctrl-C reaches them all.
+    fork server or spawned, so without this handler) are sent the same signal, as a terminal's
+    Ctrl-C reaches them all.
     `dxnn worker` has its own handlers (finish the job, then stop)."""
     if command == "worker" or threading.current_thread() is not threading.main_thread():
         yield

@@ -28,6 +28,7 @@ from .common import (
     batch_progress,
     batch_seed_option,
     batch_workers_option,
+    comma_choices,
     db_option,
     echo_json,
     format_option,
@@ -65,34 +66,6 @@ SELECTION_SEEDS = (1, 2)
 HELD_OUT_SEEDS = tuple(range(101, 121))
 
 
-def leo_available() -> bool:
-    """Whether this build's configuration knows `substrate_link_expression` (issue 26)."""
-    from ..config import Config
-
-    return "substrate_link_expression" in Config.__dataclass_fields__
-
-
-def _methods(text: str) -> tuple[str, ...]:
-    chosen = tuple(m.strip() for m in text.split(",") if m.strip())
-    unknown = [m for m in chosen if m not in METHODS]
-    if unknown or not chosen:
-        raise click.BadParameter(
-            f"unknown method {', '.join(unknown) or '(none)'}: choose from {', '.join(METHODS)}",
-            param_hint="--methods",
-        )
-    if "substrate-leo" in chosen and not leo_available():
-        raise click.BadParameter(
-            "substrate-leo needs the configuration key substrate_link_expression, which this "
-            "build does not have yet: leave it out of --methods",
-            param_hint="--methods",
-        )
-    return chosen
-
-
-def _default_methods() -> str:
-    return ",".join(m for m in METHODS if m != "substrate-leo" or leo_available())
-
-
 @click.command("retina")
 @click.option("--runs", type=click.IntRange(1, 100_000), default=20, show_default=True)
 @click.option(
@@ -104,8 +77,9 @@ def _default_methods() -> str:
 )
 @click.option(
     "--methods",
-    default=None,
-    help="A subset of substrate, substrate-leo, neural, abrain (default: all this build has).",
+    default=",".join(METHODS),
+    show_default=True,
+    help="A subset of substrate, substrate-leo, neural, abrain.",
 )
 @click.option(
     "--png",
@@ -128,7 +102,7 @@ def retina(
     from ..analysis.tables import format_table
     from ..evolution import experiments
 
-    chosen = _methods(methods or _default_methods())
+    chosen = comma_choices(methods, METHODS, "method", "--methods")
     seeds = tuple(range(seed, seed + runs))
     quiet = output == "json"
     batches = {

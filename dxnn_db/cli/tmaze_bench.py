@@ -21,6 +21,7 @@ import click
 from .common import (
     batch_executor_option,
     batch_workers_option,
+    comma_choices,
     db_option,
     echo_json,
     format_option,
@@ -103,17 +104,6 @@ SHER_STEP = 500  # his benchmarker gathers the population's statistics every 500
 CURVE_STEP = 100  # our curves' grid
 
 
-def _settings(text: str) -> tuple[str, ...]:
-    chosen = tuple(s.strip() for s in text.split(",") if s.strip())
-    unknown = [s for s in chosen if s not in SETTINGS]
-    if unknown or not chosen:
-        raise click.BadParameter(
-            f"unknown setting {', '.join(unknown) or '(none)'}: choose from {', '.join(SETTINGS)}",
-            param_hint="--settings",
-        )
-    return chosen
-
-
 def setting_config(setting: str, sets, max_evaluations: int):
     """A setting's configuration: Sher's common values, then the setting's, then --set, and the
     budget over all."""
@@ -174,7 +164,7 @@ def tmaze(
     from ..analysis.plots import require_plotting
     from ..evolution import experiments
 
-    names = _settings(chosen)
+    names = comma_choices(chosen, SETTINGS, "setting", "--settings")
     require_plotting("dxnn bench tmaze")  # before any run: the curves are half the point
     first = SEED_SETS[seed_set]
     seeds = tuple(range(first, first + runs))
