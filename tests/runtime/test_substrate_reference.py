@@ -115,8 +115,10 @@ def _probe(genotype, cpp: str, index: int):
     return probe, length
 
 
-@pytest.mark.parametrize("cpp", list(CPPS))
+@pytest.mark.parametrize("cpp", [c for c in CPPS if c not in catalog.PLASTIC_CPPS])
 def test_the_cpp_vectors_match(cpp):
+    """Each element of each CPP's vector (iow, 0 in a query before a plastic substrate runs, is
+    tested with the plastic substrates in test_substrate_plastic.py)."""
     shape = "no_geo-depth1" if cpp == "spherical" else "image-depth1"
     genotype = _genotype(shape, (cpp,), "dxnn2")
     layers = reference.layout(genotype.substrate)
