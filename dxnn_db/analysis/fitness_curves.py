@@ -40,3 +40,56 @@ def generation_histories(session: Session, names: Sequence[str]) -> list[dict[st
             }
         )
     return histories
+
+
+def sampled_average(session: Session, name: str, evaluations: int) -> float | None:
+    """The population's average fitness at `evaluations` as Sher's benchmarker samples it
+    (`population_monitor:gather_STATS`, every 500 evaluations, in the middle of a generation):
+    the mean over the agents of the generation being tuned of the fitness their records hold at
+    that moment — a finished tuning phase's, else the one it entered the generation with: a
+    survivor its last phase's, an offspring its parent's (DXNN2 clones an agent with its
+    fitness), a seed 0 (the record's default). Its agents tune concurrently at one rate, as
+    Sher's exoselves run in parallel: after e evaluations of the generation each agent has spent
+    min(n_i, t) of its n_i, with t such that these sum to e, and the agents with n_i <= t have
+    finished. None before the first generation ends."""
+    from ..models import Agent, Tuning
+
+    population = session.scalar(select(Population).where(Population.name == name))
+    ends = dict(
+        session.execute(
+            select(GenerationStat.generation, GenerationStat.evaluations).where(
+                GenerationStat.population_id == population.id
+            )
+        ).all()
+    )
+    if not ends:
+        return None
+    generation = next((g for g in sorted(ends) if ends[g] >= evaluations), max(ends))
+    elapsed = evaluations - ends.get(generation - 1, 0)
+    rows = session.execute(
+        select(
+            Tuning.agent_id, Tuning.generation, Tuning.fitness, Tuning.evaluations, Agent.parent_id
+        )
+        .join(Agent, Agent.id == Tuning.agent_id)
+        .where(
+            Agent.population_id == population.id,
+            Tuning.generation.in_((generation - 1, generation)),
+        )
+    ).all()
+    before = {r.agent_id: r.fitness for r in rows if r.generation == generation - 1}
+    tuned = [r for r in rows if r.generation == generation]
+    spent = sorted(r.evaluations for r in tuned)
+    t, used, left = 0.0, 0, len(spent)  # the evaluations each unfinished agent has spent
+    for n in spent:
+        if used + n * left > elapsed:
+            break
+        used += n
+        left -= 1
+        t = n
+    if left:
+        t = max(t, (elapsed - used) / left)
+    values = [
+        r.fitness if r.evaluations <= t else before.get(r.agent_id, before.get(r.parent_id, 0.0))
+        for r in tuned
+    ]
+    return sum(values) / len(values)

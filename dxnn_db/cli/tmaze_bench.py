@@ -230,6 +230,7 @@ def table(names, summaries) -> str:
         "Sher",
         "pop. avg ± sd",
         "min-max",
+        "as Sher samples",
         "Sher avg",
         "adapting",
         "sweep",
@@ -249,6 +250,9 @@ def table(names, summaries) -> str:
                 if m["average_sd"] is not None
                 else f"{m['average']:.1f}",
                 f"{m['average_min']:.1f}-{m['average_max']:.1f}",
+                f"{m['sampled']:.1f} ± {m['sampled_sd']:.1f}"
+                if m.get("sampled_sd") is not None
+                else f"{m.get('sampled', math.nan):.1f}",
                 f"{sher['average']} ± {sher['average_sd']}" if sher else "-",
                 f"{m['adapting_champions']}/{m['runs']}",
                 f"{m['champion_sweep_mean']:.1f}",
@@ -260,7 +264,7 @@ def table(names, summaries) -> str:
 def run_histories(session, names, config) -> list[dict[str, Any]]:
     """Per run: its seed, per generation (cumulative evaluations, best and mean fitness), and its
     champion at every possible swap trial (sims/tmaze.py `sweep`)."""
-    from ..analysis.fitness_curves import generation_histories
+    from ..analysis.fitness_curves import generation_histories, sampled_average
     from ..models.convert import load_genotype
     from ..runtime.phenotype import compile_genotype
     from ..sims.tmaze import OPTIMUM as SCAPE_OPTIMUM
@@ -268,6 +272,7 @@ def run_histories(session, names, config) -> list[dict[str, Any]]:
 
     histories = generation_histories(session, names)
     for history in histories:
+        history["sampled"] = sampled_average(session, history["name"], config.max_evaluations)
         scores = []
         if history["champion_id"] is not None:
             genotype = load_genotype(session, history["champion_id"], history["name"])
@@ -304,6 +309,7 @@ def summarise(histories: list[dict[str, Any]], budget: int) -> dict[str, Any]:
     reached = [r for r in (reached_at(h) for h in histories) if r is not None]
     finals = [at(h, budget, "mean", budget) for h in histories]
     finals = [f for f in finals if not math.isnan(f)]
+    sampled = [h["sampled"] for h in histories if h.get("sampled") is not None]
     best = min(reached) if reached else None
     return {
         "runs": len(histories),
@@ -316,6 +322,9 @@ def summarise(histories: list[dict[str, Any]], budget: int) -> dict[str, Any]:
         "average_sd": statistics.stdev(finals) if len(finals) > 1 else None,
         "average_min": min(finals) if finals else math.nan,
         "average_max": max(finals) if finals else math.nan,
+        # Sher's sampling: mid-generation, agents not yet re-tuned holding their old fitness
+        "sampled": statistics.fmean(sampled) if sampled else math.nan,
+        "sampled_sd": statistics.stdev(sampled) if len(sampled) > 1 else None,
         "final_best": [at(h, budget, "best", budget) for h in histories],
         # champions that score 149.2 whatever the swap trial: they adapt, not count
         "adapting_champions": sum(h.get("champion_adapts", False) for h in histories),
