@@ -61,10 +61,11 @@ def main() -> None:
         f"{report['max_evaluations']:,} evaluations, {report['wall_seconds']:.0f} s; plots: "
         + ", ".join(report["plots"])
     )
-    header = ("setting", "best run ev", "Sher", "met", "pop. avg ± sd", "Sher", "met")
+    header = ("setting", "best run ev", "Sher", "met", "pop. avg ± sd", "as Sher samples")
+    header += ("Sher", "met")
     print(
         f"{header[0]:64} {header[1]:>11} {header[2]:>6} {header[3]:>4} "
-        f"{header[4]:>14} {header[5]:>13} {header[6]:>4}"
+        f"{header[4]:>14} {header[5]:>15} {header[6]:>13} {header[7]:>4}"
     )
     for name, setting in report["settings"].items():
         s, sher = setting["summary"], SHER.get(name)
@@ -75,12 +76,14 @@ def main() -> None:
             f"{sher['best_reaches']:,}" if sher else "-",
             ("yes" if best is not None and best <= sher["best_reaches"] else "no") if sher else "-",
             f"{s['average']:.1f} ± {sd:.1f}",
+            f"{s['sampled']:.1f} ± {s['sampled_sd'] or 0.0:.1f}",
             f"{sher['average']} ± {sher['average_sd']}" if sher else "-",
-            ("yes" if s["average"] >= sher["average"] else "no") if sher else "-",
+            # Sher's figure is sampled as he samples (docs/tmaze.md, "What is measured")
+            ("yes" if s["sampled"] >= sher["average"] else "no") if sher else "-",
         ]
         print(
             f"{LABELS[name]:64} {cells[0]:>11} {cells[1]:>6} {cells[2]:>4} "
-            f"{cells[3]:>14} {cells[4]:>13} {cells[5]:>4}"
+            f"{cells[3]:>14} {cells[4]:>15} {cells[5]:>13} {cells[6]:>4}"
         )
     print(
         f"\none evaluation (100 trials) of a seed neural agent: "
