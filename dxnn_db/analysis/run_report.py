@@ -218,7 +218,12 @@ def _generational_figures(data: RunData, png) -> None:
     )
     label = data.summary["champion"]
     if data.champion is not None:
-        _champion_figures(data.champion, label, "champion", png)
+        inputs = None
+        if data.champion.substrate is not None:
+            from .substrate_drawing import episode_inputs
+
+            inputs = episode_inputs(data.champion, data.summary["scape"], data.config)
+        _champion_figures(data.champion, label, "champion", png, inputs=inputs)
     if data.lineage:
         trees.lineage_plot(
             data.lineage,
@@ -237,7 +242,9 @@ def _generational_figures(data: RunData, png) -> None:
     )
 
 
-def _champion_figures(genotype, label: str, stem: str, png, species: str | None = None) -> None:
+def _champion_figures(
+    genotype, label: str, stem: str, png, species: str | None = None, inputs=None
+) -> None:
     """The champion's network; for a substrate core, its CPPN, its decoded weights and its
     output for a sample input (docs/substrate.md, "Pictures")."""
     from .drawing import draw_network
@@ -262,6 +269,7 @@ def _champion_figures(genotype, label: str, stem: str, png, species: str | None 
                 f"{stem}-plasticity.png",
                 f"{whose} substrate weights over a run from reset, {label}",
             ),
+            inputs,
             net=net,
         )
     if pictures.has_plane_input(genotype):

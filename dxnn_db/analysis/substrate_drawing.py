@@ -451,6 +451,21 @@ def _link_order(substrate: SubstrateGene) -> str:
     return "the layer below"
 
 
+def episode_inputs(genotype: Genotype, scape: str, stored_config) -> np.ndarray | None:
+    """A plastic substrate's inputs over one episode (seed 0) of its run's scape (`scape`, the
+    run's stored configuration), for `draw_plasticity`; None for a fixed-weight core or a scape
+    that cannot say (`Scape.episode_inputs`)."""
+    if genotype.substrate is None or genotype.substrate.plasticity == "none":
+        return None
+    from ..config import from_stored
+    from ..runtime.phenotype import compile_genotype
+    from ..sims.registry import make_scape
+
+    config = from_stored(scape, stored_config)
+    net = compile_genotype(genotype, config.weight_clamp).agent_net
+    return make_scape(scape, config.scape).episode_inputs(net, 0)
+
+
 def generic_inputs(n_inputs: int, steps: int = GENERIC_STEPS) -> np.ndarray:
     """A fixed input sequence for a plastic substrate when no episode's inputs are given:
     values uniform in [-1, 1] from a generator seeded 0 (the same picture every time)."""

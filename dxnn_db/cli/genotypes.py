@@ -92,9 +92,9 @@ def show(agent, tuples, png, svg, dot, db_url) -> None:
 
             for path, kind in drawings:
                 if genotype.kind == "substrate":  # its CPPN, and its decoded weights beside it
-                    from ..analysis.substrate_drawing import draw_substrate
+                    from ..analysis.substrate_drawing import draw_substrate, episode_inputs
 
-                    inputs = _episode_inputs(population, genotype)
+                    inputs = episode_inputs(genotype, population.scape, population.config)
                     written = draw_substrate(genotype, path, format=kind, inputs=inputs)
                     click.echo(f"drew {label} to {', '.join(map(str, written))}", err=dot)
                     continue
@@ -193,20 +193,6 @@ def import_command(file, population, db_url) -> None:
         target, agent = import_agent(session, document, str(file), population)
         label = f"{target.name}/{agent.serial}"
     click.echo(f"imported {file} as {label}")
-
-
-def _episode_inputs(population, genotype):
-    """A plastic substrate's inputs over one episode (seed 0) of its population's scape, for
-    the picture of its weights over time; None where there is nothing to replay."""
-    if genotype.substrate is None or genotype.substrate.plasticity == "none":
-        return None
-    from ..config import from_stored
-    from ..runtime.phenotype import compile_genotype
-    from ..sims.registry import make_scape
-
-    config = from_stored(population.scape, population.config)
-    scape = make_scape(population.scape, config.scape)
-    return scape.episode_inputs(compile_genotype(genotype, config.weight_clamp).agent_net, 0)
 
 
 def _core_line(genotype) -> str:
