@@ -37,61 +37,14 @@ def substrate_genotype(
     cpps: tuple[str, ...] = ("cartesian",),
     weight_threshold: float = 0.33,
     weight_scale: float = 1.0,
-) -> Genotype:
-    """A valid substrate core: CPPs feeding neuron 0 (tanh) by block links, neuron 0 into neuron
-    1 (tanh), neuron 1 read by the one CEP (set_weight). Densities (depth, 1, hidden…)."""
-    dimensions = substrate_dimensions([*inputs, *outputs])
-    sensors = tuple(
-        SensorGene(number, name, catalog.cpp_vector_length(name, dimensions))
-        for number, name in enumerate(cpps)
-    )
-    synapses = [
-        SynapseGene(
-            number,
-            0,
-            "block",
-            tuple(0.1 * (i + 1) * (-1) ** i for i in range(sensor.vector_length)),
-            from_sensor=sensor.number,
-        )
-        for number, sensor in enumerate(sensors)
-    ]
-    synapses.append(SynapseGene(len(synapses), 1, "neuron", (1.5,), from_neuron=0))
-    genotype = Genotype(
-        label=label,
-        kind="substrate",
-        generation=0,
-        sensors=sensors,
-        actuators=(ActuatorGene(0, "set_weight", 1, (1,)),),
-        neurons=(
-            NeuronGene(0, 0.0, "tanh", "none", 0, bias=0.25),
-            NeuronGene(1, 0.5, "tanh", "none", 0),
-        ),
-        synapses=tuple(synapses),
-        substrate=SubstrateGene(
-            densities=(depth, 1, *([hidden] * (dimensions - 2))),
-            inputs=inputs,
-            outputs=outputs,
-            weight_threshold=weight_threshold,
-            weight_scale=weight_scale,
-        ),
-    )
-    check_genotype(genotype)
-    return genotype
-
-
-def substrate_of_mode(
-    label: str = "mode/1",
-    *,
     link_form: str = "l2l_feedforward",
     plasticity: str = "none",
     cep: str | None = None,
-    cpps: tuple[str, ...] = ("cartesian",),
-    inputs: tuple[PortGene, ...] = (PortGene(0, "xor_input", 2),),
-    outputs: tuple[PortGene, ...] = (PortGene(0, "xor_output", 1),),
 ) -> Genotype:
     """A valid substrate core of any link form and plasticity: its CPPs (a plastic one's `iow`
-    first) feed neuron 0 (tanh) by block links; one output neuron per element of the CEP's
-    vector (1, 2, …) reads neuron 0; the CEP (its plasticity's first unless given) gathers them."""
+    first) feed neuron 0 (tanh) by block links; output neuron k (tanh, 1 … the CEP's vector
+    length) reads neuron 0 with weight 1.5·k; the CEP (its plasticity's first unless given)
+    gathers them. Densities (depth, 1, hidden…)."""
     dimensions = substrate_dimensions([*inputs, *outputs])
     if plasticity in catalog.PLASTIC_SUBSTRATES:
         cpps = (*catalog.PLASTIC_CPPS, *cpps)
@@ -112,7 +65,7 @@ def substrate_of_mode(
         for number, sensor in enumerate(sensors)
     ]
     for k in range(1, width + 1):
-        synapses.append(SynapseGene(len(synapses), k, "neuron", (0.5 * k,), from_neuron=0))
+        synapses.append(SynapseGene(len(synapses), k, "neuron", (1.5 * k,), from_neuron=0))
     genotype = Genotype(
         label=label,
         kind="substrate",
@@ -121,15 +74,17 @@ def substrate_of_mode(
         actuators=(ActuatorGene(0, cep, width, tuple(range(1, width + 1))),),
         neurons=(
             NeuronGene(0, 0.0, "tanh", "none", 0, bias=0.25),
-            *(NeuronGene(k, 0.5, "tanh", "none", 0, bias=-0.1 * k) for k in range(1, width + 1)),
+            *(NeuronGene(k, 0.5, "tanh", "none", 0) for k in range(1, width + 1)),
         ),
         synapses=tuple(synapses),
         substrate=SubstrateGene(
-            densities=(1, 1, *([3] * (dimensions - 2))),
+            densities=(depth, 1, *([hidden] * (dimensions - 2))),
             inputs=inputs,
             outputs=outputs,
             link_form=link_form,
             plasticity=plasticity,
+            weight_threshold=weight_threshold,
+            weight_scale=weight_scale,
         ),
     )
     check_genotype(genotype)

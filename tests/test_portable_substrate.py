@@ -15,7 +15,6 @@ from substrate_genotypes import (
     image_substrate,
     substrate_genotype,
     substrate_genotypes,
-    substrate_of_mode,
     xor_population,
 )
 
@@ -49,7 +48,7 @@ SUBSTRATES = {
         hidden=4,
     ),
 }
-SUBSTRATES.update({name: substrate_of_mode("f", **mode) for name, mode in MODE_SUBSTRATES.items()})
+SUBSTRATES.update({name: substrate_genotype("f", **mode) for name, mode in MODE_SUBSTRATES.items()})
 
 
 @pytest.mark.parametrize("genotype", SUBSTRATES.values(), ids=SUBSTRATES.keys())
@@ -216,7 +215,7 @@ def test_recurrent_plastic_and_leo_agents_export_import_and_check_whole(tmp_path
     and the database still passes the check; `dxnn show` prints the modes."""
     url = f"sqlite:///{tmp_path / 'p.sqlite'}"
     genotypes = [
-        substrate_of_mode(f"xor-1/{100 + i}", **mode)
+        substrate_genotype(f"xor-1/{100 + i}", **mode)
         for i, mode in enumerate(MODE_SUBSTRATES.values())
     ]
     store = open_store(url)

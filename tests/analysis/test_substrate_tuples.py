@@ -3,7 +3,7 @@ substrate's ports, a Substrate tuple follows it, and the CPPN's own are CPPs and
 
 from __future__ import annotations
 
-from substrate_genotypes import add_agents, image_substrate, substrate_of_mode, xor_population
+from substrate_genotypes import add_agents, image_substrate, substrate_genotype, xor_population
 
 from dxnn_db.analysis.tuples import render
 from dxnn_db.store import open_store
@@ -54,7 +54,7 @@ def test_dxnn_show_tuples_of_a_stored_substrate_agent(sqlite_url, dxnn_inprocess
 
 
 def test_the_substrate_tuple_names_a_recurrent_plastic_substrates_modes_and_cep():
-    genotype = substrate_of_mode("xor-1/4", link_form="jordan_recurrent", plasticity="abcn")
+    genotype = substrate_genotype("xor-1/4", link_form="jordan_recurrent", plasticity="abcn")
     _, core, substrate, *_ = render(genotype, 9, []).splitlines()
     assert "CPPList: [{{{-1,0},cpp}, iow, 3}, {{{-1,1},cpp}, cartesian, 6}], " in core
     assert "CEPList: [{{{1,0},cep}, set_abcn, 5, [{{0.5,1},neuron}, {{0.5,2},neuron}, " in core

@@ -18,7 +18,6 @@ from substrate_genotypes import (
     image_substrate,
     substrate_genotype,
     substrate_genotypes,
-    substrate_of_mode,
     xor_population,
 )
 
@@ -55,7 +54,7 @@ def test_recurrent_plastic_and_leo_cores_round_trip_through_rows_clone_and_check
     """Issue 26's modes (jordan_recurrent + iterative, neuronself_recurrent + abcn, a LEO CEP)
     stored, loaded, cloned, checked and fingerprinted as any substrate core."""
     genotypes = [
-        substrate_of_mode(f"xor-1/{100 + i}", **m) for i, m in enumerate(MODE_SUBSTRATES.values())
+        substrate_genotype(f"xor-1/{100 + i}", **m) for i, m in enumerate(MODE_SUBSTRATES.values())
     ]
     with store.transaction() as session:
         population = xor_population(session, size=1)
@@ -121,7 +120,7 @@ def test_a_downgrade_below_0010_is_refused_while_a_substrate_uses_its_values(sto
         population = xor_population(session, size=1)
         plain_made = add_agents(session, population, plain)
         (mode_made,) = add_agents(
-            session, population, [substrate_of_mode("c", plasticity="abcn")], first_serial=300
+            session, population, [substrate_genotype("c", plasticity="abcn")], first_serial=300
         )
     for attempt in (lambda: store.downgrade("0009"), lambda: downgrade_loss(store, "0009")):
         with pytest.raises(UserError) as refused:

@@ -201,7 +201,7 @@ def test_a_database_with_data_written_at_0001_upgrades_to_head_row_for_row(db_ur
 def test_a_downgrade_below_0010_with_plastic_substrates_is_one_line(dxnn, sqlite_url):
     """0009's CHECKs cannot hold a plastic substrate: `dxnn db downgrade` refuses in one line,
     exit 2, and the database stays at head (tests/models/test_substrate_rows.py has the rest)."""
-    from substrate_genotypes import add_agents, substrate_of_mode, xor_population
+    from substrate_genotypes import add_agents, substrate_genotype, xor_population
 
     store = open_store(sqlite_url)
     with store.transaction() as session:
@@ -210,8 +210,8 @@ def test_a_downgrade_below_0010_with_plastic_substrates_is_one_line(dxnn, sqlite
             session,
             population,
             [
-                substrate_of_mode("a", plasticity="iterative"),
-                substrate_of_mode("b", plasticity="abcn"),
+                substrate_genotype("a", plasticity="iterative"),
+                substrate_genotype("b", plasticity="abcn"),
             ],
         )
     store.dispose()
