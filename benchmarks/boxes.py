@@ -11,29 +11,17 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
-
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "sims"))
 
 from boxes_cppn import closeness_genotype  # noqa: E402
+from timing import median_seconds  # noqa: E402
 
 from dxnn_db.runtime.phenotype import compile_genotype  # noqa: E402
 from dxnn_db.sims.registry import make_scape  # noqa: E402
 
 TARGET_MS = 1.0
-
-
-def median_ms(call, repeats: int) -> float:
-    call()  # compiled and warm
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times)) * 1e3
 
 
 def main() -> None:
@@ -54,7 +42,7 @@ def main() -> None:
     print(f"{'boxes at 11×11':40} {'median ms':>10} {'target ms':>10}")
     for label, call in rows:
         target = f"{TARGET_MS:.1f}" if label.startswith("decode +") else "-"
-        print(f"{label:40} {median_ms(call, args.repeats):10.3f} {target:>10}")
+        print(f"{label:40} {median_seconds(call, args.repeats) * 1e3:10.3f} {target:>10}")
 
 
 if __name__ == "__main__":

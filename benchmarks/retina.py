@@ -13,9 +13,8 @@ Medians of --repeats calls, measured side by side in one run.
 from __future__ import annotations
 
 import argparse
-import time
 
-import numpy as np
+from timing import median_seconds
 
 from dxnn_db.analysis.modularity import retina_modularity
 from dxnn_db.cli.retina_bench import method_config
@@ -26,16 +25,6 @@ from dxnn_db.sims.registry import make_scape, scape_spec
 
 REFERENCE_MS = 1.3  # TEA's 256 retinas (spec "Retina", Cost)
 TARGET_MS = 1.0
-
-
-def median_ms(call, repeats: int) -> float:
-    call()  # compiled and warm
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times)) * 1e3
 
 
 def seed_phenotype(method: str):
@@ -92,7 +81,8 @@ def main() -> None:
     for label, call, evaluation in rows:
         target = f"<{TARGET_MS:.1f}" if evaluation else "-"
         reference = f"{REFERENCE_MS:.1f}" if evaluation or label.startswith("abrain") else "-"
-        print(f"{label:42} {median_ms(call, args.repeats):10.3f} {target:>10} {reference:>8}")
+        ms = median_seconds(call, args.repeats) * 1e3
+        print(f"{label:42} {ms:10.3f} {target:>10} {reference:>8}")
 
 
 if __name__ == "__main__":

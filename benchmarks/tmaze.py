@@ -14,9 +14,9 @@ import argparse
 import json
 import subprocess
 import sys
-import time
 
 import numpy as np
+from timing import median_seconds
 
 from dxnn_db.cli.tmaze_bench import LABELS, SETTINGS, SHER
 
@@ -32,13 +32,8 @@ def evaluation_microseconds(repeats: int = 2000) -> float:
     genotype = seed_genotype(scape_spec("tmaze"), config, np.random.default_rng(1), "t/0")
     net = compile_genotype(genotype, config.weight_clamp).agent_net
     scape = make_scape("tmaze", config.scape)
-    scape.evaluate(net, 0)
-    times = []
-    for seed in range(repeats):
-        start = time.perf_counter()
-        scape.evaluate(net, seed)
-        times.append(time.perf_counter() - start)
-    return float(np.median(times)) * 1e6
+    seeds = iter(range(repeats + 1))  # a new swap trial each call
+    return median_seconds(lambda: scape.evaluate(net, next(seeds)), repeats) * 1e6
 
 
 def main() -> None:
