@@ -8,8 +8,8 @@ The DXNN runs are ordinary batches (`bench-retina-KEY-SEED`): the same command a
 finished runs and resumes the others; the abrain runs are run again each time (not stored).
 bench.py registers this command.
 
-Seeds: the settings below were chosen on SELECTION_SEEDS; docs/retina.md's figures come from the
-held-out seeds HELD_OUT_SEEDS (`--seed 101 --runs 20`), on which nothing was chosen.
+Seeds: the settings below were chosen on SELECTION_SEEDS; the command runs the held-out seeds
+HELD_OUT_SEEDS (101 on) by default, on which nothing was chosen (docs/retina.md's figures).
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ import click
 from .common import (
     batch_executor_option,
     batch_progress,
-    batch_seed_option,
     batch_workers_option,
     comma_choices,
     db_option,
@@ -90,7 +89,14 @@ HELD_OUT_SEEDS = tuple(range(101, 121))
 )
 @batch_workers_option
 @batch_executor_option
-@batch_seed_option
+@click.option(
+    "--seed",
+    type=click.IntRange(0),
+    default=HELD_OUT_SEEDS[0],
+    show_default=True,
+    help="Seed of the first run; run i uses seed + i (the default: the held-out seeds; the "
+    f"settings were chosen on {', '.join(map(str, SELECTION_SEEDS))}).",
+)
 @set_option
 @format_option
 @db_option

@@ -110,6 +110,9 @@ def test_the_docs_query_lists_the_runs_with_their_champions_q(dxnn_inprocess, db
     assert batch["separate"] == (1 if str(row["separate"]) in ("true", "1") else 0)
 
 
-def test_the_selection_and_held_out_seeds_are_apart():
-    assert not set(retina_bench.SELECTION_SEEDS) & set(retina_bench.HELD_OUT_SEEDS)
-    assert len(retina_bench.HELD_OUT_SEEDS) == 20
+def test_by_default_the_bench_runs_the_held_out_seeds_not_the_selection_ones():
+    seed = next(p for p in retina_bench.retina.params if p.name == "seed")
+    runs = next(p for p in retina_bench.retina.params if p.name == "runs")
+    default = set(range(seed.default, seed.default + runs.default))
+    assert default == set(retina_bench.HELD_OUT_SEEDS)
+    assert not default & set(retina_bench.SELECTION_SEEDS)
