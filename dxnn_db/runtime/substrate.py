@@ -419,12 +419,16 @@ def layer_weights(
     code = _cep_code(substrate, cppn, cep)
     weights = []
     for pre, post in itertools.pairwise(layers):
-        out = np.zeros((len(post), len(pre)), dtype=dtype)
-        if substrate.plasticity != "iterative":
-            block = out.reshape(-1) if dtype == np.float64 else np.empty(out.size)
-            abcn = np.empty((out.size, 4)) if code == _SET_ABCN else _NO_ABCN
-            _query_block(substrate, cppn, codes, code, pre, post, block, abcn)
-            out.reshape(-1)[:] = block
+        if substrate.plasticity == "iterative":  # its weights start at 0
+            weights.append(np.zeros((len(post), len(pre)), dtype=dtype))
+            continue
+        out = np.empty((len(post), len(pre)), dtype=dtype)
+        flat = out.reshape(-1)
+        block = flat if out.dtype == np.float64 else np.empty(out.size)  # computed in float64
+        abcn = np.empty((out.size, 4)) if code == _SET_ABCN else _NO_ABCN
+        _query_block(substrate, cppn, codes, code, pre, post, block, abcn)
+        if block is not flat:
+            flat[:] = block
         weights.append(out)
     return weights
 
@@ -481,39 +485,51 @@ def link_layer_weights(
     """Per link layer, its (n_post, fan_in) weights as decoded before a run, columns in the
     link order of `LinkLayer` (its own last output first where there is one). For
     l2l_feedforward this is `layer_weights`."""
-    weights, _ = _decode_links(substrate, cppn, cpps, cep)
+    params, _ = _decode_links(substrate, cppn, cpps, cep)
+    weights, offset = [], 0
+    for links in link_layers(substrate):
+        count = len(links.post) * links.fan_in
+        weights.append(params[offset : offset + count].reshape(len(links.post), links.fan_in))
+        offset += count
     return weights
 
 
-def _decode_links(substrate, cppn, cpps, cep):
-    """The weights of every link layer (and set_abcn's [A, B, C, N] per link, in Net edge
-    order), as `link_layer_weights` says."""
+def _decode_links(substrate, cppn, cpps, cep) -> tuple[np.ndarray, np.ndarray | None]:
+    """Every link's weight as decoded before a run, in Net edge order (each post neurode's
+    links in `LinkLayer` order, layer after layer), written straight into one array; and for
+    set_abcn each link's [A, B, C, N] (edges, 4), else None. An iterative substrate's weights
+    start at 0."""
     wiring = link_layers(substrate)
     codes = cpp_codes(cpps)
     _check_inputs(cppn, codes, wiring[0].pre.shape[1])
     code = _cep_code(substrate, cppn, cep)
-    queried = substrate.plasticity != "iterative"  # iterative weights start at 0
-    weights, rules = [], []
+    n_links = sum(len(links.post) * links.fan_in for links in wiring)
+    if substrate.plasticity == "iterative":
+        return np.zeros(n_links), None
+    params = np.empty(n_links)
+    abcn = np.empty((n_links, 4)) if code == _SET_ABCN else None
+    offset = 0
     for links in wiring:
-        n_post, n_self = len(links.post), int(links.self_link)
-        matrix = np.zeros((n_post, links.fan_in))
-        abcn = np.zeros((n_post, links.fan_in, 4))
-        if queried:
+        n_post, fan_in = len(links.post), links.fan_in
+        count = n_post * fan_in
+        rows = params[offset : offset + count]
+        rules = abcn[offset : offset + count] if abcn is not None else _NO_ABCN
+        if not links.self_link:  # pair k of the block is edge k: query in place
+            _query_block(substrate, cppn, codes, code, links.pre, links.post, rows, rules)
+        else:  # each neurode's own last output comes first: query the block, then itself
             block = np.empty(n_post * len(links.pre))
-            block_abcn = np.empty((block.size, 4)) if code == _SET_ABCN else _NO_ABCN
+            block_abcn = np.empty((block.size, 4)) if abcn is not None else _NO_ABCN
             _query_block(substrate, cppn, codes, code, links.pre, links.post, block, block_abcn)
-            matrix[:, n_self:] = block.reshape(n_post, -1)
-            if code == _SET_ABCN:
-                abcn[:, n_self:] = block_abcn.reshape(n_post, -1, 4)
-            if n_self:
-                for j in range(n_post):  # each neurode with itself
-                    one = links.post[j : j + 1]
-                    cell = matrix[j, :1]
-                    cell_abcn = abcn[j, :1] if code == _SET_ABCN else _NO_ABCN
-                    _query_block(substrate, cppn, codes, code, one, one, cell, cell_abcn)
-        weights.append(matrix)
-        rules.append(abcn.reshape(-1, 4))
-    return weights, (np.concatenate(rules) if code == _SET_ABCN else None)
+            rows.reshape(n_post, fan_in)[:, 1:] = block.reshape(n_post, -1)
+            if abcn is not None:
+                rules.reshape(n_post, fan_in, 4)[:, 1:] = block_abcn.reshape(n_post, -1, 4)
+            for j in range(n_post):
+                one = links.post[j : j + 1]
+                cell = rows[j * fan_in : j * fan_in + 1]
+                cell_abcn = rules[j * fan_in : j * fan_in + 1] if abcn is not None else _NO_ABCN
+                _query_block(substrate, cppn, codes, code, one, one, cell, cell_abcn)
+        offset += count
+    return params, abcn
 
 
 @functools.lru_cache(maxsize=16)
@@ -650,8 +666,7 @@ def decode(
     key = (substrate.densities, substrate.inputs, substrate.outputs, substrate.link_form)
     structure = _structure(*key)
     n_inputs = len(_layout(*key[:3])[0])
-    weights, abcn = _decode_links(substrate, cppn, cpps, cep)
-    params = np.concatenate([matrix.reshape(-1) for matrix in weights])
+    params, abcn = _decode_links(substrate, cppn, cpps, cep)
     rule = NO_RULE
     if substrate.plasticity == "abcn":
         rule = NO_RULE._replace(mode=ABCN, abcn=abcn)
