@@ -5,9 +5,11 @@ outputs mapped to weights, the substrate as a `Net` any scape runs (docs/substra
   and cached (input sheet, hidden layers, output sheet; one row per neurode, D columns).
 - `layer_weights(substrate, cppn, cpps)`: per link layer, the dense (n_post, n_pre) weight matrix
   (float64, or float32 to halve a large substrate's memory).
-- `decode(substrate, cppn, cpps)`: the substrate as a `Net` of tanh neurodes without biases, its
-  edges in (post, pre) order, so one step of it is one pass through the layers. Its structure
-  arrays are built once per shape and shared; a decode allocates only the weights.
+- `decode(substrate, cppn, cpps, cep)`: the substrate as a `Net` of tanh neurodes without
+  biases, each neurode's edges in its link form's order (`link_layers`: a recurrent link reads the
+  last step's value), so one step of it is one pass through the layers; a plastic substrate's Net
+  carries its `SubstrateRule`. Its structure arrays are built once per shape and shared; a
+  decode allocates only the weights (and abcn's rule rows).
 
 What a weight is, exactly (plain float64 in a fixed order; only the libm functions may differ
 in the last bit from one C library to another, docs/substrate.md "Reproducibility"):
