@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import pytest
 from run_snapshot import snapshot
 from sqlalchemy import event, func, select
@@ -61,11 +63,14 @@ def test_a_generation_is_one_write_transaction_and_no_read(store):
     also reads the agents the next tuning starts from)."""
     _start(store, "count", seed=7)
     transactions = 0
+    driver_thread = threading.get_ident()
     counted: list[int] = []
 
     def began(connection) -> None:
         nonlocal transactions
-        transactions += 1
+        # The lease heartbeat renews from its own thread whenever its 15 s tick falls in the run.
+        if threading.get_ident() == driver_thread:
+            transactions += 1
 
     def on_event(e) -> None:
         if e["event"] == "generation":
