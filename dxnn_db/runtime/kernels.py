@@ -10,10 +10,11 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba.extending import overload
 
 from ..jit import njit
 from .dispatch import activate, learn
-from .net import ABCN, FIXED, Net
+from .net import ABCN, Net
 
 # The kernels allocate nothing, so they run without numba's reference counting (NRT): with it,
 # every call would increment and decrement the count of each of the Net's arrays, which costs
@@ -57,8 +58,7 @@ def step(net, buf, w, x, out):
         if net.plastic:  # M only matters to learning; tanh is most of a small network's cost
             buf[modulation + j] = math.tanh(modulating)
     if net.plastic:
-        if net.rule.mode != FIXED:
-            substrate_learning(net, buf, w)
+        substrate_rule(net, buf, w)
         clamp = net.weight_clamp
         for j in range(n):
             code = net.lm[j]
@@ -105,6 +105,18 @@ def substrate_learning(net, buf, w):
                     scratch[rule.iow + 2] = w[e]
                 change = weight_of(cppn_value(rule, scratch), rule.threshold, rule.scale, clamp)
             w[e] = min(max(w[e] + change, -clamp), clamp)
+
+
+def substrate_rule(net, buf, w) -> None:
+    """`substrate_learning` for a PlasticSubstrateNet, nothing for a Net: chosen when numba
+    compiles the caller for the network's type, so a fixed network's step has no such branch."""
+
+
+@overload(substrate_rule, jit_options=_NO_REFCOUNTS)
+def _substrate_rule(net, buf, w):
+    if "rule" in net.fields:
+        return lambda net, buf, w: substrate_learning(net, buf, w)
+    return lambda net, buf, w: None
 
 
 @njit(**_NO_REFCOUNTS)
@@ -194,9 +206,8 @@ def step_many(net, buf, w, m, x, out, scratch):
             for c in range(m):
                 buf[modulation + j, c] = math.tanh(modulating[c])
     if net.plastic:
-        if net.rule.mode != FIXED:
-            for c in range(m):
-                substrate_learning(net, buf[:, c], w[:, c])
+        for c in range(m):
+            substrate_rule(net, buf[:, c], w[:, c])
         clamp = net.weight_clamp
         for j in range(n):
             code = net.lm[j]

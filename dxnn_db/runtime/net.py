@@ -1,6 +1,9 @@
 """`Net`: a network as the compiled kernels read it — flat arrays, picklable, cheap to send to a
 process. `runtime/phenotype.py` makes one of a neural core, `runtime/substrate.py` one of a
-decoded substrate; a plastic substrate also carries its `SubstrateRule`."""
+decoded substrate; a plastic substrate's is a `PlasticSubstrateNet`, a Net that also carries its
+`SubstrateRule`. Two types rather than one with a rule always present: numba compiles the
+kernels once per type, so a fixed network neither carries nor tests a rule (carrying one cost
+every network's step about 10%)."""
 
 from __future__ import annotations
 
@@ -58,6 +61,18 @@ NO_RULE = SubstrateRule(
 )
 
 
+def _n_edges(net) -> int:
+    return len(net.edge_src)
+
+
+def _n_outputs(net) -> int:
+    return len(net.out_src)
+
+
+def _buffer_length(net) -> int:
+    return net.n_inputs + 3 * net.n_neurons + net.rule.scratch_length
+
+
 class Net(NamedTuple):
     """What the compiled kernels read. Plain arrays: picklable and cheap to send to a process."""
 
@@ -73,17 +88,37 @@ class Net(NamedTuple):
     lp: np.ndarray  # int64[N]: index of the first learning parameter in params, or -1
     out_src: np.ndarray  # int64[K]: buffer index feeding each actuator element, or -1
     weight_clamp: float
-    plastic: bool  # whether any neuron learns (or the substrate's rule changes its weights)
-    rule: SubstrateRule = NO_RULE
+    plastic: bool  # whether any neuron learns
 
-    @property
-    def n_edges(self) -> int:
-        return len(self.edge_src)
+    rule = NO_RULE  # a class attribute, not a field: Python code may ask any network its rule
+    n_edges = property(_n_edges)
+    n_outputs = property(_n_outputs)
+    buffer_length = property(_buffer_length)
 
-    @property
-    def n_outputs(self) -> int:
-        return len(self.out_src)
 
-    @property
-    def buffer_length(self) -> int:
-        return self.n_inputs + 3 * self.n_neurons + self.rule.scratch_length
+class PlasticSubstrateNet(NamedTuple):
+    """A decoded iterative or abcn substrate: Net's fields (in Net's order) and its rule."""
+
+    n_inputs: int
+    n_neurons: int
+    params: np.ndarray
+    edge_ptr: np.ndarray
+    edge_src: np.ndarray
+    edge_mod: np.ndarray
+    bias: np.ndarray
+    act: np.ndarray
+    lm: np.ndarray
+    lp: np.ndarray
+    out_src: np.ndarray
+    weight_clamp: float
+    plastic: bool  # always True: the rule changes its weights
+    rule: SubstrateRule
+
+    n_edges = property(_n_edges)
+    n_outputs = property(_n_outputs)
+    buffer_length = property(_buffer_length)
+
+
+NETS = (Net, PlasticSubstrateNet)
+AnyNet = Net | PlasticSubstrateNet
+assert PlasticSubstrateNet._fields[:-1] == Net._fields, "the kernels read both types alike"

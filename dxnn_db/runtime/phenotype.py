@@ -21,7 +21,7 @@ from ..catalog import parameter_count
 from ..genotype import Genotype, SensorGene, SubstrateGene, check_genotype
 from .activations import ACTIVATIONS
 from .learning import LEARNING
-from .net import Net
+from .net import AnyNet, Net
 from .substrate import decode
 
 WEIGHT, BIAS, LEARNING_PARAMETER = 0, 1, 2
@@ -50,7 +50,7 @@ class Phenotype:
     def params(self) -> np.ndarray:
         return self.net.params
 
-    def with_params(self, params: np.ndarray) -> Net:
+    def with_params(self, params: np.ndarray) -> AnyNet:
         """The agent's network with another parameter array (the tuner's working copy): the
         same network reading it, or, for a substrate core, the substrate decoded from the CPPN
         reading it (each evaluation of a substrate agent decodes it again, as in DXNN2)."""
@@ -60,7 +60,7 @@ class Phenotype:
         return decode(self.substrate, net, self.cpps, self.cep)
 
     @property
-    def agent_net(self) -> Net:
+    def agent_net(self) -> AnyNet:
         """The network the agent acts with: the compiled network, or the decoded substrate."""
         return self.with_params(self.net.params)
 

@@ -46,7 +46,7 @@ from ..jit import njit
 from .activations import ACTIVATIONS
 from .dispatch import activate_many
 from .kernels import weight_of
-from .net import ABCN, FIXED, ITERATIVE, NO_RULE, Net, SubstrateRule
+from .net import ABCN, FIXED, ITERATIVE, NO_RULE, AnyNet, Net, PlasticSubstrateNet, SubstrateRule
 
 # CPP codes of the compiled feature kernel, in catalog order.
 CPP_CODES = {name: code for code, name in enumerate(CPPS)}
@@ -638,16 +638,17 @@ def _chain_structure(sizes: tuple[int, ...]) -> dict[str, np.ndarray]:
     return arrays
 
 
-def _net(n_inputs: int, structure, params: np.ndarray, saturation: float, rule=NO_RULE) -> Net:
-    return Net(
+def _net(n_inputs: int, structure, params: np.ndarray, saturation: float, rule=NO_RULE) -> AnyNet:
+    fields = dict(
         n_inputs=n_inputs,
         n_neurons=len(structure["act"]),
         params=params,
         weight_clamp=float(saturation),
-        plastic=rule.mode != FIXED,
-        rule=rule,
         **structure,
     )
+    if rule.mode == FIXED:
+        return Net(**fields, plastic=False)
+    return PlasticSubstrateNet(**fields, plastic=True, rule=rule)
 
 
 def as_net(sizes: tuple[int, ...], weights: list[np.ndarray], saturation: float) -> Net:
@@ -660,7 +661,7 @@ def as_net(sizes: tuple[int, ...], weights: list[np.ndarray], saturation: float)
 
 def decode(
     substrate: SubstrateGene, cppn: Net, cpps: tuple[SensorGene, ...], cep: str = "set_weight"
-) -> Net:
+) -> AnyNet:
     """The substrate a CPPN encodes, as a Net (one step of it is one pass through the layers,
     recurrent links reading the last step's values). A plastic substrate's Net carries its rule:
     abcn its [A, B, C, N] per link; iterative its CPPN and each link's fixed CPP features (its

@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pymunk
 
-from dxnn_db.runtime.phenotype import Net
+from dxnn_db.runtime.net import AnyNet
 
 from .config import ITEM_KINDS, N_RAYS, OBSERVATION_LENGTH, RAY_ANGLES, SPECIES, FlatlandConfig
 from .moves import SLOP
@@ -31,7 +31,7 @@ _LEAST_DISTANCE = 5e-324
 KINDS = (*ITEM_KINDS, *SPECIES)  # a circle's kind code is its index here (moves.PLANT_K..)
 
 PythonController = Callable[[np.ndarray], Sequence[float] | np.ndarray]
-Controller = Net | PythonController
+Controller = AnyNet | PythonController
 
 
 class Circle:

@@ -21,7 +21,7 @@ import numpy as np
 
 from dxnn_db.jit import njit
 from dxnn_db.runtime.kernels import State, step
-from dxnn_db.runtime.net import FIXED, NO_RULE, Net
+from dxnn_db.runtime.net import FIXED, Net
 
 from .config import OBSERVATION_LENGTH, SENSOR_LENGTH, SENSOR_OFFSET
 
@@ -48,7 +48,6 @@ def think(table, ints, params, clamps, memory, feed, n_feed, obs, actions):
     """Network j (table row j) drives robot table[j, ROW]: it reads
     obs[row, feed[j, :n_feed[j]]] and writes actions[row]."""
     x = np.empty(obs.shape[1])
-    fixed = NO_RULE  # the packed networks' weights change only by their neurons' learning
     for j in range(table.shape[0]):
         t = table[j]
         i0 = INTS
@@ -66,7 +65,6 @@ def think(table, ints, params, clamps, memory, feed, n_feed, obs, actions):
             ints[t[i0 + 7] : t[i0 + 8]],
             clamps[j],
             t[PLASTIC] != 0,
-            fixed,
         )
         k = t[ROW]
         for i in range(n_feed[j]):

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from dxnn_db.runtime.kernels import new_state
-from dxnn_db.runtime.phenotype import Net
+from dxnn_db.runtime.net import NETS
 
 from . import codec, drive, moves, rays
 from .bodies import SLOP, Bodies, Controller, Item, PythonController, Robot
@@ -224,7 +224,7 @@ class World:
 
     def _attach(self, robot: Robot, controller: Controller, sensors: tuple[str, ...]) -> None:
         feed = feed_indices(sensors)
-        if isinstance(controller, Net):
+        if isinstance(controller, NETS):
             if controller.n_inputs != len(feed):
                 raise ValueError(
                     f"{robot.species} {robot.serial}: the network reads {controller.n_inputs} "
