@@ -8,12 +8,14 @@ new one with fresh random weights, as the steady-state driver will do):
 (b) predators and prey: 20 prey, 10 predators, 10 plants.
 Every robot is driven by a compiled 2-neuron seed network (specs/flatland.md: one layer of tanh
 neurons for the two_wheels actuator, each fed by the range and the color sensor, weights uniform
-in [-π/2, π/2]). Each scene runs three ways: "compiled" (the compiled rays and the compiled
-move phase, the default), "pymunk moves" (compiled rays, the moves robot by robot through
-pymunk's queries: the reference, and the world before issue 27) and "pymunk" (the rays through
-five `segment_query_first` calls per robot as well); all three give the same numbers.
+in [-π/2, π/2]). Each scene runs four ways: "compiled" (the default world: rays, networks and
+moves in one compiled call per step), "compiled, timed" (the same passes as three calls, each
+timed: the phase split of the row above), "pymunk moves" (compiled rays, the moves robot by robot
+through pymunk's queries: the reference, and the world before issue 27) and "pymunk" (the rays
+through five `segment_query_first` calls per robot as well); all four give the same numbers.
 robot-steps = sum over steps of the robots alive in it; lives = robots that entered (the first
-ones and every replacement). The profile splits the time per robot-step into the world's phases:
+ones and every replacement). The profile (every row but "compiled", whose step is not split)
+splits the time per robot-step into the world's phases:
 sense (rays), think (all networks, one compiled call), move (the drive, the moves with their
 contacts, the charges: one compiled call, then the step's events and deaths in Python; or robot
 by robot through pymunk), bookkeeping (the replacements' entry); "other" is the loop's own time
@@ -48,11 +50,12 @@ SCENES = {
     "(a) 10 prey, 10 plants, 10 poison": (FlatlandConfig(poison=10), {PREY: 10}),
     "(b) 20 prey + 10 predators, 10 plants": (FlatlandConfig(), {PREY: 20, PREDATOR: 10}),
 }
-# path -> (ray pass, move phase)
+# path -> (ray pass, move phase, phases timed)
 PATHS = {
-    "compiled": ("compiled", "compiled"),
-    "pymunk moves": ("compiled", "pymunk"),
-    "pymunk": ("pymunk", "pymunk"),
+    "compiled": ("compiled", "compiled", False),
+    "compiled, timed": ("compiled", "compiled", True),
+    "pymunk moves": ("compiled", "pymunk", True),
+    "pymunk": ("pymunk", "pymunk", True),
 }
 PHASES = ("sense", "think", "move", "bookkeeping")
 
@@ -79,7 +82,7 @@ def seed_net(rng: np.random.Generator) -> Net:
 
 def run(scene: str, path: str, steps: int, seed: int = 1) -> dict[str, float]:
     config, counts = SCENES[scene]
-    ray_path, move_path = PATHS[path]
+    ray_path, move_path, timed = PATHS[path]
     world = World(config, seed=seed, rays=ray_path, moves=move_path)
     rng = np.random.default_rng(seed + 1000)  # the networks' weights: the same for both paths
     serial = dict.fromkeys(counts, 0)
@@ -93,7 +96,7 @@ def run(scene: str, path: str, steps: int, seed: int = 1) -> dict[str, float]:
             enter(species)
     for _ in range(50):  # warm-up: numba's compile (or cache load), first allocations
         world.step()
-    world.profile = dict.fromkeys(PHASES, 0.0)
+    world.profile = dict.fromkeys(PHASES, 0.0) if timed else None
     robot_steps = 0
     start = time.perf_counter()
     for _ in range(steps):
@@ -107,9 +110,10 @@ def run(scene: str, path: str, steps: int, seed: int = 1) -> dict[str, float]:
         "robot_steps": robot_steps,
         "lives": sum(serial.values()),
     }
-    for phase in PHASES:
-        result[phase] = world.profile[phase] / robot_steps * 1e6
-    result["other"] = seconds / robot_steps * 1e6 - sum(result[p] for p in PHASES)
+    if timed:
+        for phase in PHASES:
+            result[phase] = world.profile[phase] / robot_steps * 1e6
+        result["other"] = seconds / robot_steps * 1e6 - sum(result[p] for p in PHASES)
     return result
 
 
@@ -127,7 +131,7 @@ def main() -> None:
     print(f"Flatland, one core, {args.steps} steps per run, median of {args.repeats} runs")
     print(f"(numpy {np.__version__}, pymunk {pymunk.version})\n")
     header = (
-        f"{'scene':<40} {'path':<13} {'lives':>6} {'robot-steps/s':>13}   "
+        f"{'scene':<40} {'path':<15} {'lives':>6} {'robot-steps/s':>13}   "
         + "  ".join(f"{p:>6}" for p in (*PHASES, "other"))
         + "   (µs per robot-step)"
     )
@@ -135,8 +139,10 @@ def main() -> None:
     print("-" * len(header))
     for (scene, path), runs in results.items():
         median = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
-        phases = "  ".join(f"{median[p]:6.2f}" for p in (*PHASES, "other"))
-        print(f"{scene:<40} {path:<13} {median['lives']:6.0f} {median['rate']:13,.0f}   {phases}")
+        phases = "  ".join(
+            f"{median[p]:6.2f}" if p in median else f"{'-':>6}" for p in (*PHASES, "other")
+        )
+        print(f"{scene:<40} {path:<15} {median['lives']:6.0f} {median['rate']:13,.0f}   {phases}")
     print("\ntarget: >= 400,000 robot-steps/s per core on the compiled path (issue 27)")
 
 

@@ -4,8 +4,8 @@ The rooms: `records.py` (what the world reports), `bodies.py` (pymunk's bodies, 
 queries, and the circles mirrored into arrays), `rules.py` (the moves' contacts, eating, poison,
 predation, the charges, robot by robot over pymunk's queries), `moves.py` (the same move phase
 compiled over the arrays), `codec.py` (`state()` / `from_state`), `rays.py`, `brains.py` and
-`drive.py` (the other compiled passes). This module holds the world's lock-step order, the
-entries of new robots and the readings.
+`drive.py` (the other compiled passes), `passes.py` (all of them in one call). This module holds
+the world's lock-step order, the entries of new robots and the readings.
 
 State is plain numbers (positions, headings, energies, ages, counters, the world Generator's
 state, the step count, the networks' working arrays): `state()` exports it as a JSON-ready dict
@@ -48,7 +48,7 @@ import numpy as np
 from dxnn_db.runtime.kernels import new_state
 from dxnn_db.runtime.net import NETS
 
-from . import codec, drive, moves, rays
+from . import codec, drive, moves, passes, rays
 from .bodies import SLOP, Bodies, Controller, Item, PythonController, Robot
 from .brains import Brains, feed_indices, piece_of
 from .codec import STATE_FORMAT
@@ -147,8 +147,9 @@ class World:
         self._senses: tuple[np.ndarray, np.ndarray] | None = None
         self.last_report = StepReport(0, (), ())
         self._last_actions: tuple[list[Robot], np.ndarray] = ([], np.zeros((0, 2)))
-        # Seconds spent per phase, for the benchmark's profile.
-        self.profile = dict.fromkeys(("sense", "think", "move", "bookkeeping"), 0.0)
+        # Seconds per phase when set to a dict (the benchmark's profile): the step then runs its
+        # passes as separate calls, to time each; None runs a network-driven world's step in one.
+        self.profile: dict[str, float] | None = None
 
     @property
     def rng(self) -> np.random.Generator:
@@ -327,6 +328,18 @@ class World:
         self._actions = np.zeros((n, 2))
         self._draws_needed = moves.draws_needed(n, len(self._items))
         self._senses = None
+        self._one_call = None
+        if not self._python_rows and self.ray_path == self.move_path == "compiled":
+            bodies, brains, cfg = self._bodies, self._brains, self.config
+            # Every argument of passes.sense_think_act but the draws (ensure may replace them)
+            # and the event log, fixed until the next rebuild.
+            self._one_call = (
+                (bodies.geo, bodies.kinds, len(self._items), bodies.heading, _ANGLES)
+                + (cfg.range_limit, cfg.color_nothing, self._obs, self._hits)
+                + (brains.table, brains.ints, brains.params, brains.clamps, brains.memory)
+                + (brains.feed, brains.n_feed, self._speed, self._actions, self._energy)
+                + (self._counts, self._params)
+            )
 
     # -- sensing ----------------------------------------------------------------------------
 
@@ -443,42 +456,68 @@ class World:
 
     def step(self) -> StepReport:
         """Sense all, think all, move one by one, charge, report deaths (module docstring)."""
+        if self.profile is not None:
+            return self._timed_step(self.profile)
+        self._settle()
+        if self._one_call is None:
+            obs = self._sense()[0]
+            self._think(obs)
+            self.step_count += 1
+            events, deaths = self._move(self._actions)
+        else:
+            draws = self._draws
+            draws.ensure(self._draws_needed)
+            self._last_actions = (self._robots, self._actions)
+            self.step_count += 1
+            logged, dead = passes.sense_think_act(
+                *self._one_call, draws.pool, draws.used, self._log, self._values
+            )
+            events, deaths = self._moved(logged, dead)
+        self.last_report = StepReport(self.step_count, tuple(events), tuple(deaths))
+        self._senses = None
+        return self.last_report
+
+    def _timed_step(self, profile: dict[str, float]) -> StepReport:
+        """`step` with each phase's seconds added to `profile`: the same numbers."""
         clock = time.perf_counter
         start = clock()
         self._settle()
-        robots = self._robots
         t0 = clock()
         obs = self._sense()[0]
         t1 = clock()
-        actions = self._actions
-        self._brains.run(obs, actions)
-        for k in self._python_rows:
-            action = robots[k].controller(obs[k, robots[k].feed])
-            actions[k] = np.asarray(action, dtype=float).reshape(2)
+        self._think(obs)
         t2 = clock()
-        # robots: entries make a new list. actions: the next step overwrites them, by when this
-        # step's are no longer asked for.
-        self._last_actions = (robots, actions)
         self.step_count += 1
-        if self.move_path == "compiled":
-            events, deaths = self._act(actions)
-        else:
-            events, deaths = self._act_with_pymunk(actions)
+        events, deaths = self._move(self._actions)
         t3 = clock()
         self.last_report = StepReport(self.step_count, tuple(events), tuple(deaths))
         self._senses = None
         t4 = clock()
-        profile = self.profile
         profile["sense"] += t1 - t0
         profile["think"] += t2 - t1
         profile["move"] += t3 - t2
         profile["bookkeeping"] += (t0 - start) + (t4 - t3)  # entries, then events and deaths
         return self.last_report
 
+    def _think(self, obs: np.ndarray) -> None:
+        """Step 2: every network in one compiled call, then the Python controllers."""
+        robots, actions = self._robots, self._actions
+        self._brains.run(obs, actions)
+        for k in self._python_rows:
+            action = robots[k].controller(obs[k, robots[k].feed])
+            actions[k] = np.asarray(action, dtype=float).reshape(2)
+        # robots: entries make a new list. actions: the next step overwrites them, by when this
+        # step's are no longer asked for.
+        self._last_actions = (robots, actions)
+
+    def _move(self, actions: np.ndarray) -> tuple[list[Event], list[Life]]:
+        if self.move_path == "compiled":
+            return self._act(actions)
+        return self._act_with_pymunk(actions)
+
     def _act(self, actions: np.ndarray) -> tuple[list[Event], list[Life]]:
-        """Steps 3 and 4 in one compiled call (`moves.act`), then the report's events and the
-        deaths."""
-        bodies, robots, first = self._bodies, self._robots, len(self._items)
+        """Steps 3 and 4 in one compiled call (`moves.act`), then `_moved`."""
+        bodies, first = self._bodies, len(self._items)
         draws = self._draws
         draws.ensure(self._draws_needed)
         logged, dead = moves.act(
@@ -496,6 +535,11 @@ class World:
             self._log,
             self._values,
         )
+        return self._moved(logged, dead)
+
+    def _moved(self, logged: int, dead: int) -> tuple[list[Event], list[Life]]:
+        """After the compiled moves: the report's events and the deaths."""
+        bodies, robots = self._bodies, self._robots
         self._stale = bodies.stale = True
         events = self._events(logged) if logged else []
         if not dead:

@@ -1,5 +1,6 @@
 """The compiled move phase against the reference (pymunk's queries, robot by robot): identical
-numbers, step by step, on random crowded worlds."""
+numbers, step by step, on random crowded worlds; and a world of networks only, whose step is one
+compiled call, against the same passes called one by one (timed) and the reference."""
 
 from __future__ import annotations
 
@@ -50,16 +51,20 @@ def crowded(seed: int) -> tuple[FlatlandConfig, dict]:
     return config, plan
 
 
-def drive_both(seed: int, steps: int) -> int:
-    """Steps a compiled world and a reference world side by side; returns the events seen."""
+def drive_both(seed: int, steps: int, networks_only: bool = False) -> int:
+    """Steps a compiled world and a reference world side by side (and, for networks only, a
+    compiled world stepping its passes one by one); returns the events seen."""
     config, plan = crowded(seed)
     worlds = [World(config, seed=seed, moves=path) for path in ("compiled", "pymunk")]
+    if networks_only:
+        worlds.append(World(config, seed=seed))
+        worlds[2].profile = {"sense": 0.0, "think": 0.0, "move": 0.0, "bookkeeping": 0.0}
     streams = [np.random.default_rng(plan["controllers"]) for _ in worlds]
     serials = [{"prey": 0, "predator": 0} for _ in worlds]
 
     def enter(w: int, species: str) -> None:
         rng, serial = streams[w], serials[w][species]
-        choice = int(rng.integers(4))
+        choice = 0 if networks_only else int(rng.integers(4))
         if choice == 0:
             controller = build_net(rng, recurrent=bool(rng.integers(2)))
         elif choice == 1:
@@ -71,28 +76,37 @@ def drive_both(seed: int, steps: int) -> int:
         worlds[w].add_robot(species, serial, controller, energy=energy)
         serials[w][species] += 1
 
-    for w in range(2):
+    for w in range(len(worlds)):
         for species in ("prey", "predator"):
             for _ in range(plan[species]):
                 enter(w, species)
     events = 0
     for step in range(steps):
-        fast, reference = (world.step() for world in worlds)
+        fast, reference, *timed = (world.step() for world in worlds)
         assert repr(fast) == repr(reference), f"seed {seed}, step {step + 1}"
+        assert [repr(report) for report in timed] == [repr(fast)] * len(timed)
         events += len(fast.events)
-        for w, report in enumerate((fast, reference)):
+        for w, report in enumerate((fast, reference, *timed)):
             for life in report.deaths:
                 enter(w, life.species)
         if step % 17 == 0:
             worlds[0].verify_geometry()  # pymunk follows the compiled moves when it is read
+    if networks_only:
+        assert worlds[0]._one_call is not None, "the one-call step did not run"
+        assert worlds[2].profile["move"] > 0.0
     states = [json.dumps(world.state(), sort_keys=True) for world in worlds]
-    assert states[0] == states[1], f"seed {seed}"
+    assert states[1:] == [states[0]] * (len(worlds) - 1), f"seed {seed}"
     return events
 
 
 @pytest.mark.parametrize("seed", range(12))
 def test_compiled_moves_give_the_reference_numbers(seed):
     assert drive_both(seed, 120) > 0
+
+
+@pytest.mark.parametrize("seed", range(12, 18))
+def test_a_world_of_networks_steps_in_one_call_to_the_reference_numbers(seed):
+    assert drive_both(seed, 120, networks_only=True) > 0
 
 
 def test_the_crowd_exercises_every_rule():
