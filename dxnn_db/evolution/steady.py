@@ -57,6 +57,9 @@ STAT_EVERY = 500  # evaluations between statistics rows (paper §8)
 # multiples of STAT_EVERY are kept (a replay can start from any of them), others only until the
 # next one.
 CHECKPOINT_EVERY = 100
+# World steps a run takes in one call when no life ends (World.advance): between two calls it
+# looks at its lease and at Ctrl-C, so about every 10 ms of a late food world.
+ADVANCE_STEPS = 1000
 REENTRY = 0.1  # the chance that a drawn parent re-enters itself (paper §8.1)
 SPECIES_KEY = {"prey": 0, "predator": 1}  # part of the replacement streams' keys
 
@@ -147,16 +150,17 @@ class SteadyDriver(RunDriver):
         return not self._running or self.evaluations >= self.config.max_evaluations
 
     def _step(self) -> None:
-        self.step()
+        self.step(ADVANCE_STEPS)
 
     def _end(self) -> None:
         if self._running:
             self._finish()
 
-    def step(self) -> StepReport:
-        """One world step and what it ends: lives, retirements and their replacements, the
-        statistics and checkpoint that fall due."""
-        report = self.world.step()
+    def step(self, max_steps: int = 1) -> StepReport:
+        """World steps until one ends a life (at most `max_steps`) and what that step ends:
+        lives, retirements and their replacements, the statistics and checkpoint that fall due.
+        Only deaths move the run, so a run steps on to the next death in one call."""
+        report = self.world.advance(max_steps)
         before = self.evaluations
         for life in report.deaths:
             if self.evaluations >= self.config.max_evaluations:

@@ -1,11 +1,12 @@
-"""The whole step of a world whose robots are all network-driven, in one compiled call.
+"""The steps of a world whose robots are all network-driven, in one compiled call.
 
 `sense_think_act` runs the compiled passes in the world's order (`rays.cast`, `brains.think`,
-`moves.act`) on the same arrays, so it computes exactly what the three separate calls do; one
-call instead of three because, at Flatland's sizes, entering compiled code from Python (the
-dispatch and the attribute reads of three calls) cost about as much as the passes themselves.
-The separate calls stay for worlds with Python controllers and for timing the phases
-(`World.profile`).
+`moves.act`) on the same arrays, so it computes exactly what the three separate calls do;
+`advance` runs it step after step until a step ends a life. One call instead of three a step,
+and one for the many steps of a late run's long lives, because at Flatland's sizes entering
+compiled code from Python (the dispatch, the attribute reads, the step's report) cost about as
+much as the passes themselves. The separate calls stay for worlds with Python controllers and
+for timing the phases (`World.profile`).
 """
 
 from __future__ import annotations
@@ -51,3 +52,73 @@ def sense_think_act(
     return moves.act(
         geo, kinds, first, heading, speed, actions, energy, counts, params, pool, used, log, values
     )
+
+
+@njit
+def advance(
+    max_steps,
+    needed,
+    geo,
+    kinds,
+    first,
+    heading,
+    angles,
+    limit,
+    miss_code,
+    obs,
+    hits,
+    table,
+    ints,
+    net_params,
+    clamps,
+    memory,
+    feed,
+    n_feed,
+    speed,
+    actions,
+    energy,
+    counts,
+    params,
+    pool,
+    used,
+    log,
+    values,
+):
+    """`sense_think_act` up to max_steps times, stopping after a step in which a robot died or
+    before one for which the pool holds fewer than `needed` unused doubles (a step may use
+    that many). Returns (steps taken, the last step's events logged, robots dead in it)."""
+    taken = 0
+    logged = 0
+    dead = 0
+    while taken < max_steps and pool.shape[0] - used[0] >= needed:
+        logged, dead = sense_think_act(
+            geo,
+            kinds,
+            first,
+            heading,
+            angles,
+            limit,
+            miss_code,
+            obs,
+            hits,
+            table,
+            ints,
+            net_params,
+            clamps,
+            memory,
+            feed,
+            n_feed,
+            speed,
+            actions,
+            energy,
+            counts,
+            params,
+            pool,
+            used,
+            log,
+            values,
+        )
+        taken += 1
+        if dead:
+            break
+    return taken, logged, dead

@@ -477,6 +477,41 @@ class World:
         self._senses = None
         return self.last_report
 
+    def advance(self, max_steps: int) -> StepReport:
+        """Steps until one ends a life, at most `max_steps`; returns the last step's report.
+        The steps before it ended no life and their events are not reported: what a driver
+        that only needs the deaths asks for, since a world of networks then takes its steps in
+        one compiled call (`passes.advance`). The same numbers as as many `step()` calls."""
+        self._settle()
+        if self._one_call is None or self.profile is not None:
+            report = self.step()
+            for _ in range(max_steps - 1):
+                if report.deaths:
+                    break
+                report = self.step()
+            return report
+        draws, taken = self._draws, 0
+        self._last_actions = (self._robots, self._actions)
+        while True:
+            draws.ensure(self._draws_needed)
+            steps, logged, dead = passes.advance(
+                max_steps - taken,
+                self._draws_needed,
+                *self._one_call,
+                draws.pool,
+                draws.used,
+                self._log,
+                self._values,
+            )
+            taken += steps
+            self.step_count += steps
+            if dead or taken >= max_steps:
+                break
+        events, deaths = self._moved(logged, dead)
+        self.last_report = StepReport(self.step_count, tuple(events), tuple(deaths))
+        self._senses = None
+        return self.last_report
+
     def _timed_step(self, profile: dict[str, float]) -> StepReport:
         """`step` with each phase's seconds added to `profile`: the same numbers."""
         clock = time.perf_counter

@@ -51,14 +51,10 @@ def crowded(seed: int) -> tuple[FlatlandConfig, dict]:
     return config, plan
 
 
-def drive_both(seed: int, steps: int, networks_only: bool = False) -> int:
-    """Steps a compiled world and a reference world side by side (and, for networks only, a
-    compiled world stepping its passes one by one); returns the events seen."""
-    config, plan = crowded(seed)
-    worlds = [World(config, seed=seed, moves=path) for path in ("compiled", "pymunk")]
-    if networks_only:
-        worlds.append(World(config, seed=seed))
-        worlds[2].profile = {"sense": 0.0, "think": 0.0, "move": 0.0, "bookkeeping": 0.0}
+def populate(worlds: list[World], config: FlatlandConfig, plan: dict, networks_only: bool):
+    """Fills each world with the plan's robots, the same in each (networks, scripted and
+    constant drives, varied energies); returns enter(w, species), which adds the next robot of
+    that species to world w."""
     streams = [np.random.default_rng(plan["controllers"]) for _ in worlds]
     serials = [{"prey": 0, "predator": 0} for _ in worlds]
 
@@ -80,6 +76,18 @@ def drive_both(seed: int, steps: int, networks_only: bool = False) -> int:
         for species in ("prey", "predator"):
             for _ in range(plan[species]):
                 enter(w, species)
+    return enter
+
+
+def drive_both(seed: int, steps: int, networks_only: bool = False) -> int:
+    """Steps a compiled world and a reference world side by side (and, for networks only, a
+    compiled world stepping its passes one by one); returns the events seen."""
+    config, plan = crowded(seed)
+    worlds = [World(config, seed=seed, moves=path) for path in ("compiled", "pymunk")]
+    if networks_only:
+        worlds.append(World(config, seed=seed))
+        worlds[2].profile = {"sense": 0.0, "think": 0.0, "move": 0.0, "bookkeeping": 0.0}
+    enter = populate(worlds, config, plan, networks_only)
     events = 0
     for step in range(steps):
         fast, reference, *timed = (world.step() for world in worlds)
@@ -107,6 +115,33 @@ def test_compiled_moves_give_the_reference_numbers(seed):
 @pytest.mark.parametrize("seed", range(12, 18))
 def test_a_world_of_networks_steps_in_one_call_to_the_reference_numbers(seed):
     assert drive_both(seed, 120, networks_only=True) > 0
+
+
+@pytest.mark.parametrize(("seed", "networks_only"), [(20, True), (21, True), (22, False)])
+def test_advance_takes_the_steps_that_step_takes(seed, networks_only):
+    """World.advance (a run's steps to the next death; in one compiled call for networks only)
+    against step() after step(): the same deaths at the same steps, the same last reports
+    and states."""
+    config, plan = crowded(seed)
+    worlds = [World(config, seed=seed) for _ in range(2)]
+    enter = populate(worlds, config, plan, networks_only)
+    advancing, stepping = worlds
+    advances = 0
+    while advancing.step_count < 600:
+        report = advancing.advance(int(1 + advances % 40))  # stretches cut short and not
+        advances += 1
+        while stepping.step_count < advancing.step_count:
+            reference = stepping.step()
+            if stepping.step_count < advancing.step_count:
+                assert reference.deaths == (), f"advance stepped over a death at {reference.step}"
+        assert repr(report) == repr(reference)
+        for w, deaths in enumerate((report.deaths, reference.deaths)):
+            for life in deaths:
+                enter(w, life.species)
+        states = [json.dumps(world.state(), sort_keys=True) for world in worlds]
+        assert states[0] == states[1], f"seed {seed}, step {advancing.step_count}"
+    assert advances < 600, "no stretch of several steps was taken"
+    assert (advancing._one_call is not None) == networks_only
 
 
 def test_the_crowd_exercises_every_rule():
