@@ -31,18 +31,27 @@ def cast(cx, cy, cr, code, first, headings, angles, limit, miss_code, obs, hits)
     inside its boundary, by Chipmunk's point-query distance) are skipped.
 
     A circle lying wholly outside the rays' cone (more than CULL_MARGIN beyond one of its two
-    sides, headings[k] ± the widest angle) is skipped before the hit test: no ray can hit it,
-    and the margin dwarfs the test's rounding (about 1e-12 here), so the hits are the same;
-    it halves the pass when the rays span less than a half-turn.
+    sides, the leftmost and the rightmost ray) is skipped before the hit test: no ray can hit
+    it, and the margin dwarfs the test's rounding (about 1e-12 here), so the hits are the same;
+    it halves the pass when the rays span less than a half-turn. The sides' normals are the
+    outer rays' directions turned a quarter-turn, so they cost no trigonometry of their own.
     """
     n = cx.shape[0]
     n_rays = angles.shape[0]
     spread = 0.0
+    leftmost = 0
+    rightmost = 0
     for i in range(n_rays):
         spread = max(spread, abs(angles[i]))
+        if angles[i] > angles[leftmost]:
+            leftmost = i
+        if angles[i] < angles[rightmost]:
+            rightmost = i
     cull = spread < 0.5 * math.pi
     ex = np.empty(n_rays)
     ey = np.empty(n_rays)
+    cos_a = np.empty(n_rays)
+    sin_a = np.empty(n_rays)
     best_t = np.empty(n_rays)
     best = np.empty(n_rays, np.int64)
     for k in range(n - first):
@@ -51,15 +60,15 @@ def cast(cx, cy, cr, code, first, headings, angles, limit, miss_code, obs, hits)
         oy = cy[own]
         for i in range(n_rays):
             a = headings[k] + angles[i]
-            ex[i] = ox + limit * math.cos(a)
-            ey[i] = oy + limit * math.sin(a)
+            cos_a[i] = math.cos(a)
+            sin_a[i] = math.sin(a)
+            ex[i] = ox + limit * cos_a[i]
+            ey[i] = oy + limit * sin_a[i]
             best_t[i] = 2.0
             best[i] = -1
         # Outward normals of the cone's two sides.
-        left = headings[k] + spread + 0.5 * math.pi
-        right = headings[k] - spread - 0.5 * math.pi
-        lx, ly = math.cos(left), math.sin(left)
-        rx, ry = math.cos(right), math.sin(right)
+        lx, ly = -sin_a[leftmost], cos_a[leftmost]
+        rx, ry = sin_a[rightmost], -cos_a[rightmost]
         for j in range(n):  # ascending, with a strict "<" below: ties go to the lower index
             if j == own:
                 continue
@@ -67,10 +76,10 @@ def cast(cx, cy, cr, code, first, headings, angles, limit, miss_code, obs, hits)
             day = oy - cy[j]
             r = cr[j]
             da2 = dax * dax + day * day
-            if math.sqrt(da2) - r <= 0.0:  # contains the origin
-                continue
             reach = limit + r
             if da2 > reach * reach:  # out of reach of every ray
+                continue
+            if math.sqrt(da2) - r <= 0.0:  # contains the origin
                 continue
             if cull and (
                 -(dax * lx + day * ly) > r + CULL_MARGIN or -(dax * rx + day * ry) > r + CULL_MARGIN
