@@ -1,15 +1,17 @@
 """What `dxnn bench flatland --workers 2` buys over `--workers 1`, beside the machine's ceiling.
 
-    python benchmarks/flatland_workers.py [--runs 6] [--evaluations 3000] [--rounds 3]
+    python benchmarks/flatland_workers.py [--runs 4] [--evaluations 10000] [--rounds 3]
 
 Each round runs the same batch, `dxnn bench flatland --experiment food --versions
 p10-range+color --runs N --set max_evaluations=E --quiet --format json` into a new SQLite file,
 once with --workers 1 and once with --workers 2 (which goes first alternates), each the whole
 command as a user gives it, and measures the machine's ceiling in the same round: two copies of a
 pure CPU loop in two processes at once against one alone (benchmarks/workers.py). Medians over
-the rounds. Target (issue 27): workers 2 >= 1.8x workers 1 on a 2-core machine; the ceiling
-says what the machine could give (on a shared machine, below 1.9x, repeat when it is quieter).
-The runs must end the same with either number of workers (their stored measures compared).
+the rounds, and the median of the rounds' own ratios (a round's two batches run minutes apart at
+most, so its ratio is the least disturbed by a shared machine's drifting load). Target (issue
+27): workers 2 >= 1.8x workers 1 on a 2-core machine; the ceiling says what the machine could
+give (on a shared machine, below 1.9x, repeat when it is quieter). The runs must end the same
+with either number of workers (their stored measures compared).
 """
 
 from __future__ import annotations
@@ -50,8 +52,8 @@ def batch(runs: int, evaluations: int, workers: int, folder: Path) -> tuple[floa
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=6)
-    parser.add_argument("--evaluations", type=int, default=3000)
+    parser.add_argument("--runs", type=int, default=4)
+    parser.add_argument("--evaluations", type=int, default=10_000)
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
     walls: dict[int, list[float]] = {1: [], 2: []}
@@ -76,7 +78,9 @@ def main() -> None:
     for workers in (1, 2):
         w = walls[workers]
         print(f"{workers:<10} {f'{statistics.median(w):.1f} ({min(w):.1f}-{max(w):.1f})':>22}")
-    print(f"\nworkers 2 is {one / two:.2f}x workers 1 (target >= 1.8x)")
+    ratios = [a / b for a, b in zip(walls[1], walls[2], strict=True)]
+    print(f"\nworkers 2 is {one / two:.2f}x workers 1 (target >= 1.8x); the rounds' own ratios:")
+    print(f"median {statistics.median(ratios):.2f}x ({', '.join(f'{r:.2f}' for r in ratios)})")
     print(
         f"the machine's ceiling: {statistics.median(ceilings):.2f}x "
         f"({', '.join(f'{c:.2f}' for c in ceilings)})"
