@@ -459,20 +459,12 @@ class World:
         if self.profile is not None:
             return self._timed_step(self.profile)
         self._settle()
-        if self._one_call is None:
-            obs = self._sense()[0]
-            self._think(obs)
-            self.step_count += 1
-            events, deaths = self._move(self._actions)
-        else:
-            draws = self._draws
-            draws.ensure(self._draws_needed)
-            self._last_actions = (self._robots, self._actions)
-            self.step_count += 1
-            logged, dead = passes.sense_think_act(
-                *self._one_call, draws.pool, draws.used, self._log, self._values
-            )
-            events, deaths = self._moved(logged, dead)
+        if self._one_call is not None:
+            return self._advance_in_one_call(1)
+        obs = self._sense()[0]
+        self._think(obs)
+        self.step_count += 1
+        events, deaths = self._move(self._actions)
         self.last_report = StepReport(self.step_count, tuple(events), tuple(deaths))
         self._senses = None
         return self.last_report
@@ -490,6 +482,9 @@ class World:
                     break
                 report = self.step()
             return report
+        return self._advance_in_one_call(max_steps)
+
+    def _advance_in_one_call(self, max_steps: int) -> StepReport:
         draws, taken = self._draws, 0
         self._last_actions = (self._robots, self._actions)
         while True:
