@@ -145,6 +145,7 @@ class World:
         self._log = np.zeros((0, 4), np.int64)
         self._values = np.zeros(0)
         self._senses: tuple[np.ndarray, np.ndarray] | None = None
+        self._one_call: tuple | None = None  # passes.advance's world, when it can step it
         self.last_report = StepReport(0, (), ())
         self._last_actions: tuple[list[Robot], np.ndarray] = ([], np.zeros((0, 2)))
         # Seconds per phase when set to a dict (the benchmark's profile): the step then runs its
