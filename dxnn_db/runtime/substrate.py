@@ -7,9 +7,9 @@ outputs mapped to weights, the substrate as a `Net` any scape runs (docs/substra
   (float64, or float32 to halve a large substrate's memory).
 - `decode(substrate, cppn, cpps, cep)`: the substrate as a `Net` of tanh neurodes without
   biases, each neurode's edges in its link form's order (`link_layers`: a recurrent link reads the
-  last step's value), so one step of it is one pass through the layers; a plastic substrate's Net
-  carries its `SubstrateRule`. Its structure arrays are built once per shape and shared; a
-  decode allocates only the weights (and abcn's rule rows).
+  last step's value), so one step of it is one pass through the layers; a plastic substrate's is
+  a `PlasticSubstrateNet`, which carries its `SubstrateRule`. Its structure arrays are built
+  once per shape and shared; a decode allocates only the weights (and abcn's rule rows).
 
 What a weight is, exactly (plain float64 in a fixed order; only the libm functions may differ
 in the last bit from one C library to another, docs/substrate.md "Reproducibility"):
@@ -663,9 +663,9 @@ def decode(
     substrate: SubstrateGene, cppn: Net, cpps: tuple[SensorGene, ...], cep: str = "set_weight"
 ) -> AnyNet:
     """The substrate a CPPN encodes, as a Net (one step of it is one pass through the layers,
-    recurrent links reading the last step's values). A plastic substrate's Net carries its rule:
-    abcn its [A, B, C, N] per link; iterative its CPPN and each link's fixed CPP features (its
-    weights start at 0)."""
+    recurrent links reading the last step's values). A plastic substrate's PlasticSubstrateNet
+    carries its rule: abcn its [A, B, C, N] per link; iterative its CPPN and each link's fixed
+    CPP features (its weights start at 0)."""
     key = (substrate.densities, substrate.inputs, substrate.outputs, substrate.link_form)
     structure = _structure(*key)
     n_inputs = len(_layout(*key[:3])[0])

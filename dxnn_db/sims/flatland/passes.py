@@ -11,18 +11,18 @@ for timing the phases (`World.profile`).
 
 from __future__ import annotations
 
-import inspect
-
 from dxnn_db.jit import njit
 
 from . import moves, rays
 from .brains import think
 
-POOL, USED = 21, 22  # where sense_think_act's parameters have the pool and `used`
-
 
 @njit
 def sense_think_act(
+    pool,
+    used,
+    log,
+    values,
     geo,
     kinds,
     first,
@@ -44,10 +44,6 @@ def sense_think_act(
     energy,
     counts,
     params,
-    pool,
-    used,
-    log,
-    values,
 ):
     """Steps 1-4 of the world's step (world.py); returns `moves.act`'s (events logged, robots
     dead)."""
@@ -59,21 +55,16 @@ def sense_think_act(
 
 
 @njit
-def advance(max_steps, needed, *world):
-    """`sense_think_act(*world)` up to max_steps times, stopping after a step in which a robot
-    died or before one for which the pool holds fewer than `needed` unused doubles (a step may
-    use that many). Returns (steps taken, the last step's events logged, robots dead in it)."""
-    pool, used = world[POOL], world[USED]
+def advance(max_steps, needed, pool, used, log, values, *world):
+    """`sense_think_act` up to max_steps times, stopping after a step in which a robot died or
+    before one for which the pool holds fewer than `needed` unused doubles (a step may use that
+    many). Returns (steps taken, the last step's events logged, robots dead in it)."""
     taken = 0
     logged = 0
     dead = 0
     while taken < max_steps and pool.shape[0] - used[0] >= needed:
-        logged, dead = sense_think_act(*world)
+        logged, dead = sense_think_act(pool, used, log, values, *world)
         taken += 1
         if dead:
             break
     return taken, logged, dead
-
-
-_PARAMETERS = list(inspect.signature(sense_think_act.py_func).parameters)
-assert (_PARAMETERS[POOL], _PARAMETERS[USED]) == ("pool", "used"), "POOL and USED must name them"

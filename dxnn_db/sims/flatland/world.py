@@ -457,18 +457,11 @@ class World:
 
     def step(self) -> StepReport:
         """Sense all, think all, move one by one, charge, report deaths (module docstring)."""
-        if self.profile is not None:
-            return self._timed_step(self.profile)
-        self._settle()
-        if self._one_call is not None:
-            return self._advance_in_one_call(1)
-        obs = self._sense()[0]
-        self._think(obs)
-        self.step_count += 1
-        events, deaths = self._move(self._actions)
-        self.last_report = StepReport(self.step_count, tuple(events), tuple(deaths))
-        self._senses = None
-        return self.last_report
+        if self.profile is None:
+            self._settle()
+            if self._one_call is not None:
+                return self._advance_in_one_call(1)
+        return self._step_by_passes(self.profile)
 
     def advance(self, max_steps: int) -> StepReport:
         """Steps until one ends a life, at most `max_steps`; returns the last step's report.
@@ -493,11 +486,11 @@ class World:
             steps, logged, dead = passes.advance(
                 max_steps - taken,
                 self._draws_needed,
-                *self._one_call,
                 draws.pool,
                 draws.used,
                 self._log,
                 self._values,
+                *self._one_call,
             )
             taken += steps
             self.step_count += steps
@@ -508,8 +501,9 @@ class World:
         self._senses = None
         return self.last_report
 
-    def _timed_step(self, profile: dict[str, float]) -> StepReport:
-        """`step` with each phase's seconds added to `profile`: the same numbers."""
+    def _step_by_passes(self, profile: dict[str, float] | None) -> StepReport:
+        """`step` as separate calls of its passes (and the Python controllers); with `profile`,
+        each phase's seconds are added to it. The same numbers as the one call."""
         clock = time.perf_counter
         start = clock()
         self._settle()
@@ -524,6 +518,8 @@ class World:
         self.last_report = StepReport(self.step_count, tuple(events), tuple(deaths))
         self._senses = None
         t4 = clock()
+        if profile is None:
+            return self.last_report
         profile["sense"] += t1 - t0
         profile["think"] += t2 - t1
         profile["move"] += t3 - t2
