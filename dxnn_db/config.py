@@ -133,6 +133,14 @@ class Config:
     seed_recurrent: bool = _field(
         False, "seed agents' output neurons start with a recurrent link to themselves"
     )
+    seed_layers: str = _field(
+        "paper",
+        "seed agents with several connected sensors and one actuator: 'paper' two layers, a "
+        "neuron per sensor and then one per actuator output (§4.1); 'dxnn2' one layer of the "
+        "actuator's outputs, each fed by every sensor (Sher's DXNN2; runs stored before this "
+        "key)",
+        choices=("paper", "dxnn2"),
+    )
     tuning: str = _field("rim", "tuning strategy (evolution/tuning/)", strategy=True)
     cmaes_sigma: float = _field(
         1.0,
@@ -423,9 +431,15 @@ def resolve(
     return validate(scape, layers, problems)
 
 
+# A key added after runs were stored, and what those runs did before it existed.
+BEFORE_THE_KEY = {"seed_layers": "dxnn2"}
+
+
 def from_stored(scape: str, stored: Mapping[str, Any]) -> Config:
     """The configuration stored with a population, validated again by the same rules (the rows
-    may have been edited, or written by another version)."""
+    may have been edited, or written by another version); a key it lacks because it was stored
+    before the key existed means what the run did then (BEFORE_THE_KEY)."""
+    stored = {**BEFORE_THE_KEY, **stored}
     return validate(scape, [("stored configuration", stored)], stored=True)
 
 

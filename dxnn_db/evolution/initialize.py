@@ -70,7 +70,11 @@ def seed_genotype(
     output_count = sum(p.vector_length for _, p in connected_actuators)
     neurons: list[NeuronGene] = []
     links: list[dict] = []  # synapse fields without weights, drawn after all neurons
-    if len(connected_actuators) == 1:
+    # One sensor and one actuator: one layer of the actuator's outputs; otherwise the paper's two
+    # layers, a neuron per sensor and then one per actuator output (§4.1), unless DXNN2's one
+    # layer fed by every sensor is asked for.
+    one_layer = len(connected_sensors) == 1 or config.seed_layers == "dxnn2"
+    if len(connected_actuators) == 1 and one_layer:
         neurons = [neuron(i, 0.0) for i in range(output_count)]
         links = [
             dict(

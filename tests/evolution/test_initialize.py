@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from sqlalchemy import select
 
-from dxnn_db.config import resolve
+from dxnn_db.config import from_stored, resolve
 from dxnn_db.errors import UserError
 from dxnn_db.evolution.initialize import create_population, next_free_name, seed_genotype
 from dxnn_db.models import Agent, Population
@@ -95,6 +95,47 @@ def test_several_sensors_and_actuators_give_two_fully_connected_layers():
         expected = {"none": 0, "hebbian": 1, "neuromodulation": 5}[neuron.learning]
         assert len(neuron.parameters) == expected
         assert all(-0.5 <= p <= 0.5 for p in neuron.parameters)
+
+
+def test_several_sensors_and_one_actuator_give_the_papers_two_layers():
+    """Flatland's range+color seed (§4.1: S neurons, one per sensor, then one per actuator
+    output), which was one layer of 2 neurons fed by both sensors before."""
+    info = ScapeSpec("two", (Port("range", 5), Port("color", 5)), (Port("two_wheels", 2),))
+    genotype = seed_genotype(info, resolve("xor"), np.random.default_rng(0), "t/0")
+    layers = [(n.number, n.layer) for n in genotype.neurons]
+    assert layers == [(0, 0.0), (1, 0.0), (2, 0.5), (3, 0.5)]
+    assert [
+        (s.to_neuron, s.link_type, s.from_sensor, s.from_neuron) for s in genotype.synapses
+    ] == [
+        (0, "block", 0, None),
+        (1, "block", 1, None),
+        (2, "neuron", None, 0),
+        (2, "neuron", None, 1),
+        (3, "neuron", None, 0),
+        (3, "neuron", None, 1),
+    ]
+    assert genotype.actuators[0].inputs == (2, 3)
+
+
+def test_seed_layers_dxnn2_is_one_layer_fed_by_every_sensor():
+    info = ScapeSpec("two", (Port("range", 5), Port("color", 5)), (Port("two_wheels", 2),))
+    config = resolve("xor", sets=['seed_layers="dxnn2"'])
+    genotype = seed_genotype(info, config, np.random.default_rng(0), "t/0")
+    assert [(n.number, n.layer) for n in genotype.neurons] == [(0, 0.0), (1, 0.0)]
+    assert [(s.to_neuron, s.from_sensor) for s in genotype.synapses] == [
+        (0, 0),
+        (0, 1),
+        (1, 0),
+        (1, 1),
+    ]
+    assert genotype.actuators[0].inputs == (0, 1)
+
+
+def test_a_run_stored_before_seed_layers_keeps_its_one_layer_seed():
+    stored = resolve("flatland-food").to_dict()
+    assert stored.pop("seed_layers") == "paper"  # a new run's default
+    assert from_stored("flatland-food", stored).seed_layers == "dxnn2"
+    assert from_stored("flatland-food", {**stored, "seed_layers": "paper"}).seed_layers == "paper"
 
 
 def test_seed_sensors_choose_the_connected_sensors():
