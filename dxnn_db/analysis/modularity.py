@@ -26,6 +26,7 @@ import numpy as np
 
 EXHAUSTIVE_NODES = 9  # Bell(9) = 21,147 partitions
 _EPS = 1e-12
+_DEGENERATE = 1e-9  # relative: eigenvalues (and Q values) this close are equal
 
 
 def net_graph(net) -> tuple[np.ndarray, np.ndarray]:
@@ -126,8 +127,7 @@ def _spectral(a: np.ndarray) -> np.ndarray:
         values, vectors = np.linalg.eigh(bg)
         if values[-1] <= _EPS:
             continue
-        s = np.where(vectors[:, -1] >= 0, 1.0, -1.0)
-        s = _fine_tune(bg, s)
+        s = _best_split(bg, values, vectors)
         gain = float(s @ bg @ s) / (4 * two_m)
         if gain <= _EPS or abs(s.sum()) == len(s):
             continue
@@ -136,6 +136,33 @@ def _spectral(a: np.ndarray) -> np.ndarray:
         next_label += 1
         pending += [group[s > 0], second]
     return labels
+
+
+def _best_split(bg: np.ndarray, values: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """The fine-tuned bisection by the signs of the leading eigenvector. When the leading
+    eigenvalue is repeated (a ring's is), eigh's basis of its eigenspace depends on the BLAS
+    kernel and the eigenspace does not: every column of its projector is tried, the best kept
+    (the first among equals), so the split is the same on every machine."""
+    top = values[-1]
+    leading = vectors[:, values >= top - _DEGENERATE * max(1.0, abs(top))]
+    candidates = leading.T if leading.shape[1] == 1 else leading @ leading.T
+    best, best_value = None, -np.inf
+    for v in candidates:
+        s = _fine_tune(bg, _signs(v))
+        value = float(s @ bg @ s)
+        if value > best_value + _DEGENERATE * max(1.0, abs(value)):
+            best, best_value = s, value
+    return best
+
+
+def _signs(v: np.ndarray) -> np.ndarray:
+    """±1 by the signs of v, with v's own sign fixed (its largest entry, the first of equals,
+    positive) and entries within rounding of 0 counted positive: no sign left to the kernel."""
+    magnitude = np.abs(v)
+    tolerance = _DEGENERATE * magnitude.max()
+    if v[int(np.argmax(magnitude >= magnitude.max() - tolerance))] < 0:
+        v = -v
+    return np.where(v >= -tolerance, 1.0, -1.0)
 
 
 def _fine_tune(bg: np.ndarray, s: np.ndarray) -> np.ndarray:

@@ -41,12 +41,41 @@ def test_rings_q_of_the_best_arcs():
     # a ring of n cut into k arcs of n/k nodes: Q = 1 - k/n - 1/k (by hand: each arc holds n/k - 1
     # of the n edges and a 1/k share of the degree)
     assert mod.best_partition(ring(12))[0] == pytest.approx(1 - 3 / 12 - 1 / 3)  # 5/12
-    assert mod.best_partition(ring(30))[0] == pytest.approx(1 - 5 / 30 - 1 / 5)
+    # 30 nodes: the spectral search is a heuristic, and ends in arcs of 4-6 (0.6289) just short
+    # of the best, 5 arcs of 6 or 6 of 5 (0.6333); before its leading eigenspace (two-
+    # dimensional on a ring) was handled, which of the two it found depended on the BLAS kernel
+    q = mod.best_partition(ring(30))[0]
+    assert 1 - 5 / 30 - 1 / 5 - 0.01 < q <= 1 - 5 / 30 - 1 / 5 + 1e-12
     # 8 nodes (exhaustive): arcs of 3, 3, 2 beat 2 × 4 and 4 × 2 —
     # 2 (2/8 - (6/16)²) + (1/8 - (4/16)²) = 9/32
     q, labels, method = mod.best_partition(ring(8))
     assert method == "exhaustive" and q == pytest.approx(9 / 32)
     assert sorted(np.bincount(labels).tolist()) == [2, 3, 3]
+
+
+@pytest.mark.parametrize("n", [12, 20, 30])
+def test_a_repeated_leading_eigenvalue_splits_the_same_whatever_basis_eigh_returns(n, monkeypatch):
+    """A ring's leading eigenvalue is double, and the basis eigh gives its eigenspace depends on
+    the BLAS kernel (OPENBLAS_CORETYPE): every rotation of that basis must give one partition."""
+    eigh = np.linalg.eigh
+    expected = mod.best_partition(ring(n))
+
+    def rotated(angle):
+        def eigh_rotated(matrix):
+            values, vectors = eigh(matrix)
+            if len(values) > 1 and abs(values[-1] - values[-2]) < 1e-9 * max(1, abs(values[-1])):
+                c, s = np.cos(angle), np.sin(angle)
+                u, w = vectors[:, -2].copy(), vectors[:, -1].copy()
+                vectors = vectors.copy()
+                vectors[:, -2], vectors[:, -1] = c * u - s * w, -(s * u + c * w)
+            return values, vectors
+
+        return eigh_rotated
+
+    for angle in (0.3, 1.1, 2.0, 2.9):
+        monkeypatch.setattr(mod.np.linalg, "eigh", rotated(angle))
+        q, labels, method = mod.best_partition(ring(n))
+        assert (q, labels.tolist(), method) == (expected[0], expected[1].tolist(), expected[2])
 
 
 def test_q_of_a_given_partition_by_hand():
