@@ -241,6 +241,29 @@ def test_every_known_violation_still_occurs():
     _assert_none([f"KNOWN lists {key!r}, which no longer occurs: remove it" for key in gone])
 
 
+def _documented_floors() -> list[tuple[str, set[str]]]:
+    """The floor table of docs/architecture.md: (floor, module names), in its order."""
+    import re
+
+    text = (PACKAGE.parent / "docs" / "architecture.md").read_text()
+    table = text[text.index("| floor | modules |") :].split("\n\n", 1)[0].splitlines()[2:]
+    floors = []
+    for row in table:
+        floor, modules = (cell.strip() for cell in row.strip("|").split("|")[:2])
+        names = set()
+        for name in re.findall(r"`([^`]+)`", modules):
+            name = name.removesuffix("/").removesuffix(".py").replace("/", ".")
+            names.add(name if name == "dxnn_db" else f"dxnn_db.{name}")
+        floors.append((floor, names))
+    return floors
+
+
+def test_the_documented_floors_are_the_checked_ones():
+    """docs/architecture.md's table and FLOORS name the same modules on the same floors."""
+    checked = [(floor, set(names)) for floor, names in FLOORS]
+    assert _documented_floors() == checked
+
+
 # --- the checker itself, on a package made for it -----------------------------------------------
 
 

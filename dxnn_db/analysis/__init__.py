@@ -13,6 +13,8 @@ Reading the database
 - check.py — `dxnn db check`: every genotype invariant, each violation named
 - retest.py — `dxnn eval`'s subject: a stored agent or a file, with what was claimed for it
 - downgrade.py — what `dxnn db downgrade` would drop (a dry run, rolled back)
+- fitness_curves.py — a batch's fitness per generation as curves against evaluations (T-maze)
+- modularity.py — Newman's Q of a network's best split (numpy only: a leaf floor)
 
 Turning it into text and pictures
 - tables.py — plain-text tables for the terminal
@@ -23,6 +25,8 @@ Turning it into text and pictures
 - trees.py — charts of descent: an agent's lineage, a population's family tree
 - network_layout.py — where a network's elements sit (pure: columns, order, edges)
 - drawing.py — a network drawn (PNG/SVG/PDF) from its layout, or written as DOT
+- substrate_drawing.py — a substrate core: its CPPN, its decoded weights, a sample output
+- retina_drawing.py — a retina substrate where its neurodes sit, coloured by community
 - run_report.py — `dxnn report`: one run's figures and its page
 - html_report.py — the self-contained HTML page of a report
 
