@@ -218,26 +218,68 @@ def comma_choices(text: str, known, what: str, option: str) -> tuple[str, ...]:
     return chosen
 
 
-def run_batches(store, batches, workers: int, quiet: bool, executor: str = "local") -> float:
-    """Run the batches (`dxnn bench`) with a progress bar; returns the wall time."""
+# How often a batch's bar of evaluations reads the runs' counts (each run writes its own at each
+# checkpoint: long runs, e.g. Flatland's, show progress between the ends of runs).
+POLL_SECONDS = 2.0
+
+
+def run_batches(
+    store,
+    batches,
+    workers: int,
+    quiet: bool,
+    executor: str = "local",
+    *,
+    evaluations: bool = False,
+) -> float:
+    """Run the batches (`dxnn bench`) with a progress bar, of runs done (and solved) or, with
+    `evaluations`, of the runs' evaluations against their budgets; returns the wall time."""
+    import threading
+
     from ..evolution import experiments
+    from ..models.populations import evaluations_of
 
     if executor == "queue":
         from ..evolution.queue import require_queue
 
         require_queue(store)
-    total = sum(len(b.seeds) for b in batches)
+    names = [name for batch in batches for name in batch.names]
     started = time.perf_counter()
     solved = 0
-    with batch_progress(quiet) as bar:
-        task = bar.add_task("runs", total=total)
-        done_before = total - sum(len(experiments.prepare(store, batch)) for batch in batches)
-        bar.update(task, completed=done_before)
+    with batch_progress(quiet, time_remaining=evaluations) as bar:
+        done = len(names) - sum(len(experiments.prepare(store, batch)) for batch in batches)
+        if evaluations:
+            total = sum(batch.config.max_evaluations * len(batch.seeds) for batch in batches)
+            task = bar.add_task("", total=total, completed=evaluations_of(store, names))
+        else:
+            task = bar.add_task("", total=len(names), completed=done)
+
+        def describe() -> str:
+            if evaluations:
+                return f"evaluations ({done}/{len(names)} runs done)"
+            return f"runs ({solved} solved)"
+
+        bar.update(task, description=describe())
 
         def on_done(summary, seconds):
-            nonlocal solved
+            nonlocal done, solved
+            done += 1
             solved += summary.outcome == "solved"
-            bar.update(task, advance=1, description=f"runs ({solved} solved)")
+            bar.update(task, advance=0 if evaluations else 1, description=describe())
 
-        experiments.run(store, batches, workers, on_done, executor)
+        stop = threading.Event()
+
+        def poll() -> None:
+            while not stop.wait(POLL_SECONDS):
+                bar.update(task, completed=evaluations_of(store, names))
+
+        poller = threading.Thread(target=poll, daemon=True) if evaluations and not quiet else None
+        if poller:
+            poller.start()
+        try:
+            experiments.run(store, batches, workers, on_done, executor)
+        finally:
+            stop.set()
+            if poller:
+                poller.join()
     return time.perf_counter() - started

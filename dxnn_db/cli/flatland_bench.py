@@ -11,8 +11,6 @@ bench.py registers this command; the batch options are cli/common.py's, as bench
 
 from __future__ import annotations
 
-import threading
-import time
 from pathlib import Path
 
 import click
@@ -20,17 +18,16 @@ import click
 from ..errors import UserError
 from .common import (
     batch_executor_option,
-    batch_progress,
     batch_seed_option,
     batch_workers_option,
     db_option,
     echo_json,
     format_option,
     opened,
+    run_batches,
     set_option,
 )
 
-POLL_SECONDS = 2.0  # how often the progress bar reads the runs' evaluation counts
 # The keys each version sets: a --set of one of them would make two versions the same runs.
 VERSION_KEYS = (("population_size",), ("scape", "sensors"))
 
@@ -121,7 +118,14 @@ def flatland(
     store = opened(db_url, read_only=report_only)
     seconds = 0.0
     if not report_only:
-        seconds = _run(store, list(batches.values()), workers, quiet or output == "json", executor)
+        seconds = run_batches(
+            store,
+            list(batches.values()),
+            workers,
+            quiet or output == "json",
+            executor,
+            evaluations=True,
+        )
     with store.read() as session:
         found = {v: fl.load_runs(session, b.names) for v, b in batches.items()}
     by_version = {v: [found[v][n] for n in b.names if n in found[v]] for v, b in batches.items()}
@@ -182,52 +186,3 @@ def _waiting(runs: dict, name: str, budget: int) -> str | None:
     if run.finished:
         return None
     return f"{name} at {run.evaluations:,} of {budget:,} evaluations"
-
-
-def _run(store, batches, workers: int, quiet: bool, executor: str) -> float:
-    """Run the batches' unfinished runs with a progress bar of evaluations (read from the runs'
-    rows every few seconds: a run writes its count at each checkpoint) and of runs done."""
-    from ..evolution import experiments
-    from ..models.populations import evaluations_of
-
-    if executor == "queue":
-        from ..evolution.queue import require_queue
-
-        require_queue(store)
-    names = [name for batch in batches for name in batch.names]
-    total = sum(batch.config.max_evaluations * len(batch.seeds) for batch in batches)
-    runs_total = len(names)
-    started = time.perf_counter()
-    stop = threading.Event()
-
-    def evaluations() -> int:
-        return evaluations_of(store, names)
-
-    with batch_progress(quiet, time_remaining=True) as bar:
-        task = bar.add_task("evaluations", total=total)
-        done = runs_total - sum(len(experiments.prepare(store, batch)) for batch in batches)
-
-        def describe() -> str:
-            return f"evaluations ({done}/{runs_total} runs done)"
-
-        bar.update(task, completed=evaluations(), description=describe())
-
-        def poll() -> None:
-            while not stop.wait(POLL_SECONDS):
-                bar.update(task, completed=evaluations())
-
-        def on_done(summary, seconds) -> None:
-            nonlocal done
-            done += 1
-            bar.update(task, description=describe())
-
-        poller = threading.Thread(target=poll, daemon=True) if not quiet else None
-        if poller:
-            poller.start()
-        try:
-            experiments.run(store, batches, workers, on_done, executor)
-        finally:
-            stop.set()
-            if poller:
-                poller.join()
-    return time.perf_counter() - started
