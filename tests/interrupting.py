@@ -54,14 +54,21 @@ def kill(process: subprocess.Popen) -> Callable[[], None]:
     return lambda: process.send_signal(signal.SIGKILL)
 
 
-def nth(kind: str, n: int, *, after: str | None = None) -> Callable[[dict], bool]:
-    """The moment of the nth `kind` event (counted once an `after` event was seen, if given)."""
+def nth(
+    kind: str,
+    n: int,
+    *,
+    after: str | None = None,
+    where: Callable[[dict], bool] | None = None,
+) -> Callable[[dict], bool]:
+    """The moment of the nth `kind` event (counted once an `after` event was seen, if given, and
+    only the events `where` accepts)."""
     seen, started = 0, after is None
 
     def at(event: dict) -> bool:
         nonlocal seen, started
         started = started or event["event"] == after
-        if started and event["event"] == kind:
+        if started and event["event"] == kind and (where is None or where(event)):
             seen += 1
         return seen == n
 

@@ -4,12 +4,7 @@ uninterrupted run with the same seed. On SQLite and PostgreSQL."""
 
 from __future__ import annotations
 
-import json
-import os
-import signal
-import subprocess
-import sys
-
+import interrupting
 import numpy as np
 import pytest
 from run_snapshot import snapshot
@@ -24,33 +19,14 @@ RUN = ["--seed", "3", "--set", "population_size=6", "--max-generations", "6"]
 PAUSE = "0.4"
 
 
-def _run_until(arguments: list[str], kind: str, nth: int) -> bool:
+def _run_until(arguments: list[str], kind: str, n: int) -> bool:
     """Start `dxnn …`; SIGKILL it at the nth `kind` event of generation >= 1. True if killed."""
-    process = subprocess.Popen(
-        [sys.executable, "-m", "dxnn_db", *arguments, "--progress", "jsonl"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "DXNN_EVENT_PAUSE": PAUSE},
-    )
-    seen = 0
-    try:
-        for line in process.stdout:
-            event = json.loads(line)
-            if event["event"] == kind and event.get("generation", 0) >= 1:
-                seen += 1
-                if seen == nth:
-                    os.kill(process.pid, signal.SIGKILL)
-                    process.wait(timeout=30)
-                    return True
-        process.wait(timeout=300)
-        assert process.returncode == 0, process.stderr.read()
-        return False
-    finally:
-        if process.poll() is None:
-            process.kill()
-        process.stdout.close()
-        process.stderr.close()
+    process = interrupting.start(arguments, pause=PAUSE)
+    later = interrupting.nth(kind, n, where=lambda event: event.get("generation", 0) >= 1)
+    watched = interrupting.watch(process, interrupting.kill(process), at=later)
+    if not watched.fired:
+        assert watched.returncode == 0, watched.stderr
+    return watched.killed
 
 
 def _unfinished_with_a_committed_generation(url: str, name: str) -> None:
@@ -88,8 +64,8 @@ def test_killed_runs_resume_to_the_uninterrupted_result(db_url, dxnn, cores):
         ("tuned", int(rng.integers(1, 6))),
     ]
     command = ["run", "xor", "--name", "killed", *RUN, *cores, "--db", db_url]
-    for kind, nth in kills:
-        assert _run_until(command, kind, nth), f"the run finished before the {kind} kill"
+    for kind, n in kills:
+        assert _run_until(command, kind, n), f"the run finished before the {kind} kill"
         _unfinished_with_a_committed_generation(db_url, "killed")
         command = ["resume", "killed", "--db", db_url]
     result = dxnn(*command, "--progress", "none")
@@ -104,34 +80,17 @@ def test_killed_runs_resume_to_the_uninterrupted_result(db_url, dxnn, cores):
 
 
 def test_a_second_run_of_a_running_population_is_refused(sqlite_url, dxnn):
-    process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "dxnn_db",
-            "run",
-            "xor",
-            "--name",
-            "busy",
-            *RUN,
-            "--progress",
-            "jsonl",
-            "--db",
-            sqlite_url,
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "DXNN_EVENT_PAUSE": "3"},
+    process = interrupting.start(
+        ["run", "xor", "--name", "busy", *RUN, "--db", sqlite_url], pause="3"
     )
-    try:
-        for line in process.stdout:
-            if json.loads(line)["event"] == "selected":  # now paused inside the transaction
-                break
-        result = dxnn("resume", "busy", "--db", sqlite_url)
-        assert result.returncode == 2
-        assert result.stderr.count("\n") == 1
-        assert f"'busy' is already running (pid {process.pid} on" in result.stderr
-    finally:
-        process.kill()
-        process.wait()
-        process.stdout.close()
+    results = []
+
+    def resume_then_kill() -> None:  # the run is paused inside its selection transaction
+        results.append(dxnn("resume", "busy", "--db", sqlite_url))
+        interrupting.kill(process)()
+
+    assert interrupting.watch(process, resume_then_kill, at=interrupting.nth("selected", 1)).fired
+    (result,) = results
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1
+    assert f"'busy' is already running (pid {process.pid} on" in result.stderr
