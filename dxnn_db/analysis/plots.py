@@ -33,6 +33,14 @@ def require_plotting(what: str = "plotting") -> None:
             raise UserError(f"{what} needs {name}: pip install 'dxnn_db[plot]'")
 
 
+def warm_up() -> None:
+    """Import what the first figure needs (about half a second), e.g. while a batch's last runs
+    finish in other processes."""
+    require_plotting()
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+
+
 def new_figure(width: float, height: float, layout: str | None = None):
     """A matplotlib Figure on an Agg canvas (no pyplot: nothing global to switch or close)."""
     require_plotting()

@@ -231,9 +231,11 @@ def run_batches(
     executor: str = "local",
     *,
     evaluations: bool = False,
+    on_idle=None,
 ) -> float:
     """Run the batches (`dxnn bench`) with a progress bar, of runs done (and solved) or, with
-    `evaluations`, of the runs' evaluations against their budgets; returns the wall time."""
+    `evaluations`, of the runs' evaluations against their budgets; returns the wall time.
+    `on_idle`: experiments.run's."""
     import threading
 
     from ..evolution import experiments
@@ -277,7 +279,7 @@ def run_batches(
         if poller:
             poller.start()
         try:
-            experiments.run(store, batches, workers, on_done, executor)
+            experiments.run(store, batches, workers, on_done, executor, on_idle)
         finally:
             stop.set()
             if poller:

@@ -90,7 +90,7 @@ def flatland(
     """Flatland (paper §8): RUNS seeded runs of each version of EXPERIMENT, the paper's
     Figs 11-16 as PNGs (mean over runs, band min-max) and a table beside its claims."""
     from ..analysis import flatland as fl
-    from ..analysis.plots import require_plotting
+    from ..analysis.plots import require_plotting, warm_up
     from ..analysis.tables import format_table
     from ..config import parse_set, resolve
     from ..evolution import experiments
@@ -125,6 +125,7 @@ def flatland(
             quiet or output == "json",
             executor,
             evaluations=True,
+            on_idle=warm_up,  # the plots' imports while the last runs end elsewhere
         )
     with store.read() as session:
         found = {v: fl.load_runs(session, b.names) for v, b in batches.items()}

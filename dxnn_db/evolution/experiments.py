@@ -129,10 +129,13 @@ def run(
     workers: int = 1,
     on_done: Callable[[Summary, float], None] | None = None,
     executor: str = "local",
+    on_idle: Callable[[], None] | None = None,
 ) -> None:
     """Run every unfinished run of the batches, `workers` at a time: a run is the unit of
     parallel work, and one pool of processes serves all the batches. With the "queue" executor
-    each run is one job for the `dxnn worker` processes (evolution/queue), however many."""
+    each run is one job for the `dxnn worker` processes (evolution/queue), however many.
+    `on_idle` is called once, in this process, when it has no run left to take while helpers
+    still run theirs (the caller's own after-work can start there: e.g. its imports)."""
     batches = [batches] if isinstance(batches, Batch) else list(batches)
     names = [name for batch in batches for name in prepare(store, batch)]
     if executor == "queue":
@@ -144,14 +147,18 @@ def run(
         )
     else:
         warm = {(batch.scape, batch.key): (batch.scape, batch.config) for batch in batches}
-        results = _results(store, names, workers, list(warm.values()))
+        results = _results(store, names, workers, list(warm.values()), on_idle)
     for summary, seconds in results:
         if on_done is not None:
             on_done(summary, seconds)
 
 
 def _results(
-    store: Store, names: list[str], workers: int, warm: Sequence[tuple[str, Config]] = ()
+    store: Store,
+    names: list[str],
+    workers: int,
+    warm: Sequence[tuple[str, Config]] = (),
+    on_idle: Callable[[], None] | None = None,
 ) -> Iterator[tuple[Summary, float]]:
     """Each run's (summary, wall seconds), as they finish. With several workers this process is
     one of them: it and `workers - 1` helper processes take the next run from one shared queue
@@ -184,6 +191,8 @@ def _results(
                 name = todo.get()
                 if name is None:
                     working = False
+                    if on_idle is not None and left:
+                        on_idle()
                 else:
                     left -= 1
                     yield _run_one(store, name)

@@ -3,6 +3,8 @@ runs, and an error in any of them stops the batch with that error."""
 
 from __future__ import annotations
 
+import time
+
 import pytest
 from run_snapshot import snapshot
 from sqlalchemy import text
@@ -61,3 +63,32 @@ def test_the_recorded_batches_of_a_task_are_its_own(tmp_path):
         ] == [damped.names]
         assert experiments.recorded_batches(session, "dpb-nv", nv.key) == []
     store.dispose()
+
+
+def test_this_process_calls_on_idle_once_when_it_has_no_run_left_and_a_helper_has(
+    tmp_path, monkeypatch
+):
+    """The caller's after-work (the plots' imports) can start while the last runs end."""
+    from dxnn_db.models.populations import evaluations_of
+
+    batch = experiments.Batch("xor", resolve("xor", sets=["max_generations=40"]), (1, 2, 3, 4))
+    store = open_store(f"sqlite:///{tmp_path / 'idle.sqlite'}")
+    experiments.prepare(store, batch)
+    taken = []
+
+    def first_waits_for_the_helper(store, name):
+        # this process's runs are instant, but its first waits until a helper has begun one
+        if not taken:
+            deadline = time.monotonic() + 120
+            while not evaluations_of(store, batch.names) and time.monotonic() < deadline:
+                time.sleep(0.05)
+        taken.append(name)
+        return None, 0.0  # a stand-in (summary, seconds): only counted
+
+    monkeypatch.setattr(experiments, "_run_one", first_waits_for_the_helper)
+    idle = []
+    results = list(experiments._results(store, batch.names, 2, (), lambda: idle.append(taken[:])))
+    store.dispose()
+    assert len(results) == len(batch.names)
+    assert len(idle) == 1 and idle[0] == taken  # once, after this process's last run
+    assert 1 <= len(taken) < len(batch.names)  # the helper still had one
