@@ -1,14 +1,14 @@
 """A substrate core's decoded network written as the equivalent neural genotype (docs/substrate.md):
 its neurodes as tanh neurons without biases, its links as synapses in the substrate's own order,
 so the compiled network computes the decoded substrate bit for bit. What reads networks and not
-CPPNs (ONNX export, a drawing of the substrate itself) takes this."""
+CPPNs (ONNX export, a drawing of the substrate itself) takes this. A plastic substrate's weights
+change as it runs: its genotype holds them as decoded before a run (abcn: the decoded W;
+iterative: 0), and its rule stays the decoded `PlasticSubstrateNet`'s (ONNX export carries it)."""
 
 from __future__ import annotations
 
 import itertools
 
-from ..catalog import PLASTIC_SUBSTRATES
-from ..errors import UserError
 from ..genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from .phenotype import compile_genotype
 from .substrate import layout, link_layer_weights
@@ -21,16 +21,11 @@ def decoded_genotype(genotype: Genotype) -> Genotype:
     port through one block link, later layers each neurode of the one below through its own link,
     in neurode order (the order of the substrate's sums). A recurrent link form's links are
     recurrent synapses: a neurode's own last output (neuronself_recurrent, its first synapse),
-    the output sheet's last values after the input ports (jordan_recurrent). A plastic substrate
-    has no fixed network: a UserError says so."""
+    the output sheet's last values after the input ports (jordan_recurrent). A plastic
+    substrate's weights are its starting ones (see the module's docstring)."""
     substrate = genotype.substrate
     if substrate is None:
         return genotype
-    if substrate.plasticity in PLASTIC_SUBSTRATES:
-        raise UserError(
-            f"agent {genotype.label} is a {substrate.plasticity} substrate: its weights change "
-            "as it runs, so it has no fixed network to write out (use plasticity none)"
-        )
     phenotype = compile_genotype(genotype)
     weights = link_layer_weights(substrate, phenotype.net, phenotype.cpps, phenotype.cep)
     sizes = [len(layer) for layer in layout(substrate)]

@@ -5,7 +5,10 @@ what the runtime reads): inputs are the sensor vectors (ascending sensor number)
 outputs the actuator vectors plus the next state. State is what a cycle leaves for the next: the
 outputs of the neurons some recurrent synapse reads (`state_outputs`) and the weights that learn
 (`state_weights`, in edge order); a network without either has no state inputs at all. The
-modulation M is no state: each cycle computes it afresh from that cycle's values.
+modulation M is no state: each cycle computes it afresh from that cycle's values. A plastic
+substrate (abcn, iterative) is its decoded substrate whose every link weight is state, changed
+after each step by its rule as `kernels.substrate_learning` changes it: abcn with each link's
+decoded [A, B, C, N] as constants, iterative with its CPPN as a subgraph run on all links at once.
 
 Arithmetic is the runtime's, in float64 and in its order: the neurons of one layer never read each
 other's outputs of this cycle, so a layer is computed as one vector, and its sums are built
@@ -23,9 +26,11 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from ..catalog import LEARNING
+from ..catalog import ACTIVATIONS, LEARNING, PLASTIC_SUBSTRATES
+from ..errors import UserError
 from ..genotype import Genotype
 from .decoded import decoded_genotype
+from .net import ABCN, PlasticSubstrateNet
 from .phenotype import DEFAULT_WEIGHT_CLAMP, compile_genotype
 
 OPSET = 17  # Split takes its sizes as an input from opset 13; 17 is read by every current runtime
@@ -84,11 +89,15 @@ class _Graph:
     def ordered_sum(self, products: str, width: int, depth: int) -> str:
         """Column sums of a [depth, width] matrix as a vector, added top to bottom from 0.0 (the
         order of docs/network.md)."""
+        return self.flat(self.ordered_rows(products, width, depth), width)
+
+    def ordered_rows(self, products: str, width: int, depth: int) -> str:
+        """`ordered_sum` as a [1, width] row."""
         total = self.const(np.zeros((1, width)))
         parts = [] if depth == 0 else [products] if depth == 1 else self._split(products, depth)
         for part in parts:
             total = self.op("Add", total, part)
-        return self.flat(total, width)
+        return total
 
     def _split(self, x: str, parts: int) -> list[str]:
         outputs = [self.name("split") for _ in range(parts)]
@@ -191,11 +200,22 @@ def build_model(
     metadata: Mapping[str, Any] | None = None,
 ) -> onnx.ModelProto:
     """The ONNX model of one step of `genotype`: a neural core, or a substrate core as its
-    decoded substrate (runtime/decoded.py). `metadata`: agent, population, fitness, scape, … —
-    written to the model's docstring and metadata properties."""
+    decoded substrate (runtime/decoded.py), a plastic one with its rule. `metadata`: agent,
+    population, fitness, scape, … — written to the model's docstring and metadata properties."""
+    plastic_substrate = None  # the decoded PlasticSubstrateNet: its rule and starting weights
+    substrate_plasticity = getattr(genotype.substrate, "plasticity", "none")
+    if substrate_plasticity == "iterative":
+        raise UserError(
+            f"agent {genotype.label} is an iterative substrate: its CPPN runs on every link at "
+            "every step, which the ONNX export does not write yet (abcn and none export)"
+        )
+    if substrate_plasticity in PLASTIC_SUBSTRATES:
+        plastic_substrate = compile_genotype(genotype).agent_net
     genotype = decoded_genotype(genotype)
     phenotype = compile_genotype(genotype, weight_clamp)
     net = phenotype.net
+    if plastic_substrate is not None:
+        _check_same_links(net, plastic_substrate)
     n_in, n = net.n_inputs, net.n_neurons
     current, previous = n_in, n_in + n
     neurons = sorted(genotype.neurons, key=lambda g_: (g_.layer, g_.number))
@@ -203,6 +223,8 @@ def build_model(
     actuators = sorted(genotype.actuators, key=lambda a: a.number)
     edge_neuron = np.repeat(np.arange(n), np.diff(net.edge_ptr))
     plastic = ~net.edge_mod & (net.lm[edge_neuron] != 0)
+    if plastic_substrate is not None:  # every link's weight changes
+        plastic = np.ones(net.n_edges, np.bool_)
     plastic_edges = np.flatnonzero(plastic)
     recurrent = sorted({int(s) - previous for s in net.edge_src if s >= previous})
     g = _Graph()
@@ -223,7 +245,8 @@ def build_model(
         reset[STATE_OUTPUTS] = [0.0] * len(recurrent)
     if len(plastic_edges):
         inputs.append(helper.make_tensor_value_info(STATE_WEIGHTS, _DOUBLE, [len(plastic_edges)]))
-        reset[STATE_WEIGHTS] = net.params[plastic_edges].tolist()
+        start = net.params if plastic_substrate is None else plastic_substrate.params
+        reset[STATE_WEIGHTS] = start[plastic_edges].tolist()
     read.append(g.const([0.0, 1.0]))
     zero = n_in + len(recurrent)
     one = zero + 1
@@ -313,10 +336,13 @@ def build_model(
         graph_outputs.append(
             helper.make_tensor_value_info(NEXT + STATE_OUTPUTS, _DOUBLE, [len(recurrent)])
         )
-    if len(plastic_edges):
+    if plastic_substrate is not None:
+        _substrate_learning(g, plastic_substrate, edge_neuron, values, outputs, slot)
+    elif len(plastic_edges):
         _learning(
             g, net, plastic_edges, edge_neuron, values, outputs, slot, weighted_sums, edges_of
         )
+    if len(plastic_edges):
         graph_outputs.append(
             helper.make_tensor_value_info(NEXT + STATE_WEIGHTS, _DOUBLE, [len(plastic_edges)])
         )
@@ -340,14 +366,21 @@ def build_model(
         recurrent,
         neurons,
         len(plastic_edges),
+        None if plastic_substrate is None else substrate_plasticity,
     )
     properties = {
         **{key: str(value) for key, value in info.items()},
         "weight_clamp": repr(float(weight_clamp)),
         RESET_STATE: json.dumps(reset),
         "dxnn.state_outputs_neurons": json.dumps([neurons[i].number for i in recurrent]),
-        "dxnn.state_weights_synapses": json.dumps(_weight_owners(phenotype, plastic_edges)),
     }
+    if plastic_substrate is None:
+        properties["dxnn.state_weights_synapses"] = json.dumps(
+            _weight_owners(phenotype, plastic_edges)
+        )
+    else:
+        properties["dxnn.substrate_plasticity"] = substrate_plasticity
+        properties["weight_saturation"] = repr(float(plastic_substrate.weight_clamp))
     helper.set_model_props(model, properties)
     onnx.checker.check_model(model)
     return model
@@ -403,6 +436,90 @@ def _learning(g, net, plastic_edges, edge_neuron, values, outputs, slot, weighte
     g.flat(g.clip(learned, net.weight_clamp), len(positions), output=NEXT + STATE_WEIGHTS)
 
 
+def _check_same_links(net, substrate: PlasticSubstrateNet) -> None:
+    """The decoded genotype's compiled links are the substrate's, in its order: the rule's
+    per-link arrays then index both alike."""
+    for field in ("n_inputs", "n_neurons", "edge_ptr", "edge_src", "out_src"):
+        if not np.array_equal(getattr(net, field), getattr(substrate, field)):
+            raise RuntimeError(f"the decoded genotype's {field} is not the substrate's")
+    if not np.array_equal(net.params[: net.n_edges], substrate.params):
+        raise RuntimeError("the decoded genotype's weights are not the substrate's")
+
+
+def _substrate_learning(g, substrate, edge_neuron, values, outputs, slot) -> None:
+    """next_state_weights of a plastic substrate (docs/substrate.md §6), every link at once as
+    `kernels.substrate_learning` computes each: I the value it read this step, O its neurode's
+    output, W its weight; W becomes clamp(W + change, ±weight_saturation)."""
+    rule = substrate.rule
+    n_links = substrate.n_edges
+    links = np.array(_wide(list(range(n_links))))  # rows [1, links] of at least two (_SCALARS)
+    i = g.gather(values, [[slot(substrate.edge_src[e]) for e in links]])
+    o = g.gather(outputs, [edge_neuron[links]])
+    w = g.gather(STATE_WEIGHTS, [links])
+    saturation = substrate.weight_clamp
+    if rule.mode == ABCN:  # N·(((A·I)·O + B·I) + C·O), each link its own [A, B, C, N]
+        a, b, c, n = (g.const([rule.abcn[links, k]]) for k in range(4))
+        inner = g.op(
+            "Add",
+            g.op("Add", g.op("Mul", g.op("Mul", a, i), o), g.op("Mul", b, i)),
+            g.op("Mul", c, o),
+        )
+        change = g.op("Mul", n, inner)
+    else:
+        change = _iterative_change(g, rule, links, i, o, w, saturation)
+    learned = g.op("Add", w, change)
+    if len(links) != n_links:
+        learned = g.gather(learned, list(range(n_links)), axis=1)
+    g.flat(g.clip(learned, saturation), n_links, output=NEXT + STATE_WEIGHTS)
+
+
+def _iterative_change(g, rule, links, i, o, w, saturation) -> str:
+    """Each link's CEP value of its CPPN, one step from reset on its fixed CPP features with
+    [I, O, W] written in (`kernels.cppn_value`, the CPPN compacted as the decode queries it):
+    a [1, links] row per CPPN input and neuron, each neuron's sum from 0.0 over its terms in
+    order, then its bias (0.0 where none), the activation, the clamp to [−1, 1]; then the
+    set_weight mapping (`kernels.weight_of`) with saturation the substrate's."""
+    width = len(links)
+
+    def row(value) -> str:  # a constant [1, links] row (never one element: _SCALARS)
+        return g.const(np.array(np.broadcast_to(np.asarray(value, dtype=np.float64), (1, width))))
+
+    n_features, n_cppn = rule.features.shape[0], len(rule.cppn_act)
+    rows = [row(rule.features[r, links]) for r in range(n_features)]
+    if rule.iow >= 0:
+        rows[rule.iow : rule.iow + 3] = [i, o, w]
+    zeros, ones = row(0.0), row(1.0)
+    for j in range(n_cppn):
+        terms = range(rule.cppn_ptr[j], rule.cppn_ptr[j + 1])
+        # a term reads an input, an earlier neuron, or (a value still 0 from reset) the 0 row
+        read = [rows[r] if r < n_features + j else zeros for r in rule.cppn_rows[terms]]
+        weights = [*rule.cppn_weights[terms], rule.cppn_bias[j]]  # the bias: a term reading 1.0
+        read.append(ones)
+        if len(weights) == 1:  # a weight column of two (_SCALARS): + 0.0·0.0 adds nothing
+            weights.append(0.0)
+            read.append(zeros)
+        products = g.op("Mul", g.const(np.reshape(weights, (-1, 1))), g.concat(read))
+        total = g.ordered_rows(products, width, len(weights))
+        tag = ACTIVATIONS[int(rule.cppn_act[j])]
+        rows.append(g.clip(_activation(g, tag, total), 1.0))
+    rows.append(zeros)  # the zero row, which the CEP reads when its input is missing
+    value = rows[rule.cep]
+    # sign(o)·min((|o| − t)/(1 − t)·scale, S) where |o| > t, else 0
+    magnitude = g.op("Abs", value)
+    threshold = row(rule.threshold)
+    mapped = g.op(
+        "Min",
+        g.op(
+            "Mul",
+            g.op("Div", g.op("Sub", magnitude, threshold), row(1.0 - rule.threshold)),
+            row(rule.scale),
+        ),
+        row(saturation),
+    )
+    signed = g.op("Where", g.op("Greater", value, zeros), mapped, g.op("Neg", mapped))
+    return g.op("Where", g.op("Greater", magnitude, threshold), signed, zeros)
+
+
 def _weight_owners(phenotype, plastic_edges) -> list[list[int]]:
     """[synapse number, weight index] of each state weight, for readers of the metadata."""
     return [[int(phenotype.param_synapse[e]), int(phenotype.param_slot[e])] for e in plastic_edges]
@@ -412,7 +529,9 @@ def _identifier(label: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in label) or "network"
 
 
-def _docstring(label, info, sensor_names, actuator_names, recurrent, neurons, learning) -> str:
+def _docstring(
+    label, info, sensor_names, actuator_names, recurrent, neurons, learning, plasticity=None
+) -> str:
     source = ", ".join(f"{key} {value}" for key, value in info.items())
     state = []
     if recurrent:
@@ -420,7 +539,12 @@ def _docstring(label, info, sensor_names, actuator_names, recurrent, neurons, le
             f"{STATE_OUTPUTS} (last cycle's outputs of neurons "
             f"{', '.join(str(neurons[i].number) for i in recurrent)})"
         )
-    if learning:
+    if plasticity is not None:
+        state.append(
+            f"{STATE_WEIGHTS} (every link's weight in the substrate's link order, changed by "
+            f"its {plasticity} rule)"
+        )
+    elif learning:
         state.append(f"{STATE_WEIGHTS} (the weights that learn)")
     return (
         f"DXNN network {label} ({source}): one sense-think step of docs/network.md. "

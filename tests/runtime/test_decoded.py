@@ -99,14 +99,20 @@ def test_a_recurrent_substrate_is_a_recurrent_neural_genotype_bit_for_bit(link_f
     _same_network(compile_genotype(decoded_genotype(genotype)).agent_net, decoded, steps=10)
 
 
+@pytest.mark.parametrize("link_form", ["l2l_feedforward", "jordan_recurrent"])
 @pytest.mark.parametrize(
     ("plasticity", "cep"), [("abcn", "set_abcn"), ("iterative", "delta_weight")]
 )
-def test_a_plastic_substrate_has_no_fixed_network_to_write_out(plasticity, cep):
-    from dxnn_db.errors import UserError
-
-    with pytest.raises(UserError, match=f"is a {plasticity} substrate: its weights change"):
-        decoded_genotype(_random("l2l_feedforward", cep, plasticity))
+def test_a_plastic_substrates_genotype_holds_its_starting_weights(link_form, plasticity, cep):
+    """abcn's decoded W, iterative's 0: the first step (its rule changes the weights only after
+    the outputs) is the substrate's bit for bit; the rule itself is the decoded net's."""
+    genotype = _random(link_form, cep, plasticity)
+    decoded = compile_genotype(genotype).agent_net
+    assert decoded.rule.mode != 0
+    neural = compile_genotype(decoded_genotype(genotype)).agent_net
+    assert not neural.plastic
+    _same_network(neural, decoded, steps=1)
+    assert (plasticity == "iterative") == (not np.any(neural.params))
 
 
 def test_a_jordan_substrate_exports_to_onnx_with_its_state():

@@ -292,6 +292,131 @@ def test_constants_near_0_and_1_survive_onnxruntimes_optimiser():
     assert onnx_net.step(np.array([0.0]))[0] == 1e-300  # the bias alone
 
 
+# --- substrate cores -------------------------------------------------------------------------
+
+LINK_FORMS = ("l2l_feedforward", "jordan_recurrent", "neuronself_recurrent")
+SUBSTRATE_MODES = {  # name: (plasticity, CEP)
+    "set_weight": ("none", "set_weight"),
+    "leo": ("none", "weight_expression"),
+    "abcn": ("abcn", "set_abcn"),
+}
+# A plastic substrate's free run is held to TOLERANCE over its first steps only: its weights feed
+# back through tanh, and several of these substrates are chaotic, so the last-bit differences of
+# tanh (and of the iterative CPPN's sin, cos, exp) grow until the trajectories part (docs/onnx.md).
+PLASTIC_FREE_STEPS = 10
+
+
+def _substrate(link_form: str, mode: str, depth: int) -> Genotype:
+    """A random CPPN (tanh, sin, gaussian, sigmoid, linear, cos neurons, biases, a recurrent
+    link) on a 3-dimensional substrate of two input ports and one output port."""
+    from substrate_genotypes import random_cppn_substrate
+
+    from dxnn_db.genotype import PortGene
+
+    plasticity, cep = SUBSTRATE_MODES[mode]
+    return random_cppn_substrate(
+        (PortGene(1, "s", 3), PortGene(2, "t", 2)),
+        (PortGene(1, "a", 2),),
+        (depth, 1, 3),
+        cpps=("cartesian",) if plasticity == "none" else ("iow", "cartesian"),
+        seed=depth + 11,
+        link_form=link_form,
+        plasticity=plasticity,
+        cep=cep,
+    )
+
+
+class SubstrateState:
+    """The runtime's state of a decoded substrate as the model's state inputs: the outputs of
+    the neurodes named in the metadata (their numbers are their indices) and every link's
+    weight (the substrate's link order is the runtime's edge order)."""
+
+    def __init__(self, network: Network, onnx_net: OnnxNetwork):
+        numbers = json.loads(onnx_net.meta["dxnn.state_outputs_neurons"])
+        self.outputs = network.net.n_inputs + np.array(numbers, dtype=np.int64)
+        self.keys = set(onnx_net.reset_state)
+
+    def __call__(self, network: Network) -> dict:
+        state = {}
+        if "state_outputs" in self.keys:
+            state["state_outputs"] = network.state.buf[self.outputs].copy()
+        if "state_weights" in self.keys:
+            state["state_weights"] = network.state.w.copy()
+        return state
+
+
+@pytest.mark.parametrize("depth", [0, 1, 2])
+@pytest.mark.parametrize("mode", SUBSTRATE_MODES)
+@pytest.mark.parametrize("link_form", LINK_FORMS)
+def test_substrates_step_for_step(link_form, mode, depth):
+    """Every link form, weight mapping (set_weight, LEO) and plasticity (abcn, iterative):
+    STEPS random steps of the graph from the runtime's own state, outputs and next state to
+    TOLERANCE (the neurodes are tanh, the iterative CPPN has sin, cos, exp: libm, see the
+    module's docstring); and the graph free-running beside `Network.step`, its next state fed
+    back: a fixed substrate stays within TOLERANCE for all STEPS, a plastic one for its first
+    PLASTIC_FREE_STEPS."""
+    genotype = _substrate(link_form, mode, depth)
+    plastic = SUBSTRATE_MODES[mode][0] != "none"
+    model = build_model(genotype)
+    onnx_net, free = OnnxNetwork(model), OnnxNetwork(model)
+    network = Network.from_genotype(genotype)
+    runtime_state = SubstrateState(network, onnx_net)
+    recurrent = link_form != "l2l_feedforward"
+    assert [name for name, _ in onnx_net.sensors] == ["s", "t"]
+    expected = {"state_outputs"} if recurrent else set()
+    assert set(onnx_net.reset_state) == expected | ({"state_weights"} if plastic else set())
+    if plastic:  # the weights as decoded: abcn's W, iterative's 0
+        assert same_bits(onnx_net.reset_state["state_weights"], network.net.params)
+        assert onnx_net.meta["dxnn.substrate_plasticity"] == mode
+    rng = np.random.default_rng(depth)
+    for t in range(STEPS):
+        x = rng.uniform(-1.0, 1.0, 5)
+        got, next_state = onnx_net.run(x, runtime_state(network))
+        free_got = free.step(x)
+        want = network.step(x)
+        np.testing.assert_allclose(got, want, rtol=TOLERANCE, atol=TOLERANCE, err_msg=t)
+        for key, value in runtime_state(network).items():
+            np.testing.assert_allclose(
+                next_state[key], value, rtol=TOLERANCE, atol=TOLERANCE, err_msg=f"{t} {key}"
+            )
+        if not plastic or t < PLASTIC_FREE_STEPS:
+            np.testing.assert_allclose(free_got, want, rtol=TOLERANCE, atol=TOLERANCE, err_msg=t)
+    if plastic:  # the weights did change
+        assert not np.array_equal(network.state.w, network.net.params)
+
+
+@pytest.mark.parametrize("mode", ["abcn"])
+def test_a_one_link_plastic_substrate(mode):
+    """One input, one output, no hidden layer: a single link, whose rule's constants are rows
+    of two like every constant in the graph (see onnx_export's _SCALARS), the copy dropped."""
+    from substrate_genotypes import random_cppn_substrate
+
+    from dxnn_db.genotype import PortGene
+
+    plasticity, cep = SUBSTRATE_MODES[mode]
+    genotype = random_cppn_substrate(
+        (PortGene(1, "s", 1),),
+        (PortGene(1, "a", 1),),
+        (0, 1, 1),
+        ("iow", "cartesian"),
+        seed=3,
+        plasticity=plasticity,
+        cep=cep,
+    )
+    onnx_net = OnnxNetwork(build_model(genotype))
+    network = Network.from_genotype(genotype)
+    assert network.net.n_edges == 1 and onnx_net.reset_state["state_weights"].shape == (1,)
+    rng = np.random.default_rng(4)
+    for _ in range(100):
+        x = rng.uniform(-1.0, 1.0, 1)
+        got, next_state = onnx_net.run(x, {"state_weights": network.state.w.copy()})
+        np.testing.assert_allclose(got, network.step(x), rtol=TOLERANCE, atol=TOLERANCE)
+        np.testing.assert_allclose(
+            next_state["state_weights"], network.state.w, rtol=TOLERANCE, atol=TOLERANCE
+        )
+    assert network.state.w[0] != network.net.params[0]
+
+
 # --- champions -------------------------------------------------------------------------------
 
 
