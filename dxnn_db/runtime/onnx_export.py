@@ -27,7 +27,6 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from ..catalog import ACTIVATIONS, LEARNING, PLASTIC_SUBSTRATES
-from ..errors import UserError
 from ..genotype import Genotype
 from .decoded import decoded_genotype
 from .net import ABCN, PlasticSubstrateNet
@@ -204,11 +203,6 @@ def build_model(
     population, fitness, scape, … — written to the model's docstring and metadata properties."""
     plastic_substrate = None  # the decoded PlasticSubstrateNet: its rule and starting weights
     substrate_plasticity = getattr(genotype.substrate, "plasticity", "none")
-    if substrate_plasticity == "iterative":
-        raise UserError(
-            f"agent {genotype.label} is an iterative substrate: its CPPN runs on every link at "
-            "every step, which the ONNX export does not write yet (abcn and none export)"
-        )
     if substrate_plasticity in PLASTIC_SUBSTRATES:
         plastic_substrate = compile_genotype(genotype).agent_net
     genotype = decoded_genotype(genotype)

@@ -299,6 +299,7 @@ SUBSTRATE_MODES = {  # name: (plasticity, CEP)
     "set_weight": ("none", "set_weight"),
     "leo": ("none", "weight_expression"),
     "abcn": ("abcn", "set_abcn"),
+    "iterative": ("iterative", "delta_weight"),
 }
 # A plastic substrate's free run is held to TOLERANCE over its first steps only: its weights feed
 # back through tanh, and several of these substrates are chaotic, so the last-bit differences of
@@ -385,7 +386,7 @@ def test_substrates_step_for_step(link_form, mode, depth):
         assert not np.array_equal(network.state.w, network.net.params)
 
 
-@pytest.mark.parametrize("mode", ["abcn"])
+@pytest.mark.parametrize("mode", ["abcn", "iterative"])
 def test_a_one_link_plastic_substrate(mode):
     """One input, one output, no hidden layer: a single link, whose rule's constants are rows
     of two like every constant in the graph (see onnx_export's _SCALARS), the copy dropped."""
