@@ -91,3 +91,38 @@ def test_a_substrate_core_without_its_substrate_is_refused_in_one_line(tmp_path)
     with pytest.raises(UserError, match=r"\$\.core\.substrate is missing"):
         dxnn_db.export_onnx(file, tmp_path / "s.onnx")
     assert not (tmp_path / "s.onnx").exists()
+
+
+@pytest.mark.parametrize("mode", ["neuronself_recurrent, abcn", "jordan_recurrent, iterative"])
+def test_a_stored_plastic_substrate_exports_and_steps_like_the_runtime(
+    tmp_path, dxnn_inprocess, mode
+):
+    """A plastic substrate agent as rows: its file carries every link's weight as state, and
+    fed back it steps as `dxnn_db.load` does (docs/onnx.md, "Substrate cores")."""
+    ort = pytest.importorskip("onnxruntime")
+    from substrate_genotypes import MODE_SUBSTRATES, add_agents, substrate_genotype, xor_population
+
+    from dxnn_db.store import open_store
+
+    url = f"sqlite:///{tmp_path / 's.sqlite'}"
+    store = open_store(url)
+    with store.transaction() as session:
+        population = xor_population(session)
+        add_agents(session, population, [substrate_genotype("xor-1/100", **MODE_SUBSTRATES[mode])])
+    store.dispose()
+    path = tmp_path / "plastic.onnx"
+    result = dxnn_inprocess("export", "xor-1/100", "--format", "onnx", "-o", str(path), "--db", url)
+    assert result.returncode == 0, result.stderr
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    meta = session.get_modelmeta().custom_metadata_map
+    assert meta["dxnn.substrate_plasticity"] == mode.split(", ")[1]
+    state = {k: np.array(v) for k, v in json.loads(meta["dxnn.reset_state"]).items()}
+    assert set(state) == {"state_outputs", "state_weights"}
+    network = dxnn_db.load("xor-1/100", db=url)
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        x = rng.uniform(-1, 1, 2)
+        output, *after = session.run(None, {"xor_input": x, **state})
+        state = dict(zip(("state_outputs", "state_weights"), after, strict=True))
+        np.testing.assert_allclose(output, network.step(x), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(state["state_weights"], network.state.w, rtol=1e-12, atol=1e-12)

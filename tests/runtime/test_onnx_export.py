@@ -463,26 +463,33 @@ def _pole_episode(step, scape, steps: int, wiggles: np.ndarray | None = None):
     return steps, trajectory
 
 
-@pytest.mark.parametrize(("name", "steps"), [("dpb-v-1", 100_000), ("dpb-nv-1", 10_000)])
-def test_double_pole_champions_balance_in_onnxruntime(name, steps):
-    """The standard episode driven through onnxruntime balances as long as through the runtime,
-    on a trajectory that stays within 1e-9 of the runtime's (tanh differs in the last bits)."""
+POLE_STEPS = 100_000  # the double pole's episode: at most 100,000 steps, solved at 100,000
+
+
+@pytest.mark.parametrize(("name", "compared"), [("dpb-v-1", POLE_STEPS), ("dpb-nv-1", 10_000)])
+def test_double_pole_champions_balance_in_onnxruntime(name, compared):
+    """The whole standard episode driven through onnxruntime balances as long as through the
+    runtime, on a trajectory within 1e-6 of the runtime's over its first `compared` steps (tanh
+    differs in the last bits; dpb-nv's state drifts from the runtime's by up to 3e-3 over the
+    whole episode, docs/onnx.md)."""
     from dxnn_db.sims.registry import make_scape
 
     document, genotype, onnx_net = _champion(name)
     scape = make_scape(document["scape"], document["scape_options"])
     network = Network.from_genotype(genotype, document["weight_clamp"])
-    balanced, trajectory = _pole_episode(onnx_net.step, scape, steps)
-    runtime_balanced, runtime_trajectory = _pole_episode(network.step, scape, steps)
-    assert balanced == runtime_balanced == steps
-    assert scape.episode(compile_genotype(genotype).net, steps) == steps
-    np.testing.assert_allclose(trajectory, runtime_trajectory, rtol=0, atol=1e-6)
+    balanced, trajectory = _pole_episode(onnx_net.step, scape, POLE_STEPS)
+    runtime_balanced, runtime_trajectory = _pole_episode(network.step, scape, POLE_STEPS)
+    assert balanced == runtime_balanced == POLE_STEPS
+    assert scape.episode(compile_genotype(genotype).net, POLE_STEPS) == POLE_STEPS
+    np.testing.assert_allclose(
+        trajectory[:compared], runtime_trajectory[:compared], rtol=0, atol=1e-6
+    )
 
 
 def test_damped_double_pole_champion_in_onnxruntime():
-    """The damped task's fitness episode (1,000 steps, wiggle sum) and the first 10,000 steps
-    of its champion test. Chaotic: the trajectories part in the last bits and the gap grows;
-    the steps balanced are the same, the fitness agrees to 1e-6 here (docs/onnx.md)."""
+    """The damped task's fitness episode (1,000 steps, wiggle sum) and its whole 100,000-step
+    champion test. Chaotic: the trajectories part in the last bits and the gap grows; the steps
+    balanced are the same, the fitness agrees to 1e-6 here (docs/onnx.md)."""
     from dxnn_db.sims.dpb.physics import DAMPED_STEPS, WIGGLE_WINDOW, damped_fitness
     from dxnn_db.sims.registry import make_scape
 
@@ -495,7 +502,9 @@ def test_damped_double_pole_champion_in_onnxruntime():
     evaluation = scape.evaluate(compile_genotype(genotype).net, 0)
     assert fitness == pytest.approx(evaluation.fitness, rel=1e-6)
     onnx_net.reset()
-    assert _pole_episode(onnx_net.step, scape, 10_000)[0] == 10_000
+    network = Network.from_genotype(genotype, document["weight_clamp"])
+    runtime_balanced, _ = _pole_episode(network.step, scape, POLE_STEPS)
+    assert _pole_episode(onnx_net.step, scape, POLE_STEPS)[0] == runtime_balanced == POLE_STEPS
 
 
 def test_flatland_champion_drives_a_robot_in_onnxruntime():
