@@ -302,8 +302,9 @@ SUBSTRATE_MODES = {  # name: (plasticity, CEP)
     "iterative": ("iterative", "delta_weight"),
 }
 # A plastic substrate's free run is held to TOLERANCE over its first steps only: its weights feed
-# back through tanh, and several of these substrates are chaotic, so the last-bit differences of
-# tanh (and of the iterative CPPN's sin, cos, exp) grow until the trajectories part (docs/onnx.md).
+# back through tanh, and some of these substrates are chaotic, so the last-bit differences of tanh
+# (and of the iterative CPPN's sin, cos, exp) grow until the trajectories part; the runtime parts
+# from itself alike when its starting weights move by 1 ulp (docs/onnx.md).
 PLASTIC_FREE_STEPS = 10
 
 
