@@ -447,9 +447,11 @@ def _substrate_learning(g, substrate, edge_neuron, values, outputs, slot) -> Non
     rule = substrate.rule
     n_links = substrate.n_edges
     links = np.array(_wide(list(range(n_links))))  # rows [1, links] of at least two (_SCALARS)
-    i = g.gather(values, [[slot(substrate.edge_src[e]) for e in links]])
-    o = g.gather(outputs, [edge_neuron[links]])
     w = g.gather(STATE_WEIGHTS, [links])
+    i = o = ""
+    if rule.mode == ABCN or rule.iow >= 0:  # what each link read, its neurode's output
+        i = g.gather(values, [[slot(substrate.edge_src[e]) for e in links]])
+        o = g.gather(outputs, [edge_neuron[links]])
     saturation = substrate.weight_clamp
     if rule.mode == ABCN:  # N·(((A·I)·O + B·I) + C·O), each link its own [A, B, C, N]
         a, b, c, n = (g.const([rule.abcn[links, k]]) for k in range(4))
@@ -479,16 +481,31 @@ def _iterative_change(g, rule, links, i, o, w, saturation) -> str:
         return g.const(np.array(np.broadcast_to(np.asarray(value, dtype=np.float64), (1, width))))
 
     n_features, n_cppn = rule.features.shape[0], len(rule.cppn_act)
-    rows = [row(rule.features[r, links]) for r in range(n_features)]
+    rows: list[str | None] = [None] * n_features  # a CPP feature's row is made when read
     if rule.iow >= 0:
         rows[rule.iow : rule.iow + 3] = [i, o, w]
-    zeros, ones = row(0.0), row(1.0)
+    zeros = row(0.0)
+
+    def value(r: int) -> str:
+        """Row r of the CPPN's values: an input, a neuron computed so far, or the 0 row."""
+        if r >= len(rows):
+            return zeros  # a value still 0 from reset (or the CEP's missing input)
+        if rows[r] is None:  # a CPP feature (a neuron's row is made before it is read)
+            rows[r] = row(rule.features[r, links])
+        return rows[r]
+
+    needed = {rule.cep}  # the neurons the CEP's value depends on (the rest are not computed)
+    for j in reversed(range(n_cppn)):
+        if n_features + j in needed:
+            needed.update(int(r) for r in rule.cppn_rows[rule.cppn_ptr[j] : rule.cppn_ptr[j + 1]])
     for j in range(n_cppn):
+        if n_features + j not in needed:
+            rows.append(None)
+            continue
         terms = range(rule.cppn_ptr[j], rule.cppn_ptr[j + 1])
-        # a term reads an input, an earlier neuron, or (a value still 0 from reset) the 0 row
-        read = [rows[r] if r < n_features + j else zeros for r in rule.cppn_rows[terms]]
+        read = [value(r) for r in rule.cppn_rows[terms]]
         weights = [*rule.cppn_weights[terms], rule.cppn_bias[j]]  # the bias: a term reading 1.0
-        read.append(ones)
+        read.append(row(1.0))
         if len(weights) == 1:  # a weight column of two (_SCALARS): + 0.0·0.0 adds nothing
             weights.append(0.0)
             read.append(zeros)
@@ -496,10 +513,9 @@ def _iterative_change(g, rule, links, i, o, w, saturation) -> str:
         total = g.ordered_rows(products, width, len(weights))
         tag = ACTIVATIONS[int(rule.cppn_act[j])]
         rows.append(g.clip(_activation(g, tag, total), 1.0))
-    rows.append(zeros)  # the zero row, which the CEP reads when its input is missing
-    value = rows[rule.cep]
+    cep = value(rule.cep)
     # sign(o)·min((|o| − t)/(1 − t)·scale, S) where |o| > t, else 0
-    magnitude = g.op("Abs", value)
+    magnitude = g.op("Abs", cep)
     threshold = row(rule.threshold)
     mapped = g.op(
         "Min",
@@ -510,7 +526,7 @@ def _iterative_change(g, rule, links, i, o, w, saturation) -> str:
         ),
         row(saturation),
     )
-    signed = g.op("Where", g.op("Greater", value, zeros), mapped, g.op("Neg", mapped))
+    signed = g.op("Where", g.op("Greater", cep, zeros), mapped, g.op("Neg", mapped))
     return g.op("Where", g.op("Greater", magnitude, threshold), signed, zeros)
 
 

@@ -690,7 +690,7 @@ def decode(
             cppn_ptr=ptr,
             cppn_weights=term_weights,
             cppn_rows=rows,
-            cppn_bias=np.where(cppn.bias >= 0, cppn.params[np.maximum(cppn.bias, 0)], 0.0),
+            cppn_bias=np.array([cppn.params[b] if b >= 0 else 0.0 for b in cppn.bias]),
             cppn_act=np.asarray(cppn.act, dtype=np.int64),
             cep=int(_cep_rows(cppn)[0]),
             threshold=float(substrate.weight_threshold),

@@ -387,6 +387,58 @@ def test_substrates_step_for_step(link_form, mode, depth):
         assert not np.array_equal(network.state.w, network.net.params)
 
 
+@settings(max_examples=12, deadline=None)
+@given(data=st.data())
+def test_random_substrates_step_for_step(data):
+    """Any ports, CPPs, link form, plasticity, weight mapping (threshold, scale, saturation) and
+    CPPN: 30 steps from the runtime's state, outputs and next state to TOLERANCE."""
+    from substrate_genotypes import substrate_genotypes
+
+    from dxnn_db.runtime.substrate import link_count
+
+    genotype = data.draw(substrate_genotypes())
+    assume(link_count(genotype.substrate) <= 500)  # the test's time, not a limit of the export
+    onnx_net = OnnxNetwork(build_model(genotype))
+    network = Network.from_genotype(genotype)
+    runtime_state = SubstrateState(network, onnx_net)
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    for t in range(30):
+        x = rng.uniform(-1.0, 1.0, network.n_inputs)
+        got, next_state = onnx_net.run(x, runtime_state(network))
+        np.testing.assert_allclose(got, network.step(x), rtol=TOLERANCE, atol=TOLERANCE)
+        for key, value in runtime_state(network).items():
+            np.testing.assert_allclose(
+                next_state[key], value, rtol=TOLERANCE, atol=TOLERANCE, err_msg=f"{t} {key}"
+            )
+
+
+def test_an_iterative_substrate_whose_cppn_has_no_parameters():
+    """No synapse, no bias, a CEP reading nothing (0): every change is 0, the weights stay 0."""
+    from dxnn_db.genotype import PortGene, SubstrateGene
+
+    genotype = Genotype(
+        label="bare/0",
+        kind="substrate",
+        generation=0,
+        sensors=(SensorGene(0, "iow", 3),),
+        actuators=(ActuatorGene(0, "delta_weight", 1, ()),),
+        neurons=(NeuronGene(0, 0.0, "tanh", "none", 0),),
+        synapses=(),
+        substrate=SubstrateGene(
+            densities=(0, 1, 1),
+            inputs=(PortGene(0, "in0", 1),),
+            outputs=(PortGene(0, "out0", 2),),
+            plasticity="iterative",
+            weight_threshold=0.0,
+        ),
+    )
+    onnx_net = OnnxNetwork(build_model(genotype))
+    network = Network.from_genotype(genotype)
+    for x in (0.5, -0.25):
+        assert same_bits(onnx_net.step(np.array([x])), network.step([x]))
+        assert same_bits(onnx_net.state["state_weights"], np.zeros(2))
+
+
 @pytest.mark.parametrize("mode", ["abcn", "iterative"])
 def test_a_one_link_plastic_substrate(mode):
     """One input, one output, no hidden layer: a single link, whose rule's constants are rows
