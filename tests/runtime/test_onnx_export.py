@@ -292,6 +292,185 @@ def test_constants_near_0_and_1_survive_onnxruntimes_optimiser():
     assert onnx_net.step(np.array([0.0]))[0] == 1e-300  # the bias alone
 
 
+# --- substrate cores -------------------------------------------------------------------------
+
+LINK_FORMS = ("l2l_feedforward", "jordan_recurrent", "neuronself_recurrent")
+SUBSTRATE_MODES = {  # name: (plasticity, CEP)
+    "set_weight": ("none", "set_weight"),
+    "leo": ("none", "weight_expression"),
+    "abcn": ("abcn", "set_abcn"),
+    "iterative": ("iterative", "delta_weight"),
+}
+# A plastic substrate's free run is held to TOLERANCE over its first steps only: its weights feed
+# back through tanh, and some of these substrates are chaotic, so the last-bit differences of tanh
+# (and of the iterative CPPN's sin, cos, exp) grow until the trajectories part; the runtime parts
+# from itself alike when its starting weights move by 1 ulp (docs/onnx.md).
+PLASTIC_FREE_STEPS = 10
+
+
+def _substrate(link_form: str, mode: str, depth: int) -> Genotype:
+    """A random CPPN (tanh, sin, gaussian, sigmoid, linear, cos neurons, biases, a recurrent
+    link) on a 3-dimensional substrate of two input ports and one output port."""
+    from substrate_genotypes import random_cppn_substrate
+
+    from dxnn_db.genotype import PortGene
+
+    plasticity, cep = SUBSTRATE_MODES[mode]
+    return random_cppn_substrate(
+        (PortGene(1, "s", 3), PortGene(2, "t", 2)),
+        (PortGene(1, "a", 2),),
+        (depth, 1, 3),
+        cpps=("cartesian",) if plasticity == "none" else ("iow", "cartesian"),
+        seed=depth + 11,
+        link_form=link_form,
+        plasticity=plasticity,
+        cep=cep,
+    )
+
+
+class SubstrateState:
+    """The runtime's state of a decoded substrate as the model's state inputs: the outputs of
+    the neurodes named in the metadata (their numbers are their indices) and every link's
+    weight (the substrate's link order is the runtime's edge order)."""
+
+    def __init__(self, network: Network, onnx_net: OnnxNetwork):
+        numbers = json.loads(onnx_net.meta["dxnn.state_outputs_neurons"])
+        self.outputs = network.net.n_inputs + np.array(numbers, dtype=np.int64)
+        self.keys = set(onnx_net.reset_state)
+
+    def __call__(self, network: Network) -> dict:
+        state = {}
+        if "state_outputs" in self.keys:
+            state["state_outputs"] = network.state.buf[self.outputs].copy()
+        if "state_weights" in self.keys:
+            state["state_weights"] = network.state.w.copy()
+        return state
+
+
+@pytest.mark.parametrize("depth", [0, 1, 2])
+@pytest.mark.parametrize("mode", SUBSTRATE_MODES)
+@pytest.mark.parametrize("link_form", LINK_FORMS)
+def test_substrates_step_for_step(link_form, mode, depth):
+    """Every link form, weight mapping (set_weight, LEO) and plasticity (abcn, iterative):
+    STEPS random steps of the graph from the runtime's own state, outputs and next state to
+    TOLERANCE (the neurodes are tanh, the iterative CPPN has sin, cos, exp: libm, see the
+    module's docstring); and the graph free-running beside `Network.step`, its next state fed
+    back: a fixed substrate stays within TOLERANCE for all STEPS, a plastic one for its first
+    PLASTIC_FREE_STEPS."""
+    genotype = _substrate(link_form, mode, depth)
+    plastic = SUBSTRATE_MODES[mode][0] != "none"
+    model = build_model(genotype)
+    onnx_net, free = OnnxNetwork(model), OnnxNetwork(model)
+    network = Network.from_genotype(genotype)
+    runtime_state = SubstrateState(network, onnx_net)
+    recurrent = link_form != "l2l_feedforward"
+    assert [name for name, _ in onnx_net.sensors] == ["s", "t"]
+    expected = {"state_outputs"} if recurrent else set()
+    assert set(onnx_net.reset_state) == expected | ({"state_weights"} if plastic else set())
+    if plastic:  # the weights as decoded: abcn's W, iterative's 0
+        assert same_bits(onnx_net.reset_state["state_weights"], network.net.params)
+        assert onnx_net.meta["dxnn.substrate_plasticity"] == mode
+    rng = np.random.default_rng(depth)
+    for t in range(STEPS):
+        x = rng.uniform(-1.0, 1.0, 5)
+        got, next_state = onnx_net.run(x, runtime_state(network))
+        free_got = free.step(x)
+        want = network.step(x)
+        np.testing.assert_allclose(got, want, rtol=TOLERANCE, atol=TOLERANCE, err_msg=t)
+        for key, value in runtime_state(network).items():
+            np.testing.assert_allclose(
+                next_state[key], value, rtol=TOLERANCE, atol=TOLERANCE, err_msg=f"{t} {key}"
+            )
+        if not plastic or t < PLASTIC_FREE_STEPS:
+            np.testing.assert_allclose(free_got, want, rtol=TOLERANCE, atol=TOLERANCE, err_msg=t)
+    if plastic:  # the weights did change
+        assert not np.array_equal(network.state.w, network.net.params)
+
+
+@settings(max_examples=12, deadline=None)
+@given(data=st.data())
+def test_random_substrates_step_for_step(data):
+    """Any ports, CPPs, link form, plasticity, weight mapping (threshold, scale, saturation) and
+    CPPN: 30 steps from the runtime's state, outputs and next state to TOLERANCE."""
+    from substrate_genotypes import substrate_genotypes
+
+    from dxnn_db.runtime.substrate import link_count
+
+    genotype = data.draw(substrate_genotypes())
+    assume(link_count(genotype.substrate) <= 500)  # the test's time, not a limit of the export
+    onnx_net = OnnxNetwork(build_model(genotype))
+    network = Network.from_genotype(genotype)
+    runtime_state = SubstrateState(network, onnx_net)
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    for t in range(30):
+        x = rng.uniform(-1.0, 1.0, network.n_inputs)
+        got, next_state = onnx_net.run(x, runtime_state(network))
+        np.testing.assert_allclose(got, network.step(x), rtol=TOLERANCE, atol=TOLERANCE)
+        for key, value in runtime_state(network).items():
+            np.testing.assert_allclose(
+                next_state[key], value, rtol=TOLERANCE, atol=TOLERANCE, err_msg=f"{t} {key}"
+            )
+
+
+def test_an_iterative_substrate_whose_cppn_has_no_parameters():
+    """No synapse, no bias, a CEP reading nothing (0): every change is 0, the weights stay 0."""
+    from dxnn_db.genotype import PortGene, SubstrateGene
+
+    genotype = Genotype(
+        label="bare/0",
+        kind="substrate",
+        generation=0,
+        sensors=(SensorGene(0, "iow", 3),),
+        actuators=(ActuatorGene(0, "delta_weight", 1, ()),),
+        neurons=(NeuronGene(0, 0.0, "tanh", "none", 0),),
+        synapses=(),
+        substrate=SubstrateGene(
+            densities=(0, 1, 1),
+            inputs=(PortGene(0, "in0", 1),),
+            outputs=(PortGene(0, "out0", 2),),
+            plasticity="iterative",
+            weight_threshold=0.0,
+        ),
+    )
+    onnx_net = OnnxNetwork(build_model(genotype))
+    network = Network.from_genotype(genotype)
+    for x in (0.5, -0.25):
+        assert same_bits(onnx_net.step(np.array([x])), network.step([x]))
+        assert same_bits(onnx_net.state["state_weights"], np.zeros(2))
+
+
+@pytest.mark.parametrize("mode", ["abcn", "iterative"])
+def test_a_one_link_plastic_substrate(mode):
+    """One input, one output, no hidden layer: a single link, whose rule's constants are rows
+    of two like every constant in the graph (see onnx_export's _SCALARS), the copy dropped."""
+    from substrate_genotypes import random_cppn_substrate
+
+    from dxnn_db.genotype import PortGene
+
+    plasticity, cep = SUBSTRATE_MODES[mode]
+    genotype = random_cppn_substrate(
+        (PortGene(1, "s", 1),),
+        (PortGene(1, "a", 1),),
+        (0, 1, 1),
+        ("iow", "cartesian"),
+        seed=3,
+        plasticity=plasticity,
+        cep=cep,
+    )
+    onnx_net = OnnxNetwork(build_model(genotype))
+    network = Network.from_genotype(genotype)
+    assert network.net.n_edges == 1 and onnx_net.reset_state["state_weights"].shape == (1,)
+    rng = np.random.default_rng(4)
+    for _ in range(100):
+        x = rng.uniform(-1.0, 1.0, 1)
+        got, next_state = onnx_net.run(x, {"state_weights": network.state.w.copy()})
+        np.testing.assert_allclose(got, network.step(x), rtol=TOLERANCE, atol=TOLERANCE)
+        np.testing.assert_allclose(
+            next_state["state_weights"], network.state.w, rtol=TOLERANCE, atol=TOLERANCE
+        )
+    assert network.state.w[0] != network.net.params[0]
+
+
 # --- champions -------------------------------------------------------------------------------
 
 
@@ -337,26 +516,33 @@ def _pole_episode(step, scape, steps: int, wiggles: np.ndarray | None = None):
     return steps, trajectory
 
 
-@pytest.mark.parametrize(("name", "steps"), [("dpb-v-1", 100_000), ("dpb-nv-1", 10_000)])
-def test_double_pole_champions_balance_in_onnxruntime(name, steps):
-    """The standard episode driven through onnxruntime balances as long as through the runtime,
-    on a trajectory that stays within 1e-9 of the runtime's (tanh differs in the last bits)."""
+POLE_STEPS = 100_000  # the double pole's episode: at most 100,000 steps, solved at 100,000
+
+
+@pytest.mark.parametrize(("name", "compared"), [("dpb-v-1", POLE_STEPS), ("dpb-nv-1", 10_000)])
+def test_double_pole_champions_balance_in_onnxruntime(name, compared):
+    """The whole standard episode driven through onnxruntime balances as long as through the
+    runtime, on a trajectory within 1e-6 of the runtime's over its first `compared` steps (tanh
+    differs in the last bits; dpb-nv's state drifts from the runtime's by up to 3e-3 over the
+    whole episode, docs/onnx.md)."""
     from dxnn_db.sims.registry import make_scape
 
     document, genotype, onnx_net = _champion(name)
     scape = make_scape(document["scape"], document["scape_options"])
     network = Network.from_genotype(genotype, document["weight_clamp"])
-    balanced, trajectory = _pole_episode(onnx_net.step, scape, steps)
-    runtime_balanced, runtime_trajectory = _pole_episode(network.step, scape, steps)
-    assert balanced == runtime_balanced == steps
-    assert scape.episode(compile_genotype(genotype).net, steps) == steps
-    np.testing.assert_allclose(trajectory, runtime_trajectory, rtol=0, atol=1e-6)
+    balanced, trajectory = _pole_episode(onnx_net.step, scape, POLE_STEPS)
+    runtime_balanced, runtime_trajectory = _pole_episode(network.step, scape, POLE_STEPS)
+    assert balanced == runtime_balanced == POLE_STEPS
+    assert scape.episode(compile_genotype(genotype).net, POLE_STEPS) == POLE_STEPS
+    np.testing.assert_allclose(
+        trajectory[:compared], runtime_trajectory[:compared], rtol=0, atol=1e-6
+    )
 
 
 def test_damped_double_pole_champion_in_onnxruntime():
-    """The damped task's fitness episode (1,000 steps, wiggle sum) and the first 10,000 steps
-    of its champion test. Chaotic: the trajectories part in the last bits and the gap grows;
-    the steps balanced are the same, the fitness agrees to 1e-6 here (docs/onnx.md)."""
+    """The damped task's fitness episode (1,000 steps, wiggle sum) and its whole 100,000-step
+    champion test. Chaotic: the trajectories part in the last bits and the gap grows; the steps
+    balanced are the same, the fitness agrees to 1e-6 here (docs/onnx.md)."""
     from dxnn_db.sims.dpb.physics import DAMPED_STEPS, WIGGLE_WINDOW, damped_fitness
     from dxnn_db.sims.registry import make_scape
 
@@ -369,7 +555,9 @@ def test_damped_double_pole_champion_in_onnxruntime():
     evaluation = scape.evaluate(compile_genotype(genotype).net, 0)
     assert fitness == pytest.approx(evaluation.fitness, rel=1e-6)
     onnx_net.reset()
-    assert _pole_episode(onnx_net.step, scape, 10_000)[0] == 10_000
+    network = Network.from_genotype(genotype, document["weight_clamp"])
+    runtime_balanced, _ = _pole_episode(network.step, scape, POLE_STEPS)
+    assert _pole_episode(onnx_net.step, scape, POLE_STEPS)[0] == runtime_balanced == POLE_STEPS
 
 
 def test_flatland_champion_drives_a_robot_in_onnxruntime():
