@@ -555,6 +555,79 @@ def _substrate_valid(session: Session, scope: _Scope) -> Iterator[str]:
             yield f"{label}: {str(err).removeprefix(f'agent {label}: ')}"
 
 
+def _steady_state_rows(session: Session, scope: _Scope) -> Iterator[str]:
+    """A steady-state (Flatland) run's own rows, which a `db downgrade` below them drops and an
+    upgrade does not bring back: the driver writes a life per counted evaluation, and a
+    world_stat row per species every STAT_EVERY, in the transaction that counts them; its agents
+    are of its scape's species (a life's agent of the life's)."""
+    from ..evolution.steady import STAT_EVERY
+    from ..models import Life, WorldStat
+    from ..sims.registry import scape_names, scape_spec
+
+    if scope.narrow and scope.population is None:
+        return  # one agent's scope (`dxnn show`): these are population-wide counts
+    steady = {n: scape_spec(n).species for n in scape_names() if scape_spec(n).driver == "steady"}
+    query = select(Population.id, Population.name, Population.scape, Population.evaluations)
+    if scope.population is not None:
+        query = query.where(Population.name == scope.population)
+    runs = [row for row in session.execute(query) if row.scape in steady and row.evaluations]
+    if not runs:
+        return
+    ids = [row.id for row in runs]
+    lives = dict(
+        session.execute(
+            select(Life.population_id, func.count())
+            .where(Life.population_id.in_(ids))
+            .group_by(Life.population_id)
+        ).all()
+    )
+    stats = defaultdict(set)  # (population id, species) -> the evaluations of its rows
+    for pid, species, evaluations in session.execute(
+        select(WorldStat.population_id, WorldStat.species, WorldStat.evaluations).where(
+            WorldStat.population_id.in_(ids)
+        )
+    ):
+        stats[pid, species].add(evaluations)
+    kinds = defaultdict(dict)  # population id -> species (None too) -> agents
+    for pid, species, count in session.execute(
+        select(Agent.population_id, Agent.species, func.count())
+        .where(Agent.population_id.in_(ids))
+        .group_by(Agent.population_id, Agent.species)
+    ):
+        kinds[pid][species] = count
+    crossed = session.execute(
+        select(Life.population_id, Life.evaluation, Life.species, Agent.serial, Agent.species)
+        .join(Agent, Agent.id == Life.agent_id)
+        .where(Life.population_id.in_(ids), Agent.species.is_distinct_from(Life.species))
+        .order_by(Life.population_id, Life.evaluation)
+    ).all()
+    for row in runs:
+        where = f"population {row.name} ({row.scape}, {row.evaluations:,} evaluations)"
+        if (count := lives.get(row.id, 0)) != row.evaluations:
+            yield f"{where} has {count:,} life rows, one per evaluation"
+        for species in steady[row.scape]:
+            due = range(STAT_EVERY, row.evaluations + 1, STAT_EVERY)
+            if missing := [e for e in due if e not in stats[row.id, species]]:
+                yield (
+                    f"{where} lacks {len(missing):,} of its {len(due):,} world_stat rows of the "
+                    f"{species} (one every {STAT_EVERY} evaluations), the first at {missing[0]:,}"
+                )
+        agents = kinds[row.id]
+        if agents and set(agents) == {None}:
+            yield f"{where}: none of its {agents[None]:,} agents has a species"
+        for species in sorted(set(agents) - {None, *steady[row.scape]}):
+            yield f"{where}: {agents[species]:,} agents have species {species!r}, not its own"
+    for row in runs:  # one line per run, naming its first such life
+        mine = [life for life in crossed if life[0] == row.id]
+        if mine:
+            _, evaluation, species, serial, agent_species = mine[0]
+            yield (
+                f"population {row.name}: {len(mine):,} lives are not of their agent's species, "
+                f"the first life {evaluation} of the {species} by {row.name}/{serial} (species "
+                f"{agent_species or 'none'})"
+            )
+
+
 INVARIANTS: dict[str, tuple[str, Callable[[Session, _Scope], Iterator[str]]]] = {
     "serials-unique": ("agent serials are unique within a population", _serials_unique),
     "one-core-per-agent": (
@@ -593,6 +666,12 @@ INVARIANTS: dict[str, tuple[str, Callable[[Session, _Scope], Iterator[str]]]] = 
         "(iow only on a plastic substrate) and exactly one CEP, one of its plasticity's, as its "
         "actuator",
         _substrate_valid,
+    ),
+    "steady-state-rows": (
+        "a steady-state (Flatland) run that has counted evaluations has a life row for each, a "
+        "world_stat row of each species every 500, and agents of its species, each life's of "
+        "the life's",
+        _steady_state_rows,
     ),
 }
 

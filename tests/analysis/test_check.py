@@ -9,10 +9,12 @@ no other.
 from __future__ import annotations
 
 import re
+import shutil
 import sqlite3
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 
 import pytest
 from sqlalchemy import create_engine, text
@@ -21,7 +23,8 @@ from substrate_genotypes import substrate_genotype
 
 from dxnn_db.analysis.check import INVARIANTS
 from dxnn_db.config import resolve
-from dxnn_db.evolution.initialize import create_population
+from dxnn_db.evolution.initialize import create_population, new_population
+from dxnn_db.evolution.runs import make_driver
 from dxnn_db.genotype import ActuatorGene, Genotype, NeuronGene, SensorGene, SynapseGene
 from dxnn_db.models import Actuator, Agent, Neuron, Population, Sensor, Synapse
 from dxnn_db.models.convert import insert_genotype
@@ -773,6 +776,42 @@ for _name, _expected, _apply in (
     corruption("substrate-valid", _name, f"agent sub-1/0: {_expected}", "sub-1")(_apply)
 
 
+def _as_steady_run(db, lives: bool, species: str | None) -> None:
+    """xor-1 as a flatland-food run that has counted 2 evaluations: with or without the life of
+    each (one per agent), its agents of `species`."""
+    db.run("UPDATE population SET scape = 'flatland-food', evaluations = 2 WHERE name = 'xor-1'")
+    for serial in (0, 1):
+        agent = db.agent(f"xor-1/{serial}")
+        db.run("UPDATE agent SET species = :s WHERE id = :agent", s=species, agent=agent)
+        if lives:
+            db.run(
+                "INSERT INTO life (population_id, agent_id, species, evaluation, phase,"
+                " start_step, end_step, fitness, plants, poison, prey, cause)"
+                " SELECT population_id, id, 'prey', :e, 0, 0, 10, 1.0, 1, 0, 0, 'energy'"
+                " FROM agent WHERE id = :agent",
+                e=serial + 1,
+                agent=agent,
+            )
+
+
+@corruption(
+    "steady-state-rows",
+    "lives-missing",
+    "population xor-1 (flatland-food, 2 evaluations) has 0 life rows, one per evaluation",
+)
+def _(db):
+    _as_steady_run(db, lives=False, species="prey")
+
+
+@corruption(
+    "steady-state-rows",
+    "agents-without-species",
+    "population xor-1 (flatland-food, 2 evaluations): none of its 2 agents has a species",
+)
+def _(db):
+    _as_steady_run(db, lives=True, species=None)
+
+
 # --- tests ----------------------------------------------------------------------------------------
 
 
@@ -899,3 +938,82 @@ def test_show_and_export_of_a_flagged_agent_warn_in_one_line(
             assert lines[0].startswith("warning: ") and corruption.invariant in lines[0], lines
         else:
             assert result.returncode == 2 and lines[0].startswith("error: "), (argv, lines)
+
+
+# --- a steady-state run's own rows, on a real run ---------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def steady_run(tmp_path_factory) -> Path:
+    """A small flatland-food run (600 evaluations: a world_stat row at 500 and at the end)."""
+    path = tmp_path_factory.mktemp("steady") / "food.sqlite"
+    store = open_store(f"sqlite:///{path}")
+    sets = ["population_size=3", "scape.world={max_age = 800}", "max_evaluations=600"]
+    name, _ = new_population(
+        store, "flatland-food", resolve("flatland-food", sets=sets), name="ff", seed=3
+    )
+    make_driver(store, name).run()
+    store.dispose()
+    return path
+
+
+@pytest.fixture
+def steady_copy(steady_run, tmp_path) -> str:
+    copy = tmp_path / "copy.sqlite"
+    shutil.copyfile(steady_run, copy)
+    return f"sqlite:///{copy}"
+
+
+def test_a_steady_run_downgraded_then_upgraded_fails_the_check(steady_copy, dxnn):
+    """`db downgrade` below the steady-state tables drops every life, world_stat and species;
+    the upgrade brings the tables back empty: the check names what is gone."""
+    assert_clean(dxnn, steady_copy)
+    assert dxnn("db", "downgrade", "0005", "--yes", "--db", steady_copy).returncode == 0
+    assert dxnn("db", "upgrade", "--db", steady_copy).returncode == 0
+    result = dxnn("db", "check", "--db", steady_copy)
+    assert result.returncode == 1, result.stdout + result.stderr
+    reported = violations(result.stdout)
+    assert {name for name, _ in reported} == {"steady-state-rows"}, result.stdout
+    where = "population ff (flatland-food, 600 evaluations)"
+    assert [message for _, message in reported] == [
+        f"{where} has 0 life rows, one per evaluation",
+        f"{where} lacks 1 of its 1 world_stat rows of the prey (one every 500 evaluations), "
+        "the first at 500",
+        f"{where}: none of its {_agents(steady_copy)} agents has a species",
+    ]
+
+
+def _agents(url: str) -> int:
+    with editing(url) as db:
+        return db.one("SELECT count(*) FROM agent")
+
+
+@pytest.mark.parametrize(
+    "edit, expected",
+    [
+        ("DELETE FROM life WHERE evaluation = 7", "has 599 life rows, one per evaluation"),
+        (
+            "DELETE FROM world_stat WHERE evaluations = 500",
+            "lacks 1 of its 1 world_stat rows of the prey (one every 500 evaluations), the "
+            "first at 500",
+        ),
+        (
+            "UPDATE agent SET species = 'predator' WHERE serial = 0",
+            "1 agents have species 'predator', not its own",
+        ),
+        (
+            "UPDATE life SET species = 'predator' WHERE evaluation = 7",
+            "1 lives are not of their agent's species, the first life 7 of the predator by ff/",
+        ),
+    ],
+    ids=["a-life-gone", "a-stat-gone", "agent-of-another-species", "life-of-another-species"],
+)
+def test_a_steady_run_with_rows_edited_away_fails_the_check(steady_copy, dxnn, edit, expected):
+    assert_clean(dxnn, steady_copy)
+    with editing(steady_copy) as db:
+        db.run(edit)
+    result = dxnn("db", "check", "--db", steady_copy)
+    assert result.returncode == 1, result.stdout + result.stderr
+    reported = violations(result.stdout)
+    assert {name for name, _ in reported} == {"steady-state-rows"}, result.stdout
+    assert any(expected in message for _, message in reported), result.stdout
