@@ -6,7 +6,7 @@ then draws each figure into DIR and embeds them in DIR/index.html (analysis/html
 
 A steady-state (Flatland) run has no generations: its page shows instead, per species, the
 `world_stat` curves (fitness, network size, diversity), every life's fitness, the species'
-champion (its network, and the first species' lineage) and the dead pool (analysis/steady.py).
+champion (its network and its lineage) and the dead pool (analysis/steady.py).
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ class RunData:
     family: list[dict[str, Any]]
     species: list[SpeciesData] = field(default_factory=list)  # steady-state runs only
     champions: dict[str, Genotype] = field(default_factory=dict)  # species -> its champion
+    lineages: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # species -> its line
 
 
 def _series(session: Session, population_id: int) -> list[dict[str, Any]]:
@@ -105,8 +106,10 @@ def gather(session: Session, name: str) -> RunData:
     series = _series(session, population.id)
     steady = species_data(session, population) if is_steady(session, population) else []
     champions = {}
+    lineages = {}
     for each in steady:
         if each.champion_serial is not None:
+            lineages[each.species] = lineage_steps(session, name, each.champion_serial)
             agent = session.scalars(
                 select(Agent).where(
                     Agent.population_id == population.id, Agent.serial == each.champion_serial
@@ -152,6 +155,7 @@ def gather(session: Session, name: str) -> RunData:
         family=family(session, name, FAMILY_GENERATIONS),
         species=steady,
         champions=champions,
+        lineages=lineages,
     )
 
 
@@ -335,10 +339,15 @@ def _steady_figures(data: RunData, png) -> None:
         if genotype is not None:
             label = f"{data.name}/{each.champion_serial}"
             _champion_figures(genotype, label, f"champion-{each.species}", png, each.species)
-    label = data.summary["champion"]
-    if data.lineage:
-        trees.lineage_plot(
-            data.lineage,
-            png("lineage.png", f"Lineage of the champion {label}: its ancestors, oldest first"),
-            title=f"Lineage of {label}, oldest first",
-        )
+    for each in data.species:  # an agent's born_generation is the run's evaluations then
+        if steps := data.lineages.get(each.species):
+            label = f"{data.name}/{each.champion_serial}"
+            trees.lineage_plot(
+                steps,
+                png(
+                    f"lineage-{each.species}.png",
+                    f"Lineage of the {each.species} champion {label}: its ancestors, oldest first",
+                ),
+                title=f"Lineage of the {each.species} champion {label}, oldest first",
+                x_label="evaluations at birth",
+            )

@@ -13,7 +13,7 @@ from sqlalchemy.orm import Session, aliased
 
 from ..models import Agent, GenerationStat, Population, Tuning
 from ..models.leases import holder_description, lease_is_free
-from .steady import is_steady, species_data
+from .steady import is_steady, species_champions, species_data
 
 
 def population_rows(session: Session, name: str | None = None) -> list[dict[str, Any]]:
@@ -55,6 +55,7 @@ def population_rows(session: Session, name: str | None = None) -> list[dict[str,
     if name is not None:
         query = query.where(Population.name == name)
     host = socket.gethostname()
+    by_species = species_champions(session)
     return [
         {
             "name": population.name,
@@ -71,6 +72,16 @@ def population_rows(session: Session, name: str | None = None) -> list[dict[str,
                 else None
             ),
             "champion_fitness": champion_fitness,
+            # a steady-state run: each species' champion (the first species' is the run's)
+            "species_champions": [
+                {
+                    "species": species,
+                    "champion": f"{population.name}/{serial}",
+                    "fitness": fitness,
+                    "neurons": neurons,
+                }
+                for species, serial, fitness, neurons in by_species.get(population.id, [])
+            ],
             # the best fitness of the latest generation (a solved run's champion, the first to
             # reach the goal, may be less fit: see champion_account)
             "best_fitness": best,

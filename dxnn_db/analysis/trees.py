@@ -43,8 +43,15 @@ def _spread_choice(xs: list[float], weights: list[float], most: int) -> list[int
     return sorted(chosen)
 
 
-def lineage_plot(steps: Sequence[Any], path: str | Path, *, title: str | None = None) -> None:
-    """An agent's ancestor line, oldest first: fitness and neurons by generation, operators noted.
+def lineage_plot(
+    steps: Sequence[Any],
+    path: str | Path,
+    *,
+    title: str | None = None,
+    x_label: str = "generation born",
+) -> None:
+    """An agent's ancestor line, oldest first: fitness and neurons by generation (x_label: what
+    born_generation counts; a steady-state run's is its evaluations), operators noted.
 
     steps: dicts with serial, born_generation, fitness, neurons and operators (the operators that
     made that step's agent from the one before).
@@ -108,7 +115,7 @@ def lineage_plot(steps: Sequence[Any], path: str | Path, *, title: str | None = 
         note_axis.spines[side].set_visible(False)
     for axis in (fitness_axis, neurons_axis):
         axis.grid(alpha=0.3)
-    _style(note_axis, "generation born", "", "", integer_x=True)
+    _style(note_axis, x_label, "", "", integer_x=True)
     note_axis.set_title(note_title, fontsize=9, loc="left")
     note_axis.grid(False)
     _pad_single_x(note_axis, xs)

@@ -183,7 +183,7 @@ def _require_executor(store, executor: str) -> None:
 
 def _print_summary(store, summary, steady: bool = False, db: str = "") -> None:
     from ..analysis.queries import find_population
-    from ..analysis.status import champion_account, explain_champion
+    from ..analysis.status import champion_account, explain_champion, population_rows
 
     outcome = {
         "solved": "solved",
@@ -193,13 +193,23 @@ def _print_summary(store, summary, steady: bool = False, db: str = "") -> None:
     agent = f"{summary.name}/{summary.champion_serial}"
     with store.read() as session:
         account = champion_account(session, find_population(session, summary.name))
+        species = population_rows(session, summary.name)[0]["species_champions"] if steady else []
     why = explain_champion(account)
+    champions = (
+        "\n".join(  # a run of several species: each one's champion, the run's first
+            f"champion {c['champion']} ({c['species']}): fitness {c['fitness']:.6g}, "
+            f"{_neurons(c['neurons'])}"
+            for c in species
+        )
+        if len(species) > 1
+        else f"champion {agent}: fitness {summary.champion_fitness:.6g}, "
+        f"{_neurons(summary.champion_neurons)}"
+    )
     click.echo(
         f"{summary.name}: {outcome}"
         + ("" if steady else f" in generation {summary.generation}")
         + f" after {summary.evaluations:,} evaluations\n"
-        f"champion {agent}: fitness {summary.champion_fitness:.6g}, "
-        f"{_neurons(summary.champion_neurons)}"
+        + champions
         + _report_text(account["champion_test"])
         + (f"\n{why}" if why else "")
         + f"\ninspect it: dxnn show {agent}{db} --tuples    "
@@ -464,8 +474,7 @@ def _print_populations(rows: list[dict]) -> None:
             r["generation"],
             r["outcome"] or r["stage"],
             f"{r['evaluations']:,}",
-            r["champion"] or "-",
-            "-" if r["champion_fitness"] is None else f"{r['champion_fitness']:.5g}",
+            *_champion_cells(r),
             "-" if r["best_fitness"] is None else f"{r['best_fitness']:.5g}",
             r["running"] or "",
         ]
@@ -473,6 +482,19 @@ def _print_populations(rows: list[dict]) -> None:
     ]
     # every cell whole (format_table widens a column to its longest cell, never cuts one)
     click.echo(format_table(header, cells, left=(0, 1, 4, 6, 9)))
+
+
+def _champion_cells(row: dict) -> list[str]:
+    """The champion and its fitness; of a run of several species, each one's (`pp/23 (prey),
+    pp/18 (predator)` and `7, 56`)."""
+    champions = row.get("species_champions") or []
+    if len(champions) > 1:
+        return [
+            ", ".join(f"{c['champion']} ({c['species']})" for c in champions),
+            ", ".join(f"{c['fitness']:.5g}" for c in champions),
+        ]
+    fitness = row["champion_fitness"]
+    return [row["champion"] or "-", "-" if fitness is None else f"{fitness:.5g}"]
 
 
 @click.command(name="list")

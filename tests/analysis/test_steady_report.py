@@ -71,7 +71,7 @@ def test_the_report_of_a_steady_state_run_has_its_own_panels(runs, scape, dxnn_i
     done = dxnn_inprocess("report", name, "-o", str(out), "--db", url)
     assert done.returncode == 0, done.stderr
     pngs = sorted(p.stem for p in out.glob("*.png"))
-    expected = [*STEADY_PNGS, *(f"champion-{s}" for s in species)]
+    expected = [*STEADY_PNGS, *(f"{kind}-{s}" for s in species for kind in ("champion", "lineage"))]
     assert set(expected) <= set(pngs)
     assert not {"fitness-generations", "diversity-generations", "family"} & set(pngs)
     for stem in pngs:
@@ -97,6 +97,7 @@ def test_the_report_of_a_steady_state_run_has_its_own_panels(runs, scape, dxnn_i
             assert f"Dead pool of the {each} now" in page
             serial, _ = _expected_champion(store, name, each)
             assert f"The {each} champion&#x27;s network, {name}/{serial}" in page
+            assert f"Lineage of the {each} champion {name}/{serial}: its ancestors" in page
             card = page.split(f"<h2>{each}</h2>")[1].split("</table>")[0]
             assert re.search(rf"<th>lives</th><td>{len(lives)}</td>", card), card
 
@@ -142,3 +143,22 @@ def test_a_generational_run_has_no_steady_state_part(sqlite_store):
     with sqlite_store.read() as session:
         row = population_detail(session, find_population(session, name))
     assert "species" not in row and steady_lines(row) == []
+
+
+def test_list_names_each_species_champion(runs, dxnn_inprocess):
+    store, url, names = runs
+    listed = dxnn_inprocess("list", "--db", url)
+    assert listed.returncode == 0, listed.stderr
+    lines = {line.split()[0]: line for line in listed.stdout.splitlines()[1:]}
+    prey, _ = _expected_champion(store, names["flatland-predprey"], "prey")
+    predator, _ = _expected_champion(store, names["flatland-predprey"], "predator")
+    pp = names["flatland-predprey"]
+    assert f"{pp}/{prey} (prey), {pp}/{predator} (predator)" in lines[pp], listed.stdout
+    food, fitness = _expected_champion(store, names["flatland-food"], "prey")
+    assert f"{names['flatland-food']}/{food} " in lines[names["flatland-food"]]
+    assert "(prey)" not in lines[names["flatland-food"]]  # one species: the run's champion
+    rows = json.loads(dxnn_inprocess("list", "--format", "json", "--db", url).stdout)
+    by_name = {row["name"]: row for row in rows}
+    assert [c["species"] for c in by_name[pp]["species_champions"]] == ["prey", "predator"]
+    assert by_name[pp]["species_champions"][1]["champion"] == f"{pp}/{predator}"
+    assert by_name[names["flatland-food"]]["species_champions"][0]["fitness"] == fitness

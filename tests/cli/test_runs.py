@@ -74,6 +74,26 @@ def test_unknown_population_and_bad_arguments_are_one_line(dxnn, sqlite_store, s
     assert result.returncode == 2 and "Traceback" not in result.stderr
 
 
+def test_a_predators_vs_prey_run_ends_naming_both_champions(dxnn_inprocess, sqlite_url):
+    small = ["--set", "population_size=3", "--set", "scape.world={max_age = 800}"]
+    run = dxnn_inprocess(
+        "run", "flatland-predprey", "--name", "pp", "--seed", "3", *small,
+        "--max-evaluations", "600", "--progress", "none", "--db", sqlite_url,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    status = json.loads(
+        dxnn_inprocess("status", "pp", "--format", "json", "--db", sqlite_url).stdout
+    )
+    lines = run.stdout.splitlines()
+    for each in status["species"]:  # the rule of `dxnn status`, which a test checks on the rows
+        fitness, neurons = each["champion fitness"], each["champion neurons"]
+        assert (
+            f"champion {each['champion']} ({each['species']}): fitness {fitness:.6g}, "
+            f"{neurons} neurons" in lines
+        ), run.stdout
+    assert [each["species"] for each in status["species"]] == ["prey", "predator"]
+
+
 def test_config_prints_what_a_run_would_use(dxnn, tmp_path):
     result = dxnn("config", "dpb-nv", "--set", "scape.variant=neat")
     assert result.returncode == 0
