@@ -34,7 +34,7 @@ progress_option = click.option(
 class _Progress:
     """Renders driver events: a live table on a terminal, plain lines or JSON lines otherwise."""
 
-    def __init__(self, mode: str, max_evaluations: int, max_generations: int):
+    def __init__(self, mode: str, max_evaluations: int, max_generations: int | None):
         if mode == "auto":
             mode = "live" if sys.stdout.isatty() else "lines"
         self.mode = mode
@@ -95,7 +95,8 @@ class _Progress:
             last = max(1, console().size.height - 8)
 
         table = Table(
-            title=f"max {self.max_evaluations:,} evaluations, {self.max_generations} generations",
+            title=f"max {self.max_evaluations:,} evaluations"
+            + ("" if self.max_generations is None else f", {self.max_generations} generations"),
             title_justify="left",
         )
         for column in (
@@ -133,9 +134,10 @@ def _run(
     with store.read() as session:
         population = find_population(session, name)
         config = from_stored(population.scape, population.config)
+        generations = None if _steady(population.scape) else config.max_generations
     again = f"dxnn resume {name}{db}" + (" --executor queue" if executor == "queue" else "")
     interrupted: KeyboardInterrupt | None = None
-    with _Progress(progress, config.max_evaluations, config.max_generations) as show:
+    with _Progress(progress, config.max_evaluations, generations) as show:
         try:
             driver = make_driver(store, name, workers=workers, executor=executor, on_event=show)
             summary = driver.run()
@@ -156,6 +158,33 @@ def _run(
         raise SystemExit(status) from None
     if progress != "jsonl":
         _print_summary(store, summary, steady=driver.kind == "steady", db=db)
+
+
+def _steady(scape: str) -> bool:
+    """Whether runs of `scape` evolve steady-state (Flatland): no generations."""
+    from ..sims.registry import scape_spec
+
+    return scape_spec(scape).driver == "steady"
+
+
+def _refuse_generations(scape: str, value: int, origin: str, steady_default: int = 1) -> None:
+    """A generation limit on a steady-state run would not stop it: refused, one line (exit 2),
+    rather than ignored. Its own stored value (1) is no limit, and passes."""
+    from ..errors import UserError
+
+    if value != steady_default and _steady(scape):
+        raise UserError(
+            f"{scape} evolves steady-state, with no generations: {origin} would not stop it; "
+            "limit the run with --max-evaluations N (each life is one evaluation)"
+        )
+
+
+def _generations_origin(max_generations, sets, config_file) -> str:
+    """Where a new run's max_generations came from, for the refusal."""
+    if max_generations:
+        return f"--max-generations {max_generations}"
+    given = [s for s in sets if s.partition("=")[0].strip() == "max_generations"]
+    return f"--set {given[-1]}" if given else f"max_generations in {config_file}"
 
 
 def _resumable(session, name: str):
@@ -237,7 +266,11 @@ def _report_text(test: dict | None) -> str:
 @config_option
 @set_option
 @click.option("--max-evaluations", type=click.IntRange(1), help="Stop after N evaluations.")
-@click.option("--max-generations", type=click.IntRange(1), help="Stop after N generations.")
+@click.option(
+    "--max-generations",
+    type=click.IntRange(1),
+    help="Stop after N generations (refused on a steady-state flatland-* run: it has none).",
+)
 @workers_option
 @executor_option
 @progress_option
@@ -268,6 +301,9 @@ def run(
         if value
     }
     config = resolve(scape, config_file, sets, overrides)
+    _refuse_generations(
+        scape, config.max_generations, _generations_origin(max_generations, sets, config_file)
+    )
     store = opened(db_url)
     _require_executor(store, executor)
     name, seed = new_population(store, scape, config, name=name, seed=seed)
@@ -290,7 +326,8 @@ def run(
 @click.option(
     "--max-generations",
     type=click.IntRange(1),
-    help="New generation limit (stored; at least the generations begun).",
+    help="New generation limit (stored; at least the generations begun; refused on a "
+    "steady-state flatland-* run: it has none).",
 )
 @click.option(
     "--recompute",
@@ -314,7 +351,12 @@ def resume(
     db = db_hint(db_url)
     with store.read() as session:
         population = _resumable(session, name)
-        stage, outcome = population.stage, population.outcome
+        stage, outcome, scape = population.stage, population.outcome, population.scape
+        stored_generations = population.config.get("max_generations", 1)
+    if max_generations is not None:
+        _refuse_generations(
+            scape, max_generations, f"--max-generations {max_generations}", stored_generations
+        )
     if max_evaluations is not None or max_generations is not None:
         from ..evolution.extend import extend
 
@@ -327,8 +369,10 @@ def resume(
         )
         if progress != "jsonl":
             click.echo(
-                f"{name}: limits {evaluations:,} evaluations, {generations} generations (were "
-                f"{before_e:,} and {before_g})"
+                f"{name}: limit {evaluations:,} evaluations (was {before_e:,})"
+                if _steady(scape)
+                else f"{name}: limits {evaluations:,} evaluations, {generations} generations "
+                f"(were {before_e:,} and {before_g})"
             )
         stage, outcome = extension.stage_after, extension.outcome_after
         if extension.recomputed and progress != "jsonl":
@@ -353,9 +397,10 @@ def resume(
             summary = make_driver(store, name).summary()
             click.echo(json.dumps(to_dict(Done(population=name, **summary.__dict__))))
             return
+        limits = "--max-evaluations N" + ("" if _steady(scape) else " --max-generations G")
         click.echo(
             f"population {name} is finished ({outcome}); `dxnn status {name}{db}`; give it "
-            f"more with `dxnn resume {name}{db} --max-evaluations N --max-generations G`"
+            f"more with `dxnn resume {name}{db} {limits}`"
         )
         return
     _run(store, name, workers, progress, executor, db)

@@ -94,6 +94,38 @@ def test_a_predators_vs_prey_run_ends_naming_both_champions(dxnn_inprocess, sqli
     assert [each["species"] for each in status["species"]] == ["prey", "predator"]
 
 
+def test_a_generation_limit_on_a_steady_state_run_is_refused(dxnn_inprocess, tmp_path):
+    """Flatland has no generations: a --max-generations (or max_generations from --set or a
+    config file) would be ignored, so it is refused in one line, exit 2, nothing stored; the
+    scape's own value (1, which `dxnn config` prints) passes."""
+    url = f"sqlite:///{tmp_path / 'f.sqlite'}"
+    (tmp_path / "g.toml").write_text("max_generations = 7\n")
+    for given, origin in (
+        (["--max-generations", "5"], "--max-generations 5"),
+        (["--set", "max_generations=5"], "--set max_generations=5"),
+        (["--config", str(tmp_path / "g.toml")], f"max_generations in {tmp_path / 'g.toml'}"),
+    ):
+        result = dxnn_inprocess("run", "flatland-food", *given, "--db", url)
+        assert result.returncode == 2, result.stdout + result.stderr
+        assert result.stderr.splitlines() == [
+            f"error: flatland-food evolves steady-state, with no generations: {origin} would "
+            "not stop it; limit the run with --max-evaluations N (each life is one evaluation)"
+        ]
+        assert not (tmp_path / "f.sqlite").exists()
+    printed = dxnn_inprocess("config", "flatland-food").stdout
+    assert "max_generations = 1" in printed
+    (tmp_path / "c.toml").write_text(printed)
+    made = dxnn_inprocess(
+        "init", "flatland-food", "--name", "ff", "--config", str(tmp_path / "c.toml"), "--db", url
+    )
+    assert made.returncode == 0, made.stderr
+    resumed = dxnn_inprocess("resume", "ff", "--max-generations", "5", "--db", url)
+    assert resumed.returncode == 2 and resumed.stdout == ""
+    assert "--max-generations 5 would not stop it" in resumed.stderr
+    help_text = dxnn_inprocess("run", "--help").stdout
+    assert "refused on a steady-state flatland-* run" in " ".join(help_text.split())
+
+
 def test_config_prints_what_a_run_would_use(dxnn, tmp_path):
     result = dxnn("config", "dpb-nv", "--set", "scape.variant=neat")
     assert result.returncode == 0
