@@ -415,6 +415,19 @@ def status(name, output, db_url) -> None:
     from ..analysis.queries import find_population
     from ..analysis.status import population_detail, population_rows
 
+    if _no_database_here(db_url):  # nothing is wrong: nothing has been run here yet
+        if name is not None:
+            from ..errors import UserError
+
+            raise UserError(
+                f"no population named {name!r}: there is no dxnn.sqlite here (no --db, no "
+                "$DXNN_DB): run from the folder of your runs, or give --db"
+            )
+        if output == "json":
+            echo_json([])
+        else:
+            click.echo(NOTHING_YET)
+        return
     store = opened(db_url)
     with store.read() as session:
         if name is None:
@@ -529,6 +542,17 @@ def _print_populations(rows: list[dict]) -> None:
     click.echo(format_table(header, cells, left=(0, 1, 4, 6, 9)))
 
 
+NOTHING_YET = "no populations yet (no dxnn.sqlite here): start one with `dxnn run xor`"
+
+
+def _no_database_here(db_url: str | None) -> bool:
+    """No --db, no $DXNN_DB and the default database not made yet (`list` and `status` say so
+    and make no file)."""
+    from pathlib import Path
+
+    return db_url is None and not Path("dxnn.sqlite").exists()
+
+
 def _champion_cells(row: dict) -> list[str]:
     """The champion and its fitness; of a run of several species, each one's (`pp/23 (prey),
     pp/18 (predator)` and `7, 56`)."""
@@ -547,15 +571,13 @@ def _champion_cells(row: dict) -> list[str]:
 @db_option
 def list_command(output, db_url) -> None:
     """The populations in the database."""
-    from pathlib import Path
-
     from ..analysis.status import population_rows
 
-    if db_url is None and not Path("dxnn.sqlite").exists():  # the default database, not made yet
+    if _no_database_here(db_url):
         if output == "json":
             echo_json([])
         else:
-            click.echo("no populations yet (no dxnn.sqlite here): start one with `dxnn run xor`")
+            click.echo(NOTHING_YET)
         return
     store = opened(db_url)
     with store.read() as session:

@@ -148,6 +148,28 @@ def test_the_first_list_in_a_new_folder_says_there_is_nothing_yet(tmp_path, monk
     assert list(tmp_path.iterdir()) == []
 
 
+def test_status_in_a_new_folder_says_there_is_nothing_yet(tmp_path, monkeypatch):
+    """`dxnn status` where nothing has run: the line `dxnn list` prints, exit 0, no file made;
+    `dxnn status NAME` there is one line naming the missing database, exit 2."""
+    from conftest import _run_in_process
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("DXNN_DB", raising=False)
+    listed = _run_in_process("list")
+    shown = _run_in_process("status")
+    assert shown.returncode == 0, shown.stderr
+    assert shown.stdout == listed.stdout and shown.stdout.startswith("no populations yet")
+    assert shown.stderr == ""
+    assert _run_in_process("status", "--format", "json").stdout.strip() == "[]"
+    named = _run_in_process("status", "xor-1")
+    assert named.returncode == 2 and named.stdout == ""
+    assert named.stderr.splitlines() == [
+        "error: no population named 'xor-1': there is no dxnn.sqlite here (no --db, no "
+        "$DXNN_DB): run from the folder of your runs, or give --db"
+    ]
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="pseudo-terminals are POSIX")
 def test_ctrl_c_on_a_terminal_says_nothing_is_lost_after_the_live_view(tmp_path):
     """On a terminal (the live view), Ctrl-C ends the view, then prints the one line that says how
