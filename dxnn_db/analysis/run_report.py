@@ -5,7 +5,8 @@ operator_effect and run_summary views, the champion's genotype, lineage and fami
 then draws each figure into DIR and embeds them in DIR/index.html (analysis/html_report.py).
 
 A steady-state (Flatland) run has no generations: its page shows instead, per species, the
-`world_stat` curves (fitness, network size, diversity), every life's fitness, the species'
+`world_stat` curves (fitness, network size, diversity), every life's fitness, the operator
+effects (steady.operator_gains: the view's pairing by generation finds none), the species'
 champion (its network and its lineage) and the dead pool (analysis/steady.py).
 """
 
@@ -26,7 +27,7 @@ from ..models.convert import load_genotype
 from ..store import Store
 from .queries import champion, find_population
 from .ready import family, lineage_steps
-from .steady import SpeciesData, is_steady, species_data
+from .steady import SpeciesData, first_phase_fitness, is_steady, operator_gains, species_data
 
 FAMILY_GENERATIONS = 10  # the family tree shows the last this many generations
 
@@ -105,11 +106,19 @@ def gather(session: Session, name: str) -> RunData:
         steps = lineage_steps(session, name, best.serial)
     series = _series(session, population.id)
     steady = species_data(session, population) if is_steady(session, population) else []
+    if steady:
+        operators = operator_gains(session, population)
     champions = {}
     lineages = {}
+    first = first_phase_fitness(session, population) if steady else {}
+    serials = select(Agent.serial, Agent.id).where(Agent.population_id == population.id)
+    ids = dict(session.execute(serials).all()) if steady else {}
     for each in steady:
         if each.champion_serial is not None:
-            lineages[each.species] = lineage_steps(session, name, each.champion_serial)
+            line = lineage_steps(session, name, each.champion_serial)
+            for step in line:  # the query's fitness at birth pairs tuning rows by generation
+                step["fitness"] = first.get(ids.get(step["serial"]))
+            lineages[each.species] = line
             agent = session.scalars(
                 select(Agent).where(
                     Agent.population_id == population.id, Agent.serial == each.champion_serial

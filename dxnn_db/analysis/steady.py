@@ -16,7 +16,7 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from ..models import Agent, Life, PoolEntry, Population, WorldStat
+from ..models import Agent, Life, Mutation, PoolEntry, Population, Tuning, WorldStat
 
 STAT_COLUMNS = (
     "evaluations",
@@ -201,3 +201,60 @@ def species_champions(session: Session) -> dict[int, list[tuple[str, int, float,
         serial, fitness, neurons = _fittest(found)
         champions.setdefault(pid, []).append((species, serial, fitness, neurons))
     return champions
+
+
+def first_phase_fitness(session: Session, population: Population) -> dict[int, float]:
+    """Agent row id -> the fitness of its first tuning phase (phase 0: its first life's
+    tuning), what the generational queries read as "fitness at birth" from the tuning row of
+    its birth generation — here an agent is born at an evaluation count, which no phase has."""
+    return dict(
+        session.execute(
+            select(Tuning.agent_id, Tuning.fitness)
+            .join(Agent, Agent.id == Tuning.agent_id)
+            .where(Agent.population_id == population.id, Tuning.generation == 0)
+        ).all()
+    )
+
+
+def operator_gains(session: Session, population: Population) -> list[tuple[str, float | None, int]]:
+    """(operator, mean gain, offspring measured) per mutation operator, the report's operator
+    figure for a steady-state run, where the generational view operator_effect finds nothing
+    (it pairs tuning rows by generation, and an agent here is born at an evaluation count). An
+    offspring's gain: the fitness of its first tuning phase less its parent's in the dead pool
+    when it was drawn (the pool stay covering the child's birth, the latest if several)."""
+    pid = population.id
+    stays: dict[int, list[tuple[int, int | None, float]]] = {}
+    for agent_id, entered, left, fitness in session.execute(
+        select(PoolEntry.agent_id, PoolEntry.entered_at, PoolEntry.left_at, PoolEntry.fitness)
+        .where(PoolEntry.population_id == pid)
+        .order_by(PoolEntry.entered_at)
+    ):
+        stays.setdefault(agent_id, []).append((entered, left, fitness))
+    first_phase = first_phase_fitness(session, population)
+    gains: dict[int, float] = {}
+    for child, parent, born in session.execute(
+        select(Agent.id, Agent.parent_id, Agent.born_generation).where(
+            Agent.population_id == pid, Agent.parent_id.is_not(None)
+        )
+    ):
+        drawn = [
+            fitness
+            for entered, left, fitness in stays.get(parent, [])
+            if entered <= born and (left is None or left >= born)
+        ]
+        if drawn and first_phase.get(child) is not None:
+            gains[child] = first_phase[child] - drawn[-1]
+    operators: dict[str, list[float]] = {}
+    for agent_id, operator in session.execute(
+        select(Mutation.agent_id, Mutation.operator)
+        .join(Agent, Agent.id == Mutation.agent_id)
+        .where(Agent.population_id == pid)
+        .distinct()
+    ):
+        operators.setdefault(operator, [])
+        if agent_id in gains:
+            operators[operator].append(gains[agent_id])
+    return [
+        (operator, sum(found) / len(found) if found else None, len(found))
+        for operator, found in sorted(operators.items())
+    ]

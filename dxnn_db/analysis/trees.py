@@ -104,6 +104,8 @@ def lineage_plot(
     fitness_axis.set_title(title)
     neurons_axis.set_ylabel("neurons")
     neurons_axis.yaxis.set_major_locator(MaxNLocator(integer=True))
+    if len(set(neurons)) == 1 and not math.isnan(neurons[0]):  # one size: whole-number ticks
+        neurons_axis.set_ylim(neurons[0] - 1, neurons[0] + 1)
     for i in annotated:
         if notes[i]:
             note_axis.text(xs[i], 1.0, notes[i], rotation=90, ha="center", va="top", fontsize=font)

@@ -162,3 +162,66 @@ def test_list_names_each_species_champion(runs, dxnn_inprocess):
     assert [c["species"] for c in by_name[pp]["species_champions"]] == ["prey", "predator"]
     assert by_name[pp]["species_champions"][1]["champion"] == f"{pp}/{predator}"
     assert by_name[names["flatland-food"]]["species_champions"][0]["fitness"] == fitness
+
+
+GAINS_SQL = """
+SELECT m.operator, AVG(t.fitness - (
+           SELECT d.fitness FROM dead_pool d
+            WHERE d.agent_id = a.parent_id AND d.entered_at <= a.born_generation
+              AND (d.left_at IS NULL OR d.left_at >= a.born_generation)
+            ORDER BY d.entered_at DESC LIMIT 1)) AS gain,
+       COUNT(*) AS measured
+  FROM agent a
+  JOIN (SELECT DISTINCT agent_id, operator FROM mutation) m ON m.agent_id = a.id
+  JOIN tuning t ON t.agent_id = a.id AND t.generation = 0
+ WHERE a.population_id = :pid AND EXISTS (
+           SELECT 1 FROM dead_pool d
+            WHERE d.agent_id = a.parent_id AND d.entered_at <= a.born_generation
+              AND (d.left_at IS NULL OR d.left_at >= a.born_generation))
+ GROUP BY m.operator
+"""
+
+
+@pytest.mark.parametrize("scape", ["flatland-food", "flatland-predprey"])
+def test_the_operator_figure_of_a_steady_run_measures_its_offspring(runs, scape):
+    """operator_effect pairs tuning rows by generation and measures nothing here; the report's
+    figure takes each offspring's first phase against its parent's dead-pool fitness when drawn."""
+    from sqlalchemy import text
+
+    from dxnn_db.analysis.run_report import gather
+    from dxnn_db.analysis.steady import operator_gains
+
+    store, _, names = runs
+    with store.read() as session:
+        population = find_population(session, names[scape])
+        gains = operator_gains(session, population)
+        expected = {
+            operator: (gain, measured)
+            for operator, gain, measured in session.execute(text(GAINS_SQL), {"pid": population.id})
+        }
+        view = session.execute(
+            text("SELECT SUM(measured) FROM operator_effect WHERE population = :n"),
+            {"n": names[scape]},
+        ).scalar()
+        data = gather(session, names[scape])
+    assert not view  # why the steady-state report measures them itself
+    measured = {op: (gain, n) for op, gain, n in gains if n}
+    assert measured and set(measured) == set(expected)
+    for operator, (gain, n) in measured.items():
+        assert n == expected[operator][1] and gain == pytest.approx(expected[operator][0])
+    assert data.operators == gains
+    # the lineages too: each step's fitness is its first phase's (the query's is by generation)
+    with store.read() as session:
+        population = find_population(session, names[scape])
+        first = session.execute(
+            text(
+                "SELECT a.serial, t.fitness FROM agent a JOIN tuning t ON t.agent_id = a.id"
+                " WHERE a.population_id = :pid AND t.generation = 0"
+            ),
+            {"pid": population.id},
+        ).all()
+    first = dict(first)
+    assert set(data.lineages) == {each.species for each in data.species}
+    assert data.summary["champion ancestors"] == len(data.lineages["prey"]) - 1
+    for steps in data.lineages.values():
+        assert steps and [step["fitness"] for step in steps] == [first[s["serial"]] for s in steps]
