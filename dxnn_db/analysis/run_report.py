@@ -5,8 +5,9 @@ operator_effect and run_summary views, the champion's genotype, lineage and fami
 then draws each figure into DIR and embeds them in DIR/index.html (analysis/html_report.py).
 
 A steady-state (Flatland) run has no generations: its page shows instead, per species, the
-`world_stat` curves (fitness, network size, diversity), every life's fitness, the species'
-champion (its network, and the first species' lineage) and the dead pool (analysis/steady.py).
+`world_stat` curves (fitness, network size, diversity), every life's fitness, the operator
+effects (steady.operator_gains: the view's pairing by generation finds none), the species'
+champion (its network and its lineage) and the dead pool (analysis/steady.py).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from ..models.convert import load_genotype
 from ..store import Store
 from .queries import champion, find_population
 from .ready import family, lineage_steps
-from .steady import SpeciesData, is_steady, species_data
+from .steady import SpeciesData, first_phase_fitness, is_steady, operator_gains, species_data
 
 FAMILY_GENERATIONS = 10  # the family tree shows the last this many generations
 
@@ -43,6 +44,7 @@ class RunData:
     family: list[dict[str, Any]]
     species: list[SpeciesData] = field(default_factory=list)  # steady-state runs only
     champions: dict[str, Genotype] = field(default_factory=dict)  # species -> its champion
+    lineages: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # species -> its line
 
 
 def _series(session: Session, population_id: int) -> list[dict[str, Any]]:
@@ -104,9 +106,19 @@ def gather(session: Session, name: str) -> RunData:
         steps = lineage_steps(session, name, best.serial)
     series = _series(session, population.id)
     steady = species_data(session, population) if is_steady(session, population) else []
+    if steady:
+        operators = operator_gains(session, population)
     champions = {}
+    lineages = {}
+    first = first_phase_fitness(session, population) if steady else {}
+    serials = select(Agent.serial, Agent.id).where(Agent.population_id == population.id)
+    ids = dict(session.execute(serials).all()) if steady else {}
     for each in steady:
         if each.champion_serial is not None:
+            line = lineage_steps(session, name, each.champion_serial)
+            for step in line:  # the query's fitness at birth pairs tuning rows by generation
+                step["fitness"] = first.get(ids.get(step["serial"]))
+            lineages[each.species] = line
             agent = session.scalars(
                 select(Agent).where(
                     Agent.population_id == population.id, Agent.serial == each.champion_serial
@@ -152,6 +164,7 @@ def gather(session: Session, name: str) -> RunData:
         family=family(session, name, FAMILY_GENERATIONS),
         species=steady,
         champions=champions,
+        lineages=lineages,
     )
 
 
@@ -335,10 +348,15 @@ def _steady_figures(data: RunData, png) -> None:
         if genotype is not None:
             label = f"{data.name}/{each.champion_serial}"
             _champion_figures(genotype, label, f"champion-{each.species}", png, each.species)
-    label = data.summary["champion"]
-    if data.lineage:
-        trees.lineage_plot(
-            data.lineage,
-            png("lineage.png", f"Lineage of the champion {label}: its ancestors, oldest first"),
-            title=f"Lineage of {label}, oldest first",
-        )
+    for each in data.species:  # an agent's born_generation is the run's evaluations then
+        if steps := data.lineages.get(each.species):
+            label = f"{data.name}/{each.champion_serial}"
+            trees.lineage_plot(
+                steps,
+                png(
+                    f"lineage-{each.species}.png",
+                    f"Lineage of the {each.species} champion {label}: its ancestors, oldest first",
+                ),
+                title=f"Lineage of the {each.species} champion {label}, oldest first",
+                x_label="evaluations at birth",
+            )

@@ -16,7 +16,7 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from ..models import Agent, Life, PoolEntry, Population, WorldStat
+from ..models import Agent, Life, Mutation, PoolEntry, Population, Tuning, WorldStat
 
 STAT_COLUMNS = (
     "evaluations",
@@ -150,7 +150,7 @@ def _one_species(session: Session, population: Population, species: str) -> Spec
     ).all()
     candidates = [(p["serial"], p["fitness"], p["neurons"]) for p in pool]
     candidates += [(s, f, n) for s, f, n in living if f is not None]
-    best = min(candidates, key=lambda c: (-c[1], c[2], c[0])) if candidates else None
+    best = _fittest(candidates)
     return SpeciesData(
         species=species,
         stats=stats,
@@ -163,3 +163,98 @@ def _one_species(session: Session, population: Population, species: str) -> Spec
         pool=pool,
         living=len(living),
     )
+
+
+def _fittest(candidates: list[tuple[int, float, int]]) -> tuple[int, float, int] | None:
+    """The champion of (serial, fitness, neurons) candidates: the fittest, ties to fewer neurons,
+    then the lower serial."""
+    return min(candidates, key=lambda c: (-c[1], c[2], c[0])) if candidates else None
+
+
+def species_champions(session: Session) -> dict[int, list[tuple[str, int, float, int]]]:
+    """Population id -> (species, serial, fitness, neurons) of each species' champion (prey
+    first), for every steady-state run at once (`dxnn list`): two queries, whatever the number of
+    runs — the rule is _one_species'."""
+    candidates: dict[tuple[int, str], list[tuple[int, float, int]]] = {}
+    pooled = (
+        select(
+            PoolEntry.population_id,
+            PoolEntry.species,
+            Agent.serial,
+            PoolEntry.fitness,
+            Agent.neuron_count,
+        )
+        .join(Agent, Agent.id == PoolEntry.agent_id)
+        .where(PoolEntry.left_at.is_(None))
+    )
+    living = select(
+        Agent.population_id, Agent.species, Agent.serial, Agent.fitness, Agent.neuron_count
+    ).where(Agent.species.is_not(None), Agent.status == "alive", Agent.fitness.is_not(None))
+    for query in (pooled, living):
+        for pid, species, serial, fitness, neurons in session.execute(query):
+            candidates.setdefault((pid, species), []).append((serial, fitness, neurons))
+    order = {"prey": 0, "predator": 1}
+    champions: dict[int, list[tuple[str, int, float, int]]] = {}
+    for (pid, species), found in sorted(
+        candidates.items(), key=lambda item: (item[0][0], order.get(item[0][1], 2), item[0][1])
+    ):
+        serial, fitness, neurons = _fittest(found)
+        champions.setdefault(pid, []).append((species, serial, fitness, neurons))
+    return champions
+
+
+def first_phase_fitness(session: Session, population: Population) -> dict[int, float]:
+    """Agent row id -> the fitness of its first tuning phase (phase 0: its first life's
+    tuning), what the generational queries read as "fitness at birth" from the tuning row of
+    its birth generation — here an agent is born at an evaluation count, which no phase has."""
+    return dict(
+        session.execute(
+            select(Tuning.agent_id, Tuning.fitness)
+            .join(Agent, Agent.id == Tuning.agent_id)
+            .where(Agent.population_id == population.id, Tuning.generation == 0)
+        ).all()
+    )
+
+
+def operator_gains(session: Session, population: Population) -> list[tuple[str, float | None, int]]:
+    """(operator, mean gain, offspring measured) per mutation operator, the report's operator
+    figure for a steady-state run, where the generational view operator_effect finds nothing
+    (it pairs tuning rows by generation, and an agent here is born at an evaluation count). An
+    offspring's gain: the fitness of its first tuning phase less its parent's in the dead pool
+    when it was drawn (the pool stay covering the child's birth, the latest if several)."""
+    pid = population.id
+    stays: dict[int, list[tuple[int, int | None, float]]] = {}
+    for agent_id, entered, left, fitness in session.execute(
+        select(PoolEntry.agent_id, PoolEntry.entered_at, PoolEntry.left_at, PoolEntry.fitness)
+        .where(PoolEntry.population_id == pid)
+        .order_by(PoolEntry.entered_at)
+    ):
+        stays.setdefault(agent_id, []).append((entered, left, fitness))
+    first_phase = first_phase_fitness(session, population)
+    gains: dict[int, float] = {}
+    for child, parent, born in session.execute(
+        select(Agent.id, Agent.parent_id, Agent.born_generation).where(
+            Agent.population_id == pid, Agent.parent_id.is_not(None)
+        )
+    ):
+        drawn = [
+            fitness
+            for entered, left, fitness in stays.get(parent, [])
+            if entered <= born and (left is None or left >= born)
+        ]
+        if drawn and first_phase.get(child) is not None:
+            gains[child] = first_phase[child] - drawn[-1]
+    operators: dict[str, list[float]] = {}
+    for agent_id, operator in session.execute(
+        select(Mutation.agent_id, Mutation.operator)
+        .join(Agent, Agent.id == Mutation.agent_id)
+        .where(Agent.population_id == pid)
+        .distinct()
+    ):
+        operators.setdefault(operator, [])
+        if agent_id in gains:
+            operators[operator].append(gains[agent_id])
+    return [
+        (operator, sum(found) / len(found) if found else None, len(found))
+        for operator, found in sorted(operators.items())
+    ]

@@ -43,8 +43,15 @@ def _spread_choice(xs: list[float], weights: list[float], most: int) -> list[int
     return sorted(chosen)
 
 
-def lineage_plot(steps: Sequence[Any], path: str | Path, *, title: str | None = None) -> None:
-    """An agent's ancestor line, oldest first: fitness and neurons by generation, operators noted.
+def lineage_plot(
+    steps: Sequence[Any],
+    path: str | Path,
+    *,
+    title: str | None = None,
+    x_label: str = "generation born",
+) -> None:
+    """An agent's ancestor line, oldest first: fitness and neurons by generation (x_label: what
+    born_generation counts; a steady-state run's is its evaluations), operators noted.
 
     steps: dicts with serial, born_generation, fitness, neurons and operators (the operators that
     made that step's agent from the one before).
@@ -97,6 +104,8 @@ def lineage_plot(steps: Sequence[Any], path: str | Path, *, title: str | None = 
     fitness_axis.set_title(title)
     neurons_axis.set_ylabel("neurons")
     neurons_axis.yaxis.set_major_locator(MaxNLocator(integer=True))
+    if len(set(neurons)) == 1 and not math.isnan(neurons[0]):  # one size: whole-number ticks
+        neurons_axis.set_ylim(neurons[0] - 1, neurons[0] + 1)
     for i in annotated:
         if notes[i]:
             note_axis.text(xs[i], 1.0, notes[i], rotation=90, ha="center", va="top", fontsize=font)
@@ -108,7 +117,7 @@ def lineage_plot(steps: Sequence[Any], path: str | Path, *, title: str | None = 
         note_axis.spines[side].set_visible(False)
     for axis in (fitness_axis, neurons_axis):
         axis.grid(alpha=0.3)
-    _style(note_axis, "generation born", "", "", integer_x=True)
+    _style(note_axis, x_label, "", "", integer_x=True)
     note_axis.set_title(note_title, fontsize=9, loc="left")
     note_axis.grid(False)
     _pad_single_x(note_axis, xs)

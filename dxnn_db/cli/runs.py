@@ -34,7 +34,7 @@ progress_option = click.option(
 class _Progress:
     """Renders driver events: a live table on a terminal, plain lines or JSON lines otherwise."""
 
-    def __init__(self, mode: str, max_evaluations: int, max_generations: int):
+    def __init__(self, mode: str, max_evaluations: int, max_generations: int | None):
         if mode == "auto":
             mode = "live" if sys.stdout.isatty() else "lines"
         self.mode = mode
@@ -95,7 +95,8 @@ class _Progress:
             last = max(1, console().size.height - 8)
 
         table = Table(
-            title=f"max {self.max_evaluations:,} evaluations, {self.max_generations} generations",
+            title=f"max {self.max_evaluations:,} evaluations"
+            + ("" if self.max_generations is None else f", {self.max_generations} generations"),
             title_justify="left",
         )
         for column in (
@@ -133,9 +134,10 @@ def _run(
     with store.read() as session:
         population = find_population(session, name)
         config = from_stored(population.scape, population.config)
+        generations = None if _steady(population.scape) else config.max_generations
     again = f"dxnn resume {name}{db}" + (" --executor queue" if executor == "queue" else "")
     interrupted: KeyboardInterrupt | None = None
-    with _Progress(progress, config.max_evaluations, config.max_generations) as show:
+    with _Progress(progress, config.max_evaluations, generations) as show:
         try:
             driver = make_driver(store, name, workers=workers, executor=executor, on_event=show)
             summary = driver.run()
@@ -156,6 +158,33 @@ def _run(
         raise SystemExit(status) from None
     if progress != "jsonl":
         _print_summary(store, summary, steady=driver.kind == "steady", db=db)
+
+
+def _steady(scape: str) -> bool:
+    """Whether runs of `scape` evolve steady-state (Flatland): no generations."""
+    from ..sims.registry import scape_spec
+
+    return scape_spec(scape).driver == "steady"
+
+
+def _refuse_generations(scape: str, value: int, origin: str, steady_default: int = 1) -> None:
+    """A generation limit on a steady-state run would not stop it: refused, one line (exit 2),
+    rather than ignored. Its own stored value (1) is no limit, and passes."""
+    from ..errors import UserError
+
+    if value != steady_default and _steady(scape):
+        raise UserError(
+            f"{scape} evolves steady-state, with no generations: {origin} would not stop it; "
+            "limit the run with --max-evaluations N (each life is one evaluation)"
+        )
+
+
+def _generations_origin(max_generations, sets, config_file) -> str:
+    """Where a new run's max_generations came from, for the refusal."""
+    if max_generations:
+        return f"--max-generations {max_generations}"
+    given = [s for s in sets if s.partition("=")[0].strip() == "max_generations"]
+    return f"--set {given[-1]}" if given else f"max_generations in {config_file}"
 
 
 def _resumable(session, name: str):
@@ -183,7 +212,7 @@ def _require_executor(store, executor: str) -> None:
 
 def _print_summary(store, summary, steady: bool = False, db: str = "") -> None:
     from ..analysis.queries import find_population
-    from ..analysis.status import champion_account, explain_champion
+    from ..analysis.status import champion_account, explain_champion, population_rows
 
     outcome = {
         "solved": "solved",
@@ -193,13 +222,23 @@ def _print_summary(store, summary, steady: bool = False, db: str = "") -> None:
     agent = f"{summary.name}/{summary.champion_serial}"
     with store.read() as session:
         account = champion_account(session, find_population(session, summary.name))
+        species = population_rows(session, summary.name)[0]["species_champions"] if steady else []
     why = explain_champion(account)
+    champions = (
+        "\n".join(  # a run of several species: each one's champion, the run's first
+            f"champion {c['champion']} ({c['species']}): fitness {c['fitness']:.6g}, "
+            f"{_neurons(c['neurons'])}"
+            for c in species
+        )
+        if len(species) > 1
+        else f"champion {agent}: fitness {summary.champion_fitness:.6g}, "
+        f"{_neurons(summary.champion_neurons)}"
+    )
     click.echo(
         f"{summary.name}: {outcome}"
         + ("" if steady else f" in generation {summary.generation}")
         + f" after {summary.evaluations:,} evaluations\n"
-        f"champion {agent}: fitness {summary.champion_fitness:.6g}, "
-        f"{_neurons(summary.champion_neurons)}"
+        + champions
         + _report_text(account["champion_test"])
         + (f"\n{why}" if why else "")
         + f"\ninspect it: dxnn show {agent}{db} --tuples    "
@@ -227,7 +266,11 @@ def _report_text(test: dict | None) -> str:
 @config_option
 @set_option
 @click.option("--max-evaluations", type=click.IntRange(1), help="Stop after N evaluations.")
-@click.option("--max-generations", type=click.IntRange(1), help="Stop after N generations.")
+@click.option(
+    "--max-generations",
+    type=click.IntRange(1),
+    help="Stop after N generations (refused on a steady-state flatland-* run: it has none).",
+)
 @workers_option
 @executor_option
 @progress_option
@@ -258,6 +301,9 @@ def run(
         if value
     }
     config = resolve(scape, config_file, sets, overrides)
+    _refuse_generations(
+        scape, config.max_generations, _generations_origin(max_generations, sets, config_file)
+    )
     store = opened(db_url)
     _require_executor(store, executor)
     name, seed = new_population(store, scape, config, name=name, seed=seed)
@@ -280,7 +326,8 @@ def run(
 @click.option(
     "--max-generations",
     type=click.IntRange(1),
-    help="New generation limit (stored; at least the generations begun).",
+    help="New generation limit (stored; at least the generations begun; refused on a "
+    "steady-state flatland-* run: it has none).",
 )
 @click.option(
     "--recompute",
@@ -304,7 +351,12 @@ def resume(
     db = db_hint(db_url)
     with store.read() as session:
         population = _resumable(session, name)
-        stage, outcome = population.stage, population.outcome
+        stage, outcome, scape = population.stage, population.outcome, population.scape
+        stored_generations = population.config.get("max_generations", 1)
+    if max_generations is not None:
+        _refuse_generations(
+            scape, max_generations, f"--max-generations {max_generations}", stored_generations
+        )
     if max_evaluations is not None or max_generations is not None:
         from ..evolution.extend import extend
 
@@ -317,8 +369,10 @@ def resume(
         )
         if progress != "jsonl":
             click.echo(
-                f"{name}: limits {evaluations:,} evaluations, {generations} generations (were "
-                f"{before_e:,} and {before_g})"
+                f"{name}: limit {evaluations:,} evaluations (was {before_e:,})"
+                if _steady(scape)
+                else f"{name}: limits {evaluations:,} evaluations, {generations} generations "
+                f"(were {before_e:,} and {before_g})"
             )
         stage, outcome = extension.stage_after, extension.outcome_after
         if extension.recomputed and progress != "jsonl":
@@ -343,9 +397,10 @@ def resume(
             summary = make_driver(store, name).summary()
             click.echo(json.dumps(to_dict(Done(population=name, **summary.__dict__))))
             return
+        limits = "--max-evaluations N" + ("" if _steady(scape) else " --max-generations G")
         click.echo(
             f"population {name} is finished ({outcome}); `dxnn status {name}{db}`; give it "
-            f"more with `dxnn resume {name}{db} --max-evaluations N --max-generations G`"
+            f"more with `dxnn resume {name}{db} {limits}`"
         )
         return
     _run(store, name, workers, progress, executor, db)
@@ -360,6 +415,19 @@ def status(name, output, db_url) -> None:
     from ..analysis.queries import find_population
     from ..analysis.status import population_detail, population_rows
 
+    if _no_database_here(db_url):  # nothing is wrong: nothing has been run here yet
+        if name is not None:
+            from ..errors import UserError
+
+            raise UserError(
+                f"no population named {name!r}: there is no dxnn.sqlite here (no --db, no "
+                "$DXNN_DB): run from the folder of your runs, or give --db"
+            )
+        if output == "json":
+            echo_json([])
+        else:
+            click.echo(NOTHING_YET)
+        return
     store = opened(db_url)
     with store.read() as session:
         if name is None:
@@ -464,8 +532,7 @@ def _print_populations(rows: list[dict]) -> None:
             r["generation"],
             r["outcome"] or r["stage"],
             f"{r['evaluations']:,}",
-            r["champion"] or "-",
-            "-" if r["champion_fitness"] is None else f"{r['champion_fitness']:.5g}",
+            *_champion_cells(r),
             "-" if r["best_fitness"] is None else f"{r['best_fitness']:.5g}",
             r["running"] or "",
         ]
@@ -475,20 +542,42 @@ def _print_populations(rows: list[dict]) -> None:
     click.echo(format_table(header, cells, left=(0, 1, 4, 6, 9)))
 
 
+NOTHING_YET = "no populations yet (no dxnn.sqlite here): start one with `dxnn run xor`"
+
+
+def _no_database_here(db_url: str | None) -> bool:
+    """No --db, no $DXNN_DB and the default database not made yet (`list` and `status` say so
+    and make no file)."""
+    from pathlib import Path
+
+    return db_url is None and not Path("dxnn.sqlite").exists()
+
+
+def _champion_cells(row: dict) -> list[str]:
+    """The champion and its fitness; of a run of several species, each one's (`pp/23 (prey),
+    pp/18 (predator)` and `7, 56`)."""
+    champions = row.get("species_champions") or []
+    if len(champions) > 1:
+        return [
+            ", ".join(f"{c['champion']} ({c['species']})" for c in champions),
+            ", ".join(f"{c['fitness']:.5g}" for c in champions),
+        ]
+    fitness = row["champion_fitness"]
+    return [row["champion"] or "-", "-" if fitness is None else f"{fitness:.5g}"]
+
+
 @click.command(name="list")
 @format_option
 @db_option
 def list_command(output, db_url) -> None:
     """The populations in the database."""
-    from pathlib import Path
-
     from ..analysis.status import population_rows
 
-    if db_url is None and not Path("dxnn.sqlite").exists():  # the default database, not made yet
+    if _no_database_here(db_url):
         if output == "json":
             echo_json([])
         else:
-            click.echo("no populations yet (no dxnn.sqlite here): start one with `dxnn run xor`")
+            click.echo(NOTHING_YET)
         return
     store = opened(db_url)
     with store.read() as session:

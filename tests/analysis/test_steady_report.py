@@ -71,7 +71,7 @@ def test_the_report_of_a_steady_state_run_has_its_own_panels(runs, scape, dxnn_i
     done = dxnn_inprocess("report", name, "-o", str(out), "--db", url)
     assert done.returncode == 0, done.stderr
     pngs = sorted(p.stem for p in out.glob("*.png"))
-    expected = [*STEADY_PNGS, *(f"champion-{s}" for s in species)]
+    expected = [*STEADY_PNGS, *(f"{kind}-{s}" for s in species for kind in ("champion", "lineage"))]
     assert set(expected) <= set(pngs)
     assert not {"fitness-generations", "diversity-generations", "family"} & set(pngs)
     for stem in pngs:
@@ -97,6 +97,7 @@ def test_the_report_of_a_steady_state_run_has_its_own_panels(runs, scape, dxnn_i
             assert f"Dead pool of the {each} now" in page
             serial, _ = _expected_champion(store, name, each)
             assert f"The {each} champion&#x27;s network, {name}/{serial}" in page
+            assert f"Lineage of the {each} champion {name}/{serial}: its ancestors" in page
             card = page.split(f"<h2>{each}</h2>")[1].split("</table>")[0]
             assert re.search(rf"<th>lives</th><td>{len(lives)}</td>", card), card
 
@@ -142,3 +143,85 @@ def test_a_generational_run_has_no_steady_state_part(sqlite_store):
     with sqlite_store.read() as session:
         row = population_detail(session, find_population(session, name))
     assert "species" not in row and steady_lines(row) == []
+
+
+def test_list_names_each_species_champion(runs, dxnn_inprocess):
+    store, url, names = runs
+    listed = dxnn_inprocess("list", "--db", url)
+    assert listed.returncode == 0, listed.stderr
+    lines = {line.split()[0]: line for line in listed.stdout.splitlines()[1:]}
+    prey, _ = _expected_champion(store, names["flatland-predprey"], "prey")
+    predator, _ = _expected_champion(store, names["flatland-predprey"], "predator")
+    pp = names["flatland-predprey"]
+    assert f"{pp}/{prey} (prey), {pp}/{predator} (predator)" in lines[pp], listed.stdout
+    food, fitness = _expected_champion(store, names["flatland-food"], "prey")
+    assert f"{names['flatland-food']}/{food} " in lines[names["flatland-food"]]
+    assert "(prey)" not in lines[names["flatland-food"]]  # one species: the run's champion
+    rows = json.loads(dxnn_inprocess("list", "--format", "json", "--db", url).stdout)
+    by_name = {row["name"]: row for row in rows}
+    assert [c["species"] for c in by_name[pp]["species_champions"]] == ["prey", "predator"]
+    assert by_name[pp]["species_champions"][1]["champion"] == f"{pp}/{predator}"
+    assert by_name[names["flatland-food"]]["species_champions"][0]["fitness"] == fitness
+
+
+GAINS_SQL = """
+SELECT m.operator, AVG(t.fitness - (
+           SELECT d.fitness FROM dead_pool d
+            WHERE d.agent_id = a.parent_id AND d.entered_at <= a.born_generation
+              AND (d.left_at IS NULL OR d.left_at >= a.born_generation)
+            ORDER BY d.entered_at DESC LIMIT 1)) AS gain,
+       COUNT(*) AS measured
+  FROM agent a
+  JOIN (SELECT DISTINCT agent_id, operator FROM mutation) m ON m.agent_id = a.id
+  JOIN tuning t ON t.agent_id = a.id AND t.generation = 0
+ WHERE a.population_id = :pid AND EXISTS (
+           SELECT 1 FROM dead_pool d
+            WHERE d.agent_id = a.parent_id AND d.entered_at <= a.born_generation
+              AND (d.left_at IS NULL OR d.left_at >= a.born_generation))
+ GROUP BY m.operator
+"""
+
+
+@pytest.mark.parametrize("scape", ["flatland-food", "flatland-predprey"])
+def test_the_operator_figure_of_a_steady_run_measures_its_offspring(runs, scape):
+    """operator_effect pairs tuning rows by generation and measures nothing here; the report's
+    figure takes each offspring's first phase against its parent's dead-pool fitness when drawn."""
+    from sqlalchemy import text
+
+    from dxnn_db.analysis.run_report import gather
+    from dxnn_db.analysis.steady import operator_gains
+
+    store, _, names = runs
+    with store.read() as session:
+        population = find_population(session, names[scape])
+        gains = operator_gains(session, population)
+        expected = {
+            operator: (gain, measured)
+            for operator, gain, measured in session.execute(text(GAINS_SQL), {"pid": population.id})
+        }
+        view = session.execute(
+            text("SELECT SUM(measured) FROM operator_effect WHERE population = :n"),
+            {"n": names[scape]},
+        ).scalar()
+        data = gather(session, names[scape])
+    assert not view  # why the steady-state report measures them itself
+    measured = {op: (gain, n) for op, gain, n in gains if n}
+    assert measured and set(measured) == set(expected)
+    for operator, (gain, n) in measured.items():
+        assert n == expected[operator][1] and gain == pytest.approx(expected[operator][0])
+    assert data.operators == gains
+    # the lineages too: each step's fitness is its first phase's (the query's is by generation)
+    with store.read() as session:
+        population = find_population(session, names[scape])
+        first = session.execute(
+            text(
+                "SELECT a.serial, t.fitness FROM agent a JOIN tuning t ON t.agent_id = a.id"
+                " WHERE a.population_id = :pid AND t.generation = 0"
+            ),
+            {"pid": population.id},
+        ).all()
+    first = dict(first)
+    assert set(data.lineages) == {each.species for each in data.species}
+    assert data.summary["champion ancestors"] == len(data.lineages["prey"]) - 1
+    for steps in data.lineages.values():
+        assert steps and [step["fitness"] for step in steps] == [first[s["serial"]] for s in steps]

@@ -74,6 +74,58 @@ def test_unknown_population_and_bad_arguments_are_one_line(dxnn, sqlite_store, s
     assert result.returncode == 2 and "Traceback" not in result.stderr
 
 
+def test_a_predators_vs_prey_run_ends_naming_both_champions(dxnn_inprocess, sqlite_url):
+    small = ["--set", "population_size=3", "--set", "scape.world={max_age = 800}"]
+    run = dxnn_inprocess(
+        "run", "flatland-predprey", "--name", "pp", "--seed", "3", *small,
+        "--max-evaluations", "600", "--progress", "none", "--db", sqlite_url,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    status = json.loads(
+        dxnn_inprocess("status", "pp", "--format", "json", "--db", sqlite_url).stdout
+    )
+    lines = run.stdout.splitlines()
+    for each in status["species"]:  # the rule of `dxnn status`, which a test checks on the rows
+        fitness, neurons = each["champion fitness"], each["champion neurons"]
+        assert (
+            f"champion {each['champion']} ({each['species']}): fitness {fitness:.6g}, "
+            f"{neurons} neurons" in lines
+        ), run.stdout
+    assert [each["species"] for each in status["species"]] == ["prey", "predator"]
+
+
+def test_a_generation_limit_on_a_steady_state_run_is_refused(dxnn_inprocess, tmp_path):
+    """Flatland has no generations: a --max-generations (or max_generations from --set or a
+    config file) would be ignored, so it is refused in one line, exit 2, nothing stored; the
+    scape's own value (1, which `dxnn config` prints) passes."""
+    url = f"sqlite:///{tmp_path / 'f.sqlite'}"
+    (tmp_path / "g.toml").write_text("max_generations = 7\n")
+    for given, origin in (
+        (["--max-generations", "5"], "--max-generations 5"),
+        (["--set", "max_generations=5"], "--set max_generations=5"),
+        (["--config", str(tmp_path / "g.toml")], f"max_generations in {tmp_path / 'g.toml'}"),
+    ):
+        result = dxnn_inprocess("run", "flatland-food", *given, "--db", url)
+        assert result.returncode == 2, result.stdout + result.stderr
+        assert result.stderr.splitlines() == [
+            f"error: flatland-food evolves steady-state, with no generations: {origin} would "
+            "not stop it; limit the run with --max-evaluations N (each life is one evaluation)"
+        ]
+        assert not (tmp_path / "f.sqlite").exists()
+    printed = dxnn_inprocess("config", "flatland-food").stdout
+    assert "max_generations = 1" in printed
+    (tmp_path / "c.toml").write_text(printed)
+    made = dxnn_inprocess(
+        "init", "flatland-food", "--name", "ff", "--config", str(tmp_path / "c.toml"), "--db", url
+    )
+    assert made.returncode == 0, made.stderr
+    resumed = dxnn_inprocess("resume", "ff", "--max-generations", "5", "--db", url)
+    assert resumed.returncode == 2 and resumed.stdout == ""
+    assert "--max-generations 5 would not stop it" in resumed.stderr
+    help_text = dxnn_inprocess("run", "--help").stdout
+    assert "refused on a steady-state flatland-* run" in " ".join(help_text.split())
+
+
 def test_config_prints_what_a_run_would_use(dxnn, tmp_path):
     result = dxnn("config", "dpb-nv", "--set", "scape.variant=neat")
     assert result.returncode == 0
@@ -93,6 +145,28 @@ def test_the_first_list_in_a_new_folder_says_there_is_nothing_yet(tmp_path, monk
     assert listed.returncode == 0, listed.stderr
     assert "no populations yet" in listed.stdout and "dxnn run xor" in listed.stdout
     assert _run_in_process("list", "--format", "json").stdout.strip() == "[]"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_status_in_a_new_folder_says_there_is_nothing_yet(tmp_path, monkeypatch):
+    """`dxnn status` where nothing has run: the line `dxnn list` prints, exit 0, no file made;
+    `dxnn status NAME` there is one line naming the missing database, exit 2."""
+    from conftest import _run_in_process
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("DXNN_DB", raising=False)
+    listed = _run_in_process("list")
+    shown = _run_in_process("status")
+    assert shown.returncode == 0, shown.stderr
+    assert shown.stdout == listed.stdout and shown.stdout.startswith("no populations yet")
+    assert shown.stderr == ""
+    assert _run_in_process("status", "--format", "json").stdout.strip() == "[]"
+    named = _run_in_process("status", "xor-1")
+    assert named.returncode == 2 and named.stdout == ""
+    assert named.stderr.splitlines() == [
+        "error: no population named 'xor-1': there is no dxnn.sqlite here (no --db, no "
+        "$DXNN_DB): run from the folder of your runs, or give --db"
+    ]
     assert list(tmp_path.iterdir()) == []
 
 
