@@ -8,8 +8,9 @@ new one with fresh random weights, as the steady-state driver will do):
 (b) predators and prey: 20 prey, 10 predators, 10 plants.
 Every robot is driven by a compiled 2-neuron network (one layer of tanh neurons for the
 two_wheels actuator, each fed by the range and the color sensor, weights uniform in [-π/2, π/2]:
-DXNN2's seed, `seed_layers = "dxnn2"`; the paper's seed has two more neurons in front). Each scene runs four ways: "compiled" (the default world: rays, networks and
-moves in one compiled call per step), "compiled, timed" (the same passes as three calls, each
+DXNN2's seed, `seed_layers = "dxnn2"`; the paper's seed has two more neurons in front). Each
+scene runs four ways: "compiled" (the default world: rays, networks and moves in one compiled call
+per step), "compiled, timed" (the same passes as three calls, each
 timed: the phase split of the row above), "pymunk moves" (compiled rays, the moves robot by robot
 through pymunk's queries: the reference, and the world before issue 27) and "pymunk" (the rays
 through five `segment_query_first` calls per robot as well); all four give the same numbers.
