@@ -600,7 +600,14 @@ INVARIANTS: dict[str, tuple[str, Callable[[Session, _Scope], Iterator[str]]]] = 
 def check(
     session: Session, population: str | None = None, agent_id: int | None = None
 ) -> list[Violation]:
-    """Every violation in the database, one population, or one agent (by row id)."""
+    """Every violation in the database, one population, or one agent (by row id). A stored
+    text value that is not UTF-8 (SQLite keeps such bytes; no row could be read back whole) is a
+    damaged database, a FaultError naming it, found first even in a column no rule reads."""
+    if agent_id is None:
+        from ..store.faults import damaged_text, not_utf8
+
+        if damaged_text(session.connection()) is not None:
+            raise not_utf8(None, session.connection())
     scope = _Scope(session, population, agent_id)
     return [
         Violation(name, message)

@@ -9,12 +9,14 @@ import sqlite3
 from pathlib import Path
 from typing import Any
 
+from sqlalchemy.engine import Connection
 from sqlalchemy.exc import DBAPIError
 
 from ..errors import FaultError
 from . import engines  # its limits read at the time of the fault (tests change them)
 from .engines import _unwritable
-from .schema import SCHEMA_TABLES
+from .schema import SCHEMA_TABLES, VERSION_TABLE
+from .urls import sqlite_path
 
 # --- faults of the machine ------------------------------------------------------------------------
 
@@ -49,22 +51,93 @@ def damaged_json(store: Any) -> str | None:  # a Store
             for table in sorted(SCHEMA_TABLES):
                 # (cid, name, declared type, …): the tables' JSON columns as SQLite declares them
                 columns = connection.exec_driver_sql(f'PRAGMA table_info("{table}")').all()
-                names = {c[1] for c in columns}
-                # a row named by its id, or by its core (the substrate tables' key)
-                key = "id" if "id" in names else "core_id" if "core_id" in names else None
+                key = _row_key({c[1] for c in columns})
                 for column in (c[1] for c in columns if str(c[2]).upper() == "JSON"):
-                    if key is None:
-                        continue
                     row = connection.exec_driver_sql(
                         f'SELECT {key} FROM "{table}" WHERE "{column}" IS NOT NULL '
                         f'AND NOT json_valid("{column}") LIMIT 1'
                     ).scalar()
                     if row is not None:
-                        where = f"{table} {row}" if key == "id" else f"core {row}'s {table}"
-                        return f"{where}'s {column}"
+                        return f"{_row_name(table, key, row)}'s {column}"
     except DBAPIError:
         return None
     return None
+
+
+# SQLite's own words when a TEXT value's bytes are not UTF-8 (Python's sqlite3 cannot decode it).
+NOT_UTF8 = "Could not decode to UTF-8"
+_UTF8_CHECK = "dxnn_is_utf8"
+
+
+def damaged_text(connection: Connection) -> str | None:
+    """Which stored text value is not UTF-8 (bytes a hand edit or a bad disk put in a TEXT
+    column: SQLite stores them, Python's sqlite3 cannot read them back), e.g. "population 3's
+    config"; None when every value is (and on PostgreSQL, which refuses such bytes). One scan of
+    each table; the values are looked at as bytes."""
+    if connection.dialect.name != "sqlite":
+        return None
+    raw = connection.connection.driver_connection
+    raw.create_function(_UTF8_CHECK, 1, _is_utf8, deterministic=True)
+    for table in sorted(SCHEMA_TABLES | {VERSION_TABLE}):
+        columns = [c[1] for c in connection.exec_driver_sql(f'PRAGMA table_info("{table}")')]
+        if not columns:
+            continue
+        key = _row_key(set(columns))
+        # Any column may hold text in SQLite, whatever its declared type.
+        bad = [
+            f'(typeof("{c}") = \'text\' AND NOT {_UTF8_CHECK}(CAST("{c}" AS BLOB)))'
+            for c in columns
+        ]
+        found = connection.exec_driver_sql(
+            f'SELECT {key}, {", ".join(bad)} FROM "{table}" WHERE {" OR ".join(bad)} LIMIT 1'
+        ).first()
+        if found is not None:
+            column = next(c for c, is_bad in zip(columns, found[1:], strict=True) if is_bad)
+            return f"{_row_name(table, key, found[0])}'s {column}"
+    return None
+
+
+def _is_utf8(value: bytes | None) -> bool:
+    try:
+        value.decode("utf-8") if value is not None else None
+    except UnicodeDecodeError:
+        return False
+    return True
+
+
+def not_utf8(store: Any = None, connection: Connection | None = None) -> FaultError:
+    """The one line for a stored text value that is not UTF-8, naming it when it can (looked
+    up on `connection`, else on a connection of the store's own)."""
+    which = None
+    try:
+        if connection is not None:
+            which = damaged_text(connection)
+        elif store is not None:
+            with store.reader.connect() as own:
+                which = damaged_text(own)
+    except DBAPIError:
+        which = None
+    url = store.engine.url if store is not None else connection.engine.url if connection else None
+    path = sqlite_path(url) if url is not None and url.get_backend_name() == "sqlite" else None
+    named = f"the SQLite database {path}" if path is not None else "the SQLite database"
+    return FaultError(
+        f"{named} is damaged: {which or 'a stored text value'} is not valid UTF-8 text; nothing "
+        "was written: restore a backup, or repair the value with SQL (sqlite3 "
+        f"{path or 'PATH'}: CAST(column AS BLOB) shows its bytes)"
+    )
+
+
+def _row_key(columns: set[str]) -> str:
+    """A row named by its id, or by its core (the substrate tables' key), else its rowid."""
+    return "id" if "id" in columns else "core_id" if "core_id" in columns else "rowid"
+
+
+def _row_name(table: str, key: str, value: Any) -> str:
+    if key == "id":
+        return f"{table} {value}"
+    if key == "core_id":
+        return f"core {value}'s {table}"
+    return f"{table} row {value}"
 
 
 _DISK_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO}
@@ -107,6 +180,8 @@ def _database_fault(error: DBAPIError, store: Any, where: str, again: str) -> Fa
     detail = _first_line(error.orig) if error.orig is not None else type(error).__name__
     if isinstance(error.orig, sqlite3.Error):
         code = _sqlite_code(error)
+        if NOT_UTF8 in detail:
+            return not_utf8(store)
         if code in (_SQLITE_CORRUPT, _SQLITE_NOTADB) and store is not None:
             return damaged(store.path, detail)
         if code == _SQLITE_FULL:

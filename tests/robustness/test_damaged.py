@@ -3,7 +3,8 @@
 - A SQLite file with a malformed b-tree: `db check`, the reading commands and `resume` say so in
   one line (exit 3), and `resume` refuses before it writes (PRAGMA quick_check when a store is
   opened for writing): the file stays byte for byte.
-- Damaged bytes in a JSON column (a hand edit, a bad disk): one line naming the row, exit 3.
+- Damaged bytes in a JSON column (a hand edit, a bad disk), or bytes that are not UTF-8 in any
+  TEXT column: one line naming the row, exit 3, nothing written.
 - `export -o` onto a device writes the device (a full one is a fault, exit 3), never replaces
   it with a file; onto a symbolic link, writes the file it points to and keeps the link.
 - A genotype whose History text is wider than its column is refused alike on SQLite and
@@ -135,6 +136,47 @@ def test_damaged_json_in_a_row_is_named_in_one_line(original, tmp_path, dxnn_inp
     for command in COMMANDS[:5]:
         _one_line(dxnn_inprocess(*command, "--db", f"sqlite:///{path}"), 3, expect)
         assert _digest(path) == before, command
+
+
+# Every command that reads a population's rows, the writing ones included: none writes.
+READERS_AND_WRITERS = [
+    *COMMANDS[:5],
+    ("export", "xor-1", "-o", "{out}/champion.json"),
+    ("report", "xor-1", "-o", "{out}/report"),
+    ("delete", "xor-1", "--yes"),
+    ("rename", "xor-1", "xor-2"),
+]
+
+
+@pytest.mark.parametrize(
+    ("table", "column", "named"),
+    [
+        ("population", "config", "population {id}'s config"),
+        ("neuron", "activation", "neuron {id}'s activation"),
+        # A column no invariant reads: `db check` still finds it.
+        ("mutation", "operator", "mutation {id}'s operator"),
+    ],
+)
+def test_text_that_is_not_utf8_is_named_in_one_line(
+    original, tmp_path, table, column, named, dxnn_inprocess
+):
+    """Bytes that are not UTF-8 in a TEXT column (SQLite stores them; Python's sqlite3 cannot
+    read them back): a damaged database, named by its row, exit 3, nothing written."""
+    path = _copy(original, tmp_path)
+    with sqlite3.connect(path) as connection:
+        identifier = connection.execute(f"SELECT max(id) FROM {table}").fetchone()[0]
+        connection.execute(
+            f"UPDATE {table} SET {column} = CAST(X'7B22FF' AS TEXT) WHERE id = ?", (identifier,)
+        )
+    connection.close()
+    before = _digest(path)
+    expect = rf"{DAMAGE}: {named.format(id=identifier)} is not valid UTF-8 text"
+    commands = READERS_AND_WRITERS if table == "population" else [("db", "check")]
+    for command in commands:
+        argv = [part.replace("{out}", str(tmp_path)) for part in command]
+        _one_line(dxnn_inprocess(*argv, "--db", f"sqlite:///{path}"), 3, expect)
+        assert _digest(path) == before, command
+    assert not (tmp_path / "champion.json").exists()
 
 
 @pytest.fixture
