@@ -32,7 +32,14 @@ from sqlalchemy.pool import NullPool
 
 from .. import sql_reader as reader
 from ..errors import UserError
-from ..store import SCHEMA_HEAD, current_revision, parse_url, read_only_connection, resolve_url
+from ..store import (
+    SCHEMA_HEAD,
+    VERSION_TABLE,
+    current_revision,
+    parse_url,
+    read_only_connection,
+    resolve_url,
+)
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
 # Pragmas that read something about a named table or index (their argument is a name).
@@ -139,8 +146,16 @@ def read_only(url: str | None) -> Iterator[Connection]:
         engine.dispose()
 
 
+def _not_granted() -> UserError:
+    return UserError(
+        f"dxnn sql on PostgreSQL runs statements through {reader.FUNCTION}, which only the "
+        "owner of this database's tables may call: they (or a superuser) may let this role, "
+        f"with `GRANT EXECUTE ON FUNCTION {reader.FUNCTION}(text) TO ROLE`; see {READER_DOCS}"
+    )
+
+
 def _check_schema(connection: Connection, shown: str) -> None:
-    revision = current_revision(connection)
+    revision = _revision(connection)
     if revision is None:
         raise UserError(f"{shown} is not a dxnn database (it has no dxnn tables)")
     if revision != SCHEMA_HEAD:
@@ -148,6 +163,20 @@ def _check_schema(connection: Connection, shown: str) -> None:
             f"database schema is at revision {revision}, this dxnn_db expects {SCHEMA_HEAD}: "
             f"run `dxnn db upgrade --db {shown}` (back it up first)"
         )
+
+
+def _revision(connection: Connection) -> str | None:
+    """The schema's revision; on PostgreSQL, for a role that may only call dxnn sql's function
+    (granted it, and no table), read through it."""
+    if connection.dialect.name == "sqlite" or connection.exec_driver_sql(
+        f"SELECT has_table_privilege(to_regclass('{VERSION_TABLE}'), 'SELECT') "
+        f"WHERE to_regclass('{VERSION_TABLE}') IS NOT NULL"
+    ).scalar() in (True, None):
+        return current_revision(connection)
+    allowed = reader.may_call(connection)
+    if allowed is False:
+        raise _not_granted()
+    return reader.revision(connection) if allowed else current_revision(connection)
 
 
 def _first_line(error: BaseException) -> str:
@@ -204,6 +233,14 @@ def _postgres_rows(connection: Connection, raw, cursor, statement: str) -> Resul
             f"dxnn sql on PostgreSQL runs statements as the read-only role {reader.ROLE}, which "
             f"this database lacks (or which has more rights than reading): upgrade it as a "
             f"superuser (`dxnn db upgrade`), or see {READER_DOCS}"
+        )
+    if not reader.may_call(connection):
+        raise _not_granted()
+    widened = reader.widened(connection)
+    if widened is not None:
+        raise UserError(
+            f"this database's set-up of dxnn sql lets more than dxnn's rows through ({widened}): "
+            f"a superuser's `dxnn db upgrade` narrows it; see {READER_DOCS}"
         )
     names, types = _describe(raw, cursor, statement)
     if not names:

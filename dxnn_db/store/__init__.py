@@ -229,6 +229,7 @@ class Store:
                                 "empty database"
                             )
                         self._upgrade(connection, "head")
+                        self._install_reader(connection)
                         return
             except DBAPIError:
                 # e.g. a full disk: leave no empty file behind, as before (but never one another
@@ -261,14 +262,20 @@ class Store:
                 )
             self._upgrade(connection, revision)
             after = current_revision(connection)
-            if self.backend == "postgresql" and after == SCHEMA_HEAD:
-                # A database an ordinary role made lacks `dxnn sql`'s reader (migration 0008):
-                # a superuser's upgrade adds it, even at head.
-                from .. import sql_reader as reader
-
-                if not reader.installed(connection):
-                    reader.install(connection)
+            if after == SCHEMA_HEAD:
+                # A database an ordinary role made lacks `dxnn sql`'s reader (migration 0008),
+                # one set up by an earlier dxnn_db granted it too much: a superuser's upgrade
+                # adds it or narrows it, even at head.
+                self._install_reader(connection)
             return before, after
+
+    def _install_reader(self, connection: Connection) -> None:
+        """`dxnn sql`'s read-only role on PostgreSQL, granted the tables and views of the schema
+        as it now is (the migrations after 0008 made some); a superuser's only, else nothing."""
+        if self.backend == "postgresql":
+            from .. import sql_reader as reader
+
+            reader.install(connection)
 
     def downgrade(self, revision: str) -> tuple[str | None, str | None]:
         from alembic import command

@@ -59,6 +59,17 @@ SCHEMA_TABLES = frozenset(
 )  # fmt: skip
 
 
+# The views the migrations make (analysis/ready.py's VIEWS; tests/store/test_migrations.py checks
+# them): with SCHEMA_TABLES, what `dxnn sql`'s reader may read on PostgreSQL (sql_reader.py).
+SCHEMA_VIEWS = frozenset(
+    {
+        "agent_ancestry", "agent_life", "agent_overview", "champion_line", "descendant_count",
+        "generation_diversity", "lineage_survival", "offspring_gain", "operator_effect",
+        "operator_usage", "run_summary", "species_size", "tuning_effort", "tuning_phase",
+    }
+)  # fmt: skip
+
+
 def _our_tables_exist(connection: Connection) -> bool:
     names = set(inspect(connection).get_table_names())
     return bool(names & SCHEMA_TABLES)

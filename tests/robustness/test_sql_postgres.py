@@ -221,3 +221,89 @@ def test_the_issues_attacks_have_no_effect(sql_url, tmp_path, dxnn_inprocess):
     for path in (written, touched, exported):
         assert not os.path.exists(path), path
     assert _dump(admin_url) == before
+
+
+NOBODY = "dxnn_test_nobody"
+# What dxnn_db set up before the grants were narrowed: every table of the schema, and those made
+# later, for the reader; the function callable by every role (PostgreSQL's default).
+OLD_GRANTS = """
+GRANT SELECT ON ALL TABLES IN SCHEMA public TO dxnn_reader;
+ALTER DEFAULT PRIVILEGES IN SCHEMA public GRANT SELECT ON TABLES TO dxnn_reader;
+GRANT EXECUTE ON FUNCTION dxnn_sql_rows(text) TO PUBLIC;
+"""
+
+
+@pytest.fixture
+def nobody_url(postgres_admin, postgres_url):
+    """The URL of a login role with no rights of its own in the database (CONNECT, as every
+    role has by default), beside a table that is not dxnn's."""
+    with postgres_admin.connect() as connection:
+        if not connection.execute(
+            text("SELECT 1 FROM pg_roles WHERE rolname = :r"), {"r": NOBODY}
+        ).scalar():
+            connection.execute(text(f"CREATE ROLE {NOBODY} LOGIN"))
+    store = open_store(postgres_url)
+    new_population(store, "xor", resolve("xor"), name="seeds", seed=1)
+    store.dispose()
+    with psycopg.connect(_plain(postgres_url), autocommit=True) as admin:
+        admin.execute("CREATE TABLE not_dxnns (secret text)")
+        admin.execute("INSERT INTO not_dxnns VALUES ('hunter2')")
+    return postgres_url.replace("postgres@", f"{NOBODY}@", 1)
+
+
+def _through_the_function(url: str, statement: str) -> str:
+    """What a role gets calling dxnn_sql_rows itself, as anyone may try."""
+    with psycopg.connect(_plain(url), autocommit=True) as connection:
+        try:
+            rows = connection.execute(
+                "SELECT * FROM dxnn_sql_rows(%s) AS r(c text)", (statement,)
+            ).fetchall()
+        except psycopg.errors.InsufficientPrivilege as err:
+            return f"denied: {err}"
+    return str(rows)
+
+
+def test_only_the_tables_owner_reads_through_the_function_and_only_dxnns_rows(
+    nobody_url, postgres_url, dxnn_inprocess
+):
+    # Before the fix any role that could connect read every table, dxnn's or not, through it.
+    answer = _through_the_function(nobody_url, "SELECT count(*)::text FROM agent")
+    assert answer.startswith("denied: permission denied for function dxnn_sql_rows"), answer
+    line = _one_refusal(dxnn_inprocess("sql", "SELECT count(*) FROM agent", "--db", nobody_url))
+    assert "GRANT EXECUTE ON FUNCTION dxnn_sql_rows(text) TO" in line, line
+    # The owner (here the superuser) reads dxnn's rows, never another table of the schema.
+    owner = dxnn_inprocess("sql", "SELECT count(*) AS n FROM agent", "--db", postgres_url)
+    assert owner.returncode == 0, owner.stderr
+    line = _one_refusal(dxnn_inprocess("sql", "SELECT * FROM not_dxnns", "--db", postgres_url))
+    assert "permission denied for table not_dxnns" in line and "hunter2" not in line, line
+    # Let another role, as docs/queries.md says: it reads dxnn's rows, and only those.
+    with psycopg.connect(_plain(postgres_url), autocommit=True) as admin:
+        admin.execute(f"GRANT EXECUTE ON FUNCTION dxnn_sql_rows(text) TO {NOBODY}")
+    done = dxnn_inprocess(
+        "sql", "SELECT count(*) AS n FROM agent", "--db", nobody_url, "--format", "csv"
+    )
+    assert done.returncode == 0 and done.stdout.splitlines()[0] == "n", done.stderr
+    assert "hunter2" not in _through_the_function(nobody_url, "SELECT secret FROM not_dxnns")
+
+
+def test_an_upgrade_narrows_the_grants_an_earlier_set_up_made(
+    nobody_url, postgres_url, dxnn_inprocess
+):
+    with psycopg.connect(_plain(postgres_url), autocommit=True) as admin:
+        admin.execute(OLD_GRANTS)
+    assert "hunter2" in _through_the_function(nobody_url, "SELECT secret FROM not_dxnns")
+    line = _one_refusal(dxnn_inprocess("sql", "SELECT 1", "--db", postgres_url))
+    assert "every role may call dxnn_sql_rows" in line and "dxnn db upgrade" in line, line
+    upgraded = dxnn_inprocess("db", "upgrade", "--db", postgres_url)
+    assert upgraded.returncode == 0, upgraded.stderr
+    answer = _through_the_function(nobody_url, "SELECT secret FROM not_dxnns")
+    assert answer.startswith("denied: permission denied for function"), answer
+    assert "hunter2" not in _through_the_function(postgres_url, "SELECT secret FROM not_dxnns")
+    done = dxnn_inprocess("sql", "SELECT count(*) AS n FROM agent", "--db", postgres_url)
+    assert done.returncode == 0, done.stderr
+    # Nothing but the function's own grants is left to widen: the reader's default privileges
+    # are gone too (a table the owner makes later is not the reader's).
+    with psycopg.connect(_plain(postgres_url), autocommit=True) as admin:
+        admin.execute("CREATE TABLE made_later (secret text)")
+        admin.execute("INSERT INTO made_later VALUES ('hunter3')")
+    assert "hunter3" not in _through_the_function(postgres_url, "SELECT secret FROM made_later")

@@ -37,6 +37,14 @@ def test_the_stores_table_names_are_the_models_tables():
     assert set(Base.metadata.tables) == SCHEMA_TABLES
 
 
+def test_the_stores_view_names_are_the_migrations_views(store):
+    """`dxnn sql`'s reader on PostgreSQL may read these and the tables only (sql_reader.py)."""
+    from dxnn_db.analysis.ready import VIEWS
+    from dxnn_db.store.schema import SCHEMA_VIEWS
+
+    assert set(VIEWS) == SCHEMA_VIEWS == set(inspect(store.engine).get_view_names())
+
+
 def test_new_database_is_created_at_head(store):
     assert store.revision() == SCHEMA_HEAD
     tables = set(inspect(store.engine).get_table_names())
