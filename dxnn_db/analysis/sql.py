@@ -31,7 +31,7 @@ from sqlalchemy.exc import DBAPIError
 from sqlalchemy.pool import NullPool
 
 from .. import sql_reader as reader
-from ..errors import UserError
+from ..errors import FaultError, UserError
 from ..store import (
     SCHEMA_HEAD,
     VERSION_TABLE,
@@ -40,6 +40,7 @@ from ..store import (
     read_only_connection,
     resolve_url,
 )
+from ..store.faults import NOT_UTF8, _sqlite_code, damaged, not_utf8
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
 # Pragmas that read something about a named table or index (their argument is a name).
@@ -138,6 +139,9 @@ def read_only(url: str | None) -> Iterator[Connection]:
                     connection.exec_driver_sql("SET TRANSACTION READ ONLY")
                 _check_schema(connection, shown)
             except DBAPIError as err:  # e.g. a file that is not an SQLite database
+                if sqlite and _sqlite_code(err) == sqlite3.SQLITE_CORRUPT:  # but was one
+                    path = Path(parsed.database).expanduser()
+                    raise damaged(path, _first_line(err.orig)) from None
                 raise UserError(f"cannot read {shown}: {_first_line(err.orig or err)}") from None
             if sqlite:  # after the schema check, which reads pragmas with arguments
                 connection.connection.driver_connection.set_authorizer(_authorize)
@@ -198,6 +202,27 @@ def _explain(error: BaseException | str) -> str:
     return f"SQL error: {detail}"
 
 
+def _damaged_file(
+    err: Exception, connection: Connection, database: str | None
+) -> FaultError | None:
+    """A statement that met a damaged SQLite file (a malformed b-tree, a page that is not the
+    database's, text that is not UTF-8): a fault of the machine, the one line every command
+    gives (store.damaged), not an SQL error. The file was a database when opened: its schema was
+    read."""
+    if not isinstance(err, sqlite3.Error):
+        return None
+    detail = _first_line(err)
+    path = Path(database).expanduser() if database else None
+    if NOT_UTF8 in detail:
+        return not_utf8(None, connection, path)
+    if getattr(err, "sqlite_errorcode", 0) & 0xFF in (
+        sqlite3.SQLITE_CORRUPT,
+        sqlite3.SQLITE_NOTADB,
+    ):
+        return damaged(path, detail)
+    return None
+
+
 def _rows(cursor) -> Result:
     if cursor.description is None:  # a statement without a result (e.g. an empty one)
         return Result([], [])
@@ -219,6 +244,9 @@ def run_sql(url: str | None, statement: str) -> Result:
         except Exception as err:  # the driver's own error classes (sqlite3, psycopg)
             if not _is_driver_error(err):
                 raise
+            damage = _damaged_file(err, connection, parse_url(resolve_url(url)).database)
+            if damage is not None:
+                raise damage from None
             raise UserError(_explain(err)) from None
         finally:
             cursor.close()

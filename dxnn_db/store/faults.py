@@ -105,7 +105,9 @@ def _is_utf8(value: bytes | None) -> bool:
     return True
 
 
-def not_utf8(store: Any = None, connection: Connection | None = None) -> FaultError:
+def not_utf8(
+    store: Any = None, connection: Connection | None = None, path: Path | None = None
+) -> FaultError:
     """The one line for a stored text value that is not UTF-8, naming it when it can (looked
     up on `connection`, else on a connection of the store's own)."""
     which = None
@@ -118,7 +120,8 @@ def not_utf8(store: Any = None, connection: Connection | None = None) -> FaultEr
     except DBAPIError:
         which = None
     url = store.engine.url if store is not None else connection.engine.url if connection else None
-    path = sqlite_path(url) if url is not None and url.get_backend_name() == "sqlite" else None
+    if path is None and url is not None and url.get_backend_name() == "sqlite" and url.database:
+        path = sqlite_path(url)
     named = f"the SQLite database {path}" if path is not None else "the SQLite database"
     return FaultError(
         f"{named} is damaged: {which or 'a stored text value'} is not valid UTF-8 text; nothing "

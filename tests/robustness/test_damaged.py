@@ -111,6 +111,10 @@ def test_a_malformed_file_is_named_in_one_line_before_anything_writes(
         assert _digest(path) == before, command
         wal = path.with_name(path.name + "-wal")
         assert not wal.exists() or wal.stat().st_size == 0, command
+    # `dxnn sql` meets the damage in its statement: the same line, not an "SQL error" (exit 2).
+    read = dxnn_inprocess("sql", f"SELECT * FROM {table}", "--db", f"sqlite:///{path}")
+    _one_line(read, 3, DAMAGE + r" \(database disk image is malformed\).*\.recover")
+    assert _digest(path) == before
 
 
 def test_quick_check_names_the_damage_in_one_line(original, tmp_path):
@@ -172,6 +176,7 @@ def test_text_that_is_not_utf8_is_named_in_one_line(
     before = _digest(path)
     expect = rf"{DAMAGE}: {named.format(id=identifier)} is not valid UTF-8 text"
     commands = READERS_AND_WRITERS if table == "population" else [("db", "check")]
+    commands = [*commands, ("sql", f"SELECT {column} FROM {table}")]
     for command in commands:
         argv = [part.replace("{out}", str(tmp_path)) for part in command]
         _one_line(dxnn_inprocess(*argv, "--db", f"sqlite:///{path}"), 3, expect)
