@@ -292,45 +292,83 @@ def _storm(store, url, workers, wait_until, seed: int, before_last_kill=lambda: 
     return job
 
 
-def test_a_run_job_that_keeps_stalling_fails_with_its_reason_and_the_same_command_finishes(
-    postgres_url, workers, queue_env, wait_until, tmp_path
-):
-    """A storm of worker kills (seeded moments) stalls a batch's run job MAX_STARTS times: the
-    command stops in one line, the job ends failed with its reason in `dxnn status`, the
-    population can be deleted or resumed (nothing holds it), and the same command, given again,
-    finishes the batch as the one-process batch does."""
+def _failed_in_one_line(coordinator, store, url: str, job) -> tuple[dict, str]:
+    """The command a storm stalled stops in one line, exit 2, naming the job; the job ends failed
+    with its reason in `dxnn status`, the population not shown running. Its arguments, and what
+    the command said."""
     from dxnn_db.evolution.queue.coordinator import MAX_STARTS
 
-    bench = _stall_bench(3)
-    local = _one_process(bench, tmp_path)
-    store = open_store(postgres_url)
-    coordinator = _coordinator(postgres_url, queue_env, *bench)
-    job = _storm(store, postgres_url, workers, wait_until, 20261224)
-    out, err = coordinator.communicate(timeout=120)
+    out, err = coordinator.communicate(timeout=180)
     assert coordinator.returncode == 2, err
     lines = [line for line in err.splitlines() if not line.startswith("dxnn: ")]
     assert len(lines) == 1 and f"job {job.id}" in lines[0] and "marked failed" in lines[0], err
+    assert "give the same command again" in lines[0], err
     (failed,) = _jobs(store, f"id = {job.id}")
     assert failed.status == "failed"
     status = subprocess.run(
-        [sys.executable, "-m", "dxnn_db", "status", "--db", postgres_url, failed.args["name"]],
+        [sys.executable, "-m", "dxnn_db", "status", "--db", url, failed.args["name"]],
         capture_output=True,
         text=True,
     )
     assert f"failed: job {job.id}: started {MAX_STARTS} times" in status.stdout, status.stdout
     assert "running" not in status.stdout.split("\n", 1)[0]  # the population line: not running
-    deleted = subprocess.run(  # nothing holds it: it can be deleted (and the batch makes it anew)
-        [sys.executable, "-m", "dxnn_db", "delete", failed.args["name"], "--yes"]
-        + ["--db", postgres_url],
+    return failed.args, err
+
+
+def _the_same_command_finishes(url: str, queue_env, workers, bench: list[str], local: str) -> str:
+    workers(url).wait_ready()
+    again = _coordinator(url, queue_env, *bench)
+    out, err = again.communicate(timeout=300)
+    assert again.returncode == 0, err
+    assert _runs(out) == _runs(local)
+    return err
+
+
+def test_a_run_job_that_keeps_stalling_fails_with_its_reason_and_the_same_command_finishes(
+    postgres_url, workers, queue_env, wait_until, tmp_path
+):
+    """A storm of worker kills (seeded moments) stalls a batch's run job MAX_STARTS times: the
+    command stops in one line, the job ends failed with its reason in `dxnn status`, and the
+    same command, given again as the line says (nothing else first), finishes the batch as the
+    one-process batch does."""
+    bench = _stall_bench(3)
+    local = _one_process(bench, tmp_path)
+    store = open_store(postgres_url)
+    coordinator = _coordinator(postgres_url, queue_env, *bench)
+    job = _storm(store, postgres_url, workers, wait_until, 20261224)
+    _failed_in_one_line(coordinator, store, postgres_url, job)
+    _the_same_command_finishes(postgres_url, queue_env, workers, bench, local)
+    store.dispose()
+
+
+def test_a_storm_with_the_server_restarted_ends_as_the_one_process_batch(
+    private_server, workers, queue_env, wait_until, tmp_path
+):
+    """The same storm with the server stopped and started before the last kill: the command
+    says it lost the server and got it back, then stops in one line as above; nothing holds the
+    population, so it can be deleted (the batch makes it anew), and the same command finishes
+    the batch as the one-process batch does."""
+    url = private_server.url
+    bench = _stall_bench(4)
+    local = _one_process(bench, tmp_path)
+    store = open_store(url)
+    coordinator = _coordinator(url, queue_env, *bench)
+
+    def restart() -> None:
+        store.dispose()  # no connection of ours across the restart
+        private_server.stop()
+        private_server.start()
+
+    job = _storm(store, url, workers, wait_until, 4242, restart)
+    arguments, said = _failed_in_one_line(coordinator, store, url, job)
+    assert "lost the database" in said and "back after" in said, said
+    deleted = subprocess.run(
+        [sys.executable, "-m", "dxnn_db", "delete", arguments["name"], "--yes", "--db", url],
         capture_output=True,
         text=True,
     )
     assert deleted.returncode == 0, deleted.stderr
-    workers(postgres_url).wait_ready()
-    again = _coordinator(postgres_url, queue_env, *bench)
-    out, err = again.communicate(timeout=300)
-    assert again.returncode == 0, err
-    assert _runs(out) == _runs(local)
+    _the_same_command_finishes(url, queue_env, workers, bench, local)
     store.dispose()
 
 
