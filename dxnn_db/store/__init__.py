@@ -18,6 +18,7 @@ of the machine (a read-only or full disk, a server gone away) become one line ea
 
 from __future__ import annotations
 
+import sqlite3
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -131,6 +132,9 @@ class Store:
                     f"$DXNN_DB, or create it with `dxnn db upgrade --db {self.display_url}` or by "
                     "`dxnn run`"
                 )
+            if not self._made_file:
+                # Before the first connection, which (as a writer's) switches the file to WAL.
+                self._refuse_a_foreign_file(path)
             reason = None if self.mode == READ else _unwritable(path)
             if reason is not None:
                 raise FaultError(
@@ -285,6 +289,34 @@ class Store:
             before = current_revision(connection)
             command.downgrade(alembic_config(connection), revision)
             return before, current_revision(connection)
+
+    def _refuse_a_foreign_file(self, path: Path) -> None:
+        """A SQLite file of another program (tables, and no dxnn version table) is refused before
+        anything touches it: dxnn's tables go only into a new or empty database. Read through a
+        read-only connection of its own; a file SQLite cannot read is for connecting to say."""
+        try:
+            connection = read_only_connection(path)
+        except (sqlite3.Error, FaultError):
+            return
+        try:
+            names = [
+                row[0]
+                for row in connection.execute(
+                    "SELECT name FROM sqlite_master WHERE type IN ('table', 'view') ORDER BY name"
+                )
+            ]
+        except sqlite3.Error:
+            return
+        finally:
+            connection.close()
+        if not names or VERSION_TABLE in names:
+            return
+        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        raise UserError(
+            f"{path} is a SQLite database of another program, not dxnn's (it has {shown}, and "
+            f"no {VERSION_TABLE} table); nothing was changed: give a dxnn database, or a new file "
+            "name (dxnn_db adds its tables only to a new or empty database)"
+        )
 
     def _empty_file(self) -> bool:
         """A SQLite file without a single table: one this store has just made (or an empty one)."""

@@ -828,6 +828,61 @@ def test_bad_input_is_one_line_exit_2_and_changes_nothing(world, case_, monkeypa
     assert not list(world.root.glob("*.tmp")), "a temporary file was left behind"
 
 
+# Foreign files as --db: another program's SQLite database (rollback journal, as most are: a
+# writer's connection would switch it to WAL), one that merely has a table named like dxnn's, and
+# a file that is no database at all. Each command refuses in one line and the file stays byte
+# for byte (before the fix, `run` and `init` added dxnn's tables to the first).
+FOREIGN_COMMANDS = [
+    ("run", "xor", "--progress", "none", "--max-generations", "1"),
+    ("init", "xor"),
+    ("import", "{champion}"),
+    ("db", "upgrade"),
+    ("resume", "xor-1"),
+    ("delete", "xor-1", "--yes"),
+    ("list",),
+    ("status", "xor-1"),
+    ("show", "xor-1"),
+    ("db", "check"),
+    ("sql", "SELECT 1"),
+]
+FOREIGN_FILES = {
+    "other-program": (
+        "CREATE TABLE t (x); INSERT INTO t VALUES ('kept'); CREATE VIEW v AS SELECT x FROM t",
+        r"another program, not dxnn's \(it has t, v, and no dxnn_alembic_version table\)|"
+        r"not a dxnn database",
+    ),
+    "dxnn-like-table": (
+        "CREATE TABLE population (id INTEGER PRIMARY KEY, name TEXT)",
+        r"another program, not dxnn's \(it has population, and no dxnn_alembic_version|"
+        r"not a dxnn database",
+    ),
+    "not-a-database": (None, r"file is not a database"),
+}
+
+
+def _foreign_file(path: Path, script: str | None) -> Path:
+    if script is None:
+        path.write_text("these are someone's notes, not a database\n")
+        return path
+    with sqlite3.connect(path) as connection:
+        connection.executescript(script)
+    connection.close()
+    return path
+
+
+@pytest.mark.parametrize("kind", FOREIGN_FILES)
+def test_a_foreign_file_as_db_is_refused_in_one_line_and_left_byte_for_byte(world, kind, tmp_path):
+    script, expect = FOREIGN_FILES[kind]
+    path = _foreign_file(tmp_path / "theirs.sqlite", script)
+    before = path.read_bytes()
+    for command in FOREIGN_COMMANDS:
+        argv = [part.replace("{champion}", str(world.champion)) for part in command]
+        for url in (f"sqlite:///{path}", str(path)):
+            assert_refused(world, [*argv, "--db", url], expect)
+            assert path.read_bytes() == before, (command, url)
+            assert sorted(p.name for p in tmp_path.iterdir()) == ["theirs.sqlite"], command
+
+
 def test_an_upgrade_to_an_older_revision_does_nothing_and_says_so(world):
     before = world.digest()
     status, out, err = run_cli(["db", "upgrade", "--revision", "0003", "--db", world.url])

@@ -9,7 +9,7 @@ from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from sqlalchemy import inspect, text
 
-from dxnn_db.errors import SchemaError
+from dxnn_db.errors import SchemaError, UserError
 from dxnn_db.models import Base
 from dxnn_db.store import (
     SCHEMA_HEAD,
@@ -116,7 +116,12 @@ def test_foreign_tables_are_left_alone_but_dxnn_tables_without_a_version_are_ref
     store = Store(db_url)
     with store.engine.begin() as connection:
         connection.execute(text("CREATE TABLE someone_elses (x INTEGER)"))
-    open_store(db_url).dispose()  # shares the database: creates ours beside it
+    if store.backend == "sqlite":  # another program's file: refused, left as it is
+        store.dispose()
+        with pytest.raises(UserError, match="another program, not dxnn's"):
+            open_store(db_url)
+        return
+    open_store(db_url).dispose()  # a server database is shared: creates ours beside it
     with store.engine.begin() as connection:
         connection.execute(text(f"DROP TABLE {VERSION_TABLE}"))
     with pytest.raises(SchemaError, match="not made by dxnn_db"):
