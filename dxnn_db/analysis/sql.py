@@ -36,11 +36,14 @@ from ..store import (
     SCHEMA_HEAD,
     VERSION_TABLE,
     current_revision,
+    engines,
     parse_url,
     read_only_connection,
     resolve_url,
 )
+from ..store.engines import READ, postgres_options, postgres_wait_notice
 from ..store.faults import NOT_UTF8, _sqlite_code, damaged, not_utf8
+from ..store.urls import _masked
 
 SQLITE_BUSY_TIMEOUT_MS = 10_000
 # Pragmas that read something about a named table or index (their argument is a name).
@@ -123,11 +126,10 @@ def read_only(url: str | None) -> Iterator[Connection]:
     if sqlite:
         engine = _sqlite_engine(parsed.database)
     else:
-        engine = create_engine(
-            parsed,
-            poolclass=NullPool,
-            connect_args={"options": "-c default_transaction_read_only=on"},
+        engine = create_engine(  # read-only, and a lock waited for LOCK_WAIT_S at most
+            parsed, poolclass=NullPool, connect_args={"options": postgres_options(READ)}
         )
+        postgres_wait_notice(engine).watch_statements(engine)  # `waiting:` after LOCK_NOTICE_S
     try:
         try:
             connection = engine.connect()
@@ -223,6 +225,20 @@ def _damaged_file(
     return None
 
 
+LOCK_NOT_AVAILABLE = "55P03"  # PostgreSQL's SQLSTATE when lock_timeout has passed
+
+
+def _locked(connection: Connection, detail: str) -> FaultError:
+    """The one line when another session held a lock the statement needed for LOCK_WAIT_S, as
+    the store's commands say it (store.faults)."""
+    where = _masked(connection.engine.url) if connection is not None else "the database"
+    return FaultError(
+        f"{where} stayed locked by another session for {engines.LOCK_WAIT_S:g} s ({detail}); "
+        "nothing was changed: when that process is done (a process stopped with SIGSTOP or "
+        "Ctrl-Z keeps its locks: continue or end it), give the same command again"
+    )
+
+
 def _rows(cursor) -> Result:
     if cursor.description is None:  # a statement without a result (e.g. an empty one)
         return Result([], [])
@@ -240,13 +256,16 @@ def run_sql(url: str | None, statement: str) -> Result:
             if connection.dialect.name == "sqlite":
                 cursor.execute(statement)
                 return _rows(cursor)
-            return _postgres_rows(connection, raw, cursor, statement)
+            with postgres_wait_notice(connection.engine).watching(raw):
+                return _postgres_rows(connection, raw, cursor, statement)
         except Exception as err:  # the driver's own error classes (sqlite3, psycopg)
             if not _is_driver_error(err):
                 raise
             damage = _damaged_file(err, connection, parse_url(resolve_url(url)).database)
             if damage is not None:
                 raise damage from None
+            if getattr(err, "sqlstate", None) == LOCK_NOT_AVAILABLE:
+                raise _locked(connection, _first_line(err)) from None
             raise UserError(_explain(err)) from None
         finally:
             cursor.close()
@@ -270,7 +289,7 @@ def _postgres_rows(connection: Connection, raw, cursor, statement: str) -> Resul
             f"this database's set-up of dxnn sql lets more than dxnn's rows through ({widened}): "
             f"a superuser's `dxnn db upgrade` narrows it; see {READER_DOCS}"
         )
-    names, types = _describe(raw, cursor, statement)
+    names, types = _describe(connection, raw, cursor, statement)
     if not names:
         raise UserError(
             f"refused: dxnn sql runs one query (SELECT, WITH …, VALUES, TABLE) as the read-only "
@@ -293,15 +312,17 @@ def _postgres_rows(connection: Connection, raw, cursor, statement: str) -> Resul
     return Result(names, rows)
 
 
-def _describe(raw, cursor, statement: str) -> tuple[list[str], list[str]]:
+def _describe(connection: Connection, raw, cursor, statement: str) -> tuple[list[str], list[str]]:
     """The statement's column names and SQL types, from the server's parse of it (nothing is
     run: the protocol's Parse and Describe; a prepared statement holds one command only)."""
     pgconn = raw.pgconn
     encoding = raw.info.encoding
     from psycopg import pq
 
-    result = pgconn.prepare(b"", statement.encode(encoding))
+    result = pgconn.prepare(b"", statement.encode(encoding))  # parsing locks the tables it names
     if result.status != pq.ExecStatus.COMMAND_OK:
+        if result.error_field(pq.DiagnosticField.SQLSTATE) == LOCK_NOT_AVAILABLE.encode():
+            raise _locked(connection, _message(result, encoding))
         raise UserError(_explain(_message(result, encoding)))
     result = pgconn.describe_prepared(b"")
     if result.status != pq.ExecStatus.COMMAND_OK:
@@ -347,5 +368,7 @@ def run_ready_query(url: str | None, name: str, values: dict[str, Any]) -> Resul
         try:
             result = connection.execute(text(query.sql), parameters)
         except DBAPIError as err:
+            if getattr(err.orig, "sqlstate", None) == LOCK_NOT_AVAILABLE:
+                raise _locked(connection, _first_line(err.orig)) from None
             raise UserError(_explain(err.orig or err)) from None
         return Result(list(result.keys()), [tuple(row) for row in result])

@@ -7,8 +7,8 @@ import os
 import sqlite3
 import threading
 import time
-from collections.abc import Callable
-from contextlib import suppress
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +22,8 @@ from .urls import _URL_HINT, _masked, parse_url, sqlite_path
 
 PING_AFTER_IDLE_S = 1.0  # a pooled connection idle this long is tested before use
 SQLITE_BUSY_TIMEOUT_MS = 60_000
-# PostgreSQL writers: the longest wait for a lock another session holds (lock_timeout), and when
-# to say what they wait for.
+# PostgreSQL readers and writers: the longest wait for a lock another session holds (lock_timeout),
+# and when to say what they wait for.
 LOCK_WAIT_S = 60.0
 LOCK_NOTICE_S = 3.0
 # SQLite's automatic checkpoint folds the WAL into the main file at this many pages (its default);
@@ -49,20 +49,14 @@ def make_engine(url: str, mode: str = CREATE) -> Engine:
             _configure_sqlite(engine, read_only=mode == READ)
         else:
             parsed, threshold = _prepare_threshold(parsed)
-            # READ: the server refuses any write a reading command might attempt. Writers wait
-            # for a row lock at most LOCK_WAIT_S, as SQLite's busy timeout (a holder stopped by
-            # SIGSTOP keeps its locks), and say what they wait for after LOCK_NOTICE_S.
-            options = (
-                "-c default_transaction_read_only=on"
-                if mode == READ
-                else f"-c lock_timeout={int(LOCK_WAIT_S * 1000)}"
-            )
-            engine = create_engine(parsed, connect_args={"options": options})
+            # READ: the server refuses any write a reading command might attempt. Readers and
+            # writers alike wait for a lock at most LOCK_WAIT_S, as SQLite's busy timeout (a
+            # holder stopped by SIGSTOP keeps its locks; a reader waits behind an ACCESS
+            # EXCLUSIVE lock, e.g. a migration's or a LOCK TABLE), and say what they wait for
+            # after LOCK_NOTICE_S.
+            engine = create_engine(parsed, connect_args={"options": postgres_options(mode)})
             _configure_postgresql(engine, threshold)
-            if mode != READ:
-                _WaitNotice(lambda slow: _postgres_lock_waits(engine, slow)).watch_statements(
-                    engine
-                )
+            postgres_wait_notice(engine).watch_statements(engine)
     except NoSuchModuleError:
         raise UserError(f"no driver for {_masked(parsed)}: {_URL_HINT}") from None
     except ModuleNotFoundError as err:
@@ -70,6 +64,13 @@ def make_engine(url: str, mode: str = CREATE) -> Engine:
             f"the PostgreSQL driver is not installed ({err.name}): pip install 'dxnn_db[postgres]'"
         ) from None
     return engine
+
+
+def postgres_options(mode: str) -> str:
+    """The session settings of a PostgreSQL connection (libpq's `options`): the lock wait's
+    limit, and for READ a server that refuses every write."""
+    options = f"-c lock_timeout={int(LOCK_WAIT_S * 1000)}"
+    return f"-c default_transaction_read_only=on {options}" if mode == READ else options
 
 
 def _prepare_threshold(url: URL) -> tuple[URL, int | None]:
@@ -132,6 +133,17 @@ class _WaitNotice:
         def _ended(connection, *_args) -> None:
             self.running.pop(connection.connection.dbapi_connection, None)
 
+    @contextmanager
+    def watching(self, dbapi_connection: Any) -> Iterator[None]:
+        """Statements sent on `dbapi_connection` past SQLAlchemy (its own driver calls) are
+        watched while the block runs."""
+        self.running[dbapi_connection] = time.monotonic()
+        self.wake()
+        try:
+            yield
+        finally:
+            self.running.pop(dbapi_connection, None)
+
     def wake(self) -> None:
         if self._thread is None or not self._thread.is_alive():
             self._thread = threading.Thread(target=self._poll, name="dxnn-waits", daemon=True)
@@ -159,6 +171,12 @@ class _WaitNotice:
             with suppress(Exception):  # a notice must never break the command
                 for line in self.describe([raw for raw, _ in slow]):
                     print(line, file=sys.stderr, flush=True)
+
+
+def postgres_wait_notice(engine: Engine) -> _WaitNotice:
+    """The `waiting:` notice of a PostgreSQL engine's statements (make_engine watches its own;
+    `dxnn sql`, which sends its statement past SQLAlchemy, asks for one)."""
+    return _WaitNotice(lambda slow: _postgres_lock_waits(engine, slow))
 
 
 def _postgres_lock_waits(engine: Engine, slow: list[Any]) -> list[str]:
