@@ -362,7 +362,8 @@ def write_output(path: Path, data: str | bytes) -> None:
                 ) from None
             raise OSError(err.errno, err.strerror, str(path)) from err  # named in the one line
         return
-    temporary = target.with_name(target.name + ".tmp")
+    # One of this process's own: two commands writing the same target never share it.
+    temporary = target.with_name(f"{target.name}.{os.getpid()}.tmp")
     try:
         if isinstance(data, bytes):
             temporary.write_bytes(data)
@@ -408,10 +409,17 @@ def read_file(path: Path) -> dict[str, Any]:
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise GenotypeError(f'{path}: not a dxnn genotype file (its "format" is not {FORMAT!r})')
     version = document.get("version")
-    if type(version) is not int or version != VERSION:  # 1.0 and true equal 1 in Python
+    if type(version) is not int:  # 1.0 and true equal 1 in Python
+        got = f"got {json.dumps(version)}" if "version" in document else "it has none"
+        raise GenotypeError(
+            f'{path}: a genotype file\'s "version" is an integer ({got}): this dxnn_db reads '
+            f'version {VERSION}, written "version": {VERSION}'
+        )
+    if version != VERSION:
+        newer = "; upgrade dxnn_db" if version > VERSION else ""
         raise GenotypeError(
             f"{path}: genotype format version {version!r} is not supported by this dxnn_db "
-            f"(it reads version {VERSION}); upgrade dxnn_db"
+            f"(it reads version {VERSION}){newer}"
         )
     history_of(document, str(path))  # checked before anything is stored (it is stored last)
     return document

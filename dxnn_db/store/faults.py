@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import errno
 import json
+import re
 import sqlite3
 from pathlib import Path
 from typing import Any
@@ -169,7 +170,7 @@ def fault_of(
         elif isinstance(seen, OSError) and seen.errno in _DISK_ERRNOS:
             target = seen.filename
             if isinstance(target, str) and target.endswith(".tmp"):  # written whole, then renamed
-                target = target.removesuffix(".tmp")
+                target = re.sub(r"(\.\d+)?\.tmp$", "", target)  # TARGET.PID.tmp: TARGET
             return FaultError(
                 (f"cannot write {target}" if target else "a write failed")
                 + f": {seen.strerror}; nothing stored is lost or changed: free space (or fix the "

@@ -34,6 +34,14 @@ def parse_url(url: str) -> URL:
         why = "" if isinstance(err, ArgumentError) else " (its host or port cannot be read)"
         shown = _hide_password(url)
         raise UserError(f"malformed database URL {shown!r}{why}: {_URL_HINT}") from None
+    parts = [parsed.username, parsed.password, parsed.host, parsed.database]
+    parts += [str(value) for value in parsed.query.values()]
+    if any("\x00" in part for part in parts if isinstance(part, str)):
+        # libpq reads a NUL as the end of its settings: the rest of the URL would be dropped.
+        shown = _hide_password(url)
+        raise UserError(
+            f"malformed database URL {shown!r} (it holds a NUL character, %00): {_URL_HINT}"
+        )
     if parsed.port is not None and not 0 < parsed.port < 65536:
         shown = _hide_password(url)
         raise UserError(f"malformed database URL {shown!r} (its port must be 1-65535): {_URL_HINT}")
@@ -46,6 +54,14 @@ def parse_url(url: str) -> URL:
         raise UserError(
             f"unsupported database {parsed.get_backend_name()!r} in URL {_masked(parsed)}: "
             "dxnn_db supports SQLite and PostgreSQL"
+        )
+    if parsed.get_backend_name() == "sqlite" and parsed.query:
+        # SQLAlchemy would warn and drop most (mode=, cache=, …): dxnn_db opens the file itself
+        # (read-only for reading commands, in WAL mode for writers).
+        raise UserError(
+            f"SQLite URL {_masked(parsed)} has query arguments ({', '.join(sorted(parsed.query))})"
+            ", which dxnn_db does not take: it opens the file itself; give "
+            f"sqlite:///{parsed.database or 'PATH'}"
         )
     if parsed.get_backend_name() == "sqlite" and parsed.database in (None, "", ":memory:"):
         raise UserError(

@@ -158,6 +158,9 @@ BAD_URLS = {
     "refused": ("postgresql://nobody@127.0.0.1:1/dxnn", r"cannot connect"),
     "no-such-database": (f"{PG_SERVER}/dxnn_no_such_database", r"cannot connect"),
     "no-driver": ("postgresql+nosuchdriver://u@h/d", r"no driver|unsupported|driver"),
+    # issue 28: SQLAlchemy warned in two lines and dropped it; libpq cut the URL at the NUL
+    "sqlite-query": ("sqlite:///{tmp}/q.sqlite?mode=rwc", r"has query arguments \(mode\)"),
+    "nul": (f"{PG_SERVER}/dxnn%00x", r"NUL character, %00"),
 }
 URL_COMMANDS = [
     ("list",),
@@ -665,10 +668,11 @@ RAW = {  # whole files
 }
 SETTINGS = {
     "version-2": ("version", 2, r"version 2 is not supported"),
-    "version-string": ("version", "1", r"version '1' is not supported"),
-    "no-version": ("version", _DELETE, r"version None is not supported"),
-    "version-float": ("version", 1.0, r"version 1.0 is not supported"),  # issue 28
-    "version-true": ("version", True, r"version True is not supported"),
+    "version-string": ("version", "1", r'"version" is an integer \(got "1"\)'),
+    "no-version": ("version", _DELETE, r'"version" is an integer \(it has none\)'),
+    # issue 28; not "upgrade dxnn_db", which cannot help
+    "version-float": ("version", 1.0, r'"version" is an integer \(got 1.0\): [^;]*"version": 1$'),
+    "version-true": ("version", True, r'"version" is an integer \(got true\): [^;]*"version": 1$'),
     "no-core": ("core", _DELETE, r"\$.core is missing"),
     "core-list": ("core", [], r"\$.core must be an object"),
     "core-kind": ("core.kind", "quantum", r"\$.core.kind must be one of"),

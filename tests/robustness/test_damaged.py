@@ -228,6 +228,29 @@ def test_export_through_a_symlink_writes_its_target_and_keeps_the_link(exported,
     assert dangling.is_symlink()
 
 
+def test_two_writers_of_one_output_never_share_a_temporary_file(tmp_path, monkeypatch):
+    """Each process writes its own TARGET.PID.tmp (it was TARGET.tmp for all: another export of
+    the same target meanwhile overwrote, then renamed away, this one's temporary file)."""
+    from dxnn_db import portable
+
+    target = tmp_path / "out.json"
+    temporaries = []
+    rename = Path.replace
+
+    def replace(self, other):
+        temporaries.append(self.name)
+        if len(temporaries) == 1:  # another process writes the same target, whole, meanwhile
+            monkeypatch.setattr(portable.os, "getpid", lambda: 99999)
+            portable.write_output(target, "second\n")
+        return rename(self, other)
+
+    monkeypatch.setattr(Path, "replace", replace)
+    portable.write_output(target, "first\n")
+    assert target.read_text() == "first\n"  # the last rename wins, whole
+    assert len(set(temporaries)) == 2 and temporaries[1] == "out.json.99999.tmp", temporaries
+    assert not list(tmp_path.glob("*.tmp"))
+
+
 def test_a_long_history_text_is_refused_alike_on_both_back_ends(
     original, db_url, tmp_path, dxnn_inprocess
 ):
