@@ -3,7 +3,8 @@
 - A SQLite file with a malformed b-tree: `db check`, the reading commands and `resume` say so in
   one line (exit 3), and `resume` refuses before it writes (PRAGMA quick_check when a store is
   opened for writing): the file stays byte for byte.
-- Damaged bytes in a JSON column (a hand edit, a bad disk): one line naming the row, exit 3.
+- Damaged bytes in a JSON column (a hand edit, a bad disk), or bytes that are not UTF-8 in any
+  TEXT column: one line naming the row, exit 3, nothing written.
 - `export -o` onto a device writes the device (a full one is a fault, exit 3), never replaces
   it with a file; onto a symbolic link, writes the file it points to and keeps the link.
 - A genotype whose History text is wider than its column is refused alike on SQLite and
@@ -110,6 +111,10 @@ def test_a_malformed_file_is_named_in_one_line_before_anything_writes(
         assert _digest(path) == before, command
         wal = path.with_name(path.name + "-wal")
         assert not wal.exists() or wal.stat().st_size == 0, command
+    # `dxnn sql` meets the damage in its statement: the same line, not an "SQL error" (exit 2).
+    read = dxnn_inprocess("sql", f"SELECT * FROM {table}", "--db", f"sqlite:///{path}")
+    _one_line(read, 3, DAMAGE + r" \(database disk image is malformed\).*\.recover")
+    assert _digest(path) == before
 
 
 def test_quick_check_names_the_damage_in_one_line(original, tmp_path):
@@ -135,6 +140,48 @@ def test_damaged_json_in_a_row_is_named_in_one_line(original, tmp_path, dxnn_inp
     for command in COMMANDS[:5]:
         _one_line(dxnn_inprocess(*command, "--db", f"sqlite:///{path}"), 3, expect)
         assert _digest(path) == before, command
+
+
+# Every command that reads a population's rows, the writing ones included: none writes.
+READERS_AND_WRITERS = [
+    *COMMANDS[:5],
+    ("export", "xor-1", "-o", "{out}/champion.json"),
+    ("report", "xor-1", "-o", "{out}/report"),
+    ("delete", "xor-1", "--yes"),
+    ("rename", "xor-1", "xor-2"),
+]
+
+
+@pytest.mark.parametrize(
+    ("table", "column", "named"),
+    [
+        ("population", "config", "population {id}'s config"),
+        ("neuron", "activation", "neuron {id}'s activation"),
+        # A column no invariant reads: `db check` still finds it.
+        ("mutation", "operator", "mutation {id}'s operator"),
+    ],
+)
+def test_text_that_is_not_utf8_is_named_in_one_line(
+    original, tmp_path, table, column, named, dxnn_inprocess
+):
+    """Bytes that are not UTF-8 in a TEXT column (SQLite stores them; Python's sqlite3 cannot
+    read them back): a damaged database, named by its row, exit 3, nothing written."""
+    path = _copy(original, tmp_path)
+    with sqlite3.connect(path) as connection:
+        identifier = connection.execute(f"SELECT max(id) FROM {table}").fetchone()[0]
+        connection.execute(
+            f"UPDATE {table} SET {column} = CAST(X'7B22FF' AS TEXT) WHERE id = ?", (identifier,)
+        )
+    connection.close()
+    before = _digest(path)
+    expect = rf"{DAMAGE}: {named.format(id=identifier)} is not valid UTF-8 text"
+    commands = READERS_AND_WRITERS if table == "population" else [("db", "check")]
+    commands = [*commands, ("sql", f"SELECT {column} FROM {table}")]
+    for command in commands:
+        argv = [part.replace("{out}", str(tmp_path)) for part in command]
+        _one_line(dxnn_inprocess(*argv, "--db", f"sqlite:///{path}"), 3, expect)
+        assert _digest(path) == before, command
+    assert not (tmp_path / "champion.json").exists()
 
 
 @pytest.fixture
@@ -179,6 +226,29 @@ def test_export_through_a_symlink_writes_its_target_and_keeps_the_link(exported,
     dangling.symlink_to(tmp_path / "no" / "such" / "x.json")
     _one_line(exported(str(dangling)), 2, r"directory .*no/such does not exist")
     assert dangling.is_symlink()
+
+
+def test_two_writers_of_one_output_never_share_a_temporary_file(tmp_path, monkeypatch):
+    """Each process writes its own TARGET.PID.tmp (it was TARGET.tmp for all: another export of
+    the same target meanwhile overwrote, then renamed away, this one's temporary file)."""
+    from dxnn_db import portable
+
+    target = tmp_path / "out.json"
+    temporaries = []
+    rename = Path.replace
+
+    def replace(self, other):
+        temporaries.append(self.name)
+        if len(temporaries) == 1:  # another process writes the same target, whole, meanwhile
+            monkeypatch.setattr(portable.os, "getpid", lambda: 99999)
+            portable.write_output(target, "second\n")
+        return rename(self, other)
+
+    monkeypatch.setattr(Path, "replace", replace)
+    portable.write_output(target, "first\n")
+    assert target.read_text() == "first\n"  # the last rename wins, whole
+    assert len(set(temporaries)) == 2 and temporaries[1] == "out.json.99999.tmp", temporaries
+    assert not list(tmp_path.glob("*.tmp"))
 
 
 def test_a_long_history_text_is_refused_alike_on_both_back_ends(

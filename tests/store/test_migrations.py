@@ -9,7 +9,7 @@ from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from sqlalchemy import inspect, text
 
-from dxnn_db.errors import SchemaError
+from dxnn_db.errors import SchemaError, UserError
 from dxnn_db.models import Base
 from dxnn_db.store import (
     SCHEMA_HEAD,
@@ -35,6 +35,14 @@ def test_schema_head_constant_is_the_newest_migration():
 def test_the_stores_table_names_are_the_models_tables():
     """store.py names the tables itself (it sits below the models): a new table is named there."""
     assert set(Base.metadata.tables) == SCHEMA_TABLES
+
+
+def test_the_stores_view_names_are_the_migrations_views(store):
+    """`dxnn sql`'s reader on PostgreSQL may read these and the tables only (sql_reader.py)."""
+    from dxnn_db.analysis.ready import VIEWS
+    from dxnn_db.store.schema import SCHEMA_VIEWS
+
+    assert set(VIEWS) == SCHEMA_VIEWS == set(inspect(store.engine).get_view_names())
 
 
 def test_new_database_is_created_at_head(store):
@@ -108,7 +116,12 @@ def test_foreign_tables_are_left_alone_but_dxnn_tables_without_a_version_are_ref
     store = Store(db_url)
     with store.engine.begin() as connection:
         connection.execute(text("CREATE TABLE someone_elses (x INTEGER)"))
-    open_store(db_url).dispose()  # shares the database: creates ours beside it
+    if store.backend == "sqlite":  # another program's file: refused, left as it is
+        store.dispose()
+        with pytest.raises(UserError, match="another program, not dxnn's"):
+            open_store(db_url)
+        return
+    open_store(db_url).dispose()  # a server database is shared: creates ours beside it
     with store.engine.begin() as connection:
         connection.execute(text(f"DROP TABLE {VERSION_TABLE}"))
     with pytest.raises(SchemaError, match="not made by dxnn_db"):
