@@ -10,14 +10,16 @@ ordinary role may still signal its own sessions (the run's workers). So `dxnn sq
 statement as a role that can do none of this, and that the statement cannot leave
 (docs/queries.md, "What `dxnn sql` may do on PostgreSQL"):
 
-- `dxnn_reader`: NOLOGIN, not a superuser, member of no role, granted only SELECT on the tables
-  and views of this schema (and on those made later by their owner) and on the job queue's. Roles belong to the
-  whole server: one role serves every dxnn database on it, each granting its own tables.
+- `dxnn_reader`: NOLOGIN, not a superuser, member of no role, granted only SELECT on dxnn's own
+  tables and views, by name, and on the job queue's (sql_reader.py grants them again after every
+  upgrade to head, so later migrations' tables are covered). Roles belong to the whole server:
+  one role serves every dxnn database on it, each granting its own tables.
 - `dxnn_sql_rows(statement)`: a STABLE SECURITY DEFINER function owned by dxnn_reader that returns
   the statement's rows. The server runs a STABLE function's statements read-only (anything but a
   plain query is refused: COPY, CHECKPOINT, SET, a data-modifying WITH, FOR UPDATE) and forbids
   changing `role` or `session_authorization` inside a SECURITY DEFINER function, also from SQL
-  the statement runs in turn (query_to_xml): the statement cannot become the caller again.
+  the statement runs in turn (query_to_xml): the statement cannot become the caller again. Only the tables' owner may call it (and grant
+  that to other roles): PUBLIC may not.
 
 Only a superuser can make a role another role's function belongs to: a database upgraded by an
 ordinary role gets neither, and `dxnn sql` on it refuses in one line, naming the fix: a
