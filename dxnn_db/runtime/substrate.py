@@ -326,10 +326,11 @@ def _cep_rows(cppn):
 
 @njit(cache=True)
 def _query(cppn, codes, pre, post, cep, threshold, scale, saturation, out, abcn):
-    """Every weight of one block of links into `out` (flat, n_post·n_pre, pair k at k), a chunk
-    of pairs at a time; the working arrays are (inputs + neurons + 1) × CHUNK, whatever the
-    block. `cep` (CEP_CODES) says what the CPPN's outputs become: set_weight maps o; LEO maps W
-    where E > 0, else 0; set_abcn saturates W and writes [A, B, C, N] to abcn[k]."""
+    """Every weight of one block of links into `out` (flat, n_post·n_pre, pair k at k; float64,
+    or float32: each weight computed in float64 and rounded as it is stored), a chunk of pairs
+    at a time; the working arrays are (inputs + neurons + 1) × CHUNK, whatever the block.
+    `cep` (CEP_CODES) says what the CPPN's outputs become: set_weight maps o; LEO maps W where
+    E > 0, else 0; set_abcn saturates W and writes [A, B, C, N] to abcn[k]."""
     n_pairs = pre.shape[0] * post.shape[0]
     width = min(CHUNK, n_pairs)
     n_in = cppn.n_inputs
@@ -425,12 +426,10 @@ def layer_weights(
             weights.append(np.zeros((len(post), len(pre)), dtype=dtype))
             continue
         out = np.empty((len(post), len(pre)), dtype=dtype)
-        flat = out.reshape(-1)
-        block = flat if out.dtype == np.float64 else np.empty(out.size)  # computed in float64
         abcn = np.empty((out.size, 4)) if code == _SET_ABCN else _NO_ABCN
-        _query_block(substrate, cppn, codes, code, pre, post, block, abcn)
-        if block is not flat:
-            flat[:] = block
+        # Written straight into `out` whatever its dtype: each weight is computed in float64 and
+        # rounded once as it is stored, so a float32 decode needs no float64 copy of the layer.
+        _query_block(substrate, cppn, codes, code, pre, post, out.reshape(-1), abcn)
         weights.append(out)
     return weights
 

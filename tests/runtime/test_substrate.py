@@ -473,6 +473,24 @@ def test_float32_weights_are_the_float64_weights_rounded():
     assert np.array_equal(w32, w64.astype(np.float32))
 
 
+def test_a_float32_decode_holds_no_float64_copy_of_its_layer():
+    """A float32 layer is written straight (each weight rounded as it is stored): numpy's peak
+    during the decode is the float32 output, not also a float64 layer twice its size."""
+    import tracemalloc
+
+    gene = sheet(24)  # 331,776 links: 1.3 MB of float32, 2.7 MB of float64
+    phenotype = compile_genotype(five_neurons(gene))
+    substrate.layer_weights(sheet(3), phenotype.net, phenotype.cpps, dtype=np.float32)  # compile
+    tracemalloc.start()
+    try:
+        (w32,) = substrate.layer_weights(gene, phenotype.net, phenotype.cpps, dtype=np.float32)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert w32.dtype == np.float32
+    assert peak < 1.25 * w32.nbytes, (peak, w32.nbytes)
+
+
 def test_determinism_whatever_the_chunking():
     """The same CPPN gives the same bits every time, and a layer decoded a few post rows at a
     time (as a large field is) gives the bits of the whole layer at once."""
