@@ -11,7 +11,7 @@ from sqlalchemy.engine import Connection
 VERSION_TABLE = "dxnn_alembic_version"
 # The newest migration in migrations/versions (tests/store/test_migrations.py checks it), so that
 # opening a current database needs no Alembic.
-SCHEMA_HEAD = "0010"
+SCHEMA_HEAD = "0011"
 # Key of the PostgreSQL advisory lock that serialises schema creation between processes.
 _SCHEMA_LOCK_KEY = 0x64786E6E  # "dxnn"
 

@@ -148,6 +148,18 @@ def _mean(values: list[float]) -> float | None:
     return statistics.fmean(values) if values else None
 
 
+def _kinds(kinds) -> str | None:
+    """Several cores' kinds in one word, as migration 0011's views give it: theirs when all
+    the known ones agree, 'mixed' when they do not, None when none is known."""
+    known = {k for k in kinds if k is not None}
+    return None if not known else known.pop() if len(known) == 1 else "mixed"
+
+
+def _kind(t: Tables, agent_id: int) -> str | None:
+    core = t.cores.get(agent_id)
+    return None if core is None else core.kind
+
+
 # --- the views -----------------------------------------------------------------------------------
 
 
@@ -225,6 +237,9 @@ def expected_species(t: Tables) -> list[dict]:
             "best_fitness": max(tu.fitness for _, tu in members),
             "mean_fitness": _mean([tu.fitness for _, tu in members]),
             "first_serial": min(a.serial for a, _ in members),
+            "core_kind": max(
+                (k for a, _ in members if (k := _kind(t, a.id)) is not None), default=None
+            ),
         }
         for (population_id, generation, fingerprint), members in groups.items()
     ]
@@ -254,6 +269,7 @@ def test_generation_diversity_is_the_generation_statistics(run):
             "mean_neurons": sum(s["agents"] * s["neurons"] for s in group)
             / sum(s["agents"] for s in group),
             "max_neurons": max(s["neurons"] for s in group),
+            "core_kind": _kinds(s["core_kind"] for s in group),
         }
         for (population_id, generation), group in by_generation.items()
     ]
@@ -374,6 +390,7 @@ def test_champion_line_is_the_champions_ancestors_with_their_sizes(run):
                     "core_generation": None if core is None else core.generation,
                     "fingerprint": agent.fingerprint,
                     "operators": len(t.operators(agent.id)),
+                    "core_kind": _kind(t, agent.id),
                 }
             )
     rows = view(run, "champion_line")
@@ -531,6 +548,8 @@ def test_run_summary(run):
                 "champion_fitness": champion.fitness,
                 "champion_neurons": champion.neuron_count,
                 "tuning_seconds": sum(s.wall_time for s in t.stats if s.population_id == p.id),
+                "core_kind": _kinds(_kind(t, a.id) for a in agents),
+                "champion_core_kind": _kind(t, champion.id),
             }
         )
     assert_rows(view(run, "run_summary"), expected, ("population",))
@@ -627,7 +646,9 @@ def _load_migration(name: str = "0005_queries"):
 
 def test_every_view_and_ready_query_is_documented_with_its_sql():
     page = DOCS.read_text()
-    for name, select_sql in _load_migration().VIEWS:
+    newest = dict(_load_migration().VIEWS)  # each view's newest definition
+    newest.update(_load_migration("0011_core_kind_views").VIEWS)
+    for name, select_sql in newest.items():
         assert f"CREATE VIEW {name} AS\n{select_sql.strip()}\n```" in page, name
     overview = _load_migration("0009_substrate").AGENT_OVERVIEW  # its newest definition
     assert f"CREATE VIEW agent_overview AS\n{overview.strip()}\n```" in page

@@ -130,11 +130,11 @@ def test_a_downgrade_below_0010_is_refused_while_a_substrate_uses_its_values(sto
             "plasticity, which 0009 does not know: `dxnn delete` their populations first "
             "(`dxnn export` keeps a copy of an agent)"
         )
-        assert store.revision() == "0010"
+        assert store.revision() == "0011"
     with store.transaction() as session:
         session.execute(Agent.__table__.delete().where(Agent.id == mode_made[0]))
     loss = downgrade_loss(store, "0009")
-    assert (loss.before, loss.after, loss.rows) == ("0010", "0009", 0)
+    assert (loss.before, loss.after, loss.rows) == ("0011", "0009", 0)
     store.downgrade("0009")
     with store.read() as session:
         assert _count(session, SubstratePort) == 4
@@ -269,7 +269,7 @@ def test_a_downgrade_to_0008_counts_the_substrate_rows_it_would_drop(store):
         population = xor_population(session, size=1)
         add_agents(session, population, [image_substrate("a"), substrate_genotype("b")])
     loss = downgrade_loss(store, "0008")
-    assert (loss.before, loss.after) == ("0010", "0008")
+    assert (loss.before, loss.after) == ("0011", "0008")
     assert loss.tables == {"substrate": 2, "substrate_port": 4} and loss.columns == {}
     assert loss.describe() == "2 substrate rows and 4 substrate_port rows"
     with store.read() as session:  # a dry run: nothing changed

@@ -220,3 +220,46 @@ def test_a_downgrade_below_0010_with_plastic_substrates_is_one_line(dxnn, sqlite
     assert "cannot downgrade below 0010: 2 substrate core(s) have a recurrent" in refused.stderr
     current = dxnn("db", "current", "--db", sqlite_url)
     assert f"revision {SCHEMA_HEAD} (current)" in current.stdout
+
+
+def test_the_views_of_0011_name_each_agents_core_kind_and_0010s_did_not(db_url):
+    """A mixed population: each species, ancestor, generation and run says its core kind
+    (migration 0011); a downgrade to 0010 makes 0005's views again, an upgrade 0011's."""
+    from dxnn_db.config import resolve
+    from dxnn_db.evolution.generational import GenerationalDriver
+    from dxnn_db.evolution.initialize import new_population
+
+    store = open_store(db_url)
+    sets = ["population_size=6", "max_generations=3", 'core=["neural", "substrate"]']
+    name, _ = new_population(store, "xor", resolve("xor", sets=sets), seed=8)
+    GenerationalDriver(store, name).run()
+
+    def rows(sql: str) -> list[tuple]:
+        with store.engine.connect() as connection:
+            return [tuple(r) for r in connection.execute(text(sql))]
+
+    kind_of = dict(rows("SELECT agent_id, core_kind FROM agent_overview"))  # 0009's column
+    assert set(kind_of.values()) == {"neural", "substrate"}
+    species = rows("SELECT generation, fingerprint, core_kind FROM species_size")
+    for _, fingerprint, kind in species:  # a substrate agent's fingerprint says so
+        assert kind == ("substrate" if fingerprint.startswith("substrate ") else "neural")
+    for generation, kind in rows("SELECT generation, core_kind FROM generation_diversity"):
+        present = {k for g, _, k in species if g == generation}
+        assert kind == (present.pop() if len(present) == 1 else "mixed"), generation
+    line = rows(
+        "SELECT l.depth, l.core_kind, a.id FROM champion_line l"
+        " JOIN agent a ON a.population_id = l.population_id AND a.serial = l.serial"
+    )
+    assert line and all(kind == kind_of[agent] for _, kind, agent in line)
+    champion_kind = next(kind for depth, kind, _ in line if depth == 0)
+    summary = "SELECT core_kind, champion_core_kind FROM run_summary"
+    assert rows(summary) == [("mixed", champion_kind)]
+
+    store.downgrade("0010")
+    for view in ("species_size", "generation_diversity", "champion_line", "run_summary"):
+        with store.engine.connect() as connection:
+            columns = list(connection.execute(text(f"SELECT * FROM {view}")).keys())
+        assert "core_kind" not in columns and len(columns) > 5, view
+    store.upgrade()
+    assert rows(summary) == [("mixed", champion_kind)]
+    store.dispose()
