@@ -169,7 +169,7 @@ class _Canvas:
     """One drawing's figure, with an exact mapping of data units to inches (a column is
     scale.column_in wide, a row scale.row_in high), so sizes in points can be placed by hand."""
 
-    MARGIN_IN = 1.7  # left and right: room for the sensors' and actuators' labels
+    MARGIN_IN = 1.7  # left and right: room for the sensors' and actuators' labels, at least
     TITLE_IN = 0.55
     PAD_ROWS = 1.0  # above and below the columns: room for loops and arcs
 
@@ -182,21 +182,22 @@ class _Canvas:
         handles, handler_map = _legend_handles(genotype, self.edges, {e.kind for e in self.edges})
         legend_columns = 3 if sc.detailed else 4
         legend_in = 0.22 + 0.19 * math.ceil(len(handles) / legend_columns)
+        margin = max(self.MARGIN_IN, _label_width_in(genotype, sc))
         columns = per_band = len(lay.columns)
-        if (columns - 1) * sc.column_in + 2 * self.MARGIN_IN > WIDEST_IN:
+        if (columns - 1) * sc.column_in + 2 * margin > WIDEST_IN:
             sc = self.scale = replace(sc, column_in=min(sc.column_in, FOLDED_COLUMN_IN))
-            per_band = max(2, int((WIDEST_IN - 2 * self.MARGIN_IN) / sc.column_in) + 1)
+            per_band = max(2, int((WIDEST_IN - 2 * margin) / sc.column_in) + 1)
         bands = math.ceil(columns / per_band)
         band_rows = max(widest - 1, 0) + BAND_GAP_ROWS
         self.nodes = _folded(lay.nodes, per_band, band_rows)
         axis_h = ((bands - 1) * band_rows + max(widest - 1, 0) + 2 * self.PAD_ROWS) * sc.row_in
-        axis_w = (min(columns, per_band) - 1) * sc.column_in + 2 * self.MARGIN_IN
+        axis_w = (min(columns, per_band) - 1) * sc.column_in + 2 * margin
         width = max(axis_w, 7.5 if sc.detailed else 9.0)
         height = axis_h + self.TITLE_IN + legend_in
         self.figure = new_figure(width, height)
         self.axis = self.figure.add_axes((0, legend_in / height, 1, axis_h / height))
         self.axis.set_axis_off()
-        side = (self.MARGIN_IN + (width - axis_w) / 2) / sc.column_in
+        side = (margin + (width - axis_w) / 2) / sc.column_in
         self.axis.set_xlim(-side, min(columns, per_band) - 1 + side)
         half = (widest - 1) / 2 + self.PAD_ROWS
         self.axis.set_ylim(-half - (bands - 1) * band_rows, half)
@@ -409,6 +410,27 @@ def _edge_text(edge: Edge, weights: bool, detailed: bool) -> str:
     return f"×{count}" if detailed and count > 1 else ""
 
 
+def _port_font(sc: _Scale) -> float:
+    return sc.font + (1 if sc.detailed else 1.5)
+
+
+def _label_width_in(genotype: Genotype, sc: _Scale) -> float:
+    """How far the widest sensor or actuator box reaches from its column (its first line
+    measured in the drawing's font, plus the box's padding): a long CPP name such as
+    cartesian_gaussed_coord_diffs needs more than MARGIN_IN."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.textpath import TextToPath
+
+    font, measure = FontProperties(size=_port_font(sc)), TextToPath()
+    names = [f"{_role(genotype, True)}{s.name}" for s in genotype.sensors]
+    names += [f"{_role(genotype, False)}{a.name}" for a in genotype.actuators]
+    widest = max(
+        (measure.get_text_width_height_descent(n, font, ismath=False)[0] for n in names),
+        default=0.0,
+    )
+    return widest / 72 + 0.35  # points to inches; the box's padding and a little air
+
+
 def _draw_nodes(axis, genotype: Genotype, nodes: dict[str, Node], sc: _Scale) -> None:
     rx = sc.radius_pt / 72 / sc.column_in  # the node radius in data units, per axis
     ry = sc.radius_pt / 72 / sc.row_in
@@ -464,7 +486,7 @@ def _draw_nodes(axis, genotype: Genotype, nodes: dict[str, Node], sc: _Scale) ->
                 color="0.35",
                 zorder=6,
             )
-    font = sc.font + (1 if sc.detailed else 1.5)
+    font = _port_font(sc)
     actuators = {a.number: a for a in genotype.actuators}
     for node in nodes.values():
         if node.kind == "neuron":

@@ -232,3 +232,23 @@ def test_a_plastic_substrate_gets_its_strip_of_heat_maps(tmp_path):
     assert len(np.unique(np.asarray(strip.convert("RGB")).reshape(-1, 3), axis=0)) > 20
     fixed = pictures.draw_substrate(_plastic("none"), tmp_path / "f.png")
     assert "f-plasticity.png" not in [path.name for path in fixed]
+
+
+@pytest.mark.parametrize("genotype", [local_copier(11, 11), boxes_like()], ids=["long", "short"])
+def test_every_cpp_and_cep_box_of_the_cppn_is_inside_the_picture(genotype):
+    """The margin beside the columns is as wide as the widest box needs: "CPP
+    cartesian_gaussed_coord_diffs" is not cut off at the left edge."""
+    from dxnn_db.analysis import drawing
+    from dxnn_db.analysis.network_layout import layout as network_layout
+
+    canvas = drawing._Canvas(genotype, network_layout(genotype), None)
+    canvas.draw_links()
+    drawing._draw_nodes(canvas.axis, genotype, canvas.nodes, canvas.scale)
+    canvas.figure.canvas.draw()  # places each text's box
+    renderer = canvas.figure.canvas.get_renderer()
+    width = canvas.figure.bbox.width
+    boxes = [t.get_bbox_patch() for t in canvas.axis.texts if t.get_text()[:4] in ("CPP ", "CEP ")]
+    assert len(boxes) == len(genotype.sensors) + len(genotype.actuators)
+    for box in boxes:
+        extent = box.get_window_extent(renderer)
+        assert extent.x0 >= 0 and extent.x1 <= width, (extent, width)
