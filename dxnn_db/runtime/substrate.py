@@ -163,15 +163,77 @@ def _endpoint_features(points):
     return norm, spherical
 
 
+@njit(cache=True, inline="always")
+def _gaussed(q, p):
+    """cartesian_gaussed_coord_diffs of one axis: exp(-(q - p)^2), the difference clamped to ±10."""
+    delta = min(max(q - p, -10.0), 10.0)
+    return math.exp(-delta * delta)
+
+
+@njit(cache=True)
+def _gauss_table(pre_t, post):
+    """Per axis, exp(-(q - p)^2) of every distinct post value q and pre value p of the layer
+    (gauss[i, a, b], a and b indices into the sorted distinct values of axis i), and each
+    neurode's indices (gauss_pre[i, k], gauss_post[k, i]). On a grid an axis has few distinct
+    values (11 on an 11×11 sheet), so this is a few hundred exp calls instead of one per pair
+    and axis. A pair reads the exp of the same difference as when computed in place (a value
+    -0.0 found as 0.0 changes no difference but one of ±0, whose square is the same): the
+    same bits. Empty when the table would not be smaller than the pairs."""
+    d, n_pre = pre_t.shape
+    n_post = post.shape[0]
+    gauss_pre = np.zeros((d, n_pre), dtype=np.int64)
+    gauss_post = np.zeros((n_post, d), dtype=np.int64)
+    pre_values = []
+    post_values = []
+    size = 0
+    widest_pre = 1
+    widest_post = 1
+    for i in range(d):
+        ups = np.unique(pre_t[i])
+        uqs = np.unique(post[:, i])
+        pre_values.append(ups)
+        post_values.append(uqs)
+        size += ups.shape[0] * uqs.shape[0]
+        widest_pre = max(widest_pre, ups.shape[0])
+        widest_post = max(widest_post, uqs.shape[0])
+    if 2 * size > n_pre * n_post * d:
+        return gauss_pre, gauss_post, np.zeros((0, 1, 1))
+    gauss = np.zeros((d, widest_post, widest_pre))
+    for i in range(d):
+        ups = pre_values[i]
+        uqs = post_values[i]
+        gauss_pre[i] = np.searchsorted(ups, pre_t[i])
+        gauss_post[:, i] = np.searchsorted(uqs, post[:, i])
+        for a in range(uqs.shape[0]):
+            for b in range(ups.shape[0]):
+                gauss[i, a, b] = _gaussed(uqs[a], ups[b])
+    return gauss_pre, gauss_post, gauss
+
+
+@njit(cache=True)
+def _ends(codes, pre, post, pre_t):
+    """What `_features` reads of the two layers' neurodes besides their coordinates."""
+    pre_norm, pre_spherical = _endpoint_features(pre)
+    post_norm, post_spherical = _endpoint_features(post)
+    if np.any(codes == 4):
+        gauss_pre, gauss_post, gauss = _gauss_table(pre_t, post)
+    else:
+        gauss_pre = np.zeros((0, 0), dtype=np.int64)
+        gauss_post = np.zeros((0, 0), dtype=np.int64)
+        gauss = np.zeros((0, 1, 1))
+    return pre_norm, pre_spherical, post_norm, post_spherical, gauss_pre, gauss_post, gauss
+
+
 @njit(cache=True)
 def _features(codes, pre_t, post, ends, first, count, x):
     """The CPPN's inputs for pairs first … first+count-1 (pair k: post k // n_pre, pre k % n_pre),
     one column each: the CPPs' vectors, concatenated in order (docs/substrate.md, "CPPs"). The
     pairs are filled a run of one post neurode at a time (its coordinates are constants there,
     the pre coordinates a contiguous slice of `pre_t`, the layer's coordinates transposed);
-    `ends` holds the per-neurode parts (norms, spherical coordinates) of the pre and post side.
+    `ends` (`_ends`) holds the per-neurode parts (norms, spherical coordinates) of the pre and
+    post side, and where it pays the gaussed differences of every pair of coordinate values.
     Each row of a run is written through a view by a plain loop, which vectorises."""
-    pre_norm, pre_spherical, post_norm, post_spherical = ends
+    pre_norm, pre_spherical, post_norm, post_spherical, gauss_pre, gauss_post, gauss = ends
     d, n_pre = pre_t.shape
     done = 0
     while done < count:
@@ -212,12 +274,17 @@ def _features(codes, pre_t, post, ends, first, count, x):
                 row += d
             elif code == 4:  # gaussed differences: exp(-(q - p)^2), the difference clamped to ±10
                 for i in range(d):
+                    out = x[row + i, done : done + run]
+                    if gauss.shape[0] > 0:  # looked up: the same exp of the same difference
+                        values = gauss[i, gauss_post[q, i]]
+                        index = gauss_pre[i, p0 : p0 + run]
+                        for t in range(run):
+                            out[t] = values[index[t]]
+                        continue
                     v = post[q, i]
                     p = pre_t[i, p0 : p0 + run]
-                    out = x[row + i, done : done + run]
                     for t in range(run):
-                        delta = min(max(v - p[t], -10.0), 10.0)
-                        out[t] = math.exp(-delta * delta)
+                        out[t] = _gaussed(v, p[t])
                 row += d
             elif code == 5:  # spherical (D = 3): [rho, theta, phi] of P, then of Q
                 for i in range(3):
@@ -338,9 +405,7 @@ def _query(cppn, codes, pre, post, cep, threshold, scale, saturation, out, abcn)
     total = np.zeros(width)
     terms = _terms(cppn)
     pre_t = np.ascontiguousarray(pre.T)
-    pre_norm, pre_spherical = _endpoint_features(pre)
-    post_norm, post_spherical = _endpoint_features(post)
-    ends = (pre_norm, pre_spherical, post_norm, post_spherical)
+    ends = _ends(codes, pre, post, pre_t)
     rows = _cep_rows(cppn)
     first = 0
     while first < n_pairs:
@@ -566,9 +631,7 @@ def _pair_features(codes, pre, post, x):
     """The CPP features of every (pre, post) pair (pair k = post k // n_pre, pre k % n_pre)
     into the columns of x, as `_query` computes them."""
     pre_t = np.ascontiguousarray(pre.T)
-    pre_norm, pre_spherical = _endpoint_features(pre)
-    post_norm, post_spherical = _endpoint_features(post)
-    ends = (pre_norm, pre_spherical, post_norm, post_spherical)
+    ends = _ends(codes, pre, post, pre_t)
     _features(codes, pre_t, post, ends, 0, pre.shape[0] * post.shape[0], x)
 
 

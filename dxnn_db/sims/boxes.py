@@ -28,6 +28,7 @@ bit for bit the Net's own step), any other network through `kernels.step_many` o
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import numpy as np
@@ -239,13 +240,46 @@ def judge(
     when the substrate is decoded at another resolution (docs/boxes.md)."""
     if ties == "first":
         return scores(np.argmax(values, axis=1), trials, multiplier)
-    trial, cell = np.nonzero(values == values.max(axis=1, keepdims=True))
-    score, distance = scores(cell, trials[trial], multiplier)
-    count = np.bincount(trial, minlength=len(trials))
-    return (
-        np.bincount(trial, score, minlength=len(trials)) / count,
-        np.bincount(trial, distance, minlength=len(trials)) / count,
+    score = np.empty(len(trials))
+    distance = np.empty(len(trials))
+    _mean_of_ties(
+        np.ascontiguousarray(values, dtype=np.float64),
+        np.ascontiguousarray(trials, dtype=np.int64),
+        SIDE * multiplier,
+        multiplier,
+        score,
+        distance,
     )
+    return score, distance
+
+
+@njit(cache=True)
+def _mean_of_ties(values, trials, side, multiplier, score, distance):
+    """Per trial, the mean score and distance over the outputs tied at its highest value, with
+    `scores`' arithmetic, each mean summed from 0.0 over the tied cells in row-major order and
+    divided by their count (what numpy's nonzero and bincount gave, in one pass; a row with a
+    NaN has no highest value, as numpy's max says, and scores NaN)."""
+    for t in range(values.shape[0]):
+        row = values[t]
+        highest = -np.inf
+        for c in range(row.shape[0]):
+            if row[c] != row[c]:  # a NaN is the highest, as numpy's max says
+                highest = row[c]
+                break
+            highest = max(highest, row[c])
+        total = 0.0
+        far = 0.0
+        count = 0
+        for c in range(row.shape[0]):
+            if row[c] == highest:
+                dx = (c % side - trials[t, 2]) / multiplier
+                dy = (c // side - trials[t, 3]) / multiplier
+                d2 = dx * dx + dy * dy
+                total += max(0.0, TRIAL_MAX - d2)
+                far += math.sqrt(d2)
+                count += 1
+        score[t] = total / count if count else np.nan
+        distance[t] = far / count if count else np.nan
 
 
 # ---- scaling: the same CPPN decoded on a bigger field ------------------------------------------

@@ -253,7 +253,7 @@ def test_cpp_vectors_equal_the_reference(gene, cpps):
     genotype = five_neurons(gene, cpps=cpps)
     codes = substrate.cpp_codes(compile_genotype(genotype).cpps)
     for pre, post in itertools.pairwise(layers):
-        ends = (*substrate._endpoint_features(pre), *substrate._endpoint_features(post))
+        ends = substrate._ends(codes, pre, post, pre.T.copy())
         n_pairs = len(pre) * len(post)
         width = sum(cpp_vector_length(name, gene.dimensions) for name in cpps)
         x = np.full((width, n_pairs), np.nan)
@@ -462,6 +462,44 @@ def test_decodes_share_their_structure_and_own_their_weights():
     assert a.edge_src is b.edge_src and a.act is b.act  # built once per shape
     assert not a.edge_src.flags.writeable
     assert a.params is not b.params and not np.array_equal(a.params, b.params)
+
+
+def _gaussed_features(pre, post, ends):
+    codes = np.array([substrate.CPP_CODES["cartesian_gaussed_coord_diffs"]])
+    pre_t = np.ascontiguousarray(pre.T)
+    x = np.zeros((pre.shape[1], len(pre) * len(post)))
+    substrate._features(codes, pre_t, post, ends, 0, x.shape[1], x)
+    return x
+
+
+@pytest.mark.parametrize("shape", ["sheet", "hidden", "signed zeros", "no grid"])
+def test_gaussed_differences_looked_up_are_the_ones_computed_in_place(shape):
+    """On a grid the decode looks exp(-(q - p)^2) up in a table of the axis' distinct values:
+    the same bits as computing it per pair (also where a coordinate is -0.0); off a grid, where
+    the table would not be smaller, it computes them."""
+    rng = np.random.default_rng(3)
+    if shape == "sheet":
+        pre, post = substrate.layout(sheet(11))
+    elif shape == "hidden":
+        inputs, outputs = (port(1, (5, 5)),), (port(1, (2, 3)),)
+        gene = SubstrateGene((1, 1, 3, 4), inputs, outputs, "l2l_feedforward")
+        pre, post = substrate.layout(gene)[:2]
+    elif shape == "signed zeros":
+        pre = rng.choice([-0.0, 0.0, 0.5, -1.0, 12.0], (30, 3))
+        post = rng.choice([-0.0, 0.0, -0.5, 1.0], (20, 3))
+    else:
+        pre, post = rng.uniform(-1, 1, (30, 3)), rng.uniform(-1, 1, (20, 3))
+    pre, post = np.ascontiguousarray(pre), np.ascontiguousarray(post)
+    codes = np.array([substrate.CPP_CODES["cartesian_gaussed_coord_diffs"]])
+    ends = substrate._ends(codes, pre, post, np.ascontiguousarray(pre.T))
+    assert (ends[6].shape[0] == 0) == (shape == "no grid")
+    none = np.zeros((0, 0), np.int64)
+    no_table = (*ends[:4], none, none, np.zeros((0, 1, 1)))
+    looked_up = _gaussed_features(pre, post, ends)
+    assert looked_up.tobytes() == _gaussed_features(pre, post, no_table).tobytes()
+    k = len(pre) + 3  # pair k: post 1, pre 3
+    delta = np.clip(post[1] - pre[3], -10.0, 10.0)
+    assert list(looked_up[:, k]) == [math.exp(-(v * v)) for v in delta]
 
 
 def test_float32_weights_are_the_float64_weights_rounded():

@@ -182,3 +182,34 @@ def test_tied_highest_outputs_count_alike_or_the_first_wins():
     first_score, _ = boxes.judge(values, trial, ties="first")
     assert first_score[0] == score_of[0]  # cell 0 comes first
     assert boxes.Boxes().options["ties"] == "mean"
+
+
+def _judged_by_numpy(values, trials, multiplier):
+    """ "mean" as it was written with numpy (nonzero, then bincount's sums in row-major order)."""
+    trial, cell = np.nonzero(values == values.max(axis=1, keepdims=True))
+    score, distance = boxes.scores(cell, trials[trial], multiplier)
+    count = np.bincount(trial, minlength=len(trials))
+    with np.errstate(invalid="ignore"):
+        return (
+            np.bincount(trial, score, minlength=len(trials)) / count,
+            np.bincount(trial, distance, minlength=len(trials)) / count,
+        )
+
+
+@pytest.mark.parametrize("multiplier", boxes.MULTIPLIERS)
+def test_the_compiled_mean_of_ties_is_numpys_bit_for_bit(multiplier):
+    """Outputs saturated at ±1 in patches (many ties), one row of a single highest value, one
+    with a NaN: the compiled pass gives numpy's scores and distances to the last bit."""
+    rng = np.random.default_rng(multiplier)
+    trials = boxes.scaled(boxes.training_trials(), multiplier)
+    cells = (boxes.SIDE * multiplier) ** 2
+    values = np.clip(rng.normal(0.0, 2.0, (len(trials), cells)), -1.0, 1.0)
+    values[1] = rng.uniform(-0.5, 0.5, cells)
+    values[2, 7] = np.nan
+    want = _judged_by_numpy(values, trials, multiplier)
+    got = boxes.judge(values, trials, multiplier, ties="mean")
+    for a, b in zip(got, want, strict=True):
+        known = ~np.isnan(b)  # (numpy's 0/0 and numba's NaN differ in the sign bit)
+        assert np.array_equal(np.isnan(a), ~known) and a[known].tobytes() == b[known].tobytes()
+    assert np.isnan(got[0][2]) and np.isfinite(np.delete(got[0], 2)).all()
+    assert (values == values.max(axis=1, keepdims=True)).sum(axis=1).max() > 10
