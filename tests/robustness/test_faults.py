@@ -439,14 +439,7 @@ def test_a_disk_smaller_than_twice_the_database_is_enough_and_a_fault_on_it_clea
     # And a disk filled mid-run: once the filler is gone, `resume` ends the run as uninterrupted.
     directory = tmpfs(disk)
     url = _url(directory / "runs.sqlite")
-    process = subprocess.Popen(
-        [sys.executable, "-m", "dxnn_db", *run[:-1], "jsonl", "--db", url],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "DXNN_EVENT_PAUSE": PAUSE},
-        start_new_session=True,
-    )
+    process = interrupting.start([*run[:-2], "--db", url], pause=PAUSE)
     filler: list[Path] = []
     result = _at_event(process, "selected", lambda: filler.append(_fill(directory)))
     _one_line(result, 3, "the disk is full", f"dxnn resume x --db {url}")
