@@ -300,7 +300,9 @@ def test_a_restart_does_not_see_rows_rewritten_after_its_checkpoint(sqlite_store
 
     # Short tuning phases and checkpoints far apart: a whole phase fits between two.
     monkeypatch.setattr(steady, "CHECKPOINT_EVERY", steady.STAT_EVERY)
-    _crashed_and_resumed(sqlite_store, ["base_max_mistakes=2"], crash, budget=1000, seed=2)
+    # A run in which that happens before the budget (found with DXNN2's one-layer seed network).
+    sets = ["base_max_mistakes=2", 'seed_layers="dxnn2"']
+    _crashed_and_resumed(sqlite_store, sets, crash, budget=1000, seed=2)
 
 
 def test_a_checkpoint_from_before_the_parameters_were_kept_still_resumes(sqlite_store):
