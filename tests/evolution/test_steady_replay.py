@@ -24,8 +24,14 @@ from dxnn_db.sims.flatland.render import COLORS, Frame, RobotFrame, render_gif
 from dxnn_db.store import READ, open_store
 
 # A small, quick world (short lives, few agents) with short tuning phases, so that every stretch
-# of the run has retirements, re-entries and newborns.
-SETS = ["population_size=3", "scape.world={max_age = 400}", "base_max_mistakes=2"]
+# of the run has retirements, re-entries and newborns (seed 8 with DXNN2's one-layer seed network:
+# from the paper's seed its first re-entry comes after the first checkpoint, too late for one test).
+SETS = [
+    "population_size=3",
+    "scape.world={max_age = 400}",
+    "base_max_mistakes=2",
+    'seed_layers="dxnn2"',
+]
 BUDGET = 600  # kept checkpoints: the first after 500 evaluations, and the last
 
 
