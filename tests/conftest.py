@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import signal
 import subprocess
 import sys
 import uuid
@@ -18,6 +19,12 @@ import pytest
 from hypothesis import HealthCheck, settings
 from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
+
+# A suite started in the background (`nohup … &`, a non-interactive shell's job) inherits an
+# ignored SIGINT, and so would every command the tests start: the tests that interrupt a command
+# with Ctrl-C need it to hear one, whoever launched pytest.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 settings.register_profile(
     "ci",
