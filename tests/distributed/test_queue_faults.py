@@ -341,6 +341,12 @@ def test_a_run_job_that_keeps_stalling_fails_with_its_reason_and_the_same_comman
     store.dispose()
 
 
+@pytest.mark.xfail(
+    strict=False,
+    raises=subprocess.TimeoutExpired,
+    reason="open (issue 28): after the server's restart the first command sometimes does not end "
+    "(1 of 3 clean-clone runs on 2026-12-25 waited past 180 s); the hang is not yet found",
+)
 def test_a_storm_with_the_server_restarted_ends_as_the_one_process_batch(
     private_server, workers, queue_env, wait_until, tmp_path
 ):
