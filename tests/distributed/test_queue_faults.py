@@ -270,7 +270,15 @@ def _one_process(bench: list[str], tmp_path) -> str:
     return local.stdout
 
 
-def _storm(store, url, workers, wait_until, seed: int, before_last_kill=lambda: None):
+def _storm(
+    store,
+    url,
+    workers,
+    wait_until,
+    seed: int,
+    before_last_kill=lambda: None,
+    before_last_start=lambda: None,
+):
     """MAX_STARTS workers, each SIGKILLed at a seeded moment while it runs the batch's run job
     (its events pause in its transactions, so a kill lands mid-run); the job's last row."""
     import random
@@ -279,6 +287,8 @@ def _storm(store, url, workers, wait_until, seed: int, before_last_kill=lambda: 
 
     rng = random.Random(seed)
     for attempt in range(MAX_STARTS):
+        if attempt == MAX_STARTS - 1:
+            before_last_start()
         worker = workers(url, env={"DXNN_EVENT_PAUSE": "0.5"}, name=f"storm{attempt}")
         (job,) = wait_until(
             lambda a=attempt: _jobs(store, f"status = 'doing' AND attempts = {a}"),
@@ -341,19 +351,15 @@ def test_a_run_job_that_keeps_stalling_fails_with_its_reason_and_the_same_comman
     store.dispose()
 
 
-@pytest.mark.xfail(
-    strict=False,
-    raises=subprocess.TimeoutExpired,
-    reason="open (issue 28): after the server's restart the first command sometimes does not end "
-    "(1 of 3 clean-clone runs on 2026-12-25 waited past 180 s); the hang is not yet found",
-)
 def test_a_storm_with_the_server_restarted_ends_as_the_one_process_batch(
     private_server, workers, queue_env, wait_until, tmp_path
 ):
-    """The same storm with the server stopped and started before the last kill: the command
-    says it lost the server and got it back, then stops in one line as above; nothing holds the
-    population, so it can be deleted (the batch makes it anew), and the same command finishes
-    the batch as the one-process batch does."""
+    """The same storm with the server stopped and started before the last start (the fourth
+    worker killed, its job not yet handed back): the command says it lost the server and got it
+    back, then stops in one line as above; nothing holds the population, so it can be deleted
+    (the batch makes it anew), and the same command finishes the batch as the one-process batch
+    does. (A restart while a worker runs the job may instead end that start as a lost database,
+    which procrastinate retries: the job then waits for a worker, the next test's story.)"""
     url = private_server.url
     bench = _stall_bench(4)
     local = _one_process(bench, tmp_path)
@@ -365,7 +371,7 @@ def test_a_storm_with_the_server_restarted_ends_as_the_one_process_batch(
         private_server.stop()
         private_server.start()
 
-    job = _storm(store, url, workers, wait_until, 4242, restart)
+    job = _storm(store, url, workers, wait_until, 4242, before_last_start=restart)
     arguments, said = _failed_in_one_line(coordinator, store, url, job)
     assert "lost the database" in said and "back after" in said, said
     deleted = subprocess.run(
@@ -375,6 +381,46 @@ def test_a_storm_with_the_server_restarted_ends_as_the_one_process_batch(
     )
     assert deleted.returncode == 0, deleted.stderr
     _the_same_command_finishes(url, queue_env, workers, bench, local)
+    store.dispose()
+
+
+def test_work_left_without_a_live_worker_is_announced_and_finished_by_the_next_one(
+    postgres_url, workers, queue_env, wait_until, tmp_path
+):
+    """The only worker, alive when the coordinator first looked for workers, is SIGKILLed mid-run
+    (past IDLE_HINT_SECONDS): its job goes back to the queue and waits; the command says it waits
+    for workers (it used to look only once, and stayed silent), and when one starts the batch
+    ends as the one-process batch does."""
+    from dxnn_db.evolution.queue.coordinator import IDLE_HINT_SECONDS
+
+    bench = [*_stall_bench(6)[:-2], "--set", "max_generations=40"]
+    local = _one_process(bench, tmp_path)
+    store = open_store(postgres_url)
+    said = tmp_path / "coordinator.err"
+    with open(said, "w") as err:
+        coordinator = subprocess.Popen(
+            [sys.executable, "-m", "dxnn_db", *bench, "--executor", "queue"]
+            + ["--db", postgres_url],
+            stdout=subprocess.PIPE,
+            stderr=err,
+            text=True,
+            env={**os.environ, **queue_env},
+        )
+    started = time.monotonic()
+    first = workers(postgres_url, env={"DXNN_EVENT_PAUSE": "0.5"}, name="first")
+    wait_until(lambda: _jobs(store, "status = 'doing'"), what="the run job under way")
+    time.sleep(max(0.0, IDLE_HINT_SECONDS + 2 - (time.monotonic() - started)))
+    assert _jobs(store, "status = 'doing'"), "the run ended before the kill: make it longer"
+    first.process.send_signal(signal.SIGKILL)
+    first.process.wait()
+    wait_until(lambda: "waiting for workers" in said.read_text(), what="the hint", timeout=90)
+    assert coordinator.poll() is None  # it waits, it does not stop
+    workers(postgres_url).wait_ready()
+    out, _ = coordinator.communicate(timeout=300)
+    log = said.read_text()
+    assert coordinator.returncode == 0, log
+    assert log.index("handed to another worker") < log.index("waiting for workers"), log
+    assert _runs(out) == _runs(local)
     store.dispose()
 
 

@@ -283,7 +283,9 @@ class _Coordinator:
             session.execute(_FINISH_FAILED, {"id": job_id})
 
     def _hint_if_idle(self, progressed: bool) -> None:
-        """Say once when work waits and no worker is alive to take it."""
+        """Say once when work waits and no worker is alive to take it. Workers seen alive are
+        looked for again IDLE_HINT_SECONDS later: the last one may die while the work waits
+        (e.g. killed after a lost database sent its job back to the queue)."""
         now = time.monotonic()
         if progressed:
             self._progress, self._hinted = now, False
@@ -294,11 +296,13 @@ class _Coordinator:
             live = session.execute(
                 _LIVE_WORKERS, {"stall": self.settings.stall_seconds}
             ).scalar_one()
-        if live == 0:
-            say(
-                f"waiting for workers: no live `dxnn worker` on {self.store.display_url}; "
-                f"start one on any machine with `dxnn worker --db {self.store.display_url}`"
-            )
+        if live:
+            self._progress = now  # look again later
+            return
+        say(
+            f"waiting for workers: no live `dxnn worker` on {self.store.display_url}; "
+            f"start one on any machine with `dxnn worker --db {self.store.display_url}`"
+        )
         self._hinted = True
 
     # --- waiting ---------------------------------------------------------------------------------
