@@ -12,10 +12,14 @@ AGENT -o FILE.json`), e.g. a real champion. Every figure is the median of --repe
 calls, CPU time of the thread (what the other tenants of a busy machine inflate least) and wall
 time; the rows run interleaved.
 
-"libm floor" is the tanh calls alone that an evaluation cannot avoid (one per tanh CPPN neuron
-per link, one per output per trial: n × 14,641 + 75 × 121), a plain compiled loop over fixed
-arguments uniform in [-2, 2], timed beside each row: the decode keeps every weight libm's, so
-no evaluation of that CPPN can be faster than this on the machine.
+"floor" is what an evaluation of that CPPN cannot avoid on this machine, timed beside each row:
+the CPPN's multiply-adds over the links (its terms × 14,641, in rows of 512 as the decode runs
+them), its tanh neurons' pinned tanh over the links (n × 14,641, the decode's own vectorised
+loop), and libm's tanh for the trials' outputs (75 × 121: the substrate's neurodes keep libm's,
+as every network does). The CPP features, the CEP mapping and the trials' sums are left out, so
+the floor is below what any decode could reach. The first line gives the time per element of the
+pinned tanh loop and of a libm tanh loop over the same arguments (how much the pinned one gains by
+vectorising).
 """
 
 from __future__ import annotations
@@ -45,6 +49,8 @@ from dxnn_db.genotype import (  # noqa: E402
 from dxnn_db.jit import njit  # noqa: E402
 from dxnn_db.portable import genotype_from_dict, read_file, weight_clamp_of  # noqa: E402
 from dxnn_db.runtime.phenotype import compile_genotype  # noqa: E402
+from dxnn_db.runtime.pinned_tanh import pinned_tanh_many  # noqa: E402
+from dxnn_db.runtime.substrate import CHUNK, _terms  # noqa: E402
 from dxnn_db.sims.registry import make_scape  # noqa: E402
 
 TARGET_MS = 1.0
@@ -92,7 +98,7 @@ def tanh_cppn(neurons: int, seed: int = 1) -> Genotype:
 
 
 @njit(cache=True)
-def _tanh_calls(x, out, count):
+def _libm_tanh(x, out, count):
     n = x.shape[0]
     done = 0
     while done < count:
@@ -102,11 +108,37 @@ def _tanh_calls(x, out, count):
         done += m
 
 
-def _tanh_count(genotype: Genotype) -> int:
-    """The tanh calls of one evaluation: per tanh CPPN neuron, one per link; one per output
-    and trial (other activations are left out: the floor is then lower than the real one)."""
+@njit(cache=True)
+def _pinned_tanh(x, out, count):
+    n = x.shape[0]
+    done = 0
+    while done < count:
+        m = min(n, count - done)
+        pinned_tanh_many(x, out, m)
+        done += m
+
+
+@njit(cache=True)
+def _floor(terms, tanh_neurons, x, acc, out, scratch):
+    """The CPPN's multiply-adds and its pinned tanh over every link, a row of CHUNK at a time,
+    then libm's tanh of the trials' outputs."""
+    done = 0
+    while done < LINKS:
+        m = min(CHUNK, LINKS - done)
+        for _ in range(terms):
+            for c in range(m):
+                acc[c] += 0.5 * x[c]
+        for _ in range(tanh_neurons):
+            pinned_tanh_many(acc, out, m)
+        done += m
+    _libm_tanh(x, scratch, TRIAL_OUTPUTS)
+
+
+def _floor_of(genotype: Genotype, net) -> tuple[int, int]:
+    """(multiply-add terms, tanh neurons) of the CPPN as the decode computes it."""
+    ptr, _, _ = _terms(net)
     neurons = sum(1 for n in genotype.neurons if n.activation == "tanh")
-    return neurons * LINKS + TRIAL_OUTPUTS
+    return int(ptr[-1]) + sum(1 for b in net.bias if b >= 0), neurons
 
 
 def _times(call) -> tuple[float, float]:
@@ -138,16 +170,24 @@ def main() -> None:
     ]
     arguments = np.random.default_rng(0).uniform(-2.0, 2.0, 4096)
     scratch = np.empty_like(arguments)
+    acc, out = np.zeros(CHUNK), np.empty(CHUNK)
+    per_element = {}
+    for name, loop in (("pinned", _pinned_tanh), ("libm", _libm_tanh)):
+        loop(arguments, scratch, 4096)
+        per_element[name] = statistics.median(
+            _times(lambda f=loop: f(arguments, scratch, 40960))[0] / 40960 * 1e9
+            for _ in range(args.repeats)
+        )
     rows = []
     for label, genotype, phenotype in agents:
         params = phenotype.net.params
         net = phenotype.with_params(params)
-        calls = _tanh_count(genotype)
+        terms, tanh_neurons = _floor_of(genotype, phenotype.net)  # net: the CPPN
         timed = {
             "decode": lambda p=phenotype, w=params: p.with_params(w),
             "trials": lambda n=net: scape.evaluate(n, 0),
             "both": lambda p=phenotype, w=params: scape.evaluate(p.with_params(w), 0),
-            "floor": lambda c=calls: _tanh_calls(arguments, scratch, c),
+            "floor": lambda t=terms, n=tanh_neurons: _floor(t, n, arguments, acc, out, scratch),
         }
         for call in timed.values():
             call()  # compiled, caches warm
@@ -161,12 +201,17 @@ def main() -> None:
         }
         rows.append((label, median))
     print(
+        f"tanh per element (CPU ns, loops over 4096 arguments): pinned "
+        f"{per_element['pinned']:.2f}, libm {per_element['libm']:.2f} "
+        f"({per_element['libm'] / per_element['pinned']:.1f}x)"
+    )
+    print(
         f"boxes at 11×11, one evaluation = decode + 75 trials; medians of {args.repeats} x "
         f"{BATCH} calls; ms"
     )
     header = (
         f"{'CPPN':38}{'decode CPU':>11}{'trials CPU':>11}{'eval CPU':>10}{'eval wall':>10}"
-        f"{'libm floor':>11}{'x floor':>8}{'target':>8}  met"
+        f"{'floor':>11}{'x floor':>8}{'target':>8}  met"
     )
     print(header)
     print("-" * len(header))

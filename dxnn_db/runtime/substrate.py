@@ -47,6 +47,7 @@ from .activations import ACTIVATIONS
 from .dispatch import activate_many
 from .kernels import weight_of
 from .net import ABCN, FIXED, ITERATIVE, NO_RULE, AnyNet, Net, PlasticSubstrateNet, SubstrateRule
+from .pinned_tanh import pinned_tanh_many
 
 # CPP codes of the compiled feature kernel, in catalog order.
 CPP_CODES = {name: code for code, name in enumerate(CPPS)}
@@ -375,7 +376,10 @@ def _cppn_pass(cppn, terms, buf, total, m):
             for c in range(m):
                 acc[c] += bias
         out = buf[n_in + j, :m]
-        activate_many(cppn.act[j], acc, out, m)
+        if cppn.act[j] == _TANH:  # the pinned tanh, not libm's: vectorised, the same bits anywhere
+            pinned_tanh_many(acc, out, m)
+        else:
+            activate_many(cppn.act[j], acc, out, m)
         for c in range(m):
             out[c] = min(max(out[c], -1.0), 1.0)
 

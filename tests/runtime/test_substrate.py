@@ -30,6 +30,7 @@ from dxnn_db.runtime.dispatch import activate, activate_many
 from dxnn_db.runtime.kernels import reset_many, step_many
 from dxnn_db.runtime.network import Network
 from dxnn_db.runtime.phenotype import compile_genotype
+from dxnn_db.runtime.pinned_tanh import pinned_tanh
 
 GRID11 = [(i - 5) / 5 for i in range(11)]  # DXNN2's build_CoordList(11), Gauci's (i - 5)/5
 
@@ -148,6 +149,41 @@ def kernel_decode(genotype: Genotype, net=None) -> list[np.ndarray]:
         reset_many(net, buf, w, m)
         step_many(net, buf, w, m, x, out, np.zeros((2, m)))
         mapped = [reference.cep_weight(o, gene) for o in out[-1]]
+        weights.append(np.array(mapped).reshape(len(posts), len(pres)))
+    return weights
+
+
+def pinned_decode(genotype: Genotype, net=None) -> list[np.ndarray]:
+    """Per link layer, the weights from the CPPN stepped from reset the way the decode's contract
+    says (docs/substrate.md §3), written independently of both compiled passes: numpy over all
+    pairs at once (each + and × one IEEE operation, in edge order), tanh neurons through the
+    pinned tanh run as plain Python (`pinned_tanh.py_func`, so CPython's float arithmetic
+    checks the compiled one too), any other activation through the network step's dispatch."""
+    gene = genotype.substrate
+    phenotype = compile_genotype(genotype)
+    net = phenotype.net if net is None else net
+    tanh_code = ACTIVATIONS.code("tanh")
+    pinned = np.vectorize(pinned_tanh.py_func, otypes=[np.float64])
+    n_in = net.n_inputs
+    weights = []
+    for pres, posts in itertools.pairwise(reference.layout(gene)):
+        x = np.array([ref_inputs(genotype, p, q) for q in posts for p in pres]).T
+        buf = np.zeros((net.buffer_length, x.shape[1]))  # from reset: every value 0
+        buf[:n_in] = x
+        for j in range(net.n_neurons):
+            total = np.zeros(x.shape[1])
+            for e in range(net.edge_ptr[j], net.edge_ptr[j + 1]):
+                if not net.edge_mod[e]:  # modulation feeds learning only, after the outputs
+                    total = total + net.params[e] * buf[net.edge_src[e]]
+            if net.bias[j] >= 0:
+                total = total + net.params[net.bias[j]]
+            if net.act[j] == tanh_code:
+                o = pinned(total)
+            else:
+                o = np.empty_like(total)
+                _activate_each(net.act[j], total, o)
+            buf[n_in + j] = np.minimum(np.maximum(o, -1.0), 1.0)
+        mapped = [reference.cep_weight(o, gene) for o in buf[net.out_src[-1]]]
         weights.append(np.array(mapped).reshape(len(posts), len(pres)))
     return weights
 
@@ -330,14 +366,20 @@ def test_saturation():
 # ---- the compiled CPPN pass: exact ----------------------------------------------------------
 
 
-def test_decode_is_kernels_step_from_reset_bit_for_bit():
+def test_decode_is_a_step_from_reset_with_the_pinned_tanh_bit_for_bit():
     """The 11×11 depth-0 decode of a 5-neuron CPPN (14,641 pairs: 28 chunks and a part) equals
-    the CPPN stepped from reset by the generic kernel, to the last bit, and the reference decode
-    to within libm."""
+    the CPPN stepped from reset with the pinned tanh, to the last bit. Its tanh neurons use the
+    pinned tanh, not libm's (so it vectorises and is the same on every machine): against the
+    generic kernel's step (libm) the weights differ in the last bits only — each tanh within
+    about 3 ulp of libm's (pinned ≤ 0.8 ulp, glibc's up to 2.1 ulp of the true value,
+    benchmarks/pinned_tanh.py), grown by the later neurons' weights and the mapping's scale —
+    and the reference decode to within libm."""
     genotype = five_neurons(sheet(11))
     (ours,) = decoded(genotype)
+    assert np.array_equal(ours, pinned_decode(genotype)[0])
     (kernel,) = kernel_decode(genotype)
-    assert np.array_equal(ours, kernel)
+    assert not np.array_equal(ours, kernel)  # the pinned tanh is in use: some last bits differ
+    assert np.allclose(ours, kernel, rtol=0.0, atol=1e-13)
     assert np.count_nonzero(ours) > 1000  # the test CPPN draws a pattern, not a blank
     (reference,) = ref_decode(genotype)
     assert np.allclose(ours, reference, rtol=1e-12, atol=1e-12)
@@ -360,12 +402,13 @@ def test_chunk_boundaries(inputs, outputs):
     # CPPs whose vectors need no libm (sqrt is correctly rounded): the kernel's inputs are the
     # reference's to the bit, so the weights must be too, whichever chunk a pair falls in.
     genotype = five_neurons(gene, seed=3, cpps=ALL_CPPS_4D[:4])
-    assert np.array_equal(decoded(genotype)[0], kernel_decode(genotype)[0])
+    assert np.array_equal(decoded(genotype)[0], pinned_decode(genotype)[0])
 
 
 def test_every_activation_bias_learning_and_modulation():
     """A CPPN with every activation function, biases, a plastic neuron and a modulatory link: one
-    step from reset is still the generic kernel's (learning and modulation come after it)."""
+    step from reset is still the network step's arithmetic, its tanh the pinned one (learning
+    and modulation come after it)."""
     gene = SubstrateGene((1, 1, 3, 3), (port(1, (4, 4)),), (port(1, (2, 2)),))
     names = [
         "tanh", "sigmoid", "sin", "cos", "gaussian", "linear", "absolute", "sqrt", "log", "sgn",
@@ -378,8 +421,8 @@ def test_every_activation_bias_learning_and_modulation():
     links.append((16, "neuron", 2, 0.7, True))  # modulatory
     learning = {16: ("neuromodulation", (0.1, 0.2, 0.3, 0.4, 0.5)), 1: ("hebbian", (0.5,))}
     genotype = cppn(gene, neurons, links, learning=learning)
-    ours, kernel = decoded(genotype), kernel_decode(genotype)
-    for a, b in zip(ours, kernel, strict=True):
+    ours, stepped = decoded(genotype), pinned_decode(genotype)
+    for a, b in zip(ours, stepped, strict=True):
         assert np.array_equal(a, b)
 
 
@@ -404,7 +447,7 @@ def test_activate_many_is_activate_per_value(name):
 def test_a_recurrent_cppn_link_reads_zero():
     """Links from a later layer, a neuron's own output and its own layer read last cycle's value,
     0 from reset: the weights equal the CPPN without those links; with a weight that is not
-    finite (w·0 is NaN) they still match the generic kernel."""
+    finite (w·0 is NaN) they still match a step from reset."""
     gene = sheet(5)
     rng = np.random.default_rng(7)
     neurons = [(0.0, "tanh", 0.2), (0.0, "sin", None), (0.5, "tanh", -0.1)]
@@ -419,14 +462,14 @@ def test_a_recurrent_cppn_link_reads_zero():
     without = cppn(gene, neurons, forward)
     (a,), (b,) = decoded(with_loops), decoded(without)
     assert np.array_equal(a, b)
-    assert np.array_equal(a, kernel_decode(with_loops)[0])
+    assert np.array_equal(a, pinned_decode(with_loops)[0])
     phenotype = compile_genotype(with_loops)
     params = phenotype.net.params.copy()
     recurrent_edges = [e for e in range(phenotype.net.n_edges) if phenotype.param_synapse[e] >= 5]
     params[recurrent_edges[0]] = np.inf
     net = phenotype.net._replace(params=params)
     (ours,) = substrate.layer_weights(gene, net, phenotype.cpps)
-    assert np.array_equal(ours, kernel_decode(with_loops, net)[0])
+    assert np.array_equal(ours, pinned_decode(with_loops, net)[0])
     assert not np.any(ours)  # NaN outputs map to 0 (|NaN| > t is false)
 
 
