@@ -26,9 +26,10 @@ fresh memory); "ratio" and "x limit" are of CPU times.
 
 The limit of each figure: its pairs × the CPPN's work per pair (its multiply-adds, bias adds
 included, and one activation per neuron) and nothing else, as a plain compiled loop over rows of
-512 values (t += w·x; each activation over fixed arguments uniform in [-2, 2]) timed interleaved
-with the row; for the boxes row, plus the 75 trials' multiply-adds and tanh. "x limit" is the
-row's CPU time over the limit's.
+512 values (t += w·x; each activation over fixed arguments uniform in [-2, 2], a tanh neuron's
+by the decode's pinned tanh, docs/substrate.md) timed interleaved with the row; for the boxes
+row, plus the 75 trials' multiply-adds and libm tanh (the substrate's neurodes keep libm's).
+"x limit" is the row's CPU time over the limit's.
 """
 
 from __future__ import annotations
@@ -59,7 +60,9 @@ from dxnn_db.runtime.activations import ACTIVATIONS
 from dxnn_db.runtime.dispatch import activate_many
 from dxnn_db.runtime.kernels import reset_many, step_many
 from dxnn_db.runtime.phenotype import compile_genotype
+from dxnn_db.runtime.pinned_tanh import pinned_tanh_many
 
+_TANH = ACTIVATIONS.code("tanh")
 HIDDEN = ("gaussian", "sin", "sigmoid", "tanh")
 OUTPUT = "tanh"
 ROW = 512
@@ -208,26 +211,31 @@ def timed(contestants: dict, repeats: int, calls: int = 1) -> dict[str, tuple[fl
 
 
 @njit(cache=True)
-def _limit_loop(codes, macs, rows, x, t, out):
+def _limit_loop(codes, macs, rows, x, t, out, pinned):
     """The bare work of `rows` rows of ROW pairs: per row, `macs` passes of t += w·x and one
-    activation pass per code, on fixed arguments; nothing else (no CPP features, no mapping)."""
+    activation pass per code, on fixed arguments; nothing else (no CPP features, no mapping).
+    With `pinned`, tanh is the decode's pinned tanh (a CPPN's), else libm's (a network's)."""
     for _ in range(rows):
         for _ in range(macs):
             for c in range(x.shape[0]):
                 t[c] += 0.3 * x[c]
         for code in codes:
-            activate_many(code, x, out, x.shape[0])
+            if pinned and code == _TANH:
+                pinned_tanh_many(x, out, x.shape[0])
+            else:
+                activate_many(code, x, out, x.shape[0])
 
 
-def limit(activations: list[str], macs: int, pairs: int):
+def limit(activations: list[str], macs: int, pairs: int, pinned: bool = True):
     """A callable doing `pairs` × (`macs` multiply-adds and one of each activation): the limit
-    a decode of that many pairs could reach on this machine, timed beside it."""
+    a decode of that many pairs could reach on this machine, timed beside it (`pinned`: tanh as
+    the decode computes a CPPN's; False for the substrate's own neurodes, which use libm's)."""
     codes = np.array([ACTIVATIONS.code(name) for name in activations], dtype=np.int64)
     x = np.random.default_rng(0).uniform(-2.0, 2.0, ROW)
     t = np.zeros(ROW)
     out = np.zeros(ROW)
     rows = max(1, round(pairs / ROW))
-    return lambda: _limit_loop(codes, macs, rows, x, t, out)
+    return lambda: _limit_loop(codes, macs, rows, x, t, out, pinned)
 
 
 def cppn_work(genotype: Genotype) -> tuple[list[str], int]:
@@ -438,7 +446,7 @@ def main() -> None:
         label, evaluate, extra_macs, extra_tanh = boxes_evaluation(agent)
         work, work_macs = cppn_work(cppn)
         decode_limit = limit(work, work_macs, substrate.link_count(agent.substrate))
-        trials_limit = limit(["tanh"], round(extra_macs / extra_tanh), extra_tanh)
+        trials_limit = limit(["tanh"], round(extra_macs / extra_tanh), extra_tanh, pinned=False)
         times = timed(
             {"eval": evaluate, "limit": lambda d=decode_limit, t=trials_limit: (d(), t())},
             args.repeats,
