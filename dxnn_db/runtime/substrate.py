@@ -12,13 +12,16 @@ outputs mapped to weights, the substrate as a `Net` any scape runs (docs/substra
   once per shape and shared; a decode allocates only the weights (and abcn's rule rows).
 
 What a weight is, exactly (plain float64 in a fixed order; only the libm functions may differ
-in the last bit from one C library to another, docs/substrate.md "Reproducibility"):
+in the last bit from one C library to another, docs/substrate.md "Reproducibility"; the CPPN's
+tanh is not one of them: it is the pinned tanh, runtime/pinned_tanh.py):
 - pair k of a link layer is post neurode k // n_pre, pre neurode k % n_pre;
 - its CPPN inputs are the CPPs' vectors in sensor-number order (`_features`; a norm or a distance
   sums its squares in axis order, from 0.0);
-- the CPPN's output is one `kernels.step` from reset on them: per neuron in index order, the sum
-  from 0.0 of weight × value over its edges in edge order, then + bias, the activation, the clamp
-  to [-1, 1]; a value not yet computed in that step (a recurrent link) is 0;
+- the CPPN's output is one step from reset on them, `kernels.step`'s arithmetic: per neuron in
+  index order, the sum from 0.0 of weight × value over its edges in edge order, then + bias, the
+  activation (a tanh neuron's the pinned tanh, so it vectorises and is the same everywhere; any
+  other libm's, as in `kernels.step`), the clamp to [-1, 1]; a value not yet computed in that
+  step (a recurrent link) is 0;
 - the CEP maps the output o to sign(o)·min((|o| − t)/(1 − t)·scale, saturation) for |o| > t, else 0.
 
 How it is fast: the pairs run a chunk of CHUNK at a time through a feedforward pass written for
@@ -26,8 +29,9 @@ many columns (`_cppn_pass`): the CPP features of a run of pairs sharing a post n
 of the pre coordinates and constants, each neuron's activation is dispatched once per chunk, and
 the working arrays are the chunk's, whatever the substrate's size (a 55×55 decode needs
 (CPPN inputs + neurons + 1) × CHUNK floats besides its output). `_cppn_pass` is bit for bit
-`kernels.step` per column (tests/runtime/test_substrate.py checks it against it and against a
-plain-Python reference).
+a step from reset per column with the pinned tanh (tests/runtime/test_substrate.py checks it
+against an independent numpy step, against `kernels.step` to 1e-13, and against a plain-Python
+reference).
 """
 
 from __future__ import annotations
@@ -349,8 +353,9 @@ def _cppn_pass(cppn, terms, buf, total, m):
     """One step of the CPPN from reset over the first m columns of `buf` (rows: its inputs, its
     neurons, a zero row): `kernels.step`'s arithmetic in its order (the sum from +0.0 over the
     terms in edge order, then the bias, the activation, the clamp to [-1, 1]), so each column is
-    bit for bit one `step` from reset. The terms are added four per pass over the columns, each
-    column's sum still left to right."""
+    bit for bit one `step` from reset, except that a tanh neuron's activation is the pinned tanh
+    (libm's in `step`). The terms are added four per pass over the columns, each column's sum
+    still left to right."""
     ptr, weights, rows = terms
     n_in = cppn.n_inputs
     for j in range(cppn.n_neurons):
