@@ -6,7 +6,8 @@ Error in ulps of the true value: every point against numpy's long-double tanh (x
 significand: its own error is about 2^-11 of a float64 ulp, shown by the mpmath check), and a
 random subset of --mpmath points against mpmath at 40 digits (if mpmath is installed). The points:
 uniform over ±25, uniform over ±1, dense within 10^-3 of 0.55 (the branch point), 0.5, 1, 19.06
-(where tanh rounds to 1) and 22 (the cut), log-uniform from 10^-320 (subnormals) to 25, and ±0,
+(where tanh rounds to 1) and 22 (the cut), within 10^-9 of each of the 63 points where the
+exponent k of the reduction steps, log-uniform from 10^-320 (subnormals) to 25, and ±0,
 ±inf, NaN (checked exactly). Beside it: the platform's `math.tanh` on the same points, and the
 time per element of a loop of each.
 """
@@ -32,6 +33,9 @@ def _libm_many(x, out, m):
 def points(n: int, rng) -> np.ndarray:
     k = n // 6
     near = np.concatenate([rng.normal(v, 1e-3, k // 5) for v in (SMALL, 0.5, 1.0, 19.06, 22.0)])
+    # where k = round(2a/ln 2) steps (the reduced argument's ends): a = (j + 1/2)·ln 2 / 2
+    steps = (np.arange(1, 64) + 0.5) * math.log(2.0) / 2.0
+    near = np.concatenate([near, rng.normal(np.repeat(steps, k // 63), 1e-9)])
     tiny = np.exp(rng.uniform(math.log(1e-320), math.log(25.0), k))
     parts = [rng.uniform(-25, 25, 2 * k), rng.uniform(-1, 1, 2 * k), near, tiny]
     x = np.concatenate(parts)

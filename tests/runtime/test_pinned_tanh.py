@@ -13,8 +13,8 @@ import numpy as np
 
 from dxnn_db.runtime.pinned_tanh import CUT, SMALL, pinned_tanh, pinned_tanh_many
 
-# Measured over 12 million points against a correctly rounded tanh (benchmarks/pinned_tanh.py):
-# at most 0.79 ulp. A libm tanh need not be correctly rounded (glibc's was up to 2.1 ulp there).
+# Measured over 14 million points against a correctly rounded tanh (benchmarks/pinned_tanh.py):
+# at most 0.786 ulp. A libm tanh need not be correctly rounded (glibc's was up to 2.1 ulp there).
 BOUND_ULPS = 0.8
 LIBM_BOUND_ULPS = 4.0
 
@@ -45,6 +45,8 @@ def exact_tanh(x: float) -> decimal.Decimal:
 def sample() -> np.ndarray:
     rng = np.random.default_rng(2026)
     near_cuts = np.concatenate([rng.normal(v, 1e-3, 2000) for v in (SMALL, 0.5, 1.0, CUT, 19.06)])
+    steps = (np.arange(1, 64) + 0.5) * math.log(2.0) / 2.0  # where the reduction's k steps
+    near_cuts = np.concatenate([near_cuts, rng.normal(np.repeat(steps, 40), 1e-9)])
     return np.concatenate(
         [
             rng.uniform(-CUT - 3, CUT + 3, 6000),
@@ -110,3 +112,70 @@ def test_the_same_bits_as_where_it_was_documented():
     x = np.concatenate([steps, steps / 3.0, tiny])
     digest = hashlib.sha256(pinned(x).astype("<f8").tobytes()).hexdigest()
     assert digest == "5988f534d63b0952269d9dd0a5073fda98d369195a4e9ec26bb5d0ee1c31133d"
+
+
+def documented_constants() -> dict[str, float]:
+    """The constants table of docs/substrate.md, "The pinned tanh", read as float.fromhex."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "substrate.md").read_text()
+    section = text[text.index("### The pinned tanh") : text.index("**Accuracy**")]
+    found = re.findall(r"\| (\w+) \| (-?0x[0-9a-f.]+p-?\d+)", section)
+    return {name: float.fromhex(value) for name, value in found}
+
+
+def from_the_docs(x: float, c: dict[str, float]) -> float:
+    """docs/substrate.md's listing, transcribed line by line (plain Python floats)."""
+    a = abs(x)
+    z = a * a
+    p = c["P12"]
+    for i in range(11, -1, -1):
+        p = p * z + c[f"P{i}"]
+    small = a + a * (z * p)
+    cc = a if a < 22.0 else 22.0
+    y = cc + cc
+    kf = (y * c["INV_LN2"] + c["ROUNDER"]) - c["ROUNDER"]
+    r = (y - kf * c["LN2_HI"]) - kf * c["LN2_LO"]
+    q = c["Q10"]
+    for i in range(9, -1, -1):
+        q = q * r + c[f"Q{i}"]
+    em1 = r + (r * r) * q
+    k = int(kf)
+    scale = 1.0
+    factors = (2.0, 4.0, 16.0, 256.0, 65536.0, 4294967296.0)
+    for bit, factor in zip((1, 2, 4, 8, 16, 32), factors, strict=True):
+        scale = scale * factor if k & bit else scale
+    big = 1.0 + scale
+    small_part = scale * em1
+    d = big + small_part
+    d_lo = (big - d) + small_part
+    qt = 2.0 / d
+
+    def split(v):
+        t = c["SPLITTER"] * v
+        hi = t - (t - v)
+        return hi, v - hi
+
+    qh, ql = split(qt)
+    dh, dl = split(d)
+    prod = qt * d
+    prod_lo = ((qh * dh - prod) + qh * dl + ql * dh) + ql * dl
+    res = (2.0 - prod) - prod_lo
+    q_lo = (res - qt * d_lo) / d
+    s = 1.0 - qt
+    s_lo = (1.0 - s) - qt
+    large = s + (s_lo - q_lo)
+    t = small if a < 0.55 else large
+    t = t if a == a else x
+    return math.copysign(t, x)
+
+
+def test_the_docs_listing_and_constants_give_its_bits():
+    """An outsider's implementation from docs/substrate.md alone gives the compiled bits: the
+    promise that a decode can be re-implemented bit for bit (issue 25 item 7)."""
+    constants = documented_constants()
+    assert len(constants) == 5 + 13 + 11
+    x = sample()[::3]
+    theirs = np.array([from_the_docs(v, constants) for v in x.tolist()])
+    assert theirs.tobytes() == pinned(x).tobytes()
