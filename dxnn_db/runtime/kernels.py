@@ -123,7 +123,8 @@ def _substrate_rule(net, buf, w):
 def cppn_value(rule, v):
     """The CEP's value of one step of the CPPN from reset on v[:F] (its inputs): per neuron in
     order, the sum from +0.0 of its terms in order, + its bias, the activation, the clamp to
-    [-1, 1] (runtime.substrate's `_cppn_pass` for one column, bit for bit). v's last row is 0."""
+    [-1, 1] (runtime.substrate's `_cppn_pass` for one column, but with libm's tanh where the
+    decode uses the pinned one: runtime/pinned_tanh.py). v's last row is 0."""
     n_features = rule.features.shape[0]
     n_cppn = rule.cppn_act.shape[0]
     v[n_features + n_cppn] = 0.0
