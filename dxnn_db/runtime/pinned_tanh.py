@@ -7,9 +7,9 @@ networks keep libm's `math.tanh` (runtime/activations.py). Measured against a co
 tanh (`benchmarks/pinned_tanh.py`): at most 1 ulp (see docs/substrate.md for the figure).
 
 With a = |x|:
-- a < 0.75: tanh(a) = a + a·(z·P(z)), z = a·a, P a degree-12 polynomial (Horner) fitted to
-  (tanh(√z)/√z − 1)/z on [0, 0.5625] (Chebyshev interpolation, mpmath, coefficients rounded to
-  float64);
+- a < SMALL (0.55): tanh(a) = a + a·(z·P(z)), z = a·a, P a degree-12 polynomial (Horner)
+  fitted to (tanh(√z)/√z − 1)/z on [0, 0.5625], i.e. a < 0.75 (Chebyshev interpolation,
+  mpmath, coefficients rounded to float64);
 - else: with c = min(a, 22) and e^(2c) = 2^k·(1 + p): k = round(2c/ln 2) (by the 1.5·2^52
   trick), r = (2c − k·LN2_HI) − k·LN2_LO (Cody–Waite: k·LN2_HI and the first difference are
   exact), p = r + (r·r)·Q(r), Q a degree-10 polynomial fitted to (e^r − 1 − r)/r² on
