@@ -113,6 +113,13 @@ class Config:
         max=MAX_WEIGHT,
         sane=True,
     )
+    mutation_operators: str = _field(
+        "paper",
+        "offspring's topological operators: 'paper' the six of §4.4 (plus the tags, and add_cpp / "
+        "add_cep 1/175 each for a substrate core: DXNN2's); 'book' the thirteen of Sher's book "
+        "(Ch_16 and Ch_17 records.hrl), one weight each, mutate_weights and remove_bias among them",
+        choices=("paper", "book"),
+    )
     splice_weights: str = _field(
         "neutral",
         "splice: 'neutral' (old weight + 1) or 'fresh' weights",

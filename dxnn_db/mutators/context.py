@@ -61,6 +61,11 @@ _SET_NEURON = (
         **{c: bindparam(c) for c in ("activation", "learning", "parameters", "bias", "generation")}
     )
 )
+_SET_WEIGHTS = (
+    update(_SYNAPSE)
+    .where(_SYNAPSE.c.core_id == bindparam("core"), _SYNAPSE.c.number == bindparam("n"))
+    .values(weights=bindparam("weights"))
+)
 _CLEAR_MODULATORY = (
     update(_SYNAPSE)
     .where(_SYNAPSE.c.core_id == bindparam("core"), _SYNAPSE.c.to_neuron == bindparam("n"))
@@ -211,6 +216,17 @@ class MutationContext:
                 "bias": gene.bias,
                 "generation": gene.generation,
             },
+        )
+
+    def update_weights(self, number: int, weights: tuple[float, ...]) -> None:
+        """New weights for one synapse (as many as it has)."""
+        self._execute(_SET_WEIGHTS, {"n": number, "weights": list(weights)})
+        self.genome = replace(
+            self.genome,
+            synapses=tuple(
+                replace(s, weights=tuple(weights)) if s.number == number else s
+                for s in self.genome.synapses
+            ),
         )
 
     def clear_modulatory(self, to_neuron: int) -> None:

@@ -15,6 +15,7 @@ applies to which core type.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -290,6 +291,47 @@ def add_bias(ctx: MutationContext, genome: Genotype) -> Applied:
     return Applied(f"neuron {neuron.number}", {"bias": bias})
 
 
+def mutate_weights(ctx: MutationContext, genome: Genotype) -> Applied:
+    """Sher's book operator (mutation_operators = "book"): a random neuron's weights and bias,
+    each moved with probability 1/sqrt(their count) by a value uniform in [-L, L], L =
+    weight_limit (his ±π), then clamped to ±weight_clamp (his 2π). Applied even when no value
+    was drawn, as his is. The neuron keeps its generation, as in his genome_mutator."""
+    neuron = _choose_neuron(ctx, genome)
+    synapses = sorted(
+        (s for s in genome.synapses if s.to_neuron == neuron.number), key=lambda s: s.number
+    )
+    count = sum(len(s.weights) for s in synapses) + (neuron.bias is not None)
+    if not count:
+        raise NothingToDo(f"neuron {neuron.number} has no weight")
+    chosen = ctx.rng.random(count) < 1 / math.sqrt(count)
+    spread, clamp = ctx.config.weight_limit, ctx.config.weight_clamp
+    moves = ctx.rng.uniform(-spread, spread, count)
+    values = [w for s in synapses for w in s.weights] + (
+        [neuron.bias] if neuron.bias is not None else []
+    )
+    new = [
+        min(max(v + d, -clamp), clamp) if c else v
+        for v, d, c in zip(values, moves.tolist(), chosen.tolist(), strict=True)
+    ]
+    at = 0
+    for synapse in synapses:
+        weights = tuple(new[at : at + len(synapse.weights)])
+        at += len(synapse.weights)
+        if weights != synapse.weights:
+            ctx.update_weights(synapse.number, weights)
+    if neuron.bias is not None and new[-1] != neuron.bias:
+        ctx.update_neuron(neuron.number, bias=new[-1])
+    return Applied(f"neuron {neuron.number}", {"moved": int(chosen.sum())})
+
+
+def remove_bias(ctx: MutationContext, genome: Genotype) -> Applied:
+    """Sher's book operator (mutation_operators = "book"): a random biased neuron loses its
+    bias."""
+    neuron = _choose_neuron(ctx, genome, lambda n: n.bias is not None)
+    ctx.update_neuron(neuron.number, bias=None, generation=ctx.generation)
+    return Applied(f"neuron {neuron.number}", {"bias": neuron.bias})
+
+
 def add_sensor_tag(ctx: MutationContext, genome: Genotype) -> Applied:
     """Connect a sensor of the core's list that no link reads yet to a random neuron."""
     used = used_sensors(genome)
@@ -405,6 +447,11 @@ TAG_OPERATORS: dict[str, Operator] = {
     "add_sensor_tag": add_sensor_tag,
     "add_actuator_tag": add_actuator_tag,
 }
+# The two operators of Sher's book that the paper's list lacks (mutation_operators = "book").
+BOOK_OPERATORS: dict[str, Operator] = {
+    "mutate_weights": mutate_weights,
+    "remove_bias": remove_bias,
+}
 SUBSTRATE_OPERATORS: dict[str, Operator] = {
     "add_cpp": add_cpp,
     "add_cep": add_cep,
@@ -412,6 +459,6 @@ SUBSTRATE_OPERATORS: dict[str, Operator] = {
 # Which core types each operator applies to (docs/algorithm.md): a substrate core is mutated as its
 # CPPN, so every operator of a neural core applies to it too; add_cpp and add_cep only to it.
 CORE_TYPES_OF: dict[str, tuple[str, ...]] = {
-    **{name: catalog.CORE_TYPES for name in (*OPERATORS, *TAG_OPERATORS)},
+    **{name: catalog.CORE_TYPES for name in (*OPERATORS, *TAG_OPERATORS, *BOOK_OPERATORS)},
     **{name: ("substrate",) for name in SUBSTRATE_OPERATORS},
 }

@@ -33,7 +33,7 @@ from ..rng import round_half_away
 from ..store import pipelined, pipelined_insert
 from .context import Edit, MutationContext, NothingToDo
 from .genes import choose
-from .operators import OPERATORS, SUBSTRATE_OPERATORS, TAG_OPERATORS
+from .operators import BOOK_OPERATORS, OPERATORS, SUBSTRATE_OPERATORS, TAG_OPERATORS
 
 MAX_DRAWS = 1000  # add_neuron always applies, so this is reached only by a broken genotype
 _CORE = Core.__table__
@@ -61,9 +61,32 @@ def operator_count(neurons: int, rng: np.random.Generator) -> int:
 SUBSTRATE_DRAW = 175
 
 
+# Sher's book (Ch_16 and Ch_17 records.hrl, mutation_operators = "book"): thirteen operators of
+# weight 1 each, as ours: add_outlink and add_inlink are both add_link, add_sensor and
+# add_actuator the tags, mutate_plasticity_parameters change_learning (with learning "none"
+# both find nothing to do). An operator that finds nothing is drawn again, as his are.
+BOOK_DRAW = (
+    "mutate_weights",
+    "add_bias",
+    "remove_bias",
+    "change_activation",
+    "add_link",
+    "add_link",
+    "add_neuron",
+    "splice",
+    "add_sensor_tag",
+    "add_actuator_tag",
+    "change_learning",
+    "add_cpp",
+    "add_cep",
+)
+
+
 def draw_operator(config: Config, rng: np.random.Generator, kind: str = "neural") -> str:
     """One operator for a core of `kind`. A neural core's draw is unchanged by substrates: the
     extra slot draw is made for substrate cores only."""
+    if config.mutation_operators == "book":
+        return BOOK_DRAW[int(rng.integers(len(BOOK_DRAW)))]
     if kind == "substrate":
         slot = int(rng.integers(SUBSTRATE_DRAW))
         if slot < len(SUBSTRATE_OPERATORS):
@@ -97,7 +120,12 @@ def plan_mutation(
             )
         draws += 1
         name = draw_operator(config, rng, genome.kind)
-        operator = OPERATORS.get(name) or TAG_OPERATORS.get(name) or SUBSTRATE_OPERATORS[name]
+        operator = (
+            OPERATORS.get(name)
+            or TAG_OPERATORS.get(name)
+            or BOOK_OPERATORS.get(name)
+            or SUBSTRATE_OPERATORS[name]
+        )
         before, recorded = context.genome, len(context.edits)
         try:
             result = operator(context, before)

@@ -478,7 +478,13 @@ def test_draw_operator_gives_add_cpp_and_add_cep_to_substrate_cores_only():
     neural = Counter(phase.draw_operator(config, rng) for _ in range(draws))
     assert not {"add_cpp", "add_cep"} & set(neural)
     assert set(neural) == {*ops.OPERATORS, *ops.TAG_OPERATORS}
-    assert set(ops.CORE_TYPES_OF) == {*ops.OPERATORS, *ops.TAG_OPERATORS, "add_cpp", "add_cep"}
+    assert set(ops.CORE_TYPES_OF) == {
+        *ops.OPERATORS,
+        *ops.TAG_OPERATORS,
+        *ops.BOOK_OPERATORS,
+        "add_cpp",
+        "add_cep",
+    }
     assert ops.CORE_TYPES_OF["add_cpp"] == ops.CORE_TYPES_OF["add_cep"] == ("substrate",)
 
 
