@@ -100,6 +100,7 @@ SHER_CURVES = {
     },
 }
 SEED_SETS = {"held-out": 1, "selection": 100_001}
+SHER_RUNS = 20  # his benchmarker's tot_runs: his best-run figures are the best of 20
 SHER_STEP = 500  # his benchmarker gathers the population's statistics every 500 evaluations
 CURVE_STEP = 100  # our curves' grid
 
@@ -180,7 +181,10 @@ def tmaze(
         histories = {
             s: run_histories(session, batch.names, batch.config) for s, batch in batches.items()
         }
-    summaries = {s: summarise(histories[s], max_evaluations) for s in names}
+    summaries = {
+        s: summarise(histories[s], max_evaluations, SHER.get(s, {}).get("best_reaches"))
+        for s in names
+    }
     plots.mkdir(parents=True, exist_ok=True)
     best_png, average_png = plots / "tmaze-best.png", plots / "tmaze-average.png"
     curves = {s: curve_of(histories[s], max_evaluations) for s in names}
@@ -212,6 +216,8 @@ def tmaze(
         f"{max_evaluations:,} evaluations each, {workers} worker{'s' if workers != 1 else ''}, "
         f"{seconds:.0f} s wall time. Population average = the mean fitness of a run's population "
         f"at {max_evaluations:,} evaluations, then mean ± sd over runs (Sher's benchmarker). "
+        "by Sher's: runs reaching 149.2 no later than Sher's best run; P(best of 20): the chance, "
+        "at that rate, that the best of 20 runs (Sher's number) does. "
         "adapting: runs whose champion scores 149.2 at every one of the 30 possible swap trials; "
         f"sweep: the champions' mean fitness over them. Plots: {best_png}, {average_png}"
     )
@@ -225,6 +231,8 @@ def table(names, summaries) -> str:
         "setting",
         "runs",
         "reach 149.2",
+        "by Sher's",
+        "P(best of 20)",
         "best run ev",
         "(500 grid)",
         "Sher",
@@ -243,6 +251,8 @@ def table(names, summaries) -> str:
                 LABELS[s],
                 str(m["runs"]),
                 f"{m['reached']}/{m['runs']}",
+                f"{m['reached_by_sher']}/{m['runs']}" if sher else "-",
+                f"{m['best_of_20_by_sher']:.0%}" if sher else "-",
                 _count(m["best_run_evaluations"]),
                 _count(m["best_run_grid"]),
                 _count(sher["best_reaches"]) if sher else "-",
@@ -305,8 +315,19 @@ def at(history: dict[str, Any], evaluations: int, key: str, budget: int | None =
     return value
 
 
-def summarise(histories: list[dict[str, Any]], budget: int) -> dict[str, Any]:
+def best_of(runs: int, reaching: int, total: int) -> float:
+    """The chance that the best of `runs` runs reaches the optimum, if each does independently
+    with the rate `reaching` / `total` measured: 1 - (1 - p)^runs."""
+    return 1 - (1 - reaching / total) ** runs if total else math.nan
+
+
+def summarise(
+    histories: list[dict[str, Any]], budget: int, by: int | None = None
+) -> dict[str, Any]:
+    """The batch's figures; `by` (Sher's evaluations to 149.2): how many runs reach it by then,
+    and the chance that the best of Sher's 20 does, at that rate."""
     reached = [r for r in (reached_at(h) for h in histories) if r is not None]
+    reached_by = sum(r <= by for r in reached) if by is not None else None
     finals = [at(h, budget, "mean", budget) for h in histories]
     finals = [f for f in finals if not math.isnan(f)]
     sampled = [h["sampled"] for h in histories if h.get("sampled") is not None]
@@ -318,6 +339,10 @@ def summarise(histories: list[dict[str, Any]], budget: int) -> dict[str, Any]:
         # the first point of Sher's 500-evaluation grid at which the best run had reached it
         "best_run_grid": -(-best // SHER_STEP) * SHER_STEP if best is not None else None,
         "median_evaluations_of_reaching_runs": statistics.median(reached) if reached else None,
+        "reached_by_sher": reached_by,
+        "best_of_20_by_sher": best_of(SHER_RUNS, reached_by, len(histories))
+        if reached_by is not None
+        else None,
         "average": statistics.fmean(finals) if finals else math.nan,
         "average_sd": statistics.stdev(finals) if len(finals) > 1 else None,
         "average_min": min(finals) if finals else math.nan,

@@ -91,6 +91,22 @@ def test_the_summary_is_sher_s_population_average_and_best_run():
     assert curve["mean"][-1] == summary["average"]
 
 
+def test_runs_reaching_by_sher_s_figure_and_the_chance_for_the_best_of_20():
+    runs = [
+        history((250, 149.2, 95.0)),  # by 300
+        history((300, 149.2, 95.0)),  # by 300: no later than it counts
+        history((301, 149.2, 95.0)),  # too late
+        history((300, 148.4, 95.0)),  # never
+    ]
+    summary = tmaze_bench.summarise(runs, 700, by=300)
+    assert summary["reached"] == 3 and summary["reached_by_sher"] == 2
+    # 2 of 4 runs by then: the best of 20 fails only if all 20 do, (1/2)^20
+    assert summary["best_of_20_by_sher"] == 1 - 0.5**20
+    assert tmaze_bench.best_of(20, 1, 20) == 1 - 0.95**20  # 64%
+    assert tmaze_bench.best_of(20, 0, 60) == 0.0
+    assert tmaze_bench.summarise(runs, 700)["reached_by_sher"] is None
+
+
 def test_the_settings_are_sher_s_configuration_on_our_keys():
     jordan = tmaze_bench.setting_config("jordan", (), 5_000)
     assert jordan.core == ("substrate",) and jordan.substrate_link_form == "jordan_recurrent"
