@@ -38,6 +38,10 @@ SHER_COMMON = {
     "activations": ["tanh", "cos", "gaussian", "absolute"],  # neural_afs
     "perturbation": "dxnn2",  # dynamic_random tuning selection, perturbation uniform in ±Spread
     "weight_limit": math.pi,  # Spread = perturbation_range (1) · π · annealing^age
+    "weight_clamp": 2 * math.pi,  # neuron.erl and genome_mutator.erl ?SAT_LIMIT
+    "init_weight_range": 0.5,  # new weights and biases random:uniform() - 0.5
+    "splice_weights": "fresh",  # outsplice links the new neuron with new random weights
+    "mutation_operators": "book",  # records.hrl's thirteen operators, one weight each
     "annealing": 1.0,  # annealing_parameters = [1]
     "base_max_mistakes": 10,  # tuning_duration_f = {const, 10}
     "survival_fraction": 0.5,  # survival_percentage

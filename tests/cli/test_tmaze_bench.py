@@ -122,3 +122,8 @@ def test_the_settings_are_sher_s_configuration_on_our_keys():
     }
     assert neural.activations == ("tanh", "cos", "gaussian", "absolute")
     assert (neural.perturbation, neural.annealing, neural.base_max_mistakes) == ("dxnn2", 1.0, 10)
+    # Sher's book: new weights U(-0.5, 0.5), weights saturated at 2π, fresh splice weights, his
+    # thirteen operators
+    assert (neural.init_weight_range, neural.weight_clamp) == (0.5, 2 * math.pi)
+    assert (neural.splice_weights, neural.mutation_operators) == ("fresh", "book")
+    assert jordan.mutation_operators == iterative.mutation_operators == "book"
