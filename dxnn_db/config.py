@@ -440,6 +440,10 @@ def resolve(
 
 # A key added after runs were stored, and what those runs did before it existed.
 BEFORE_THE_KEY = {"seed_layers": "dxnn2"}
+# Keys added after batches were first named, at the value that does what every run did before
+# the key existed: left out of a batch's key (evolution/experiments.Batch), so a database's
+# stored batches are found again by the same command.
+UNKEYED_DEFAULTS = {"mutation_operators": "paper"}
 
 
 def from_stored(scape: str, stored: Mapping[str, Any]) -> Config:

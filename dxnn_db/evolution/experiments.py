@@ -19,7 +19,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..config import Config, from_stored, resolve
+from ..config import UNKEYED_DEFAULTS, Config, from_stored, resolve
 from ..models.populations import populations_named, populations_starting
 from ..records import Summary
 from ..store import Store, open_store
@@ -36,7 +36,11 @@ class Batch:
 
     @property
     def key(self) -> str:
-        text = json.dumps({"scape": self.scape, **self.config.to_dict()}, sort_keys=True)
+        config = self.config.to_dict()
+        keyed = {
+            k: v for k, v in config.items() if k not in UNKEYED_DEFAULTS or UNKEYED_DEFAULTS[k] != v
+        }
+        text = json.dumps({"scape": self.scape, **keyed}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:8]
 
     def name(self, seed: int) -> str:

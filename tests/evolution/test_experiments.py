@@ -92,3 +92,14 @@ def test_this_process_calls_on_idle_once_when_it_has_no_run_left_and_a_helper_ha
     assert len(results) == len(batch.names)
     assert len(idle) == 1 and idle[0] == taken  # once, after this process's last run
     assert 1 <= len(taken) < len(batch.names)  # the helper still had one
+
+
+def test_a_key_added_later_at_its_old_behaviour_leaves_stored_batch_names_as_they_were():
+    """Batch names are a hash of the whole configuration; `mutation_operators` came after
+    databases held batches, so at "paper" (what every run did before it) it is left out of the
+    hash and the same command finds them again. The keys are those the code before the key
+    gave (commit 3a04c41); another value is a batch of its own."""
+    before = {"xor": "b6ddcc51", "dpb-v": "f793ff55", "boxes": "5b77d92e", "tmaze": "f135edd0"}
+    assert {s: experiments.Batch(s, resolve(s), (1,)).key for s in before} == before
+    book = resolve("xor", sets=['mutation_operators="book"'])
+    assert experiments.Batch("xor", book, (1,)).key not in before.values()
