@@ -61,7 +61,7 @@ def evolve(
     with `sensors=` and `actuators=` vector lengths (an int or a list). `config` is a TOML file or
     a mapping of configuration keys; keyword arguments override single keys (docs/configuration.md).
     """
-    from .config import validate
+    from .config import refuse_generation_limit, validate
     from .evolution.runs import make_driver, start_or_resume
     from .store import open_store
 
@@ -78,6 +78,14 @@ def evolve(
     if overrides:
         layers.append(("evolve() argument", overrides))
     resolved = validate(scape, layers)
+    for origin, layer in layers:
+        if "max_generations" in layer:
+            refuse_generation_limit(
+                scape,
+                resolved.max_generations,
+                f"max_generations = {layer['max_generations']!r} ({origin})",
+                instead="max_evaluations=N",
+            )
     given = {key for _, layer in layers for key in layer if key != "scape"}
     given |= {f"scape.{key}" for _, layer in layers for key in layer.get("scape", {})}
     store = open_store(db)

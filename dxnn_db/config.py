@@ -446,6 +446,20 @@ BEFORE_THE_KEY = {"seed_layers": "dxnn2"}
 UNKEYED_DEFAULTS = {"mutation_operators": "paper"}
 
 
+def refuse_generation_limit(
+    scape: str, value: int, origin: str, instead: str = "--max-evaluations N", stored: int = 1
+) -> None:
+    """A generation limit on a steady-state run would not stop it: refused (ConfigError, one
+    line) rather than ignored. The run's own stored value (1) is no limit, and passes."""
+    if value != stored and scape_spec(scape).driver == "steady":
+        raise ConfigError(
+            [
+                f"{scape} evolves steady-state, with no generations: {origin} would not stop "
+                f"it; limit the run with {instead} (each life is one evaluation)"
+            ]
+        )
+
+
 def from_stored(scape: str, stored: Mapping[str, Any]) -> Config:
     """The configuration stored with a population, validated again by the same rules (the rows
     may have been edited, or written by another version); a key it lacks because it was stored

@@ -203,3 +203,18 @@ def test_after_the_run_resume_sql_populations_delete_and_progress(sqlite_url, ca
     assert [p["name"] for p in dxnn_db.populations(db=sqlite_url)] == ["a"]
     with pytest.raises(UserError, match="recompute= goes with new limits"):
         dxnn_db.resume("a", db=sqlite_url, recompute=True)
+
+
+def test_a_generation_limit_on_a_steady_state_run_is_refused_from_python(tmp_path):
+    """Flatland has no generations: evolve(max_generations=…) (or in its config) would be
+    ignored, so it is refused before anything is stored, as `dxnn run` refuses it."""
+    db = tmp_path / "f.sqlite"
+    for given in ({"max_generations": 5}, {"config": {"max_generations": 7}}):
+        with pytest.raises(UserError) as refused:
+            dxnn_db.evolve("flatland-food", db=f"sqlite:///{db}", **given)
+        line = str(refused.value)
+        assert "\n" not in line and line.startswith(
+            "flatland-food evolves steady-state, with no generations: max_generations = "
+        ), line
+        assert line.endswith("limit the run with max_evaluations=N (each life is one evaluation)")
+        assert not db.exists()

@@ -34,10 +34,14 @@ def _warn_if_broken(session, agent_id: int, label: str, done: str) -> None:
 @db_option
 def init(scape, name, seed, config_file, sets, db_url) -> None:
     """Create a population of seed agents for SCAPE (e.g. xor, dpb-v) without running it."""
-    from ..config import resolve
+    from ..config import refuse_generation_limit, resolve
     from ..evolution.initialize import new_population
+    from .runs import generations_origin
 
     config = resolve(scape, config_file, sets)
+    refuse_generation_limit(
+        scape, config.max_generations, generations_origin(None, sets, config_file)
+    )
     store = opened(db_url)
     name, seed = new_population(store, scape, config, name=name, seed=seed)
     click.echo(

@@ -167,19 +167,7 @@ def _steady(scape: str) -> bool:
     return scape_spec(scape).driver == "steady"
 
 
-def _refuse_generations(scape: str, value: int, origin: str, steady_default: int = 1) -> None:
-    """A generation limit on a steady-state run would not stop it: refused, one line (exit 2),
-    rather than ignored. Its own stored value (1) is no limit, and passes."""
-    from ..errors import UserError
-
-    if value != steady_default and _steady(scape):
-        raise UserError(
-            f"{scape} evolves steady-state, with no generations: {origin} would not stop it; "
-            "limit the run with --max-evaluations N (each life is one evaluation)"
-        )
-
-
-def _generations_origin(max_generations, sets, config_file) -> str:
+def generations_origin(max_generations, sets, config_file) -> str:
     """Where a new run's max_generations came from, for the refusal."""
     if max_generations:
         return f"--max-generations {max_generations}"
@@ -289,7 +277,7 @@ def run(
     db_url,
 ) -> None:
     """Evolve a new population on SCAPE (xor, dpb-v, dpb-nv, dpb-nv-damped, …) until solved."""
-    from ..config import resolve
+    from ..config import refuse_generation_limit, resolve
     from ..evolution.initialize import new_population
 
     overrides = {
@@ -301,8 +289,8 @@ def run(
         if value
     }
     config = resolve(scape, config_file, sets, overrides)
-    _refuse_generations(
-        scape, config.max_generations, _generations_origin(max_generations, sets, config_file)
+    refuse_generation_limit(
+        scape, config.max_generations, generations_origin(max_generations, sets, config_file)
     )
     store = opened(db_url)
     _require_executor(store, executor)
@@ -354,8 +342,13 @@ def resume(
         stage, outcome, scape = population.stage, population.outcome, population.scape
         stored_generations = population.config.get("max_generations", 1)
     if max_generations is not None:
-        _refuse_generations(
-            scape, max_generations, f"--max-generations {max_generations}", stored_generations
+        from ..config import refuse_generation_limit
+
+        refuse_generation_limit(
+            scape,
+            max_generations,
+            f"--max-generations {max_generations}",
+            stored=stored_generations,
         )
     if max_evaluations is not None or max_generations is not None:
         from ..evolution.extend import extend

@@ -96,8 +96,8 @@ def test_a_predators_vs_prey_run_ends_naming_both_champions(dxnn_inprocess, sqli
 
 def test_a_generation_limit_on_a_steady_state_run_is_refused(dxnn_inprocess, tmp_path):
     """Flatland has no generations: a --max-generations (or max_generations from --set or a
-    config file) would be ignored, so it is refused in one line, exit 2, nothing stored; the
-    scape's own value (1, which `dxnn config` prints) passes."""
+    config file) would be ignored, so `dxnn run` and `dxnn init` refuse it in one line, exit 2,
+    nothing stored; the scape's own value (1, which `dxnn config` prints) passes."""
     url = f"sqlite:///{tmp_path / 'f.sqlite'}"
     (tmp_path / "g.toml").write_text("max_generations = 7\n")
     for given, origin in (
@@ -105,13 +105,16 @@ def test_a_generation_limit_on_a_steady_state_run_is_refused(dxnn_inprocess, tmp
         (["--set", "max_generations=5"], "--set max_generations=5"),
         (["--config", str(tmp_path / "g.toml")], f"max_generations in {tmp_path / 'g.toml'}"),
     ):
-        result = dxnn_inprocess("run", "flatland-food", *given, "--db", url)
-        assert result.returncode == 2, result.stdout + result.stderr
-        assert result.stderr.splitlines() == [
-            f"error: flatland-food evolves steady-state, with no generations: {origin} would "
-            "not stop it; limit the run with --max-evaluations N (each life is one evaluation)"
-        ]
-        assert not (tmp_path / "f.sqlite").exists()
+        for command in ("run", "init"):
+            if command == "init" and given[0] == "--max-generations":
+                continue  # init has no such option
+            result = dxnn_inprocess(command, "flatland-food", *given, "--db", url)
+            assert result.returncode == 2, result.stdout + result.stderr
+            assert result.stderr.splitlines() == [
+                f"error: flatland-food evolves steady-state, with no generations: {origin} would "
+                "not stop it; limit the run with --max-evaluations N (each life is one evaluation)"
+            ]
+            assert not (tmp_path / "f.sqlite").exists()
     printed = dxnn_inprocess("config", "flatland-food").stdout
     assert "max_generations = 1" in printed
     (tmp_path / "c.toml").write_text(printed)
