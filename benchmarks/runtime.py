@@ -40,7 +40,7 @@ from dxnn_db.jit import njit
 from dxnn_db.runtime.kernels import new_state, reset, step
 from dxnn_db.runtime.phenotype import compile_genotype
 from dxnn_db.runtime.reference import ReferenceNetwork
-from dxnn_db.sims.dpb.physics import control_step, failed, observe
+from dxnn_db.sims.dpb.physics import P_RK_STEPS, control_step, failed, observe
 
 CYCLES = 100_000
 # The stand-in dynamics: x <- A x + b u, with A a damped rotation of each pair of coordinates.
@@ -362,6 +362,39 @@ def one_start_at_a_time(net, buf, w, p, starts, velocities, steps):
     return passed
 
 
+@njit
+def trajectory_angles(net, buf, w, p, starts, steps, angles):
+    """The pole angles (θ1, θ2) after every control step of every start's episode, as the
+    generalization test steps them; returns how many steps were taken in all."""
+    n = 0
+    x = np.zeros(3)
+    out = np.zeros(net.out_src.shape[0])
+    for i in range(starts.shape[0]):
+        state = starts[i].copy()
+        reset(net, buf, w)
+        for _ in range(steps):
+            observe(state, False, x)
+            step(net, buf, w, x, out)
+            control_step(state, 10.0 * out[0], p)
+            angles[n, 0], angles[n, 1] = state[2], state[4]
+            n += 1
+            if failed(state):
+                break
+    return n
+
+
+@njit
+def sines_of(angles, n, per_step):
+    """The C library's sine and cosine of both angles of n steps, `per_step` times each: what
+    a control step costs in sines (two RK4 steps of four stages, each at both angles)."""
+    total = 0.0
+    for _ in range(per_step):
+        for k in range(n):
+            a, b = angles[k, 0], angles[k, 1]
+            total += math.sin(a) + math.cos(a) + math.sin(b) + math.cos(b)
+    return total
+
+
 def generalization_section(champions, repeats: int) -> None:
     """5. The champion's 625-start score: one start after another against all stepped together."""
     from dxnn_db.sims import make_scape
@@ -369,16 +402,21 @@ def generalization_section(champions, repeats: int) -> None:
 
     scape = make_scape("dpb-nv")
     starts = generalization_starts()
-    times: dict[str, list[list[float]]] = {"old": [], "new": []}
-    scores = []
+    times: dict[str, list[list[float]]] = {"old": [], "new": [], "sines": []}
+    scores, trajectories = [], []
+    per_step = int(scape.p[P_RK_STEPS]) * 4  # RK4 stages a control step, each at both angles
     for _, net in champions:
         state = new_state(net)
         old = one_start_at_a_time(net, state.buf, state.w, scape.p, starts, False, 1_000)
         new = scape.generalization(net)
         assert old == new, "the batched score differs from the one-at-a-time count"
         scores.append(new)
-        times["old"].append([])
-        times["new"].append([])
+        angles = np.empty((len(starts) * 1_000, 2))
+        taken = trajectory_angles(net, state.buf, state.w, scape.p, starts, 1_000, angles)
+        trajectories.append((angles, taken))
+        sines_of(angles, 1, per_step)
+        for times_of in times.values():
+            times_of.append([])
     for _ in range(repeats):
         for k, (_, net) in enumerate(champions):
             state = new_state(net)
@@ -388,27 +426,39 @@ def generalization_section(champions, repeats: int) -> None:
             started = time.perf_counter()
             scape.generalization(net)
             times["new"][k].append(time.perf_counter() - started)
+            started = time.perf_counter()
+            sines_of(*trajectories[k], per_step)
+            times["sines"][k].append(time.perf_counter() - started)
     print(
         f"5. generalization test of {len(champions)} dpb-nv champions, 625 starts x 1,000 steps "
         f"(ms per champion, median of {repeats})"
     )
     print(
-        f"   {'champion':<28}{'neurons':>8}{'score':>7}{'one by one':>12}{'together':>10}{'x':>7}"
+        f"   {'champion':<28}{'neurons':>8}{'score':>7}{'steps':>10}{'one by one':>12}"
+        f"{'together':>10}{'x':>7}{'sines':>8}{'share':>7}"
     )
-    for (name, net), score, old, new in zip(
-        champions, scores, times["old"], times["new"], strict=True
+    for (name, net), score, (_, taken), old, new, sines in zip(
+        champions, scores, trajectories, times["old"], times["new"], times["sines"], strict=True
     ):
         old_ms, new_ms = 1000 * statistics.median(old), 1000 * statistics.median(new)
+        sines_ms = 1000 * statistics.median(sines)
         print(
-            f"   {name:<28}{net.n_neurons:>8}{score:>7}{old_ms:>12.1f}{new_ms:>10.1f}"
-            f"{old_ms / new_ms:>6.2f}x"
+            f"   {name:<28}{net.n_neurons:>8}{score:>7}{taken:>10,}{old_ms:>12.1f}{new_ms:>10.1f}"
+            f"{old_ms / new_ms:>6.2f}x{sines_ms:>8.1f}{sines_ms / new_ms:>7.0%}"
         )
-    old_all = statistics.median(1000 * statistics.median(t) for t in times["old"])
-    new_all = statistics.median(1000 * statistics.median(t) for t in times["new"])
+    old_all, new_all, sines_all = (
+        statistics.median(1000 * statistics.median(t) for t in times[kind])
+        for kind in ("old", "new", "sines")
+    )
     verdict = "ok" if new_all <= 40 else "MISSED"
     print(
-        f"   {'median over champions':<43}{old_all:>12.1f}{new_all:>10.1f}"
-        f"{old_all / new_all:>6.2f}x  target <= 40 ms {verdict}"
+        f"   {'median over champions':<53}{old_all:>12.1f}{new_all:>10.1f}"
+        f"{old_all / new_all:>6.2f}x{sines_all:>8.1f}  target <= 40 ms {verdict}"
+    )
+    print(
+        f"   sines: the C library's sin and cos of both pole angles, {per_step} times per control "
+        "step, over the steps the champion's 625 episodes take (its recorded angles):\n"
+        "   what every start's arithmetic as it is costs in sines alone, whatever the batching"
     )
 
 

@@ -25,7 +25,7 @@ FLOORS: list[tuple[str, tuple[str, ...]]] = [
     ("leaves", (
         "dxnn_db", "dxnn_db.errors", "dxnn_db.rng", "dxnn_db.catalog", "dxnn_db.jit",
         "dxnn_db.genotype", "dxnn_db.portable", "dxnn_db.records", "dxnn_db.events",
-        "dxnn_db.optional",
+        "dxnn_db.optional", "dxnn_db.leasing", "dxnn_db.store_names",
         "dxnn_db.sims.ports",
         "dxnn_db.analysis.modularity",  # numpy only: the retina scape stores its champion's Q
     )),

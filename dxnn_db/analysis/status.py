@@ -5,92 +5,20 @@ number of queries, whatever the number of populations."""
 
 from __future__ import annotations
 
-import socket
 from typing import Any
 
-from sqlalchemy import func, select
-from sqlalchemy.orm import Session, aliased
+from sqlalchemy import func, select, text
+from sqlalchemy.orm import Session
 
 from ..models import Agent, GenerationStat, Population, Tuning
-from ..models.leases import holder_description, lease_is_free
-from .steady import is_steady, species_champions, species_data
+from . import listing
+from .steady import is_steady, species_data
 
 
 def population_rows(session: Session, name: str | None = None) -> list[dict[str, Any]]:
-    """Every population (or the one named), oldest first, with its latest generation's figures."""
-    latest = (
-        select(GenerationStat.population_id, func.max(GenerationStat.generation).label("g"))
-        .group_by(GenerationStat.population_id)
-        .subquery()
-    )
-    alive = (
-        select(Agent.population_id, func.count().label("n"))
-        .where(Agent.status == "alive")
-        .group_by(Agent.population_id)
-        .subquery()
-    )
-    champion = aliased(Agent)
-    query = (
-        select(
-            Population,
-            GenerationStat.best_fitness,
-            GenerationStat.diversity,
-            alive.c.n,
-            champion.fitness,
-        )
-        .outerjoin(latest, latest.c.population_id == Population.id)
-        .outerjoin(
-            GenerationStat,
-            (GenerationStat.population_id == Population.id)
-            & (GenerationStat.generation == latest.c.g),
-        )
-        .outerjoin(alive, alive.c.population_id == Population.id)
-        .outerjoin(
-            champion,
-            (champion.population_id == Population.id)
-            & (champion.serial == Population.champion_serial),
-        )
-        .order_by(Population.id)
-    )
-    if name is not None:
-        query = query.where(Population.name == name)
-    host = socket.gethostname()
-    by_species = species_champions(session)
-    return [
-        {
-            "name": population.name,
-            "scape": population.scape,
-            "seed": population.seed,
-            "generation": population.generation,
-            "stage": population.stage,
-            "outcome": population.outcome,
-            "evaluations": population.evaluations,
-            "alive": alive_count or 0,
-            "champion": (
-                f"{population.name}/{population.champion_serial}"
-                if population.champion_serial is not None
-                else None
-            ),
-            "champion_fitness": champion_fitness,
-            # a steady-state run: each species' champion (the first species' is the run's)
-            "species_champions": [
-                {
-                    "species": species,
-                    "champion": f"{population.name}/{serial}",
-                    "fitness": fitness,
-                    "neurons": neurons,
-                }
-                for species, serial, fitness, neurons in by_species.get(population.id, [])
-            ],
-            # the best fitness of the latest generation (a solved run's champion, the first to
-            # reach the goal, may be less fit: see champion_account)
-            "best_fitness": best,
-            "diversity": diversity,
-            "running": None if lease_is_free(population, host) else holder_description(population),
-            "created_at": population.created_at.isoformat(timespec="seconds"),
-        }
-        for population, best, diversity, alive_count, champion_fitness in session.execute(query)
-    ]
+    """Every population (or the one named), oldest first, with its latest generation's figures
+    (analysis/listing.py: the same queries the fast `dxnn list` runs)."""
+    return listing.population_rows(lambda sql, params: session.execute(text(sql), params), name)
 
 
 def champion_account(session: Session, population: Population) -> dict[str, Any]:

@@ -17,6 +17,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from ..models import Agent, Life, Mutation, PoolEntry, Population, Tuning, WorldStat
+from .listing import fittest
 
 STAT_COLUMNS = (
     "evaluations",
@@ -150,7 +151,7 @@ def _one_species(session: Session, population: Population, species: str) -> Spec
     ).all()
     candidates = [(p["serial"], p["fitness"], p["neurons"]) for p in pool]
     candidates += [(s, f, n) for s, f, n in living if f is not None]
-    best = _fittest(candidates)
+    best = fittest(candidates)
     return SpeciesData(
         species=species,
         stats=stats,
@@ -163,44 +164,6 @@ def _one_species(session: Session, population: Population, species: str) -> Spec
         pool=pool,
         living=len(living),
     )
-
-
-def _fittest(candidates: list[tuple[int, float, int]]) -> tuple[int, float, int] | None:
-    """The champion of (serial, fitness, neurons) candidates: the fittest, ties to fewer neurons,
-    then the lower serial."""
-    return min(candidates, key=lambda c: (-c[1], c[2], c[0])) if candidates else None
-
-
-def species_champions(session: Session) -> dict[int, list[tuple[str, int, float, int]]]:
-    """Population id -> (species, serial, fitness, neurons) of each species' champion (prey
-    first), for every steady-state run at once (`dxnn list`): two queries, whatever the number of
-    runs — the rule is _one_species'."""
-    candidates: dict[tuple[int, str], list[tuple[int, float, int]]] = {}
-    pooled = (
-        select(
-            PoolEntry.population_id,
-            PoolEntry.species,
-            Agent.serial,
-            PoolEntry.fitness,
-            Agent.neuron_count,
-        )
-        .join(Agent, Agent.id == PoolEntry.agent_id)
-        .where(PoolEntry.left_at.is_(None))
-    )
-    living = select(
-        Agent.population_id, Agent.species, Agent.serial, Agent.fitness, Agent.neuron_count
-    ).where(Agent.species.is_not(None), Agent.status == "alive", Agent.fitness.is_not(None))
-    for query in (pooled, living):
-        for pid, species, serial, fitness, neurons in session.execute(query):
-            candidates.setdefault((pid, species), []).append((serial, fitness, neurons))
-    order = {"prey": 0, "predator": 1}
-    champions: dict[int, list[tuple[str, int, float, int]]] = {}
-    for (pid, species), found in sorted(
-        candidates.items(), key=lambda item: (item[0][0], order.get(item[0][1], 2), item[0][1])
-    ):
-        serial, fitness, neurons = _fittest(found)
-        champions.setdefault(pid, []).append((species, serial, fitness, neurons))
-    return champions
 
 
 def first_phase_fitness(session: Session, population: Population) -> dict[int, float]:

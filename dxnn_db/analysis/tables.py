@@ -4,8 +4,10 @@ ever cut (a long name widens its column)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
-from .report import BatchSummary
+if TYPE_CHECKING:  # report.py reads the database: a plain table must not import SQLAlchemy
+    from .report import BatchSummary
 
 
 def format_table(

@@ -405,9 +405,6 @@ def resume(
 @db_option
 def status(name, output, db_url) -> None:
     """Where populations are (all, or NAME with its configuration and recent generations)."""
-    from ..analysis.queries import find_population
-    from ..analysis.status import population_detail, population_rows
-
     if _no_database_here(db_url):  # nothing is wrong: nothing has been run here yet
         if name is not None:
             from ..errors import UserError
@@ -421,23 +418,24 @@ def status(name, output, db_url) -> None:
         else:
             click.echo(NOTHING_YET)
         return
-    store = opened(db_url)
-    with store.read() as session:
-        if name is None:
-            rows = population_rows(session)
-        else:
-            population = find_population(session, name)
-            row = population_detail(session, population)
-            if store.backend == "postgresql":  # its jobs in the queue, if it has one
-                from ..evolution.queue.status import queue_status
-
-                row["queue"] = queue_status(session.connection(), population.id)
     if name is None:
+        rows = _population_rows(db_url)
         if output == "json":
             echo_json(rows)
         else:
             _print_populations(rows)
         return
+    from ..analysis.queries import find_population
+    from ..analysis.status import population_detail
+
+    store = opened(db_url)
+    with store.read() as session:
+        population = find_population(session, name)
+        row = population_detail(session, population)
+        if store.backend == "postgresql":  # its jobs in the queue, if it has one
+            from ..evolution.queue.status import queue_status
+
+            row["queue"] = queue_status(session.connection(), population.id)
     if output == "json":
         echo_json(row)
         return
@@ -559,22 +557,32 @@ def _champion_cells(row: dict) -> list[str]:
     return [row["champion"] or "-", "-" if fitness is None else f"{fitness:.5g}"]
 
 
+def _population_rows(db_url: str | None) -> list[dict]:
+    """Every population's row: read with sqlite3 alone where it can be (a SQLite file at head:
+    no SQLAlchemy import), else through the store, with all its checks."""
+    from ..analysis.listing import quick_rows
+
+    rows = quick_rows(db_url)
+    if rows is None:
+        from ..analysis.status import population_rows
+
+        with opened(db_url).read() as session:
+            rows = population_rows(session)
+    return rows
+
+
 @click.command(name="list")
 @format_option
 @db_option
 def list_command(output, db_url) -> None:
     """The populations in the database."""
-    from ..analysis.status import population_rows
-
     if _no_database_here(db_url):
         if output == "json":
             echo_json([])
         else:
             click.echo(NOTHING_YET)
         return
-    store = opened(db_url)
-    with store.read() as session:
-        rows = population_rows(session)
+    rows = _population_rows(db_url)
     if output == "json":
         echo_json(rows)
     else:

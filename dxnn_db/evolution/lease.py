@@ -18,8 +18,8 @@ import time
 from typing import Any
 
 from ..errors import LeaseLost, UserError
+from ..leasing import holder_description, lease_is_free
 from ..models import leases
-from ..models.leases import holder_description, lease_is_free
 from ..models.storage import Fence, RunStorage
 from ..store import Store
 

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy import JSON, MetaData
 from sqlalchemy.orm import DeclarativeBase
+
+from ..leasing import utcnow  # noqa: F401  (the models' timestamps)
 
 NAMING_CONVENTION = {
     "ix": "ix_%(table_name)s_%(column_0_N_name)s",
@@ -25,8 +26,3 @@ class Base(DeclarativeBase):
 def one_of(column: str, values: tuple[str, ...]) -> str:
     """SQL text for a CHECK that a string column holds one of `values`."""
     return f"{column} IN ({', '.join(repr(v) for v in values)})"
-
-
-def utcnow() -> datetime:
-    """Naive UTC: SQLite has no time zones, so every timestamp is stored as naive UTC."""
-    return datetime.now(UTC).replace(tzinfo=None)

@@ -58,7 +58,7 @@ def _locked_population(connection: Connection, name: str):
 
 
 def _refuse_if_running(row, what: str) -> None:
-    from .leases import holder_description, lease_is_free
+    from ..leasing import holder_description, lease_is_free
 
     if not lease_is_free(row, socket.gethostname()):
         until = row.lease_expires_at.isoformat(timespec="seconds")

@@ -1,45 +1,22 @@
-"""A run's lease in its row: who holds it, whether it is free, taking and giving it back.
+"""A run's lease in its row: taking it and giving it back.
 
-The rules (evolution/lease.py keeps the holder's side: the heartbeat, renewal, checks): a lease
-is free when nobody holds it, when its holder ran on this host and its process is gone, or when
-it expired. Taking it bumps the epoch that every write of the run carries (models/storage.py).
+When a lease is free is dxnn_db/leasing.py's rule; evolution/lease.py keeps the holder's side
+(the heartbeat, renewal, checks). Taking it bumps the epoch that every write of the run carries
+(models/storage.py).
 """
 
 from __future__ import annotations
 
-import os
 from datetime import timedelta
 from typing import Any
 
 from sqlalchemy import bindparam, select, update
 
-from .base import utcnow
+from ..leasing import utcnow
 from .population import Population
 from .storage import LEASE_SECONDS, RUN_COLUMNS, Fence
 
 _population = Population.__table__
-
-
-def _process_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # it exists, owned by someone else
-        return True
-    return True
-
-
-def holder_description(population) -> str:
-    return f"pid {population.lease_pid} on {population.lease_host}"
-
-
-def lease_is_free(population, host: str) -> bool:
-    if population.lease_token is None:
-        return True
-    if population.lease_host == host and not _process_alive(population.lease_pid or -1):
-        return True
-    return population.lease_expires_at is None or population.lease_expires_at <= utcnow()
 
 
 _RUN_FOR_UPDATE = select(*RUN_COLUMNS).where(_population.c.id == bindparam("p")).with_for_update()

@@ -8,10 +8,8 @@ from pathlib import Path
 from sqlalchemy import inspect, text
 from sqlalchemy.engine import Connection
 
-VERSION_TABLE = "dxnn_alembic_version"
-# The newest migration in migrations/versions (tests/store/test_migrations.py checks it), so that
-# opening a current database needs no Alembic.
-SCHEMA_HEAD = "0011"
+from ..store_names import SCHEMA_HEAD, VERSION_TABLE  # noqa: F401  (named there: no SQLAlchemy)
+
 # Key of the PostgreSQL advisory lock that serialises schema creation between processes.
 _SCHEMA_LOCK_KEY = 0x64786E6E  # "dxnn"
 

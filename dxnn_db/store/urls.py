@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from sqlalchemy.engine import make_url
@@ -10,20 +9,10 @@ from sqlalchemy.engine.url import URL
 from sqlalchemy.exc import ArgumentError
 
 from ..errors import UserError
+from ..store_names import DEFAULT_URL, ENV_VAR, resolve_url  # noqa: F401  (the store's face)
 
-DEFAULT_URL = "sqlite:///dxnn.sqlite"
 CONNECT_TIMEOUT_S = 5
-ENV_VAR = "DXNN_DB"
 _URL_HINT = "expected e.g. sqlite:///dxnn.sqlite or postgresql://user:password@host:5432/dbname"
-
-
-def resolve_url(url: str | None = None) -> str:
-    """--db URL, else $DXNN_DB, else dxnn.sqlite in the working directory. A bare file path
-    (no ':' anywhere, so no scheme) is that SQLite file, as `sqlite3 PATH` takes it."""
-    given = url or os.environ.get(ENV_VAR) or DEFAULT_URL
-    if ":" not in given:
-        return f"sqlite:///{given}"  # an absolute path keeps its '/': sqlite:////abs/path
-    return given
 
 
 def parse_url(url: str) -> URL:

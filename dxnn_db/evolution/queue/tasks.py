@@ -236,7 +236,7 @@ def _run_state(store: Store, population: int) -> str:
     """'done' or 'free'; RunBusy if a live process holds the run."""
     import socket
 
-    from ...models.leases import lease_is_free
+    from ...leasing import lease_is_free
     from ...models.storage import RunStorage
 
     row = RunStorage(store, population).population()
