@@ -19,6 +19,7 @@ from .common import (
     db_option,
     echo_json,
     format_option,
+    helpers_ahead,
     opened,
     run_batches,
     set_option,
@@ -51,13 +52,15 @@ def bench() -> None:
 @db_option
 def dpb(task, runs, workers, executor, seed, sets, output, explain, db_url) -> None:
     """Double pole balancing: RUNS seeded runs of TASK beside the paper's Table 1 or 2."""
+    from ..config import resolve
+
+    config = resolve(task, sets=sets)
+    helpers_ahead(workers, executor, [(task, config)])
     from ..analysis.report import run_records, spending, summarise
     from ..analysis.tables import count_cell, format_table, summary_cells
-    from ..config import resolve
     from ..evolution import experiments
 
     table = scape_spec(task).paper
-    config = resolve(task, sets=sets)
     batch = experiments.Batch(task, config, tuple(range(seed, seed + runs)))
     store = opened(db_url)
     seconds = run_batches(store, [batch], workers, quiet=output == "json", executor=executor)
@@ -138,17 +141,17 @@ def _setting_label(setting: dict) -> str:
 @db_option
 def ablation(study, task, runs, workers, executor, seed, sets, output, db_url) -> None:
     """The paper's Tables 3 (bmm), 4 (popsize) and 5 (rim): one batch per setting."""
-    from ..analysis.report import run_records, summarise
-    from ..analysis.tables import count_cell, format_table, summary_cells
     from ..config import resolve
-    from ..evolution import experiments
 
     settings = paper.study_settings(study)
+    configs = [resolve(task, sets=sets, overrides=setting) for setting in settings]
+    helpers_ahead(workers, executor, [(task, config) for config in configs])
+    from ..analysis.report import run_records, summarise
+    from ..analysis.tables import count_cell, format_table, summary_cells
+    from ..evolution import experiments
+
     batches = [
-        experiments.Batch(
-            task, resolve(task, sets=sets, overrides=setting), tuple(range(seed, seed + runs))
-        )
-        for setting in settings
+        experiments.Batch(task, config, tuple(range(seed, seed + runs))) for config in configs
     ]
     store = opened(db_url)
     seconds = run_batches(store, batches, workers, quiet=output == "json", executor=executor)

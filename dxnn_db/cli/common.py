@@ -223,6 +223,16 @@ def comma_choices(text: str, known, what: str, option: str) -> tuple[str, ...]:
 POLL_SECONDS = 2.0
 
 
+def helpers_ahead(workers: int, executor: str, warm) -> None:
+    """With helper processes to come, start their fork server now, before this process imports
+    the store and the driver: its preload (the same imports, and `warm`'s (scape, Config) kernels)
+    then overlaps this process's instead of delaying the first helper (benchmarks/workers.py)."""
+    if workers > 1 and executor == "local":
+        from ..evolution.processes import helper_context
+
+        helper_context(warm)
+
+
 def run_batches(
     store,
     batches,

@@ -6,6 +6,8 @@ command pays only for what it uses.
 
 from __future__ import annotations
 
+import atexit
+import gc
 import importlib
 import os
 import signal
@@ -84,9 +86,19 @@ def main(argv: list[str] | None = None) -> int:
     user's mistake, 3 for a fault of the machine (full or read-only disk, database server gone),
     128 + N when stopped by signal N (130 Ctrl-C, 129 SIGHUP, 143 SIGTERM)."""
     args = sys.argv[1:] if argv is None else list(argv)
+    if argv is None:  # the `dxnn` process itself (not a caller's main([...]))
+        _exit_quickly()
     _working_directory_importable()
     with _environment_kept("DXNN_DB"):  # `dxnn --db URL …` sets it for one command
         return _main(args)
+
+
+def _exit_quickly() -> None:
+    """Skip the interpreter's last collection of garbage at exit: over the objects numba and
+    SQLAlchemy make it took 0.3-0.6 s after the command was done. Registered first, it runs after
+    every other exit handler; each store is closed by then, objects that are not in a cycle are
+    still freed one by one, and the process's end gives back the rest (benchmarks/startup.py)."""
+    atexit.register(gc.freeze)
 
 
 @contextmanager

@@ -135,3 +135,19 @@ def test_bad_population_sizes_are_one_line(dxnn_inprocess, sqlite_url):
     result = dxnn_inprocess("bench", "diversity", "--sizes", "ten", "--db", sqlite_url)
     assert result.returncode == 2
     assert "--sizes" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_bench_dpb_with_two_workers_gives_the_runs_of_one(dxnn_inprocess, tmp_path):
+    """The helpers' server starts before the command imports the store (cli/common.helpers_ahead);
+    the runs are the same."""
+    args = ["bench", "dpb", "--task", "dpb-v", "--runs", "3", "--seed", "4"]
+    args += ["--set", "max_evaluations=3000", "--format", "json"]
+    reports = {}
+    for workers in ("1", "2"):
+        url = f"sqlite:///{tmp_path / f'w{workers}.sqlite'}"
+        result = dxnn_inprocess(*args, "--workers", workers, "--db", url)
+        assert result.returncode == 0, result.stderr
+        reports[workers] = [
+            (r["seed"], r["evaluations"], r["solved"]) for r in json.loads(result.stdout)["runs"]
+        ]
+    assert reports["2"] == reports["1"]
