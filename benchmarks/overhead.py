@@ -332,17 +332,24 @@ DPB_V_CMAES = {
     "cmaes_sigma": 2.0,
     "cmaes_popsize": 6,
 }
-DPB_NV_BEST = {  # docs/benchmarks.md, second pass: restart + DXNN2's perturbation
+DPB_NV_BEST = {  # docs/benchmarks.md, third pass: recurrent seed, DXNN2, restart, population 5
+    "seed_recurrent": True,
+    "perturbation": "dxnn2",
     "base_max_mistakes": 5,
     "stall_generations": 5,
     "stall_gain": 0.05,
-    "perturbation": "dxnn2",
+    "population_size": 5,
 }
 COMMAND_CASES = {"dpb-v": DPB_V_CMAES, "dpb-nv": DPB_NV_BEST}
 
 
 def _sets(settings: dict) -> list[str]:
-    return [part for key, value in settings.items() for part in ("--set", f"{key}={value}")]
+    """`--set KEY=VALUE` for each setting, its value as TOML writes it (true, not True)."""
+    return [
+        part
+        for key, value in settings.items()
+        for part in ("--set", f"{key}={json.dumps(value) if isinstance(value, bool) else value}")
+    ]
 
 
 def _timed_command(argv: list[str]) -> tuple[float, dict]:
@@ -412,7 +419,7 @@ def commands_section(runs: int, rounds: int) -> None:
                 walls[f"{side} in"].append(wall_in)
                 if r == 0:
                     counts[side] = evaluations
-        settings = " ".join(f"{k}={v}" for k, v in COMMAND_CASES[task].items())
+        settings = " ".join(_sets(COMMAND_CASES[task])[1::2])
         _header(
             f"6. {task}, {runs} runs (seeds {COMMAND_SEED}-{COMMAND_SEED + runs - 1}), "
             f"median of {rounds} interleaved rounds; ours: {settings}",
