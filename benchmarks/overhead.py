@@ -400,8 +400,9 @@ def commands_section(runs: int, rounds: int) -> None:
     """Whole commands as a user types them, and the same runs in process, against the peer."""
     # Untimed: compile the peer's numba functions into its cache once, as a user's first run.
     subprocess.run(_peer_command("dpb-nv", 1), check=True, capture_output=True)
-    _peer_in_process("dpb-v", 1)
-    _evolve_in_process("dpb-v", 1)
+    for task in COMMAND_CASES:  # and load each task's compiled code into this process, each side
+        _peer_in_process(task, 1)
+        _evolve_in_process(task, 1)
     for task in COMMAND_CASES:
         walls: dict[str, list[float]] = {"ours": [], "peer": [], "ours in": [], "peer in": []}
         counts: dict[str, list[int]] = {"ours": [], "peer": []}
