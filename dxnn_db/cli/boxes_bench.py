@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import statistics
 import time
-from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 import click
@@ -190,6 +189,8 @@ def _multineat_results(seeds, max_evaluations: int, workers: int, quiet: bool) -
 
     boxes_multineat.parameters()  # a missing package is one line, before any process starts
     results = []
+    from concurrent.futures import ProcessPoolExecutor  # only the peer's runs: not at import
+
     with batch_progress(quiet) as bar, ProcessPoolExecutor(min(workers, len(seeds))) as pool:
         task = bar.add_task("MultiNEAT runs", total=len(seeds))
         futures = [pool.submit(boxes_multineat.run, s, max_evaluations) for s in seeds]

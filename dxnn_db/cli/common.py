@@ -92,6 +92,8 @@ def console() -> Console:
 def batch_progress(quiet: bool, *, time_remaining: bool = False):
     """A benchmark batch's progress bar: description, bar, done/total, time elapsed (and the
     estimate of what remains); hidden by --quiet, gone when the batch is."""
+    if quiet:  # nothing to show: rich's import (30 ms) is skipped too
+        return _NoProgress()
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -104,6 +106,24 @@ def batch_progress(quiet: bool, *, time_remaining: bool = False):
     columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn()]
     columns += [TimeElapsedColumn(), *([TimeRemainingColumn()] if time_remaining else [])]
     return Progress(*columns, console=console(), disable=quiet, transient=True)
+
+
+class _NoProgress:
+    """A hidden progress bar: what the batches call on one, doing nothing."""
+
+    def __enter__(self) -> _NoProgress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def add_task(self, *args, **kwargs) -> int:
+        return 0
+
+    def update(self, *args, **kwargs) -> None:
+        return None
+
+    advance = update
 
 
 def echo_json(value) -> None:
