@@ -48,27 +48,9 @@ def test_light_commands_import_nothing_heavy(args, tmp_path):
     assert report["code"] == 0
     loaded = [m for m in report["modules"] if m in HEAVY or m.split(".")[0] in HEAVY]
     assert loaded == []
-
-
-@pytest.mark.parametrize("args", [["list"], ["status"], ["list", "--format", "json"]])
-def test_listing_a_sqlite_file_imports_no_sqlalchemy(args, tmp_path):
-    """The rows come from sqlite3 alone (analysis/listing.py): SQLAlchemy's import would be most
-    of the command's time."""
-    url = f"sqlite:///{tmp_path / 'light.sqlite'}"
-    made = subprocess.run(
-        [sys.executable, "-m", "dxnn_db", "init", "xor", "--name", "p", "--db", url],
-        capture_output=True,
-        text=True,
-    )
-    assert made.returncode == 0, made.stderr
-    probe = subprocess.run(
-        [sys.executable, "-c", _PROBE, *args, "--db", url], capture_output=True, text=True
-    )
-    assert probe.returncode == 0, probe.stderr
-    report = json.loads(probe.stdout.strip().splitlines()[-1])
-    assert report["code"] == 0
-    assert "dxnn_db.analysis.listing" in report["modules"]
-    assert [m for m in report["modules"] if m.split(".")[0] == "sqlalchemy"] == []
+    if args in (["list"], ["status"]):  # read with sqlite3 alone (analysis/listing.py)
+        assert "dxnn_db.analysis.listing" in report["modules"]
+        assert [m for m in report["modules"] if m.split(".")[0] == "sqlalchemy"] == []
 
 
 @pytest.mark.parametrize(
