@@ -125,6 +125,13 @@ class Config:
         "splice: 'neutral' (old weight + 1) or 'fresh' weights",
         choices=("neutral", "fresh"),
     )
+    connection_architecture: str = _field(
+        "recurrent",
+        "neural cores' new links: 'recurrent' (the paper's add_link and add_neuron, any "
+        "direction) or 'feedforward' (from a lower layer to a strictly higher one only, Sher's "
+        "book constraint connection_architecture; substrate CPPNs are always feedforward)",
+        choices=("recurrent", "feedforward"),
+    )
     sensor_tag_probability: float = _field(
         0.0, "probability that a mutation draw is add_sensor_tag", min=0.0, max=1.0
     )
@@ -443,7 +450,7 @@ BEFORE_THE_KEY = {"seed_layers": "dxnn2"}
 # Keys added after batches were first named, at the value that does what every run did before
 # the key existed: left out of a batch's key (evolution/experiments.Batch), so a database's
 # stored batches are found again by the same command.
-UNKEYED_DEFAULTS = {"mutation_operators": "paper"}
+UNKEYED_DEFAULTS = {"mutation_operators": "paper", "connection_architecture": "recurrent"}
 
 
 def refuse_generation_limit(

@@ -57,11 +57,13 @@ def _sources(genome: Genotype) -> list[tuple[str, int]]:
     ]
 
 
-def feedforward_only(genome: Genotype) -> bool:
+def feedforward_only(genome: Genotype, config) -> bool:
     """A substrate core's CPPN takes feedforward links only, as in Sher's substrate benchmarks:
     the decode queries the CPPN from reset once per (pre, post) pair, so a recurrent link would
-    read 0 there (docs/substrate.md)."""
-    return genome.kind == "substrate"
+    read 0 there (docs/substrate.md). A neural core does too under `connection_architecture =
+    "feedforward"` (Sher's book constraint): for a task of one step from reset per input (the
+    retina) a recurrent link only ever reads 0."""
+    return genome.kind == "substrate" or config.connection_architecture == "feedforward"
 
 
 def _above(genome: Genotype, layer: float) -> list[tuple[str, int]]:
@@ -125,7 +127,9 @@ def add_neuron(ctx: MutationContext, genome: Genotype) -> Applied:
     a random neuron or open actuator."""
     layer = choose(ctx.rng, sorted({n.layer for n in genome.neurons}))
     actuators = [("actuator", a) for a in open_actuators(genome)]
-    if feedforward_only(genome):  # fed from below the new neuron's layer, feeding above it
+    if feedforward_only(
+        genome, ctx.config
+    ):  # fed from below the new neuron's layer, feeding above it
         sources = [("neuron", n.number) for n in _by_number(genome) if n.layer < layer] + [
             ("sensor", s) for s in used_sensors(genome)
         ]
@@ -163,7 +167,7 @@ def add_link(ctx: MutationContext, genome: Genotype) -> Applied:
     feedforward only in a substrate's CPPN), or from a neuron to an open actuator. An existing
     link is not duplicated."""
     source = choose(ctx.rng, _sources(genome))
-    if source[0] == "neuron" and feedforward_only(genome):
+    if source[0] == "neuron" and feedforward_only(genome, ctx.config):
         targets = _above(genome, genome.neuron(source[1]).layer)
     else:
         targets = [("neuron", n) for n in neuron_numbers(genome)]

@@ -421,6 +421,30 @@ def test_add_link_adds_one_new_link_recurrent_or_not(store):
     assert {"recurrent", "ff", "single", "block", "all", "actuator", "refused"} <= set(seen)
 
 
+def test_a_feedforward_architecture_adds_only_upward_neuron_links(store):
+    """`connection_architecture = "feedforward"` (Sher's book constraint): add_link and
+    add_neuron link neurons from a lower layer to a strictly higher one only, never recurrently;
+    the default draws recurrent links from the same genome and seeds (the check can fail)."""
+    kinds = {}
+    for architecture in ("recurrent", "feedforward"):
+        config = _config(f"connection_architecture={architecture}")
+        seen = Counter()
+        with store.transaction() as session:
+            for operator, seed in itertools.product((ops.add_link, ops.add_neuron), range(60)):
+                try:
+                    before, _, after = apply(session, operator, BASE, config, seed)
+                except NothingToDo:
+                    continue
+                layer = {n.number: n.layer for n in after.neurons}
+                for link in diff(before, after).new_synapses:
+                    if link.link_type == "neuron":
+                        upward = layer[link.from_neuron] < layer[link.to_neuron]
+                        seen["ff" if upward else "recurrent"] += 1
+        kinds[architecture] = seen
+    assert kinds["recurrent"]["recurrent"] > 0 and kinds["recurrent"]["ff"] > 0
+    assert kinds["feedforward"]["recurrent"] == 0 and kinds["feedforward"]["ff"] > 0
+
+
 # One neuron with every link it can have: a self-loop, all three sensor links from the one used
 # sensor (length 1: a single link can only read element 0), and it already feeds the only
 # non-full actuator. Every link add_link can draw exists.
