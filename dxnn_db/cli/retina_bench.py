@@ -55,13 +55,28 @@ SUBSTRATE = {
     "substrate_cpps": ["cartesian", "cartesian_coord_diffs"],
     "activations": ["tanh", "gaussian", "sin", "absolute"],
 }
+# The neural core (chosen on the selection seeds, docs/retina.md): links only upwards, since each
+# retina is one step from reset and a recurrent link reads 0 there; DXNN2's one-layer seed (each
+# answer reads every pixel) and its perturbation; tanh neurons; 5 agents a generation.
+NEURAL = {
+    "core": ["neural"],
+    "activations": ["tanh"],
+    "connection_architecture": "feedforward",
+    "seed_layers": "dxnn2",
+    "perturbation": "dxnn2",
+    "population_size": 5,
+}
 OVERRIDES: dict[str, dict[str, Any]] = {
     "substrate": SUBSTRATE,
     "substrate-leo": {**SUBSTRATE, "substrate_link_expression": "leo_local"},
-    "neural": {"core": ["neural"], "activations": ["tanh", "gaussian", "sin", "absolute"]},
+    "neural": NEURAL,
 }
+# The task every method runs unless --set scape.… changes it (chosen on the selection seeds,
+# docs/retina.md): HANDS's raw squared error, which is smooth where GOES's thresholded count is
+# flat, and ±1 pixels. Solved is the same either way: all 256 retinas right.
+TASK = {"error": "squared", "encoding": "signed"}
 DEFAULT_EVALUATIONS = 10_000
-SELECTION_SEEDS = (1, 2)
+SELECTION_SEEDS = tuple(range(1, 11))
 HELD_OUT_SEEDS = tuple(range(101, 121))
 
 
@@ -95,7 +110,7 @@ HELD_OUT_SEEDS = tuple(range(101, 121))
     default=HELD_OUT_SEEDS[0],
     show_default=True,
     help="Seed of the first run; run i uses seed + i (the default: the held-out seeds; the "
-    f"settings were chosen on {', '.join(map(str, SELECTION_SEEDS))}).",
+    f"settings were chosen on {SELECTION_SEEDS[0]}-{SELECTION_SEEDS[-1]}).",
 )
 @set_option
 @format_option
@@ -107,6 +122,7 @@ def retina(
     from ..analysis.report import run_records
     from ..analysis.tables import format_table
     from ..evolution import experiments
+    from ..sims.retina import task_id
 
     chosen = comma_choices(methods, METHODS, "method", "--methods")
     seeds = tuple(range(seed, seed + runs))
@@ -124,8 +140,9 @@ def retina(
         run_batches(store, list(batches.values()), workers, quiet=quiet, executor=executor)
         for method, batch in batches.items():
             results[method], champions[method] = _dxnn_results(store, batch, run_records, quiet)
+    options = _scape_options(sets, max_evaluations)
+    task = task_id(options["encoding"], options["error"])
     if "abrain" in chosen:
-        options = _scape_options(sets, max_evaluations)
         results["abrain"] = _abrain_results(seeds, max_evaluations, options, workers, quiet)
     seconds = time.perf_counter() - started
     summaries = {method: summary(results[method]) for method in chosen}
@@ -134,6 +151,7 @@ def retina(
         echo_json(
             {
                 "task": SCAPE,
+                "task_id": task,
                 "max_evaluations": max_evaluations,
                 "seeds": list(seeds),
                 "wall_seconds": seconds,
@@ -149,7 +167,7 @@ def retina(
     header += ["E all", "Q all", "L|R all"]
     rows = [[LABELS[m], *_cells(summaries[m])] for m in chosen]
     click.echo(
-        f"retina: {runs} runs per method from seed {seed}, at most {max_evaluations:,} "
+        f"retina ({task}): {runs} runs per method from seed {seed}, at most {max_evaluations:,} "
         f"evaluations each, {workers} worker{'s' if workers != 1 else ''}, {seconds:.0f} s wall "
         "time. Evaluations to solve over the solved runs; Q: Newman's modularity of the "
         "champions' networks (median), 'L|R': champions whose best split separates the two "
@@ -169,7 +187,7 @@ def method_config(method: str, sets, max_evaluations: int):
         SCAPE,
         sets=sets,
         overrides={"max_evaluations": max_evaluations},
-        first=[(f"bench retina method {method}", OVERRIDES[method])],
+        first=[(f"bench retina method {method}", {**OVERRIDES[method], "scape": TASK})],
     )
 
 
@@ -177,7 +195,12 @@ def _scape_options(sets, max_evaluations: int) -> dict[str, Any]:
     """The scape options as --set gives them (the abrain runs read the same retinas and error)."""
     from ..config import resolve
 
-    return resolve(SCAPE, sets=sets, overrides={"max_evaluations": max_evaluations}).scape
+    return resolve(
+        SCAPE,
+        sets=sets,
+        overrides={"max_evaluations": max_evaluations},
+        first=[("bench retina task", {"scape": TASK})],
+    ).scape
 
 
 def _dxnn_results(store, batch, run_records, quiet: bool):

@@ -42,6 +42,15 @@ MAX_FITNESS = 1000.0
 THRESHOLD = 0.5  # an output of at least this says "object" (GOES's evaluatePredictions)
 ENCODINGS = {"binary": (1.0, 0.0), "signed": (1.0, -1.0)}  # (on, off)
 
+
+def task_id(encoding: str = "binary", error: str = "thresholded") -> str:
+    """The task's id with the options that change it: TASK_ID for GOES's 1/0 pixels and
+    thresholded error, else TASK_ID-ENCODING-ERROR (e.g. retina-goes-hands-256-signed-squared)."""
+    if (encoding, error) == ("binary", "thresholded"):
+        return TASK_ID
+    return f"{TASK_ID}-{encoding}-{error}"
+
+
 # The objects as GOES writes them: "top row\nbottom row", "o" on, "." off.
 BOTH_SIDES = (". .\n. .", ". .\n. o", ". .\no .", ". o\n. .", "o .\n. .")
 LEFT_ONLY = (". .\no o", ". o\no o", "o .\no o")
@@ -159,7 +168,7 @@ class Retina(Scape):
 
         wrong, squared = self._run(net)
         return {
-            "task": TASK_ID,
+            "task": task_id(self.options["encoding"], self.options["error"]),
             "errors": int(wrong.sum()),
             "squared_error": squared,
             "retinas_right": int((wrong == 0).sum()),

@@ -18,11 +18,14 @@ def test_bench_retina_reports_the_stored_runs_and_the_peer(dxnn_inprocess, sqlit
     pytest.importorskip("abrain")  # in the test extras (pyproject.toml)
     args = ["bench", "retina", "--runs", "1", "--max-evaluations", "20", "--workers", "1"]
     args += ["--seed", "3", "--methods", "substrate,substrate-leo,neural,abrain"]
-    args += ["--db", sqlite_url]
+    # GOES's thresholded error, so that every method's fitness is 1000/(1 + wrong answers); the
+    # --set reaches the abrain runs too
+    args += ["--set", "scape.error=thresholded", "--db", sqlite_url]
     result = dxnn_inprocess(*args, "--png", str(tmp_path), "--format", "json")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     assert report["seeds"] == [3] and report["max_evaluations"] == 20
+    assert report["task_id"] == "retina-goes-hands-256-signed-thresholded"
     methods = report["methods"]
     store = open_store(sqlite_url)
     try:
@@ -71,6 +74,21 @@ def test_a_set_changes_a_methods_setting_and_the_budget_is_the_commands():
     assert config.core == ("substrate",) and config.substrate_depth == 1
     assert config.substrate_density == 3 and config.max_evaluations == 500
     assert retina_bench.method_config("neural", (), 700).core == ("neural",)
+
+
+def test_the_bench_task_is_the_same_for_every_method_and_a_set_changes_it():
+    from dxnn_db.sims.retina import task_id
+
+    assert retina_bench.TASK == {"error": "squared", "encoding": "signed"}
+    for method in retina_bench.OVERRIDES:
+        assert retina_bench.method_config(method, (), 100).scape == retina_bench.TASK
+    assert retina_bench._scape_options((), 100) == retina_bench.TASK  # the abrain runs' task
+    sets = ("scape.error=thresholded", "scape.encoding=binary")
+    assert retina_bench.method_config("neural", sets, 100).scape == {
+        "error": "thresholded",
+        "encoding": "binary",
+    }
+    assert task_id(**retina_bench._scape_options(sets, 100)) == "retina-goes-hands-256"
 
 
 def _retina_queries() -> list[str]:

@@ -101,6 +101,9 @@ def test_a_hand_built_solution_scores_1000_and_solves():
     report = scape.solution_report(hand_solution())
     assert report["errors"] == 0 and report["retinas_right"] == 256
     assert report["task"] == retina.TASK_ID
+    # the task id records the options that change the task
+    signed = make_scape("retina", {"encoding": "signed", "error": "squared"})
+    assert signed.solution_report(hand_solution())["task"] == "retina-goes-hands-256-signed-squared"
 
 
 def test_constant_networks_get_every_other_answer_wrong():
