@@ -13,7 +13,8 @@
    inside a fresh process (the command's fixed cost left out, the helpers' start counted),
    W = 1 and 2 interleaved for --rounds rounds
    (which goes first alternates), beside the machine's ceiling measured in the same rounds: two
-   copies of a pure CPU loop in two processes at once against one copy alone. Medians. Target:
+   copies of a pure CPU loop in two processes at once against one copy alone, and the same on
+   the batch's own kind of work (copies of a dpb-nv episode loop, compiled). Medians. Target:
    workers 2 >= 1.7x workers 1; the ceiling should be >= 1.9x for the target to be fair (a
    shared machine: the load average is printed; below 1.9x, repeat when it is quieter). The
    runs' evaluation counts must be the same with either number of workers (checked).
@@ -59,6 +60,52 @@ def _copies(count: int) -> float:
 def ceiling() -> float:
     """How much more work two cores do at once than one: 2 x one copy's wall / two copies'."""
     return 2 * _copies(1) / _copies(2)
+
+
+EPISODE_SECONDS = 1.0  # how long each copy of the episode loop runs
+
+
+def _episode_loop(task: str, barrier, report) -> None:
+    """The batch's own kind of work, without its bookkeeping: after loading the compiled code
+    (untimed), as many episodes of a seed network of `task` as fit in EPISODE_SECONDS once every
+    copy is ready; reports how many it did."""
+    import numpy as np
+
+    from dxnn_db.config import resolve
+    from dxnn_db.evolution.initialize import seed_genotype
+    from dxnn_db.runtime.phenotype import compile_genotype
+    from dxnn_db.sims.registry import make_scape, scape_spec
+
+    config = resolve(task)
+    genome = seed_genotype(scape_spec(task), config, np.random.default_rng(0), "ceiling/0")
+    net = compile_genotype(genome).agent_net
+    world = make_scape(task, config.scape)
+    world.evaluate(net, 0)
+    barrier.wait()
+    done, until = 0, time.perf_counter() + EPISODE_SECONDS
+    while time.perf_counter() < until:
+        world.evaluate(net, done)
+        done += 1
+    report.put(done)
+
+
+def episode_ceiling(task: str) -> float:
+    """The same ceiling on the batch's own work: episodes two copies do at once against one
+    copy's, over the same time (numerical work shares more of a core than a Python loop does)."""
+    context = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+    done = {}
+    for count in (1, 2):
+        barrier, report = context.Barrier(count), context.Queue()
+        processes = [
+            context.Process(target=_episode_loop, args=(task, barrier, report))
+            for _ in range(count)
+        ]
+        for process in processes:
+            process.start()
+        done[count] = sum(report.get() for _ in processes)
+        for process in processes:
+            process.join()
+    return done[2] / done[1]
 
 
 # --- 1. a helper's start ----------------------------------------------------------------------
@@ -173,6 +220,7 @@ def _counts(report) -> list:
 
 def batch_section(task: str, runs: int, rounds: int) -> None:
     walls: dict[str, list[float]] = {"1": [], "2": [], "p1": [], "p2": [], "ceiling": []}
+    episodes: list[float] = []
     loads = [os.getloadavg()[0]]
     counts = {}
     with tempfile.TemporaryDirectory() as folder:
@@ -185,12 +233,14 @@ def batch_section(task: str, runs: int, rounds: int) -> None:
             for workers in order:
                 walls[f"p{workers}"].append(_batch_in_process(task, runs, workers, folder))
             walls["ceiling"].append(ceiling())
+            episodes.append(episode_ceiling(task))
             loads.append(os.getloadavg()[0])
             print(
                 f"  round {round_ + 1}: workers 1 {walls['1'][-1]:.1f} s, workers 2 "
                 f"{walls['2'][-1]:.1f} s, in process {walls['p1'][-1]:.1f} / "
                 f"{walls['p2'][-1]:.1f} s, ceiling {walls['ceiling'][-2]:.2f}x / "
-                f"{walls['ceiling'][-1]:.2f}x, load {loads[-1]:.1f}",
+                f"{walls['ceiling'][-1]:.2f}x, episodes {episodes[-1]:.2f}x, "
+                f"load {loads[-1]:.1f}",
                 flush=True,
             )
             if counts[1] != counts[2]:
@@ -211,6 +261,9 @@ def batch_section(task: str, runs: int, rounds: int) -> None:
     print(f"  {'in process: workers 2 speed-up':<34} {inside:7.2f}x   >= 1.7x  {verdict}")
     print(f"  {'ceiling (2 CPU loops vs 1)':<34} {top:7.2f}x   >= 1.9x to judge")
     print(f"  {'speed-up / ceiling':<34} {speedup / top:8.2f}")
+    on_work = statistics.median(episodes)
+    print(f"  {'ceiling on its episodes (2 vs 1)':<34} {on_work:7.2f}x")
+    print(f"  {'in process / that ceiling':<34} {inside / on_work:8.2f}")
     low, high = min(loads), max(loads)
     print(f"  load average (1 min) during: {low:.1f}-{high:.1f} on {os.cpu_count()} CPUs")
     print(f"  evaluation counts identical with 1 and 2 workers: {len(counts[1])} runs")
