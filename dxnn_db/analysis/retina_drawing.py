@@ -31,6 +31,20 @@ def positions(genotype: Genotype) -> np.ndarray:
     return np.array(rows)
 
 
+def answers_reached(genotype: Genotype) -> bool:
+    """Whether some link of nonzero weight reaches each answer neurode: a champion whose answer
+    has none answers a constant, however modular its other links look."""
+    from ..runtime.phenotype import compile_genotype
+
+    net = compile_genotype(genotype).agent_net
+    weights = np.asarray(net.params[: net.n_edges])
+    for source in net.out_src:
+        j = int(source) - net.n_inputs  # the neuron feeding this answer
+        if source < 0 or j < 0 or not weights[net.edge_ptr[j] : net.edge_ptr[j + 1]].any():
+            return False
+    return True
+
+
 def draw_retina_substrate(genotype: Genotype, path: Path, title: str) -> Path:
     import matplotlib
 

@@ -335,9 +335,10 @@ def _cells(s: dict[str, Any]) -> list[str]:
 
 def draw_extremes(folder: Path, results, champions) -> list[Path]:
     """The most modular champion among the substrate methods' solved runs (or, when none solved,
-    among all their champions) whose best split separates the sides (the most modular of all
-    when none does), and the least modular one, drawn to FOLDER."""
-    from ..analysis.retina_drawing import draw_retina_substrate
+    among all their champions) whose links reach both answers and whose best split separates
+    the sides (dropping the first condition, then the second, while none has them), and the
+    least modular one, drawn to FOLDER."""
+    from ..analysis.retina_drawing import answers_reached, draw_retina_substrate
 
     runs = [
         (r["modularity_q"], method, k, r["left_right_separate"])
@@ -349,8 +350,12 @@ def draw_extremes(folder: Path, results, champions) -> list[Path]:
     candidates = solved or runs
     if not candidates:
         return []
-    # the modular one: the highest Q among those whose split separates the sides, if any does
-    separate = [c for c in candidates if c[3]] or candidates
+    # the modular one: the highest Q among those that answer from their links and whose split
+    # separates the sides (a champion whose answers no link reaches may score any Q)
+    working = [c for c in candidates if answers_reached(champions[c[1]][c[2]])]
+    separate = (
+        [c for c in working if c[3]] or working or [c for c in candidates if c[3]] or candidates
+    )
     folder.mkdir(parents=True, exist_ok=True)
     drawn = []
     for kind, (_, method, k, _) in (("modular", max(separate)), ("non-modular", min(candidates))):

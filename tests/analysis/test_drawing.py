@@ -453,3 +453,17 @@ def test_folding_keeps_each_column_in_its_band():
         band, column = divmod(node.column, 8)
         assert folded[key].x == column and folded[key].y == node.y - 10.0 * band
     assert _folded(lay.nodes, per_band=len(lay.columns), band_rows=10.0) == lay.nodes
+
+
+def test_answers_reached_needs_a_link_of_nonzero_weight_into_each_answer():
+    """The retina bench's "modular" picture skips champions whose answers no link reaches."""
+    import dataclasses
+
+    from dxnn_db.analysis.retina_drawing import answers_reached
+
+    genotype = xor_genotype()
+    assert answers_reached(genotype)
+    silenced = tuple(
+        dataclasses.replace(s, weights=(0.0,)) if s.to_neuron == 2 else s for s in genotype.synapses
+    )
+    assert not answers_reached(dataclasses.replace(genotype, synapses=silenced))
